@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import setup
+
+package_name = 'ball_throw'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=['throw_sim', 'throw_learner', 'msg_utils'],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='ball_throw developers',
+    maintainer_email='dev@ball-throw.invalid',
+    description='A 2-DoF arm that learns to throw a ball by episodic policy search, on ROS 2.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'throw_sim = throw_sim.sim_node:main',
+            'throw_learner = throw_learner.learner_node:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Policy-search algorithms, the learner node and the experiments."""

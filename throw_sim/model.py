@@ -1,0 +1,272 @@
+"""The throwing model of ``shared/spec/throwing-task.md``, with no ROS in it.
+
+Two implementations live here:
+
+* the *oracle* (``simulate``): a plain step-by-step loop that mirrors the spec's
+  equations line by line, quirks included. It is the reference that every faster
+  path is tested against, and it produces the full trajectory for plots and topics;
+* ``BatchEvaluator``: an exact, vectorised evaluator of many parameter vectors.
+  The DMP, the PD controller and the plant are linear and start at rest at the
+  DMP goal, so every joint state up to the release and every control is a linear
+  function of that joint's five weights. Those linear maps are computed once by
+  running the oracle's own recursions on unit weight vectors; per rollout only the
+  release kinematics and the ballistic flight (closed form) remain.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+NUM_JOINTS = 2
+NUM_BASIS = 5
+NUM_PARAMS = NUM_JOINTS * NUM_BASIS
+
+
+@dataclass(frozen=True)
+class ThrowConfig:
+    """Every constant of the model. The defaults are the spec's."""
+
+    target: tuple[float, float] = (2.0, 1.0)
+    # The ball stays in the hand for steps k = 0 ... release_step and leaves with
+    # the hand's state of step release_step + 1 (the spec's "step 51").
+    release_step: int = 50
+    kp: float = 1400.0
+    kd: float = 2.0 * math.sqrt(1400.0)
+    dt: float = 0.01
+    steps: int = 100
+    start: tuple[float, float] = (-math.pi, 0.0)
+    link_lengths: tuple[float, float] = (1.0, 1.0)
+    masses: tuple[float, float] = (1.0, 1.0)
+    gravity: float = 10.0
+    alpha_z: float = 8.0 / 3.0
+    alpha: float = 25.0
+    beta: float = 25.0 / 4.0
+    tau: float = 1.0
+    control_weight: float = 1e-4
+    target_weight: float = 1e4
+
+    def problems(self) -> list[str]:
+        """Human-readable reasons this configuration cannot be simulated (empty if fine)."""
+        out = []
+        for f in fields(self):
+            value = getattr(self, f.name)
+            values = value if isinstance(value, tuple) else (value,)
+            if not all(math.isfinite(v) for v in values):
+                out.append(f'{f.name} must be finite, got {value!r}')
+        if self.steps < 3:
+            out.append(f'steps must be at least 3, got {self.steps}')
+        if not 0 <= self.release_step <= self.steps - 2:
+            out.append(f'release_step must be in [0, steps - 2] = [0, {self.steps - 2}], '
+                       f'got {self.release_step}')
+        if not self.dt > 0:
+            out.append(f'dt must be positive, got {self.dt}')
+        if self.kp < 0 or self.kd < 0:
+            out.append(f'gains must be non-negative, got kp={self.kp}, kd={self.kd}')
+        if min(self.masses) <= 0:
+            out.append(f'masses must be positive, got {self.masses}')
+        return out
+
+    def validated(self) -> 'ThrowConfig':
+        problems = self.problems()
+        if problems:
+            raise ValueError('invalid model configuration: ' + '; '.join(problems))
+        return self
+
+
+# ----------------------------------------------------------------------------
+# The oracle: the spec's equations, one step at a time.
+# ----------------------------------------------------------------------------
+
+def dmp_phase(cfg: ThrowConfig) -> np.ndarray:
+    """x_0 = 1, x_{k+1} = x_k - alpha_z * x_k * tau * dt, for k = 0 ... steps-1."""
+    x = np.empty(cfg.steps)
+    x[0] = 1.0
+    for k in range(cfg.steps - 1):
+        x[k + 1] = x[k] - cfg.alpha_z * x[k] * cfg.tau * cfg.dt
+    return x
+
+
+def dmp_basis(cfg: ThrowConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Centres c_i = exp(-alpha_z i / 4) and widths h_i (h_4 = h_3, the spec's quirk)."""
+    centres = np.exp(-cfg.alpha_z * np.arange(NUM_BASIS) / (NUM_BASIS - 1))
+    widths = np.empty(NUM_BASIS)
+    for i in range(NUM_BASIS - 1):
+        widths[i] = 0.5 / (0.65 * (centres[i + 1] - centres[i]) ** 2)
+    widths[-1] = widths[-2]
+    return centres, widths
+
+
+def dmp_forcing(weights: np.ndarray, x: float, cfg: ThrowConfig) -> np.ndarray:
+    """f_j(x) = x * sum_i w_{j,i} psi_i(x) / sum_i psi_i(x), for each row j of weights."""
+    centres, widths = dmp_basis(cfg)
+    psi = np.exp(-widths * (x - centres) ** 2)
+    return x * (weights @ psi) / psi.sum()
+
+
+def desired_trajectory(weights: np.ndarray, start: np.ndarray, cfg: ThrowConfig):
+    """The DMP's desired angles and velocities, shape (steps, J), for J rows of weights.
+
+    The goal is the start, as in the spec. Rows are independent, so this also
+    runs on unit weight vectors to read off the DMP's linear map.
+    """
+    weights = np.atleast_2d(weights)
+    x = dmp_phase(cfg)
+    goal = np.asarray(start, dtype=float)
+    qd = np.empty((cfg.steps, weights.shape[0]))
+    qd_dot = np.empty_like(qd)
+    qd[0], qd_dot[0] = goal, 0.0
+    for k in range(cfg.steps - 1):
+        qd_ddot = cfg.tau ** 2 * (cfg.alpha * (cfg.beta * (goal - qd[k]) - qd_dot[k] / cfg.tau)
+                                  + dmp_forcing(weights, x[k], cfg))
+        qd_dot[k + 1] = qd_dot[k] + qd_ddot * cfg.dt
+        qd[k + 1] = qd[k] + qd_dot[k + 1] * cfg.dt
+    return qd, qd_dot
+
+
+def track(qd: np.ndarray, qd_dot: np.ndarray, start: np.ndarray, mass, cfg: ThrowConfig):
+    """PD control of unit-free double integrators along (qd, qd_dot).
+
+    Returns q, q_dot and u, each (steps, J); u at the last step is 0.
+    """
+    q = np.empty_like(qd)
+    q_dot = np.empty_like(qd)
+    u = np.zeros_like(qd)
+    q[0], q_dot[0] = start, 0.0
+    for k in range(cfg.steps - 1):
+        u[k] = cfg.kp * (qd[k] - q[k]) + cfg.kd * (qd_dot[k] - q_dot[k])
+        q_dot[k + 1] = q_dot[k] + (u[k] / mass) * cfg.dt
+        q[k + 1] = q[k] + q_dot[k + 1] * cfg.dt
+    return q, q_dot, u
+
+
+def forward_kinematics(q: np.ndarray, cfg: ThrowConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Elbow and hand positions for angles q[..., 0:2], measured from the +y axis."""
+    l1, l2 = cfg.link_lengths
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    elbow = np.stack([l1 * np.sin(q1), l1 * np.cos(q1)], axis=-1)
+    hand = elbow + np.stack([l2 * np.sin(q12), l2 * np.cos(q12)], axis=-1)
+    return elbow, hand
+
+
+def hand_jacobian(q: np.ndarray, cfg: ThrowConfig) -> np.ndarray:
+    """d(hand)/dq, shape (..., 2, 2)."""
+    l1, l2 = cfg.link_lengths
+    q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+    return np.stack([
+        np.stack([l1 * np.cos(q1) + l2 * np.cos(q12), l2 * np.cos(q12)], axis=-1),
+        np.stack([-l1 * np.sin(q1) - l2 * np.sin(q12), -l2 * np.sin(q12)], axis=-1),
+    ], axis=-2)
+
+
+def ball_trajectory(q: np.ndarray, q_dot: np.ndarray, cfg: ThrowConfig):
+    """The ball: in the hand up to the release, then in flight with the spec's Euler quirk."""
+    ball = np.empty((cfg.steps, 2))
+    ball_dot = np.empty((cfg.steps, 2))
+    ball[0] = forward_kinematics(q[0], cfg)[1]
+    ball_dot[0] = 0.0
+    for k in range(cfg.steps - 1):
+        if k <= cfg.release_step:
+            ball[k + 1] = forward_kinematics(q[k + 1], cfg)[1]
+            ball_dot[k + 1] = hand_jacobian(q[k + 1], cfg) @ q_dot[k + 1]
+        else:
+            ball_dot[k + 1] = ball_dot[k] - np.array([0.0, cfg.gravity * cfg.dt])
+            ball[k + 1] = ball[k] + ball_dot[k] * cfg.dt  # velocity of step k, not k+1
+    return ball, ball_dot
+
+
+def reward_of(u: np.ndarray, ball_final: np.ndarray, cfg: ThrowConfig):
+    """R = -w_u sum u^2 - w_x ||target - b_final||^2, with NaN (from overflow) as -inf."""
+    with np.errstate(over='ignore', invalid='ignore'):
+        miss = np.asarray(cfg.target) - ball_final
+        r = (-cfg.control_weight * np.sum(u ** 2, axis=(-2, -1))
+             - cfg.target_weight * np.sum(miss ** 2, axis=-1))
+    return np.where(np.isnan(r), -np.inf, r)
+
+
+@dataclass
+class Rollout:
+    """One throw, every quantity per model step (arrays of length ``steps``)."""
+
+    theta: np.ndarray
+    time: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    u: np.ndarray
+    ball: np.ndarray
+    ball_dot: np.ndarray
+    reward: float
+    elbow: np.ndarray = field(repr=False, default=None)
+    hand: np.ndarray = field(repr=False, default=None)
+
+
+def simulate(theta, cfg: ThrowConfig = ThrowConfig()) -> Rollout:
+    """The oracle: one rollout of the spec's model, step by step."""
+    theta = np.asarray(theta, dtype=float).reshape(NUM_JOINTS, NUM_BASIS)
+    start = np.asarray(cfg.start, dtype=float)
+    with np.errstate(over='ignore', invalid='ignore'):
+        qd, qd_dot = desired_trajectory(theta, start, cfg)
+        q, q_dot, u = track(qd, qd_dot, start, np.asarray(cfg.masses), cfg)
+        ball, ball_dot = ball_trajectory(q, q_dot, cfg)
+        elbow, hand = forward_kinematics(q, cfg)
+    return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt, q=q, q_dot=q_dot,
+                   u=u, ball=ball, ball_dot=ball_dot, reward=float(reward_of(u, ball[-1], cfg)),
+                   elbow=elbow, hand=hand)
+
+
+# ----------------------------------------------------------------------------
+# The fast path.
+# ----------------------------------------------------------------------------
+
+class BatchEvaluator:
+    """Exact rewards and final ball positions of many parameter vectors at once.
+
+    Each row is computed by the same fixed sequence of element-wise operations
+    whatever the batch size, so a vector's result does not depend on the batch
+    it arrives in (no BLAS kernel selection by shape).
+    """
+
+    def __init__(self, cfg: ThrowConfig = ThrowConfig()):
+        self.cfg = cfg.validated()
+        release = cfg.release_step + 1
+        self._flight_steps = cfg.steps - 1 - release
+        # Per joint, a (5, 7) map from its weights to: angle offset and velocity at
+        # the release, and the 5 entries of R w with U = QR, so sum_k u_k^2 = |R w|^2
+        # (a sum of squares: no cancellation, unlike w^T U^T U w).
+        self._maps = []
+        unit = np.eye(NUM_BASIS)
+        zero = np.zeros(NUM_BASIS)
+        for j in range(NUM_JOINTS):
+            qd, qd_dot = desired_trajectory(unit, zero, cfg)
+            q, q_dot, u = track(qd, qd_dot, zero, cfg.masses[j], cfg)
+            r = np.linalg.qr(u, mode='r')
+            self._maps.append(np.column_stack([q[release], q_dot[release], r.T]))
+        self._start = np.asarray(cfg.start, dtype=float)
+
+    def evaluate(self, thetas) -> tuple[np.ndarray, np.ndarray]:
+        """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10)."""
+        cfg = self.cfg
+        thetas = np.asarray(thetas, dtype=float).reshape(-1, NUM_JOINTS, NUM_BASIS)
+        with np.errstate(over='ignore', invalid='ignore'):
+            features = []
+            for j, m in enumerate(self._maps):
+                acc = thetas[:, j, 0, None] * m[0]
+                for i in range(1, NUM_BASIS):
+                    acc = acc + thetas[:, j, i, None] * m[i]
+                features.append(acc)
+            q1 = self._start[0] + features[0][:, 0]
+            q12 = q1 + (self._start[1] + features[1][:, 0])
+            v1, v2 = features[0][:, 1], features[1][:, 1]
+            control = np.sum(features[0][:, 2:] ** 2, axis=1) + np.sum(features[1][:, 2:] ** 2, axis=1)
+
+            l1, l2 = cfg.link_lengths
+            s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
+            n = self._flight_steps
+            bx = (l1 * s1 + l2 * s12) + n * cfg.dt * ((l1 * c1 + l2 * c12) * v1 + l2 * c12 * v2)
+            by = ((l1 * c1 + l2 * c12) + n * cfg.dt * (-(l1 * s1 + l2 * s12) * v1 - l2 * s12 * v2)
+                  - cfg.gravity * cfg.dt * cfg.dt * (n * (n - 1) / 2))
+            rewards = (-cfg.control_weight * control
+                       - cfg.target_weight * ((cfg.target[0] - bx) ** 2 + (cfg.target[1] - by) ** 2))
+        rewards = np.where(np.isnan(rewards), -np.inf, rewards)
+        return rewards, np.column_stack([bx, by])

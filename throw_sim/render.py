@@ -1,0 +1,42 @@
+"""Pictures of a throw: the homework's 5-panel figure (matplotlib, no display needed)."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+# The homework's panels, as 1-based step numbers.
+PANEL_STEPS = (1, 25, 50, 75, 100)
+
+
+def panel_steps(steps: int) -> list[int]:
+    """0-based indices of the panels, scaled to the rollout's length."""
+    return [min(steps - 1, round((s - 1) * (steps - 1) / 99)) if s > 1 else 0 for s in PANEL_STEPS]
+
+
+def draw_arm(ax, elbow, hand, ball, target, title=''):
+    ax.plot([0.0, elbow[0], hand[0]], [0.0, elbow[1], hand[1]], '-o', color='tab:blue', lw=3,
+            ms=5, label='arm')
+    ax.plot(ball[0], ball[1], 'o', color='tab:red', ms=9, label='ball')
+    ax.plot(target[0], target[1], 'x', color='k', ms=12, mew=3, label='target')
+    ax.set_xlim(-2.5, 3.0)
+    ax.set_ylim(-3.5, 2.5)
+    ax.set_aspect('equal')
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+
+
+def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, target,
+                      path, suptitle: str = '') -> None:
+    """Write the 5-panel PNG of one throw from per-step elbow, hand and ball positions."""
+    fig, axes = plt.subplots(1, len(PANEL_STEPS), figsize=(16, 3.8))
+    for ax, label, k in zip(axes, PANEL_STEPS, panel_steps(len(ball))):
+        draw_arm(ax, elbow[k], hand[k], ball[k], target, f'step {label}')
+    axes[0].legend(loc='lower left', fontsize=8)
+    if suptitle:
+        fig.suptitle(suptitle)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

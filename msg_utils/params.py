@@ -14,6 +14,7 @@ class ParamSpec:
     low: float | None = None
     high: float | None = None
     choices: tuple[str, ...] = ()
+    nonempty: bool = False
 
     def descriptor(self, read_only: bool) -> ParameterDescriptor:
         text = self.description
@@ -33,6 +34,10 @@ class ParamSpec:
 
     def problem(self, value) -> str:
         """Why value is not acceptable, beyond what the descriptor enforces ('' if fine)."""
+        if value is None:
+            return f'{self.name} has no value (an empty override?)'
+        if self.nonempty and not str(value).strip():
+            return f'{self.name} must not be empty'
         if self.choices and value not in self.choices:
             return f'{self.name} must be one of {", ".join(self.choices)}; got {value!r}'
         if isinstance(value, float) and value != value:

@@ -169,17 +169,20 @@ class PolicyGradient(EpisodicSearch):
     name = 'pg'
     BASELINES = ('none', 'mean')
 
-    def __init__(self, dim=10, alpha=0.1, baseline='mean', sigma=math.sqrt(10.0), **kw):
+    DEFAULT_VARIANCE = 10.0  # the spec's Sigma = 10 I, exactly (sqrt(10)**2 is not 10)
+
+    def __init__(self, dim=10, alpha=0.1, baseline='mean', sigma=None, **kw):
         if baseline not in self.BASELINES:
             raise ValueError(f'baseline must be one of {self.BASELINES}, got {baseline!r}')
         if not alpha > 0:
             raise ValueError(f'alpha must be positive, got {alpha}')
-        if not sigma > 0:
+        if sigma is not None and not sigma > 0:
             raise ValueError(f'sigma must be positive, got {sigma}')
-        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+        variance = self.DEFAULT_VARIANCE if sigma is None else sigma ** 2
+        super().__init__(np.zeros(dim), variance * np.eye(dim), **kw)
         self.alpha = float(alpha)
         self.baseline = baseline
-        self.sigma = float(sigma)
+        self.sigma = math.sqrt(variance)
 
     def gradient(self, thetas, rewards) -> np.ndarray:
         b = np.mean(rewards) if self.baseline == 'mean' else 0.0

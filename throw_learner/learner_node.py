@@ -13,6 +13,7 @@ import time
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from ball_throw_interfaces.msg import LearningProgress
@@ -39,10 +40,11 @@ PARAMS = (
     ParamSpec('sigma', 0.0, 'Initial (em) or fixed (pg) standard deviation per parameter; '
               '0 picks the algorithm default (em: 1000, so Sigma0 = 1e6 I; pg: sqrt(10), '
               'so Sigma = 10 I).', 0.0, 1e9),
-    ParamSpec('output_dir', 'results', 'Folder under which the run folder is written.'),
+    ParamSpec('output_dir', 'results', 'Folder under which the run folder is written.',
+              nonempty=True),
     ParamSpec('run_name', '', 'Name of the run folder (empty: <algorithm>_seed<seed>_<time>).'),
     ParamSpec('evaluate_service', '/throw_sim/evaluate', 'The simulator\'s EvaluatePolicy '
-              'service.'),
+              'service.', nonempty=True),
     ParamSpec('service_timeout', 10.0, 'Seconds to wait for the service to appear.', 0.0, 3600.0),
     ParamSpec('call_timeout', 30.0, 'Seconds to wait for one evaluate call.', 0.01, 3600.0),
     ParamSpec('publish_mean', False, 'Ask the simulator to stream the current mean policy\'s '
@@ -55,9 +57,6 @@ class ThrowLearnerNode(Node):
         super().__init__('throw_learner', **kwargs)
         # Read once at start: a run's settings cannot change under it.
         self.values = v = declare_all(self, PARAMS, read_only=True)
-        for name in ('output_dir', 'evaluate_service'):
-            if not v[name].strip():
-                raise ParameterError(f'{name} must not be empty')
         try:
             self.algorithm = make_algorithm(
                 v['algorithm'], num_samples=v['num_samples'], max_iterations=v['max_iterations'],
@@ -113,6 +112,12 @@ class ThrowLearnerNode(Node):
             failure = str(exc)
         except (KeyboardInterrupt, ExternalShutdownException):
             interrupted = 'stopped by a signal'
+        except _rclpy.RCLError:
+            # A signal shuts the context down at any moment; the next publish or
+            # call then fails. That is an interruption, not a crash.
+            if self.context.ok():
+                raise
+            interrupted = 'stopped by a signal'
         wall = time.perf_counter() - start
         final_return = self.final_policy_return(algo, interrupted or failure)
         record = result_record(algo, backend='ros', model=model, wall_time=wall,
@@ -138,7 +143,7 @@ class ThrowLearnerNode(Node):
             return math.nan
         try:
             return float(self.evaluator.evaluate(algo.mean)[0][0])
-        except (EvaluationError, KeyboardInterrupt, ExternalShutdownException):
+        except (EvaluationError, KeyboardInterrupt, ExternalShutdownException, _rclpy.RCLError):
             return math.nan
 
 

@@ -35,7 +35,8 @@ class RosEvaluator:
     def wait_for_service(self, timeout: float) -> bool:
         return self.client.wait_for_service(timeout_sec=timeout)
 
-    def _call(self, client, request, what: str):
+    def call(self, client, request, what: str):
+        """Send request on client and spin until the answer comes, or raise after call_timeout."""
         future = client.call_async(request)
         deadline = time.monotonic() + self.call_timeout
         while not future.done():
@@ -50,7 +51,7 @@ class RosEvaluator:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         request = EvaluatePolicy.Request(num_params=thetas.shape[1], publish=publish)
         request.thetas = to_float64_array(thetas.ravel())
-        response = self._call(self.client, request, self.service_name)
+        response = self.call(self.client, request, self.service_name)
         if not response.success:
             raise EvaluationError(f'{self.service_name} refused the request: {response.message}')
         rewards = from_float64_array(response.rewards)
@@ -71,7 +72,7 @@ class RosEvaluator:
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 return None
-            response = self._call(client, GetParameters.Request(names=names), server)
+            response = self.call(client, GetParameters.Request(names=names), server)
             values = dict(zip(names, (parameter_value_to_python(v) for v in response.values)))
             return ThrowConfig(target=tuple(values['target']), release_step=values['release_step'],
                                kp=values['kp'], kd=values['kd'], dt=values['dt'],

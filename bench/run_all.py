@@ -1,0 +1,148 @@
+"""`make bench`: every speed target next to a baseline measured in the same run.
+
+Machines here are shared and noisy, so each figure is a median over repeats.
+The simulator runs in its own process; this process is the client.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from throw_learner.algorithms import make_algorithm, run
+from throw_learner.processes import NodeProcess
+from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
+
+ROWS = []
+
+
+def report(figure, value, unit, baseline, baseline_value, target=None, higher_is_better=True):
+    ratio = value / baseline_value if baseline_value else float('nan')
+    ok = ''
+    if target is not None:
+        ok = 'meets target' if (value >= target if higher_is_better else value <= target) \
+            else 'MISSES target'
+        ok += f' ({">=" if higher_is_better else "<="} {target:g} {unit})'
+    ROWS.append((figure, f'{value:,.4g} {unit}', baseline, f'{baseline_value:,.4g} {unit}',
+                 f'{ratio:,.3g}x', ok))
+    print(f'{figure}: {value:,.4g} {unit} | {baseline}: {baseline_value:,.4g} {unit} | '
+          f'ratio {ratio:,.3g} | {ok}', flush=True)
+
+
+def median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def bench_evaluator(quick):
+    rng = np.random.default_rng(0)
+    batch = rng.normal(0, 300, size=(1000, NUM_PARAMS))
+    ev = BatchEvaluator()
+    fast = 1000 / median_time(lambda: ev.evaluate(batch), 50 if quick else 400)
+    few = batch[:20]
+    oracle = len(few) / median_time(lambda: [simulate(t) for t in few], 3 if quick else 9)
+    report('fast evaluator, batch 1000', fast, 'rollouts/s', 'oracle stepper, one at a time',
+           oracle, target=2e6)
+
+
+def ros_client():
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.ros_evaluator import RosEvaluator
+
+    rclpy.init()
+    node = rclpy.create_node('bench_client')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    return rclpy, node, RosEvaluator(node, executor, '/throw_sim/evaluate', call_timeout=10.0)
+
+
+def bench_service(quick):
+    from ball_throw_interfaces.srv import EvaluatePolicy
+
+    from msg_utils.batch import to_float64_array
+
+    rclpy, node, evaluator = ros_client()
+    try:
+        if not evaluator.wait_for_service(20.0):
+            raise SystemExit('bench: the simulator did not come up')
+        batch = np.random.default_rng(1).normal(0, 300, size=(25, NUM_PARAMS))
+        for _ in range(50):
+            evaluator.evaluate(batch)
+        n = 300 if quick else 2000
+        rtt = median_time(lambda: evaluator.evaluate(batch), n) * 1e3
+
+        request = EvaluatePolicy.Request(num_params=NUM_PARAMS)
+        request.thetas = to_float64_array(batch.ravel())
+
+        def convenient_call():
+            future = evaluator.client.call_async(request)
+            rclpy.spin_until_future_complete(node, future)
+
+        slow = median_time(convenient_call, 20 if quick else 100) * 1e3
+        report('evaluate round trip, batch 25 (spin_once loop)', rtt, 'ms',
+               'rclpy.spin_until_future_complete', slow, target=1.0, higher_is_better=False)
+        ev = BatchEvaluator()
+        local = median_time(lambda: ev.evaluate(batch), 200) * 1e3
+        ROWS.append(('  (for scale) in-process evaluate of the same batch', f'{local:.4g} ms',
+                     '', '', '', ''))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def bench_em_run(quick):
+    runs = 3 if quick else 7
+    loop_times, process_times = [], []
+    with tempfile.TemporaryDirectory() as out:
+        for i in range(runs):
+            t = time.perf_counter()
+            with NodeProcess('throw_learner', {'output_dir': out, 'run_name': f'r{i}', 'seed': 0},
+                             stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as p:
+                if p.wait(60) != 0:
+                    raise SystemExit('bench: the learner failed')
+            process_times.append(time.perf_counter() - t)
+            result = json.loads((Path(out) / f'r{i}' / 'result.json').read_text())
+            loop_times.append(result['wall_time_s'])
+    iterations = result['iterations']
+
+    def local():
+        run(make_algorithm('em', seed=0), BatchEvaluator())
+
+    in_process = median_time(local, 7)
+    report(f'full EM run over ROS ({iterations} iterations, learning loop)',
+           statistics.median(loop_times), 's', 'the same run in-process', in_process, target=0.5,
+           higher_is_better=False)
+    ROWS.append(('  (for scale) learner process start to exit, incl. figures',
+                 f'{statistics.median(process_times):.3g} s', '', '', '', ''))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--quick', action='store_true', help='fewer repeats')
+    args = parser.parse_args(argv)
+    bench_evaluator(args.quick)
+    with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
+        bench_service(args.quick)
+        bench_em_run(args.quick)
+    print('\n| figure | value | baseline | baseline value | ratio | target |')
+    print('|---|---|---|---|---|---|')
+    for row in ROWS:
+        print('| ' + ' | '.join(row) + ' |')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

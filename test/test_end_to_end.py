@@ -1,0 +1,148 @@
+"""Both nodes as separate processes over DDS, as `make demo` runs them."""
+import json
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from ball_throw_interfaces.msg import LearningProgress
+from conftest import output_of, spin_until
+from msg_utils import qos
+from throw_learner.algorithms import make_algorithm, run
+from throw_learner.results import CURVE_FILE, RESULT_FILE, THROW_FILE
+from throw_sim.model import BatchEvaluator
+
+pytestmark = pytest.mark.ros
+
+
+def learn(start_node, tmp_path, run_name, timeout=60, **params):
+    proc = start_node('throw_learner', {'output_dir': str(tmp_path / 'results'),
+                                        'run_name': run_name, **params})
+    code = proc.wait(timeout=timeout)
+    return proc, code, tmp_path / 'results' / run_name
+
+
+def read_result(run_dir):
+    return json.loads((run_dir / RESULT_FILE).read_text())
+
+
+def is_png(path):
+    return path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 5000
+
+
+def test_em_over_ros_learns_and_writes_its_run_folder(start_node, ros_client, tmp_path):
+    sim = start_node('throw_sim')
+    progress = []
+    ros_client.node.create_subscription(LearningProgress, '/throw_learner/progress',
+                                        progress.append, qos.PROGRESS)
+    assert ros_client.wait_for_service(15.0)
+    proc = start_node('throw_learner', {'output_dir': str(tmp_path / 'results'),
+                                        'run_name': 'em_run', 'seed': 0})
+    # spin while it runs: its progress is transient-local, so even a subscription
+    # matched late gets every message while the learner is alive
+    assert spin_until(ros_client, lambda: proc.proc.poll() is not None, timeout=60)
+    code, run_dir = proc.wait(), tmp_path / 'results' / 'em_run'
+    out = output_of(proc)
+    assert code == 0, out
+    assert sim.stop(signal.SIGINT) == 0
+    assert 'Traceback' not in out + output_of(sim)
+
+    result = read_result(run_dir)
+    r = result['mean_returns']
+    assert r[0] < -1e5                       # about -6e5 at the start
+    assert r[-1] > 100 * r[0]                # two orders of magnitude better
+    assert result['algorithm'] == 'em' and result['seed'] == 0
+    assert result['params']['lambda'] == 7.0 and result['params']['num_samples'] == 25
+    assert result['iterations'] == len(r) <= 100
+    assert result['evaluations'] == 25 * len(r)
+    assert result['status'] in ('converged', 'max_iterations')
+    assert result['converged'] == (result['status'] == 'converged')
+    assert len(result['final_mean']) == 10 and len(result['final_cov']) == 10
+    assert is_png(run_dir / CURVE_FILE) and is_png(run_dir / THROW_FILE)
+    assert f'final average return: {r[-1]}' in out
+    assert out.count('iteration ') >= len(r)
+
+    # the same seed in-process gives the very same numbers
+    local = make_algorithm('em', seed=0)
+    run(local, BatchEvaluator())
+    assert [h.mean_return for h in local.history] == r
+    assert local.mean.tolist() == result['final_mean']
+
+    assert spin_until(ros_client, lambda: len(progress) >= len(r), timeout=5)
+    assert [m.iteration for m in progress] == list(range(1, len(r) + 1))
+    assert [m.mean_return for m in progress] == r
+    assert progress[-1].evaluations == result['evaluations']
+    assert list(progress[-1].mean) == result['final_mean']
+
+
+def test_pg_without_baseline_is_reported_as_divergence(start_node, tmp_path):
+    start_node('throw_sim')
+    proc, code, run_dir = learn(start_node, tmp_path, 'pg_none', algorithm='pg',
+                                baseline='none')
+    out = output_of(proc)
+    assert code == 0, out
+    assert 'diverged' in out and 'Traceback' not in out
+    result = read_result(run_dir)
+    assert result['status'] == 'diverged'
+    assert 'diverged' in result['stop_reasons']
+
+
+def test_missing_service_fails_within_the_timeout(start_node, tmp_path):
+    t = time.monotonic()
+    proc, code, run_dir = learn(start_node, tmp_path, 'none', service_timeout=1.0,
+                                evaluate_service='/nobody/evaluate')
+    out = output_of(proc)
+    assert code == 1
+    assert time.monotonic() - t < 15
+    assert '/nobody/evaluate did not appear within 1.0 s' in out and 'Traceback' not in out
+    assert not run_dir.exists()
+
+
+@pytest.mark.parametrize('params, words', [
+    ({'algorithm': 'sgd'}, 'algorithm must be one of'),
+    ({'lambda': -1.0}, 'lambda'),
+    ({'num_samples': 1}, 'num_samples'),
+    ({'baseline': 'median'}, 'baseline'),
+    ({'seed': 'x'}, 'seed'),
+    ({'output_dir': ' '}, 'output_dir'),
+])
+def test_bad_learner_parameters_exit_2(start_node, tmp_path, params, words):
+    proc, code, _ = learn(start_node, tmp_path, 'bad', timeout=20, **params)
+    out = output_of(proc)
+    assert code == 2, out
+    assert words in out and 'Traceback' not in out
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_run_keeps_its_results(start_node, tmp_path, sig):
+    start_node('throw_sim')
+    proc = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'long',
+                                        'algorithm': 'pg', 'max_iterations': 1_000_000,
+                                        'tolerance': 0.0})
+    deadline = time.monotonic() + 20
+    while 'iteration  50' not in output_of(proc):
+        assert time.monotonic() < deadline, output_of(proc)
+        time.sleep(0.1)
+    assert proc.stop(sig) == 0
+    result = read_result(tmp_path / 'long')
+    assert result['status'] == 'interrupted'
+    assert result['iterations'] >= 50 and len(result['mean_returns']) == result['iterations']
+    assert 'Traceback' not in output_of(proc)
+
+
+def test_simulator_dying_mid_run_is_a_clear_failure_with_partial_results(start_node, tmp_path):
+    sim = start_node('throw_sim')
+    proc = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'orphan',
+                                        'algorithm': 'pg', 'max_iterations': 1_000_000,
+                                        'tolerance': 0.0, 'call_timeout': 1.0})
+    deadline = time.monotonic() + 20
+    while 'iteration  20' not in output_of(proc):
+        assert time.monotonic() < deadline, output_of(proc)
+        time.sleep(0.1)
+    sim.stop(signal.SIGKILL)
+    assert proc.wait(timeout=20) == 1
+    out = output_of(proc)
+    assert 'got no answer within 1.0 s' in out and 'Traceback' not in out
+    result = read_result(tmp_path / 'orphan')
+    assert result['status'] == 'interrupted' and result['iterations'] >= 20

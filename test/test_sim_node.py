@@ -1,0 +1,163 @@
+"""The simulator node in its own process, called over DDS: the service contract."""
+import signal
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+
+from ball_throw_interfaces.srv import EvaluatePolicy
+from conftest import output_of, spin_until
+from geometry_msgs.msg import PoseStamped
+from msg_utils import qos
+from msg_utils.batch import to_float64_array
+from msg_utils.rollout_msgs import JOINT_NAMES
+from sensor_msgs.msg import JointState
+from throw_sim.model import BatchEvaluator, ThrowConfig, simulate
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def sim(start_node, ros_client):
+    proc = start_node('throw_sim', {'max_batch': 500, 'max_publish_batch': 3})
+    assert ros_client.wait_for_service(15.0), output_of(proc)
+    return proc
+
+
+def request(thetas, num_params=0, publish=False):
+    req = EvaluatePolicy.Request(num_params=num_params, publish=publish)
+    req.thetas = to_float64_array(np.ravel(thetas))
+    return req
+
+
+def test_rewards_are_bit_identical_to_the_in_process_evaluator(sim, ros_client):
+    thetas = np.random.default_rng(0).normal(0, 300, size=(25, 10))
+    rewards, ball = ros_client.evaluate(thetas)
+    expected, expected_ball = BatchEvaluator().evaluate(thetas)
+    assert np.array_equal(rewards, expected)
+    assert np.array_equal(ball, expected_ball)
+
+
+def test_spec_vector_over_the_service(sim, ros_client):
+    rewards, ball = ros_client.evaluate(np.arange(10, 101, 10, dtype=float))
+    assert rewards[0] == pytest.approx(-214620.26931855275, rel=1e-12)
+    np.testing.assert_allclose(ball[0], [-0.0700369524, -3.1444988102], atol=1e-9)
+
+
+@pytest.mark.parametrize('thetas, num_params, words', [
+    ([], 0, 'empty'),
+    (np.zeros(15), 0, 'not a multiple'),
+    (np.zeros(10), 5, 'num_params is 5'),
+    (np.r_[np.zeros(9), np.nan], 0, 'non-finite'),
+    (np.r_[np.inf, np.zeros(9)], 0, 'non-finite'),
+    (np.zeros(10 * 501), 0, 'max_batch'),
+])
+def test_bad_requests_get_success_false_and_the_node_goes_on(sim, ros_client, thetas,
+                                                             num_params, words):
+    response = ros_client.call(ros_client.client, request(thetas, num_params), 'evaluate')
+    assert response.success is False
+    assert words in response.message
+    assert len(response.rewards) == 0
+    rewards, _ = ros_client.evaluate(np.zeros(10))  # still serving
+    assert rewards[0] == pytest.approx(-210403.84)
+    assert sim.proc.poll() is None
+
+
+def test_publish_over_cap_is_refused(sim, ros_client):
+    response = ros_client.call(ros_client.client, request(np.zeros((4, 10)), publish=True), 'x')
+    assert not response.success and 'max_publish_batch' in response.message
+
+
+def test_overflowing_theta_gives_minus_inf(sim, ros_client):
+    rewards, _ = ros_client.evaluate(np.full((2, 10), 1e300))
+    assert np.all(rewards == -np.inf)
+
+
+def test_published_rollouts_stream_the_oracles_values(sim, ros_client):
+    node = ros_client.node
+    joints, poses = [], []
+    subs = [node.create_subscription(JointState, '/joint_states', joints.append,
+                                     qos.ROLLOUT_STREAM),
+            node.create_subscription(PoseStamped, '/ball_pose', poses.append,
+                                     qos.ROLLOUT_STREAM)]
+    try:
+        assert spin_until(ros_client, lambda: node.count_publishers('/joint_states') > 0)
+        spin_until(ros_client, lambda: False, timeout=0.5)  # let discovery match both ways
+        thetas = np.array([[0, -200, -900, -1400, -2700, 0, -150, -750, -1050, -2050],
+                           np.arange(10, 101, 10)], dtype=float)
+        ros_client.evaluate(thetas, publish=True)
+        assert spin_until(ros_client, lambda: len(joints) >= 200 and len(poses) >= 200)
+        spin_until(ros_client, lambda: False, timeout=0.3)
+        assert len(joints) == len(poses) == 200
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in joints]
+        assert np.all(np.diff(stamps) > 0)
+        np.testing.assert_array_equal(np.diff(stamps)[:99], 10_000_000)  # dt = 0.01 s
+        for i, theta in enumerate(thetas):
+            ref = simulate(theta)
+            js, ps = joints[100 * i:100 * (i + 1)], poses[100 * i:100 * (i + 1)]
+            assert all(tuple(m.name) == JOINT_NAMES for m in js)
+            np.testing.assert_array_equal([m.position for m in js], ref.q)
+            np.testing.assert_array_equal([m.velocity for m in js], ref.q_dot)
+            np.testing.assert_array_equal([m.effort for m in js], ref.u)
+            np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y] for p in ps],
+                                          ref.ball)
+            assert all(p.header.frame_id == 'world' for p in ps)
+            assert [p.header.stamp for p in ps] == [m.header.stamp for m in js]
+    finally:
+        for s in subs:
+            node.destroy_subscription(s)
+
+
+def set_params(ros_client, **values):
+    client = ros_client.node.create_client(SetParameters, '/throw_sim/set_parameters')
+    try:
+        assert client.wait_for_service(timeout_sec=5)
+        msgs = []
+        for name, value in values.items():
+            if isinstance(value, list):
+                v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value)
+            elif isinstance(value, int):
+                v = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+            else:
+                v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+            msgs.append(ParameterMsg(name=name, value=v))
+        return ros_client.call(client, SetParameters.Request(parameters=msgs), 'set_parameters')
+    finally:
+        ros_client.node.destroy_client(client)
+
+
+def test_runtime_parameter_changes_are_validated_and_applied(sim, ros_client):
+    refused = set_params(ros_client, kp=-5.0, release_step=99, steps=2, target=[1.0])
+    assert [r.successful for r in refused.results] == [False] * 4
+    assert 'release_step' in refused.results[1].reason
+    theta = np.random.default_rng(1).normal(0, 300, size=(3, 10))
+    assert np.array_equal(ros_client.evaluate(theta)[0], BatchEvaluator().evaluate(theta)[0])
+    accepted = set_params(ros_client, target=[1.5, 0.5], kp=900.0)
+    assert all(r.successful for r in accepted.results)
+    cfg = ThrowConfig(target=(1.5, 0.5), kp=900.0)
+    assert np.array_equal(ros_client.evaluate(theta)[0], BatchEvaluator(cfg).evaluate(theta)[0])
+    assert ros_client.model_config() == cfg
+
+
+@pytest.mark.parametrize('params, words', [
+    ({'steps': 2}, 'steps'),
+    ({'release_step': 99}, 'release_step'),
+    ({'dt': -0.01}, 'dt'),
+    ({'kp': 'abc'}, 'kp'),
+    ({'target': [1.0]}, 'target'),
+    ({'max_batch': 0}, 'max_batch'),
+])
+def test_bad_start_parameters_exit_non_zero_with_a_message(start_node, params, words):
+    proc = start_node('throw_sim', params)
+    assert proc.wait(timeout=20) == 2
+    out = output_of(proc)
+    assert words in out and 'Traceback' not in out
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_clean_exit_on_signals(sim, ros_client, sig):
+    ros_client.evaluate(np.zeros(10))
+    assert sim.stop(sig, timeout=10) == 0
+    assert 'Traceback' not in output_of(sim)

@@ -17,5 +17,11 @@ case ":${CMAKE_PREFIX_PATH:-}:" in
 esac
 if [ -f "$_bt_root/install/setup.bash" ]; then
   . "$_bt_root/install/setup.bash"
+  # There is no ros2cli on PyPI: put the package's executables on PATH instead,
+  # so `throw_sim` does what `ros2 run ball_throw throw_sim` does.
+  case ":$PATH:" in
+    *":$_bt_root/install/ball_throw/lib/ball_throw:"*) ;;
+    *) export PATH="$_bt_root/install/ball_throw/lib/ball_throw:$PATH" ;;
+  esac
 fi
 unset _bt_root

@@ -3,7 +3,6 @@ import json
 import signal
 import time
 
-import numpy as np
 import pytest
 
 from ball_throw_interfaces.msg import LearningProgress

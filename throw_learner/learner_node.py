@@ -11,7 +11,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -19,6 +18,7 @@ from rclpy.node import Node
 from ball_throw_interfaces.msg import LearningProgress
 from msg_utils import qos
 from msg_utils.batch import to_float64_array
+from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
 from throw_learner.algorithms import ALGORITHMS, PolicyGradient, make_algorithm, run
 from throw_learner.results import default_run_name, new_run_dir, result_record, write_run
@@ -148,22 +148,7 @@ class ThrowLearnerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = ThrowLearnerNode()
-        code = node.run()
-    except ParameterError as exc:
-        print(f'throw_learner: {exc}', file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node('throw_learner', ThrowLearnerNode, ThrowLearnerNode.run, args=args)
 
 
 if __name__ == '__main__':

@@ -13,7 +13,7 @@ PANEL_STEPS = (1, 25, 50, 75, 100)
 
 def panel_steps(steps: int) -> list[int]:
     """0-based indices of the panels, scaled to the rollout's length."""
-    return [min(steps - 1, round((s - 1) * (steps - 1) / 99)) if s > 1 else 0 for s in PANEL_STEPS]
+    return [round((s - 1) * (steps - 1) / (PANEL_STEPS[-1] - 1)) for s in PANEL_STEPS]
 
 
 def draw_arm(ax, elbow, hand, ball, target, title=''):

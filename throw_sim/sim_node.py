@@ -6,11 +6,8 @@ from the oracle simulator.
 """
 from __future__ import annotations
 
-import math
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 
@@ -20,6 +17,7 @@ from sensor_msgs.msg import JointState
 
 from msg_utils import qos
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
+from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
 from msg_utils.rollout_msgs import rollout_messages
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig, simulate
@@ -133,21 +131,7 @@ class ThrowSimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ThrowSimNode()
-        rclpy.spin(node)
-    except ParameterError as exc:
-        print(f'throw_sim: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('throw_sim', ThrowSimNode, args=args)
 
 
 if __name__ == '__main__':

@@ -11,7 +11,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -23,6 +24,8 @@ setup(
         'console_scripts': [
             'throw_sim = throw_sim.sim_node:main',
             'throw_learner = throw_learner.learner_node:main',
+            'throw_record = msg_utils.record_node:main',
+            'throw_replay = msg_utils.replay:main',
         ],
     },
 )

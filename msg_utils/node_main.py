@@ -9,13 +9,18 @@ from rclpy.executors import ExternalShutdownException
 from msg_utils.params import ParameterError
 
 
-def run_node(prog: str, make_node, work=None, args=None) -> int:
+def run_node(prog: str, make_node, work=None, args=None, ros_signal_handlers=True) -> int:
     """Exit code of running make_node() with work(node) (default: spin until shut down).
 
     Bad parameters give a one-line message and 2; SIGINT/SIGTERM end in 0; the node
-    is destroyed and rclpy shut down on every path.
+    is destroyed and rclpy shut down on every path. A node that must finish work
+    after a signal (the recorder drains its queues) handles signals itself, with
+    ros_signal_handlers=False, so the context stays usable until it is done.
     """
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=(
+        SignalHandlerOptions.ALL if ros_signal_handlers else SignalHandlerOptions.NO))
     node = None
     try:
         node = make_node()

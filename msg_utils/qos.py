@@ -15,3 +15,25 @@ PROGRESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 SERVICE = qos_profile_services_default
+
+# What rcl offers on /rosout (latched, so late joiners get a node's recent lines).
+ROSOUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Service introspection events (~/evaluate/_service_event).
+SERVICE_EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE)
+
+# The topics ball_throw publishes: type and offered QoS. The recorder subscribes to
+# these before their publishers exist, so a short-lived learner loses nothing.
+SYSTEM_TOPICS = {
+    '/joint_states': ('sensor_msgs/msg/JointState', ROLLOUT_STREAM),
+    '/ball_pose': ('geometry_msgs/msg/PoseStamped', ROLLOUT_STREAM),
+    '/throw_sim/markers': ('visualization_msgs/msg/MarkerArray', ROLLOUT_STREAM),
+    '/throw_sim/evaluate/_service_event': ('ball_throw_interfaces/srv/EvaluatePolicy_Event',
+                                           SERVICE_EVENTS),
+    '/throw_learner/progress': ('ball_throw_interfaces/msg/LearningProgress', PROGRESS),
+    '/rosout': ('rcl_interfaces/msg/Log', ROSOUT),
+}

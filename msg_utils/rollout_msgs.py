@@ -1,30 +1,84 @@
-"""A simulated throw as ROS messages: one JointState and one PoseStamped per model step."""
+"""A simulated throw as ROS messages, one of each per model step: JointState,
+PoseStamped of the ball, and a MarkerArray (arm links, ball, target, step counter)."""
 from __future__ import annotations
 
+import re
+
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Point, PoseStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
 
 from throw_sim.model import Rollout
 
 JOINT_NAMES = ('shoulder', 'elbow')
 WORLD_FRAME = 'world'
+MARKER_NS = 'throw'
+# Marker ids within each MarkerArray.
+ARM, BALL, TARGET, STEP = 0, 1, 2, 3
+BALL_DIAMETER = 0.12
+_STEP_TEXT = re.compile(r'^step (\d+)/(\d+)$')
 
 
 def stamp(nanoseconds: int) -> Time:
     return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
-def rollout_messages(rollout: Rollout, start_ns: int, dt: float):
-    """(stamps_ns, joint_states, ball_poses) of a rollout whose step 0 is at start_ns.
+def stamp_ns(t: Time) -> int:
+    return t.sec * 1_000_000_000 + t.nanosec
+
+
+def _marker(kind: int, marker_id: int, header_stamp, rgba) -> Marker:
+    m = Marker(type=kind, id=marker_id, ns=MARKER_NS, action=Marker.ADD, frame_locked=False)
+    m.header.stamp = header_stamp
+    m.header.frame_id = WORLD_FRAME
+    m.pose.orientation.w = 1.0
+    m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+    return m
+
+
+def throw_markers(header_stamp, elbow, hand, ball, target, step: int, steps: int) -> MarkerArray:
+    arm = _marker(Marker.LINE_STRIP, ARM, header_stamp, (0.12, 0.47, 0.71, 1.0))
+    arm.scale.x = 0.06
+    arm.points = [Point(x=0.0, y=0.0), Point(x=float(elbow[0]), y=float(elbow[1])),
+                  Point(x=float(hand[0]), y=float(hand[1]))]
+    spheres = []
+    for marker_id, where, rgba, size in ((BALL, ball, (0.84, 0.15, 0.16, 1.0), BALL_DIAMETER),
+                                         (TARGET, target, (0.1, 0.1, 0.1, 0.6), 0.2)):
+        m = _marker(Marker.SPHERE, marker_id, header_stamp, rgba)
+        m.pose.position.x, m.pose.position.y = float(where[0]), float(where[1])
+        m.scale.x = m.scale.y = m.scale.z = size
+        spheres.append(m)
+    text = _marker(Marker.TEXT_VIEW_FACING, STEP, header_stamp, (0.0, 0.0, 0.0, 1.0))
+    text.pose.position.x, text.pose.position.y = -1.5, 2.2
+    text.scale.z = 0.25
+    text.text = f'step {step}/{steps}'
+    return MarkerArray(markers=[arm, *spheres, text])
+
+
+def step_of(markers: MarkerArray) -> tuple[int, int] | None:
+    """(step, steps) of a throw's MarkerArray, 1-based, or None if it is not one."""
+    for m in markers.markers:
+        if m.ns == MARKER_NS and m.id == STEP:
+            match = _STEP_TEXT.match(m.text)
+            if match:
+                return int(match.group(1)), int(match.group(2))
+    return None
+
+
+def rollout_messages(rollout: Rollout, start_ns: int, dt: float, target):
+    """(stamps_ns, joint_states, ball_poses, marker_arrays) of a rollout whose step 0 is at
+    start_ns.
 
     Stamps advance by the model's dt, so the messages carry the model's own timing
     however fast they are published. The model's plane is the world's x-y plane,
     with y up (gravity along -y) as in the spec.
     """
     step_ns = round(dt * 1e9)
-    stamps, joints, poses = [], [], []
-    for k in range(len(rollout.time)):
+    steps = len(rollout.time)
+    stamps, joints, poses, markers = [], [], [], []
+    for k in range(steps):
         t_ns = start_ns + k * step_ns
         header_stamp = stamp(t_ns)
         js = JointState()
@@ -42,4 +96,6 @@ def rollout_messages(rollout: Rollout, start_ns: int, dt: float):
         stamps.append(t_ns)
         joints.append(js)
         poses.append(pose)
-    return stamps, joints, poses
+        markers.append(throw_markers(header_stamp, rollout.elbow[k], rollout.hand[k],
+                                     rollout.ball[k], target, k + 1, steps))
+    return stamps, joints, poses, markers

@@ -86,3 +86,22 @@ def spin_until(evaluator, condition, timeout=10.0):
             return False
         evaluator.executor.spin_once(timeout_sec=0.05)
     return True
+
+
+def assert_throw_is_the_oracles(theta, joint_states, ball_poses):
+    """One throw's JointState and PoseStamped messages (any decoder's objects) hold
+    exactly what the oracle simulator computes for theta."""
+    import numpy as np
+
+    from throw_sim.model import simulate
+
+    ref = simulate(theta)
+    assert len(joint_states) == len(ball_poses) == len(ref.time)
+    np.testing.assert_array_equal([list(m.name) for m in joint_states],
+                                  [['shoulder', 'elbow']] * len(ref.time))
+    np.testing.assert_array_equal([m.position for m in joint_states], ref.q)
+    np.testing.assert_array_equal([m.velocity for m in joint_states], ref.q_dot)
+    np.testing.assert_array_equal([m.effort for m in joint_states], ref.u)
+    np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y] for p in ball_poses],
+                                  ref.ball)
+    assert all(p.header.frame_id == 'world' for p in ball_poses)

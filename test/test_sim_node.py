@@ -8,13 +8,13 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
 from ball_throw_interfaces.srv import EvaluatePolicy
-from conftest import output_of, spin_until
+from conftest import assert_throw_is_the_oracles, output_of, spin_until
 from geometry_msgs.msg import PoseStamped
 from msg_utils import qos
 from msg_utils.batch import to_float64_array
 from msg_utils.rollout_msgs import JOINT_NAMES
 from sensor_msgs.msg import JointState
-from throw_sim.model import BatchEvaluator, ThrowConfig, simulate
+from throw_sim.model import BatchEvaluator, ThrowConfig
 
 pytestmark = pytest.mark.ros
 
@@ -95,15 +95,9 @@ def test_published_rollouts_stream_the_oracles_values(sim, ros_client):
         assert np.all(np.diff(stamps) > 0)
         np.testing.assert_array_equal(np.diff(stamps)[:99], 10_000_000)  # dt = 0.01 s
         for i, theta in enumerate(thetas):
-            ref = simulate(theta)
             js, ps = joints[100 * i:100 * (i + 1)], poses[100 * i:100 * (i + 1)]
             assert all(tuple(m.name) == JOINT_NAMES for m in js)
-            np.testing.assert_array_equal([m.position for m in js], ref.q)
-            np.testing.assert_array_equal([m.velocity for m in js], ref.q_dot)
-            np.testing.assert_array_equal([m.effort for m in js], ref.u)
-            np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y] for p in ps],
-                                          ref.ball)
-            assert all(p.header.frame_id == 'world' for p in ps)
+            assert_throw_is_the_oracles(theta, js, ps)
             assert [p.header.stamp for p in ps] == [m.header.stamp for m in js]
     finally:
         for s in subs:

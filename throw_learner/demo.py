@@ -1,7 +1,9 @@
-"""`make demo`: the simulator and the learner as two ROS 2 processes talking over DDS.
+"""`make demo`: simulator, recorder and learner as three ROS 2 processes over DDS.
 
 This is what launch/demo.launch.py does on a ROS 2 install, for the PyPI platform
-that has no `launch`. Extra arguments are learner parameters, e.g.
+that has no `launch`; keep the two in step. The recorder is subscribed before the
+learner starts, so the bag holds the whole run. Extra arguments are learner
+parameters, e.g.
     python -m throw_learner.demo -p algorithm:=pg -p alpha:=0.4
 """
 from __future__ import annotations
@@ -9,8 +11,12 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import time
 
+from msg_utils.qos import SYSTEM_TOPICS
 from throw_learner.processes import MissingExecutable, NodeProcess
+from throw_learner.results import default_run_name
+
 
 
 def parse_args(argv):
@@ -18,6 +24,9 @@ def parse_args(argv):
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('-p', dest='params', action='append', default=[], metavar='NAME:=VALUE',
                         help='a throw_learner parameter (repeatable)')
+    parser.add_argument('--results', default='results', help='results folder (default results)')
+    parser.add_argument('--bags', default='bags', help='bag folder (default bags)')
+    parser.add_argument('--no-record', action='store_true', help='run without the recorder')
     args = parser.parse_args(argv)
     for p in args.params:
         if ':=' not in p:
@@ -25,9 +34,35 @@ def parse_args(argv):
     return args
 
 
+def wait_for_recorder(timeout: float = 20.0) -> bool:
+    """True once the recorder subscribes to every topic of the system."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('demo_watch')
+    try:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(any(i.node_name == 'throw_record' for i in
+                       node.get_subscriptions_info_by_topic(t)) for t in SYSTEM_TOPICS):
+                return True
+            time.sleep(0.05)
+        return False
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    learner_args = [a for p in args.params for a in ('-p', p)]
+    learner_params = dict(p.split(':=', 1) for p in args.params)
+    name = learner_params.get('run_name') or default_run_name(
+        learner_params.get('algorithm', 'em'), int(learner_params.get('seed', 0)))
+    shared = {'output_dir': args.results, 'run_name': name, 'publish_mean': True}
+    if not args.no_record:
+        shared['bag'] = f'{args.bags}/{name}'
+    learner_params = {**shared, **learner_params}
     children = []
 
     def forward(signum, _frame):
@@ -39,21 +74,34 @@ def main(argv=None) -> int:
 
     signal.signal(signal.SIGINT, forward)
     signal.signal(signal.SIGTERM, forward)
+    codes = {}
     try:
         sim = NodeProcess('throw_sim')
         children.append(sim)
         with sim:
-            learner = NodeProcess('throw_learner', extra_args=learner_args)
+            recorder = None
+            if not args.no_record:
+                recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
+                                                        'results': f'{args.results}/{name}'})
+                children.append(recorder)
+                if not wait_for_recorder():
+                    print('demo: the recorder did not subscribe in time', file=sys.stderr)
+                    return 1
+            learner = NodeProcess('throw_learner', learner_params)
             children.append(learner)
             with learner:
-                learner_code = learner.wait()
-            sim_code = sim.stop(signal.SIGINT)
+                codes['throw_learner'] = learner.wait()
+            if recorder is not None:
+                codes['throw_record'] = recorder.stop(signal.SIGINT, timeout=30)
+            codes['throw_sim'] = sim.stop(signal.SIGINT)
     except MissingExecutable as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return 1
-    print(f'demo: throw_learner exited {learner_code}, throw_sim exited {sim_code}')
-    return learner_code or sim_code
-
+    print('demo: ' + ', '.join(f'{k} exited {v}' for k, v in codes.items()))
+    if not args.no_record:
+        print(f'demo: results in {args.results}/{name}, bag in {args.bags}/{name} '
+              f'(try: throw_replay info {args.bags}/{name})')
+    return max(codes.values())
 
 if __name__ == '__main__':
     sys.exit(main())

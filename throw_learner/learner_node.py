@@ -13,6 +13,7 @@ import time
 import numpy as np
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from ball_throw_interfaces.msg import LearningProgress
@@ -43,6 +44,7 @@ PARAMS = (
     ParamSpec('output_dir', 'results', 'Folder under which the run folder is written.',
               nonempty=True),
     ParamSpec('run_name', '', 'Name of the run folder (empty: <algorithm>_seed<seed>_<time>).'),
+    ParamSpec('bag', '', 'The bag that records this run, if any (kept in result.json).'),
     ParamSpec('evaluate_service', '/throw_sim/evaluate', 'The simulator\'s EvaluatePolicy '
               'service.', nonempty=True),
     ParamSpec('service_timeout', 10.0, 'Seconds to wait for the service to appear.', 0.0, 3600.0),
@@ -97,6 +99,9 @@ class ThrowLearnerNode(Node):
             log.error(f'{service} did not appear within {v["service_timeout"]} s: '
                       'is throw_sim running, in the same ROS_DOMAIN_ID?')
             return 1
+        if v['bag'] and not self.wait_for_recorder(v['service_timeout']):
+            log.warning(f'no subscriber on {self.progress_pub.topic_name} within '
+                        f'{v["service_timeout"]} s: the bag {v["bag"]} may miss progress')
         model = self.evaluator.model_config()
         if model is None:
             log.warning('could not read the simulator\'s model parameters; '
@@ -123,9 +128,11 @@ class ThrowLearnerNode(Node):
         record = result_record(algo, backend='ros', model=model, wall_time=wall,
                                final_policy_return=final_return,
                                interrupted=interrupted or failure,
-                               extra={'evaluate_service': service})
+                               extra={'evaluate_service': service, 'bag': v['bag'] or None})
         run_dir = new_run_dir(v['output_dir'], v['run_name'] or default_run_name(algo.name, algo.seed))
         path = write_run(run_dir, record, algo.mean, model)
+        if self.context.ok():  # hand the last progress messages over before exiting
+            self.progress_pub.wait_for_all_acked(Duration(seconds=5))
         summary = (f'{record["status"]} after {record["iterations"]} iterations, '
                    f'{record["evaluations"]} evaluations in {wall:.3f} s; final average return '
                    f'{algo.history[-1].mean_return if algo.history else float("nan"):.6g}')
@@ -137,6 +144,15 @@ class ThrowLearnerNode(Node):
         log.info(f'{summary}; results in {run_dir}')
         print(f'final average return: {record["final_mean_return"]}', flush=True)
         return 0
+
+    def wait_for_recorder(self, timeout: float) -> bool:
+        """Wait until someone (the recorder) subscribes to ~/progress."""
+        deadline = time.monotonic() + timeout
+        while self.progress_pub.get_subscription_count() == 0:
+            if time.monotonic() > deadline:
+                return False
+            self.spinner.spin_once(timeout_sec=0.05)
+        return True
 
     def final_policy_return(self, algo, broken: str) -> float:
         if broken or not np.all(np.isfinite(algo.mean)):

@@ -39,7 +39,8 @@ def ros_args(params: dict | None = None, extra: list[str] | None = None) -> list
         if isinstance(value, bool):
             value = 'true' if value else 'false'
         elif isinstance(value, (list, tuple)):
-            value = '[' + ', '.join(repr(float(v)) for v in value) + ']'
+            value = '[' + ', '.join(f'"{v}"' if isinstance(v, str) else repr(float(v))
+                                    for v in value) + ']'
         args += ['-p', f'{name}:={value}']
     return args + list(extra or [])
 

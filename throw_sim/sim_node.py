@@ -13,7 +13,9 @@ from rcl_interfaces.msg import SetParametersResult
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from geometry_msgs.msg import PoseStamped
+from rclpy.service_introspection import ServiceIntrospectionState
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from msg_utils import qos
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
@@ -36,6 +38,9 @@ PARAMS = (
     ParamSpec('steps', _DEFAULT.steps, 'Number of model steps T of a throw.', 3, 100_000),
     ParamSpec('max_batch', 10_000, 'Most parameter vectors one evaluate request may carry.',
               1, 10_000_000),
+    ParamSpec('introspection', 'contents', 'Service introspection of ~/evaluate on '
+              '~/evaluate/_service_event: off, metadata, or contents (every theta and reward, '
+              'so a bag holds the whole run).', choices=('off', 'metadata', 'contents')),
     ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
               '(each streams one message per model step on every topic).', 1, 100_000),
 )
@@ -63,8 +68,13 @@ class ThrowSimNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         self.joint_pub = self.create_publisher(JointState, '/joint_states', qos.ROLLOUT_STREAM)
         self.ball_pub = self.create_publisher(PoseStamped, '/ball_pose', qos.ROLLOUT_STREAM)
+        self.marker_pub = self.create_publisher(MarkerArray, '~/markers', qos.ROLLOUT_STREAM)
         self.service = self.create_service(EvaluatePolicy, '~/evaluate', self._on_evaluate,
                                            qos_profile=qos.SERVICE)
+        state = {'off': ServiceIntrospectionState.OFF,
+                 'metadata': ServiceIntrospectionState.METADATA,
+                 'contents': ServiceIntrospectionState.CONTENTS}[self._values['introspection']]
+        self.service.configure_introspection(self.get_clock(), qos.SERVICE_EVENTS, state)
         self._next_stamp_ns = 0
         self.get_logger().info(
             f'serving {self.resolve_service_name("~/evaluate")}: {NUM_PARAMS} parameters per vector, '
@@ -123,10 +133,12 @@ class ThrowSimNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         start_ns = max(now_ns, self._next_stamp_ns)
         rollout = simulate(theta, self.cfg)
-        stamps, joints, poses = rollout_messages(rollout, start_ns, self.cfg.dt)
-        for js, pose in zip(joints, poses):
+        stamps, joints, poses, markers = rollout_messages(rollout, start_ns, self.cfg.dt,
+                                                          self.cfg.target)
+        for js, pose, marker in zip(joints, poses, markers):
             self.joint_pub.publish(js)
             self.ball_pub.publish(pose)
+            self.marker_pub.publish(marker)
         self._next_stamp_ns = stamps[-1] + round(self.cfg.dt * 1e9)
 
 

@@ -1,0 +1,165 @@
+"""Opening a rosbag2 MCAP bag for reading, with one clear error for every bad input."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
+class BagError(Exception):
+    """A bag that cannot be used; the text is the whole story, for one line on stderr."""
+
+
+@dataclass
+class Channel:
+    id: int
+    topic: str
+    type: str
+    metadata: dict
+
+
+def find_mcap(path: Path) -> Path:
+    if not path.exists():
+        raise BagError(f'{path}: no such bag (not a file or directory)')
+    if path.is_dir():
+        files = sorted(path.glob('*.mcap'))
+        if not files:
+            raise BagError(f'{path}: a directory without an .mcap file, so not a bag')
+        return files[0]
+    return path
+
+
+def check_magic(mcap_path: Path) -> None:
+    try:
+        with open(mcap_path, 'rb') as f:
+            head = f.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise BagError(f'{mcap_path}: cannot read: {exc.strerror}') from None
+    if head != MCAP_MAGIC:
+        raise BagError(f'{mcap_path}: not an MCAP file (it does not start with the MCAP magic)')
+
+
+class Bag:
+    """A finished bag: channels, counts and time range from its summary, and messages."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.mcap_path = find_mcap(self.path)
+        check_magic(self.mcap_path)
+        self.metadata = self._read_metadata_yaml()
+        try:
+            with open(self.mcap_path, 'rb') as f:
+                reader = make_reader(f)
+                self.header = reader.get_header()
+                summary = reader.get_summary()
+                self.custom = {}
+                for record in reader.iter_metadata():
+                    self.custom.update(record.metadata)
+        except BagError:
+            raise
+        except Exception as exc:  # the mcap library raises many kinds on bad bytes
+            raise BagError(f'{self.mcap_path}: truncated or corrupt ({describe(exc)}); if the '
+                           f'recorder was killed, `throw_replay recover {self.path}` saves what '
+                           'was written') from None
+        if summary is None or summary.statistics is None:
+            raise BagError(f'{self.mcap_path}: unfinished (no summary section): the recording '
+                           f'did not end cleanly; `throw_replay recover {self.path}` saves what '
+                           'was written')
+        self.statistics = summary.statistics
+        self.channels = {cid: Channel(cid, ch.topic, summary.schemas[ch.schema_id].name
+                                      if ch.schema_id in summary.schemas else '', dict(ch.metadata))
+                         for cid, ch in summary.channels.items()}
+        if self.metadata:
+            self.custom.update(self.metadata.get('custom_data') or {})
+
+    def _read_metadata_yaml(self) -> dict:
+        if not self.path.is_dir() or not (self.path / 'metadata.yaml').exists():
+            return {}
+        try:
+            info = yaml.safe_load((self.path / 'metadata.yaml').read_text())
+            return info['rosbag2_bagfile_information']
+        except (yaml.YAMLError, TypeError, KeyError) as exc:
+            raise BagError(f'{self.path}/metadata.yaml: not rosbag2 metadata ({describe(exc)})') \
+                from None
+
+    @property
+    def start_ns(self) -> int:
+        return self.statistics.message_start_time
+
+    @property
+    def duration_ns(self) -> int:
+        return self.statistics.message_end_time - self.statistics.message_start_time
+
+    def count(self, topic: str) -> int:
+        return sum(self.statistics.channel_message_counts.get(c.id, 0)
+                   for c in self.channels.values() if c.topic == topic)
+
+    def topics(self) -> dict[str, str]:
+        return {c.topic: c.type for c in self.channels.values()}
+
+    def require(self, *topics) -> None:
+        missing = [t for t in topics if self.count(t) == 0]
+        if missing:
+            raise BagError(f'{self.path}: no messages on {", ".join(missing)} (it has: '
+                           f'{", ".join(sorted(self.topics())) or "no topics"})')
+
+    def messages(self, topics=None):
+        """(channel, log_time_ns, publish_time_ns, data) in log-time order."""
+        wanted = None if topics is None else set(topics)
+        try:
+            with open(self.mcap_path, 'rb') as f:
+                for _schema, channel, message in make_reader(f).iter_messages(
+                        topics=None if wanted is None else sorted(wanted), log_time_order=True):
+                    yield (self.channels[channel.id], message.log_time, message.publish_time,
+                           message.data)
+        except BagError:
+            raise
+        except Exception as exc:
+            raise BagError(f'{self.mcap_path}: corrupt data ({describe(exc)})') from None
+
+    def decoded(self, topic):
+        """(log_time_ns, message) of one topic, decoded with the installed ROS types."""
+        from rclpy.serialization import deserialize_message
+
+        from msg_utils.schemas import message_class
+
+        cls = None
+        for channel, log_time, _pub, data in self.messages([topic]):
+            if cls is None:
+                cls = message_class(channel.type)
+            yield log_time, deserialize_message(data, cls)
+
+
+def describe(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ''
+    return f'{type(exc).__name__}: {text}' if text else type(exc).__name__
+
+
+def readable_prefix(mcap_path: Path):
+    """Schemas, channels and messages of an unfinished MCAP, up to the last whole record.
+
+    The mcap library's StreamReader reads records in order without the summary;
+    at the cut-off point it raises, and everything before it is kept.
+    """
+    from mcap.records import Channel as ChannelRecord
+    from mcap.records import Message, Schema
+
+    schemas, channels, messages = {}, {}, []
+    error = None
+    try:
+        with open(mcap_path, 'rb') as f:
+            for record in StreamReader(f).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, ChannelRecord):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+    except Exception as exc:  # the cut: a partial record at the end
+        error = describe(exc)
+    return schemas, channels, messages, error

@@ -1,0 +1,184 @@
+"""The recorder node `throw_record`: subscribes over DDS like `ros2 bag record` and
+writes a rosbag2 MCAP bag of the raw CDR bytes it receives.
+
+Topics come from the `topics` parameter (by default everything this system
+publishes) or, with `all_topics`, from every topic it discovers. Each topic is
+subscribed once its publishers appear, with QoS compatible with what they offer,
+and recorded with those offered profiles. SIGINT/SIGTERM drain what is still
+queued and finalise the bag; a timer flushes the chunk in progress so even a
+SIGKILL leaves everything up to the last flush readable.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from msg_utils import qos
+from msg_utils.bag import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter, qos_dict
+from msg_utils.node_main import run_node
+from msg_utils.params import ParameterError, ParamSpec, declare_all
+from msg_utils.schemas import UnknownType, message_class
+
+# Deep enough for a burst of whole throws while the writer catches up.
+RECORD_DEPTH = 10_000
+
+PARAMS = (
+    ParamSpec('topics', list(qos.SYSTEM_TOPICS), 'Topics to record (default: everything ball_throw '
+              'publishes: throws, markers, service events, learner progress, logs).'),
+    ParamSpec('all_topics', False, 'Record every topic that appears, like ros2 bag record -a.'),
+    ParamSpec('bag_dir', 'bags', 'Folder under which the bag directory is created.',
+              nonempty=True),
+    ParamSpec('run_name', '', 'Name of the bag directory (empty: run_<date-time>).'),
+    ParamSpec('results', '', 'The results folder of the run this bag holds (kept in the '
+              'bag\'s custom_data).'),
+    ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk size in bytes.', 1024, 1 << 30),
+    ParamSpec('compression', 'none', 'MCAP chunk compression.', choices=tuple(COMPRESSION)),
+    ParamSpec('flush_period', 1.0, 'Seconds between flushes of the chunk in progress '
+              '(what a SIGKILL can lose).', 0.01, 3600.0),
+    ParamSpec('discovery_period', 0.1, 'Seconds between looks for new topics.', 0.01, 60.0),
+)
+
+
+def subscription_qos(offered) -> QoSProfile:
+    """Reliable/transient-local only when every publisher offers it, as rosbag2 does."""
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return _deep(reliable, latched)
+
+
+def _deep(reliable: bool, latched: bool) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class ThrowRecordNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('throw_record', **kwargs)
+        v = self.values = declare_all(self, PARAMS, read_only=True)
+        name = v['run_name'] or time.strftime('run_%Y%m%d-%H%M%S')
+        if '/' in name or name in ('.', '..'):
+            raise ParameterError(f'run_name must be a plain folder name, got {name!r}')
+        custom = {'ball_throw.run_name': name}
+        if v['results']:
+            custom['ball_throw.results'] = v['results']
+        try:
+            self.bag = BagWriter(Path(v['bag_dir']) / name, chunk_size=v['chunk_size'],
+                                 compression=v['compression'], custom_data=custom)
+        except (FileExistsError, OSError) as exc:
+            raise ParameterError(f'cannot create the bag: {exc}') from None
+        self.wanted = None if v['all_topics'] else set(v['topics'])
+        self.subscriptions_by_topic = {}
+        self._skipped = set()
+        self.create_timer(v['discovery_period'], self.discover)
+        self.create_timer(v['flush_period'], self.bag.flush)
+        self.get_logger().info(f'recording into {self.bag.directory}')
+        for topic, (type_name, offered) in qos.SYSTEM_TOPICS.items():
+            if self.wanted is None or topic in self.wanted:
+                self.subscribe(topic, type_name, [offered], known=True)
+        self.discover()
+
+    def discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscriptions_by_topic or topic in self._skipped:
+                continue
+            if self.wanted is not None and topic not in self.wanted:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # its QoS is known only once someone publishes
+            self.subscribe(topic, types[0], [p.qos_profile for p in publishers])
+
+    def subscribe(self, topic: str, type_name: str, offered, known: bool = False) -> None:
+        """Subscribe raw; the bag channel is made at the first message, when the
+        publishers' offered QoS and type hash can be read off the graph."""
+        try:
+            msg_type = message_class(type_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            self._skipped.add(topic)
+            self.get_logger().warning(f'not recording {topic} ({type_name}): {exc}')
+            return
+        channel = []
+
+        def on_message(data, info):
+            if not channel:
+                record = self.open_channel(topic, type_name, offered)
+                if record is None:
+                    return
+                channel.append(record)
+            received = info.get('received_timestamp') or time.time_ns()
+            self.bag.write(channel[0], data, received, info.get('source_timestamp') or received)
+
+        profile = _deep(offered[0].reliability == ReliabilityPolicy.RELIABLE,
+                        offered[0].durability == DurabilityPolicy.TRANSIENT_LOCAL) if known \
+            else subscription_qos(offered)
+        self.subscriptions_by_topic[topic] = self.create_subscription(
+            msg_type, topic, on_message, profile, raw=True)
+        self.get_logger().info(f'recording {topic} ({type_name})')
+
+    def open_channel(self, topic, type_name, fallback_offered):
+        publishers = self.get_publishers_info_by_topic(topic)
+        offered = [p.qos_profile for p in publishers] or fallback_offered
+        hashes = {str(getattr(p, 'topic_type_hash', '')) for p in publishers}
+        try:
+            return self.bag.add_topic(topic, type_name, [qos_dict(q) for q in offered],
+                                      hashes.pop() if len(hashes) == 1 else None)
+        except UnknownType as exc:
+            self._skipped.add(topic)
+            self.get_logger().warning(f'not recording {topic} ({type_name}): {exc}')
+            self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
+            return None
+
+    def record_until_signalled(self) -> int:
+        stop = []
+
+        def on_signal(signum, _frame):
+            stop.append(signum)
+
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        executor = self.executor or _own_executor(self)
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+        self.drain(executor)
+        return 0
+
+    def drain(self, executor, quiet: float = 0.3, limit: float = 10.0) -> None:
+        """Take what is still queued: spin until nothing new arrives for `quiet` seconds."""
+        start = last_change = time.monotonic()
+        count = self.bag.message_count
+        while time.monotonic() - last_change < quiet and time.monotonic() - start < limit:
+            executor.spin_once(timeout_sec=0.02)
+            if self.bag.message_count != count:
+                count, last_change = self.bag.message_count, time.monotonic()
+
+    def destroy_node(self):
+        if not self.bag.closed:
+            path = self.bag.close()
+            counts = ', '.join(f'{t.name} {t.count}' for t in self.bag.topics.values())
+            self.get_logger().info(f'bag {path} closed: {self.bag.message_count} messages '
+                                   f'({counts or "no topics"})')
+        return super().destroy_node()
+
+
+def _own_executor(node):
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    return executor
+
+
+def main(args=None):
+    return run_node('throw_record', ThrowRecordNode, ThrowRecordNode.record_until_signalled,
+                    args=args, ros_signal_handlers=False)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

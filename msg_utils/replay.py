@@ -1,0 +1,335 @@
+"""`throw_replay`: look into, play back, render and recover ball_throw bags.
+
+    throw_replay info    BAG                  topics, counts, duration, learner iterations
+    throw_replay play    BAG [--rate R] [--loop] [--topics T ...]
+    throw_replay render  BAG [--iteration N | --all] [--out DIR]
+    throw_replay recover BAG                  save what a killed recorder wrote
+
+BAG is a bag directory (metadata.yaml + .mcap) or a bare .mcap file.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from msg_utils.bag_reader import Bag, BagError, find_mcap, readable_prefix
+
+PROGRESS = '/throw_learner/progress'
+MARKERS = '/throw_sim/markers'
+THROW_TOPICS = ('/joint_states', '/ball_pose', MARKERS)
+THROW_SECONDS = 1.0  # a throw plays in its model time: 100 steps of 0.01 s
+
+
+# ---------------------------------------------------------------- info
+
+def progress_rows(bag: Bag):
+    return [(t, m) for t, m in bag.decoded(PROGRESS)]
+
+
+def cmd_info(bag: Bag, args) -> int:
+    print(f'bag:        {bag.path}')
+    if bag.custom.get('ball_throw.run_name'):
+        print(f'run:        {bag.custom["ball_throw.run_name"]}'
+              + (f' (results: {bag.custom["ball_throw.results"]})'
+                 if bag.custom.get('ball_throw.results') else ''))
+    print(f'profile:    {bag.header.profile}, library {bag.header.library}')
+    print(f'duration:   {bag.duration_ns / 1e9:.3f} s, from {bag.start_ns / 1e9:.3f} (epoch s)')
+    print(f'messages:   {bag.statistics.message_count}')
+    print('topics:')
+    width = max((len(t) for t in bag.topics()), default=0)
+    for topic, type_name in sorted(bag.topics().items()):
+        print(f'  {topic:<{width}}  {bag.count(topic):>7}  {type_name}')
+    if bag.count(PROGRESS) == 0:
+        print(f'no {PROGRESS} messages: no learner iterations in this bag')
+        return 0
+    print('iterations:')
+    print(f'  {"iteration":>9}  {"average":>14}  {"best":>14}  {"evaluations":>11}  algorithm')
+    for _t, m in progress_rows(bag):
+        print(f'  {m.iteration:>9}  {m.mean_return:>14.6g}  {m.max_return:>14.6g}  '
+              f'{m.evaluations:>11}  {m.algorithm}{"  converged" if m.converged else ""}')
+    return 0
+
+
+# ---------------------------------------------------------------- throws
+
+@dataclass
+class Throw:
+    iteration: int
+    log_time: int
+    elbow: list = field(default_factory=list)
+    hand: list = field(default_factory=list)
+    ball: list = field(default_factory=list)
+    target: tuple = (np.nan, np.nan)
+    steps: int = 0
+
+    def arrays(self):
+        return np.array(self.elbow), np.array(self.hand), np.array(self.ball)
+
+
+def throws_of(bag: Bag) -> list[Throw]:
+    """The recorded throws, each tagged with the learner iteration it followed.
+
+    A throw starts at the MarkerArray whose step counter reads 1; the learner
+    streams the mean policy right after each iteration, so a throw belongs to the
+    latest progress message before it (iteration 0 if none).
+    """
+    from msg_utils.rollout_msgs import ARM, BALL, TARGET, step_of
+
+    bag.require(MARKERS)
+    iterations = [(t, m.iteration) for t, m in progress_rows(bag)] if bag.count(PROGRESS) else []
+    throws, current, it_index = [], None, 0
+    for log_time, arr in bag.decoded(MARKERS):
+        step = step_of(arr)
+        if step is None:
+            continue
+        while it_index < len(iterations) and iterations[it_index][0] <= log_time:
+            it_index += 1
+        if step[0] == 1 or current is None:
+            iteration = iterations[it_index - 1][1] if it_index else 0
+            current = Throw(iteration=iteration, log_time=log_time, steps=step[1])
+            throws.append(current)
+        by_id = {m.id: m for m in arr.markers}
+        arm = by_id[ARM].points
+        current.elbow.append((arm[1].x, arm[1].y))
+        current.hand.append((arm[2].x, arm[2].y))
+        current.ball.append((by_id[BALL].pose.position.x, by_id[BALL].pose.position.y))
+        current.target = (by_id[TARGET].pose.position.x, by_id[TARGET].pose.position.y)
+    return throws
+
+
+# ---------------------------------------------------------------- render
+
+def cmd_render(bag: Bag, args) -> int:
+    from throw_learner.results import learning_curve_figure
+    from throw_sim.render import five_panel_figure
+
+    throws = throws_of(bag)
+    if not throws:
+        raise BagError(f'{bag.path}: {MARKERS} holds no throws to render')
+    out = Path(args.out) if args.out else bag.path.parent / f'{bag.path.stem}_render'
+    out.mkdir(parents=True, exist_ok=True)
+    if args.all:
+        chosen, name = throws, 'all'
+    else:
+        wanted = throws[-1].iteration if args.iteration is None else args.iteration
+        chosen = [t for t in throws if t.iteration == wanted][-1:]
+        if not chosen:
+            have = sorted({t.iteration for t in throws})
+            raise BagError(f'{bag.path}: no throw recorded for iteration {wanted} '
+                           f'(there are {have[0]}..{have[-1]})')
+        name = f'iteration{wanted:03d}'
+    gif = out / f'throw_{name}.gif'
+    animate(chosen, gif, stride=args.stride or (10 if args.all else 2))
+    print(f'wrote {gif}')
+    last = chosen[-1]
+    elbow, hand, ball = last.arrays()
+    png = out / f'throw_{name}_panels.png'
+    five_panel_figure(elbow, hand, ball, last.target, png, f'iteration {last.iteration}')
+    print(f'wrote {png}')
+    if bag.count(PROGRESS):
+        curve = out / 'learning_curve.png'
+        rows = progress_rows(bag)
+        learning_curve_figure([m.mean_return for _t, m in rows], curve,
+                              f'{rows[-1][1].algorithm}: {bag.path.name}')
+        print(f'wrote {curve}')
+    return 0
+
+
+def animate(throws, path: Path, stride: int) -> None:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    from throw_sim.render import draw_arm
+
+    frames = [(t, k) for t in throws for k in range(0, len(t.ball), stride)]
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+
+    def draw(frame):
+        throw, k = frame
+        ax.clear()
+        elbow, hand, ball = throw.arrays()
+        draw_arm(ax, elbow[k], hand[k], ball[k], throw.target,
+                 f'iteration {throw.iteration}, step {k + 1}/{len(ball)}')
+        ax.plot(ball[:k + 1, 0], ball[:k + 1, 1], ':', color='tab:red', lw=1)
+
+    anim = FuncAnimation(fig, draw, frames=frames, interval=1000 * 0.01 * stride)
+    anim.save(path, writer=PillowWriter(fps=max(1, round(100 / stride))))
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------- play
+
+def play_schedule(bag: Bag, topics=None):
+    """(play_time_ns, channel, data) for every selected message, in order.
+
+    Throw messages play at their header stamps (model time), so a throw lasts its
+    1 s at rate 1 however fast it was recorded. Every other message keeps its
+    place in the recording: it plays just before the next throw message that
+    followed it, or, after the last throw, at its recorded spacing.
+    """
+    from rclpy.serialization import deserialize_message
+
+    from msg_utils.rollout_msgs import stamp_ns
+    from msg_utils.schemas import message_class
+
+    entries = []  # [log_time, channel, data, stamp or None]
+    classes = {}
+    for channel, log_time, _pub, data in bag.messages(topics):
+        stamp = None
+        if channel.topic in THROW_TOPICS:
+            cls = classes.setdefault(channel.type, message_class(channel.type))
+            msg = deserialize_message(data, cls)
+            header = msg.markers[0].header if channel.topic == MARKERS and msg.markers else \
+                getattr(msg, 'header', None)
+            stamp = stamp_ns(header.stamp) if header is not None else None
+        entries.append([log_time, channel, data, stamp])
+    keys = [None] * len(entries)
+    next_key = None
+    for i in range(len(entries) - 1, -1, -1):  # backwards: the next throw message's stamp
+        log_time, _c, _d, stamp = entries[i]
+        if stamp is not None:
+            next_key = keys[i] = stamp
+        elif next_key is not None:
+            keys[i] = next_key
+    prev_key = prev_log = None
+    for i, (log_time, _c, _d, stamp) in enumerate(entries):
+        if keys[i] is None:  # after the last throw (or no throws at all)
+            keys[i] = log_time if prev_key is None else prev_key + (log_time - prev_log)
+        if prev_key is not None and keys[i] < prev_key:
+            keys[i] = prev_key
+        prev_key, prev_log = keys[i], log_time
+    return [(k, c, d) for k, (_l, c, d, _s) in zip(keys, entries)]
+
+
+def cmd_play(bag: Bag, args) -> int:
+    import json
+
+    import rclpy
+    import yaml
+    from rclpy.signals import SignalHandlerOptions
+
+    from msg_utils.bag import qos_profile_from
+    from msg_utils.schemas import message_class
+
+    if not args.rate > 0:
+        raise BagError(f'--rate must be positive, got {args.rate}')
+    topics = args.topics or None
+    if topics:
+        missing = [t for t in topics if t not in bag.topics()]
+        if missing:
+            raise BagError(f'{bag.path}: no topic {", ".join(missing)} (it has: '
+                           f'{", ".join(sorted(bag.topics()))})')
+    schedule = play_schedule(bag, topics)
+    if not schedule:
+        raise BagError(f'{bag.path}: nothing to play')
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('throw_replay')
+    publishers = {}
+    try:
+        for channel in {c.topic: c for _k, c, _d in schedule}.values():
+            profiles = yaml.safe_load(channel.metadata.get('offered_qos_profiles') or '[]') or []
+            publishers[channel.topic] = node.create_publisher(
+                message_class(channel.type), channel.topic, qos_profile_from(profiles))
+        time.sleep(0.5)  # let subscribers discover the publishers before the first message
+        span = (schedule[-1][0] - schedule[0][0]) / 1e9 / args.rate
+        print(json.dumps({'playing': str(bag.path), 'messages': len(schedule),
+                          'seconds': round(span, 3), 'rate': args.rate, 'loop': args.loop}),
+              flush=True)
+        while True:
+            start, first = time.monotonic(), schedule[0][0]
+            for key, channel, data in schedule:
+                delay = start + (key - first) / 1e9 / args.rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                publishers[channel.topic].publish(data)
+            if not args.loop:
+                break
+        time.sleep(0.2)  # let reliable subscribers take the tail
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+# ---------------------------------------------------------------- recover
+
+def cmd_recover(args) -> int:
+    from msg_utils.bag import BagWriter
+
+    src = Path(args.bag)
+    mcap_path = find_mcap(src)
+    schemas, channels, messages, error = readable_prefix(mcap_path)
+    if not channels:
+        raise BagError(f'{mcap_path}: nothing readable (no channel record before the cut)')
+    out = Path(args.out) if args.out else src.with_name(f'{src.stem}-recovered')
+    writer = BagWriter(out, custom_data={'ball_throw.recovered_from': str(src)})
+    records = {}
+    for cid, ch in channels.items():
+        import yaml
+        profiles = yaml.safe_load(ch.metadata.get('offered_qos_profiles') or '[]') or []
+        records[cid] = writer.add_topic(ch.topic, schemas[ch.schema_id].name, profiles,
+                                        ch.metadata.get('topic_type_hash', ''))
+    for m in messages:
+        writer.write(records[m.channel_id], m.data, m.log_time, m.publish_time)
+    writer.close()
+    print(f'recovered {len(messages)} messages on {len(channels)} topics into {out}'
+          + (f' (the file ends in a partial record: {error})' if error else ''))
+    return 0
+
+
+# ---------------------------------------------------------------- main
+
+def parser():
+    p = argparse.ArgumentParser(prog='throw_replay', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest='command', required=True)
+    info = sub.add_parser('info', help='topics, counts, duration and learner iterations')
+    info.add_argument('bag')
+    play = sub.add_parser('play', help='republish with the recorded timing and QoS')
+    play.add_argument('bag')
+    play.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    play.add_argument('--loop', action='store_true', help='play again and again until Ctrl-C')
+    play.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
+    render = sub.add_parser('render', help='GIF and PNGs of throws, from the bag alone')
+    render.add_argument('bag')
+    which = render.add_mutually_exclusive_group()
+    which.add_argument('--iteration', type=int, help='the throw after this iteration '
+                       '(default: the last)')
+    which.add_argument('--all', action='store_true', help='every iteration in sequence')
+    render.add_argument('--out', help='output folder (default: <bag>_render beside the bag)')
+    render.add_argument('--stride', type=int, help='draw every n-th step (default 2, 10 for --all)')
+    recover = sub.add_parser('recover', help='save what an interrupted recording wrote')
+    recover.add_argument('bag')
+    recover.add_argument('--out', help='new bag directory (default: <bag>-recovered)')
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        if args.command == 'recover':
+            return cmd_recover(args)
+        bag = Bag(args.bag)
+        return {'info': cmd_info, 'play': cmd_play, 'render': cmd_render}[args.command](bag, args)
+    except BagError as exc:
+        print(f'throw_replay: {exc}', file=sys.stderr)
+        return 1
+    except BrokenPipeError:
+        return 0
+    except OSError as exc:
+        print(f'throw_replay: {exc}', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

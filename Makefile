@@ -7,7 +7,7 @@ RUN := source ./env.sh &&
 SOURCES := $(shell find throw_sim throw_learner msg_utils ball_throw_interfaces config resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
-.PHONY: demo test bench setup build clean help
+.PHONY: demo test bench setup build clean help example-bag
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
@@ -40,6 +40,11 @@ install/.built: $(VENV)/.installed $(SOURCES)
 	$(RUN) colcon build --event-handlers console_cohesion- status- \
 	  --cmake-args -DPython3_EXECUTABLE=$(CURDIR)/$(VENV)/bin/python -DBUILD_TESTING=OFF
 	touch $@
+
+# The small example bag shipped in bags/example (regenerate after changing what is recorded).
+example-bag: build
+	rm -rf bags/example results/example
+	$(RUN) python -m throw_learner.demo --compression zstd -p run_name:=example -p max_iterations:=20
 
 clean:
 	rm -rf build install log

@@ -129,11 +129,74 @@ def bench_em_run(quick):
                  f'{statistics.median(process_times):.3g} s', '', '', '', ''))
 
 
+def bench_recorder(quick):
+    """Sustained write rate of throw_record: JointStates published as fast as this
+    process can, received over DDS and written; baseline: the bag writer alone."""
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from msg_utils.bag import BagWriter, qos_dict
+    from msg_utils.bag_reader import Bag
+
+    n = 20_000 if quick else 60_000
+    offered = 30_000
+    profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10_000,
+                         reliability=ReliabilityPolicy.RELIABLE)
+    rates, complete = [], []
+    with tempfile.TemporaryDirectory() as out:
+        for trial in range(1 if quick else 3):
+            with NodeProcess('throw_record', {'bag_dir': out, 'run_name': f'r{trial}',
+                                              'topics': ['/bench_stream']},
+                             stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as rec:
+                rclpy.init()
+                node = rclpy.create_node('bench_publisher')
+                pub = node.create_publisher(JointState, '/bench_stream', profile)
+                deadline = time.monotonic() + 20
+                while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                time.sleep(0.5)
+                msg = JointState(name=['shoulder', 'elbow'], position=[1.0, 2.0],
+                                 velocity=[3.0, 4.0], effort=[5.0, 6.0])
+                start = time.monotonic()
+                for i in range(n):  # paced at `offered` msg/s, above the target
+                    pub.publish(msg)
+                    if i % 100 == 99:
+                        ahead = start + (i + 1) / offered - time.monotonic()
+                        if ahead > 0:
+                            time.sleep(ahead)
+                time.sleep(2.0)
+                node.destroy_node()
+                rclpy.try_shutdown()
+                rec.stop()
+            bag = Bag(Path(out) / f'r{trial}')
+            times = [t for _c, t, _p, _d in bag.messages()]
+            rates.append(len(times) / ((times[-1] - times[0]) / 1e9))
+            complete.append(len(times))
+        data = serialize_message(JointState(name=['shoulder', 'elbow'], position=[1.0, 2.0],
+                                            velocity=[3.0, 4.0], effort=[5.0, 6.0]))
+
+        def write_only():
+            w = BagWriter(Path(tempfile.mkdtemp(dir=out)) / 'w')
+            topic = w.add_topic('/bench_stream', 'sensor_msgs/msg/JointState', [qos_dict(profile)])
+            for i in range(n):
+                w.write(topic, data, i, i)
+            w.close()
+
+        writer_rate = n / median_time(write_only, 3)
+    report(f'recorder sustained write rate, offered {offered:,} msg/s '
+           f'({min(complete)}/{n} messages recorded, worst trial)',
+           statistics.median(rates), 'msg/s', 'the bag writer alone, no DDS', writer_rate,
+           target=2e4)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--quick', action='store_true', help='fewer repeats')
     args = parser.parse_args(argv)
     bench_evaluator(args.quick)
+    bench_recorder(args.quick)
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
         bench_service(args.quick)
         bench_em_run(args.quick)

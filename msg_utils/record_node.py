@@ -106,14 +106,26 @@ class ThrowRecordNode(Node):
             return
         channel = []
 
+        def write(data, info):
+            received = info.get('received_timestamp') or time.time_ns()
+            self.bag.write(channel[0], data, received, info.get('source_timestamp') or received)
+
         def on_message(data, info):
             if not channel:
                 record = self.open_channel(topic, type_name, offered)
                 if record is None:
                     return
                 channel.append(record)
-            received = info.get('received_timestamp') or time.time_ns()
-            self.bag.write(channel[0], data, received, info.get('source_timestamp') or received)
+            write(data, info)
+            # Drain what else is queued straight from the subscription: one executor
+            # round per message costs ~0.2 ms, a take costs a few microseconds.
+            sub = self.subscriptions_by_topic[topic]
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    return
+                write(*taken)
 
         profile = _deep(offered[0].reliability == ReliabilityPolicy.RELIABLE,
                         offered[0].durability == DurabilityPolicy.TRANSIENT_LOCAL) if known \

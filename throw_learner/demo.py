@@ -27,6 +27,8 @@ def parse_args(argv):
     parser.add_argument('--results', default='results', help='results folder (default results)')
     parser.add_argument('--bags', default='bags', help='bag folder (default bags)')
     parser.add_argument('--no-record', action='store_true', help='run without the recorder')
+    parser.add_argument('--compression', default='none', choices=('none', 'zstd', 'lz4'),
+                        help='MCAP chunk compression of the bag (default none, as rosbag2)')
     args = parser.parse_args(argv)
     for p in args.params:
         if ':=' not in p:
@@ -82,7 +84,8 @@ def main(argv=None) -> int:
             recorder = None
             if not args.no_record:
                 recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
-                                                        'results': f'{args.results}/{name}'})
+                                                        'results': f'{args.results}/{name}',
+                                                        'compression': args.compression})
                 children.append(recorder)
                 if not wait_for_recorder():
                     print('demo: the recorder did not subscribe in time', file=sys.stderr)

@@ -10,7 +10,6 @@ SIGKILL leaves everything up to the last flush readable.
 """
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from pathlib import Path
@@ -147,14 +146,7 @@ class ThrowRecordNode(Node):
             self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
             return None
 
-    def record_until_signalled(self) -> int:
-        stop = []
-
-        def on_signal(signum, _frame):
-            stop.append(signum)
-
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
+    def record_until_signalled(self, stop) -> int:
         executor = self.executor or _own_executor(self)
         while not stop:
             executor.spin_once(timeout_sec=0.1)
@@ -189,7 +181,7 @@ def _own_executor(node):
 
 def main(args=None):
     return run_node('throw_record', ThrowRecordNode, ThrowRecordNode.record_until_signalled,
-                    args=args, ros_signal_handlers=False)
+                    args=args)
 
 
 if __name__ == '__main__':

@@ -36,8 +36,10 @@ def test_em_over_ros_learns_and_writes_its_run_folder(start_node, ros_client, tm
     ros_client.node.create_subscription(LearningProgress, '/throw_learner/progress',
                                         progress.append, qos.PROGRESS)
     assert ros_client.wait_for_service(15.0)
+    # `bag` tells the learner that a recorder must see every progress message, so it
+    # waits for a subscriber on ~/progress (here, this test's) before learning
     proc = start_node('throw_learner', {'output_dir': str(tmp_path / 'results'),
-                                        'run_name': 'em_run', 'seed': 0})
+                                        'run_name': 'em_run', 'seed': 0, 'bag': 'listener'})
     # spin while it runs: its progress is transient-local, so even a subscription
     # matched late gets every message while the learner is alive
     assert spin_until(ros_client, lambda: proc.proc.poll() is not None, timeout=60)

@@ -217,14 +217,15 @@ def make_algorithm(name: str, *, num_samples=25, max_iterations=100, tolerance=1
     raise ValueError(f'unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}')
 
 
-def run(algorithm: EpisodicSearch, evaluator, on_iteration=None) -> dict:
+def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=None) -> dict:
     """Drive an ask/tell algorithm until it stops, and return its stop() dict.
 
     evaluator.evaluate(thetas) -> (rewards, ball_final) is the model's BatchEvaluator
     in-process or a RosEvaluator over the simulator's service: the same seed gives
-    the same run through either. on_iteration(algorithm) is called after every tell.
+    the same run through either. on_iteration(algorithm) is called after every tell;
+    should_stop() true ends the run early (between iterations).
     """
-    while not algorithm.stop():
+    while not algorithm.stop() and not (should_stop and should_stop()):
         thetas = algorithm.ask()
         rewards, _ = evaluator.evaluate(thetas)
         algorithm.tell(thetas, rewards)

@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 
@@ -23,7 +22,7 @@ from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
 from throw_learner.algorithms import ALGORITHMS, PolicyGradient, make_algorithm, run
 from throw_learner.results import default_run_name, new_run_dir, result_record, write_run
-from throw_learner.ros_evaluator import EvaluationError, RosEvaluator
+from throw_learner.ros_evaluator import EvaluationError, Interrupted, RosEvaluator
 from throw_sim.model import NUM_PARAMS, ThrowConfig
 
 PARAMS = (
@@ -69,7 +68,9 @@ class ThrowLearnerNode(Node):
         self.progress_pub = self.create_publisher(LearningProgress, '~/progress', qos.PROGRESS)
         self.spinner = SingleThreadedExecutor()
         self.spinner.add_node(self)
-        self.evaluator = RosEvaluator(self, self.spinner, v['evaluate_service'], v['call_timeout'])
+        self.stop_request = lambda: False
+        self.evaluator = RosEvaluator(self, self.spinner, v['evaluate_service'], v['call_timeout'],
+                                      stop=lambda: self.stop_request())
 
     def publish_progress(self, algo) -> None:
         h = algo.history[-1]
@@ -90,8 +91,19 @@ class ThrowLearnerNode(Node):
         if self.values['publish_mean'] and np.all(np.isfinite(algo.mean)):
             self.evaluator.evaluate(algo.mean, publish=True)
 
-    def run(self) -> int:
-        """Learn, write the run folder, and return the process exit code."""
+    def run(self, stop=lambda: False) -> int:
+        """Learn, write the run folder, and return the process exit code.
+
+        stop() turns true on SIGINT/SIGTERM: the run then ends at the next safe point
+        and its results are still written.
+        """
+        self.stop_request = stop
+        try:
+            return self._run()
+        except Interrupted:
+            return 0
+
+    def _run(self) -> int:
         v, log = self.values, self.get_logger()
         service = self.evaluator.service_name
         log.info(f'waiting up to {v["service_timeout"]} s for {service}')
@@ -112,16 +124,12 @@ class ThrowLearnerNode(Node):
         start = time.perf_counter()
         failure, interrupted = '', ''
         try:
-            run(algo, self.evaluator, self.on_iteration)
+            run(algo, self.evaluator, self.on_iteration, should_stop=self.stop_request)
+            if self.stop_request():
+                interrupted = 'stopped by a signal'
         except EvaluationError as exc:
             failure = str(exc)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            interrupted = 'stopped by a signal'
-        except _rclpy.RCLError:
-            # A signal shuts the context down at any moment; the next publish or
-            # call then fails. That is an interruption, not a crash.
-            if self.context.ok():
-                raise
+        except (Interrupted, KeyboardInterrupt, ExternalShutdownException):
             interrupted = 'stopped by a signal'
         wall = time.perf_counter() - start
         final_return = self.final_policy_return(algo, interrupted or failure)
@@ -147,19 +155,15 @@ class ThrowLearnerNode(Node):
 
     def wait_for_recorder(self, timeout: float) -> bool:
         """Wait until someone (the recorder) subscribes to ~/progress."""
-        deadline = time.monotonic() + timeout
-        while self.progress_pub.get_subscription_count() == 0:
-            if time.monotonic() > deadline:
-                return False
-            self.spinner.spin_once(timeout_sec=0.05)
-        return True
+        return self.evaluator.wait_until(lambda: self.progress_pub.get_subscription_count() > 0,
+                                         timeout)
 
     def final_policy_return(self, algo, broken: str) -> float:
         if broken or not np.all(np.isfinite(algo.mean)):
             return math.nan
         try:
             return float(self.evaluator.evaluate(algo.mean)[0][0])
-        except (EvaluationError, KeyboardInterrupt, ExternalShutdownException, _rclpy.RCLError):
+        except (EvaluationError, Interrupted, KeyboardInterrupt, ExternalShutdownException):
             return math.nan
 
 

@@ -17,6 +17,10 @@ class EvaluationError(RuntimeError):
     """The simulator refused a request, vanished, or did not answer in time."""
 
 
+class Interrupted(Exception):
+    """A stop was requested (SIGINT/SIGTERM) while waiting."""
+
+
 class RosEvaluator:
     """Calls <service> (ball_throw_interfaces/srv/EvaluatePolicy) synchronously.
 
@@ -25,21 +29,37 @@ class RosEvaluator:
     spin_until_future_complete costs 20-100x more.
     """
 
-    def __init__(self, node, executor, service_name: str, call_timeout: float):
+    def __init__(self, node, executor, service_name: str, call_timeout: float,
+                 stop=lambda: False):
         self.node = node
+        self.stop = stop
         self.executor = executor
         self.service_name = node.resolve_service_name(service_name)
         self.call_timeout = float(call_timeout)
         self.client = node.create_client(EvaluatePolicy, service_name, qos_profile=qos.SERVICE)
 
     def wait_for_service(self, timeout: float) -> bool:
-        return self.client.wait_for_service(timeout_sec=timeout)
+        return self.wait_until(self.client.service_is_ready, timeout)
+
+    def wait_until(self, condition, timeout: float) -> bool:
+        """Spin until condition() holds (True) or timeout passes (False)."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if self.stop():
+                raise Interrupted()
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
 
     def call(self, client, request, what: str):
         """Send request on client and spin until the answer comes, or raise after call_timeout."""
         future = client.call_async(request)
         deadline = time.monotonic() + self.call_timeout
         while not future.done():
+            if self.stop():
+                client.remove_pending_request(future)
+                raise Interrupted()
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 client.remove_pending_request(future)
@@ -70,7 +90,7 @@ class RosEvaluator:
         client = self.node.create_client(GetParameters, f'{server}/get_parameters')
         names = ['target', 'release_step', 'kp', 'kd', 'dt', 'steps']
         try:
-            if not client.wait_for_service(timeout_sec=timeout):
+            if not self.wait_until(client.service_is_ready, timeout):
                 return None
             response = self.call(client, GetParameters.Request(names=names), server)
             values = dict(zip(names, (parameter_value_to_python(v) for v in response.values)))

@@ -19,7 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from msg_utils import qos
 from msg_utils.bag import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter, qos_dict
-from msg_utils.node_main import run_node
+from msg_utils.node_main import run_node, spin_until_stopped
 from msg_utils.params import ParameterError, ParamSpec, declare_all
 from msg_utils.schemas import UnknownType, message_class
 
@@ -147,10 +147,8 @@ class ThrowRecordNode(Node):
             return None
 
     def record_until_signalled(self, stop) -> int:
-        executor = self.executor or _own_executor(self)
-        while not stop:
-            executor.spin_once(timeout_sec=0.1)
-        self.drain(executor)
+        spin_until_stopped(self, stop)
+        self.drain(self.executor)
         return 0
 
     def drain(self, executor, quiet: float = 0.3, limit: float = 10.0) -> None:
@@ -169,14 +167,6 @@ class ThrowRecordNode(Node):
             self.get_logger().info(f'bag {path} closed: {self.bag.message_count} messages '
                                    f'({counts or "no topics"})')
         return super().destroy_node()
-
-
-def _own_executor(node):
-    from rclpy.executors import SingleThreadedExecutor
-
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    return executor
 
 
 def main(args=None):

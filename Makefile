@@ -7,12 +7,13 @@ RUN := source ./env.sh &&
 SOURCES := $(shell find throw_sim throw_learner msg_utils ball_throw_interfaces config resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
-.PHONY: demo test bench setup build clean help example-bag
+.PHONY: demo test bench setup build clean help example-bag experiments
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
 	@echo "make test    set up, build, run the test suite"
 	@echo "make bench   set up, build, run the benchmarks"
+	@echo "make experiments  the homework-4 grid (ARGS='--sweep 100', '--backend ros')"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
 demo: build
@@ -20,6 +21,9 @@ demo: build
 
 test: build
 	$(RUN) python -m pytest $(PYTEST_ARGS)
+
+experiments: build
+	$(RUN) python -m throw_learner.experiments config/hw4.yaml $(ARGS)
 
 bench: build
 	$(RUN) python -m bench.run_all $(ARGS)

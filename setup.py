@@ -26,6 +26,7 @@ setup(
             'throw_learner = throw_learner.learner_node:main',
             'throw_record = msg_utils.record_node:main',
             'throw_replay = msg_utils.replay:main',
+            'throw_experiments = throw_learner.experiments:main',
         ],
     },
 )

@@ -197,24 +197,331 @@ class PolicyGradient(EpisodicSearch):
                 'sigma': self.sigma}
 
 
-ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient)}
+class DiagonalGaussianSearch(EpisodicSearch):
+    """A search distribution N(mean, diag(sigma^2)) whose sigma is learned, with a floor."""
+
+    def __init__(self, dim, sigma, sigma_min, **kw):
+        if not sigma > 0 or not sigma_min > 0:
+            raise ValueError(f'sigma and sigma_min must be positive, got {sigma}, {sigma_min}')
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+        self.sigma = np.full(dim, float(sigma))
+        self.sigma0 = float(sigma)
+        self.sigma_min = float(sigma_min)
+
+    def ask(self):
+        return self.mean + self.sigma * self.rng.standard_normal((self.num_samples, self.dim))
+
+    def scores(self, thetas):
+        """d log pi / d mean and d log pi / d sigma of each sample, each (N, dim)."""
+        d = thetas - self.mean
+        return d / self.sigma ** 2, -1.0 / self.sigma + d ** 2 / self.sigma ** 3
+
+    def set_sigma(self, sigma):
+        self.sigma = np.maximum(sigma, self.sigma_min)
+        self.cov = np.diag(self.sigma ** 2)
 
 
-def make_algorithm(name: str, *, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
-                   lam=7.0, alpha=0.1, baseline='mean', sigma=0.0, dim=10) -> EpisodicSearch:
-    """Build an algorithm by name from the learner's flat parameter set.
+class LearnedSigmaPG(DiagonalGaussianSearch):
+    """Policy gradient on the mean (as `pg`, mean baseline) that also learns the
+    per-dimension standard deviations, with a floor sigma_min.
 
-    sigma = 0 picks the algorithm's own default (1000 for em, sqrt(10) for pg).
+    The sigma step uses d log pi / d sigma_j = -1/sigma_j + (theta_j - mean_j)^2 / sigma_j^3
+    through log sigma (a multiplicative step, sigma d/d sigma) and with the advantages
+    divided by their spread: the returns move over five orders of magnitude during
+    a run, and a raw sigma step small enough for the first iterations is too small
+    to matter in the last ones.
+
+    mean      <- mean + alpha (1/N) sum_i (theta_i - mean)/sigma^2 (R_i - b)
+    log sigma <- log sigma + alpha_sigma (1/N) sum_i sigma d log pi_i/d sigma (R_i - b)/std(R)
     """
-    common = dict(dim=dim, num_samples=num_samples, max_iterations=max_iterations,
-                  tolerance=tolerance, seed=seed)
-    if sigma:
-        common['sigma'] = sigma
-    if name == 'em':
-        return EM(lam=lam, **common)
-    if name == 'pg':
-        return PolicyGradient(alpha=alpha, baseline=baseline, **common)
-    raise ValueError(f'unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}')
+
+    name = 'pg_sigma'
+
+    def __init__(self, dim=10, alpha=0.4, alpha_sigma=0.1, sigma=math.sqrt(10.0),
+                 sigma_min=0.05, **kw):
+        if not alpha > 0 or not alpha_sigma > 0:
+            raise ValueError(f'alpha and alpha_sigma must be positive, got {alpha}, {alpha_sigma}')
+        super().__init__(dim, sigma, sigma_min, **kw)
+        self.alpha = float(alpha)
+        self.alpha_sigma = float(alpha_sigma)
+
+    def gradient(self, thetas, rewards):
+        """The likelihood-ratio gradients with respect to the mean and to sigma."""
+        adv = (rewards - np.mean(rewards))[:, None]
+        g_mean, g_sigma = self.scores(thetas)
+        return (g_mean * adv).mean(axis=0), (g_sigma * adv).mean(axis=0)
+
+    def _update(self, thetas, rewards):
+        g_mean, g_sigma = self.gradient(thetas, rewards)
+        spread = float(np.std(rewards)) or 1.0
+        self.mean = self.mean + self.alpha * g_mean
+        self.set_sigma(self.sigma * np.exp(self.alpha_sigma * self.sigma * g_sigma / spread))
+
+    def params(self):
+        return {**super().params(), 'alpha': self.alpha, 'alpha_sigma': self.alpha_sigma,
+                'sigma0': self.sigma0, 'sigma_min': self.sigma_min}
+
+
+class NaturalPG(DiagonalGaussianSearch):
+    """Natural policy gradient with a fixed KL step.
+
+    The Fisher information of N(mean, diag(sigma^2)) is diag(1/sigma^2) for the mean
+    and diag(2/sigma^2) for sigma, so the natural gradient is g_nat = F^-1 g. The
+    step Delta = sqrt(2 kl / (g^T F^-1 g)) g_nat moves the distribution by about
+    kl nats whatever the scale of the returns.
+    """
+
+    name = 'npg'
+
+    def __init__(self, dim=10, kl=0.5, sigma=100.0, sigma_min=0.05, **kw):
+        if not kl > 0:
+            raise ValueError(f'kl must be positive, got {kl}')
+        super().__init__(dim, sigma, sigma_min, **kw)
+        self.kl = float(kl)
+
+    def fisher_diagonal(self):
+        return np.r_[1.0 / self.sigma ** 2, 2.0 / self.sigma ** 2]
+
+    def natural_step(self, thetas, rewards):
+        adv = rewards - np.mean(rewards)
+        adv = adv / (np.std(adv) or 1.0)
+        g_mean, g_sigma = self.scores(thetas)
+        g = np.r_[(g_mean * adv[:, None]).mean(axis=0), (g_sigma * adv[:, None]).mean(axis=0)]
+        g_nat = g / self.fisher_diagonal()
+        quad = float(g @ g_nat)
+        if not quad > 0:
+            return np.zeros_like(g)
+        return math.sqrt(2.0 * self.kl / quad) * g_nat
+
+    def _update(self, thetas, rewards):
+        step = self.natural_step(thetas, rewards)
+        self.mean = self.mean + step[:self.dim]
+        self.set_sigma(self.sigma + step[self.dim:])
+
+    def params(self):
+        return {**super().params(), 'kl': self.kl, 'sigma0': self.sigma0,
+                'sigma_min': self.sigma_min}
+
+
+def reps_dual(eta, rewards, epsilon):
+    """g(eta) = eta epsilon + eta log((1/N) sum exp(R_i/eta)), evaluated stably."""
+    top = np.max(rewards)
+    return eta * epsilon + top + eta * np.log(np.mean(np.exp((rewards - top) / eta)))
+
+
+def reps_temperature(rewards, epsilon):
+    """The eta minimising the REPS dual (scipy, over log eta)."""
+    from scipy.optimize import minimize_scalar
+
+    spread = float(np.max(rewards) - np.min(rewards))
+    if not spread > 0:
+        return math.inf
+    lo, hi = math.log(spread) - 25.0, math.log(spread) + 25.0
+    result = minimize_scalar(lambda log_eta: reps_dual(math.exp(log_eta), rewards, epsilon),
+                             bounds=(lo, hi), method='bounded', options={'xatol': 1e-10})
+    return math.exp(result.x)
+
+
+class REPS(EpisodicSearch):
+    """Episodic relative entropy policy search with a Gaussian, and the temperature
+    from the dual: w_i ∝ exp(R_i / eta), eta = argmin g(eta), so the reweighted
+    samples stay within KL epsilon of the old ones. The new Gaussian is the
+    weighted maximum-likelihood fit, kept positive definite by a small jitter."""
+
+    name = 'reps'
+
+    def __init__(self, dim=10, epsilon=0.5, sigma=1000.0, **kw):
+        if not epsilon > 0:
+            raise ValueError(f'epsilon must be positive, got {epsilon}')
+        if not sigma > 0:
+            raise ValueError(f'sigma must be positive, got {sigma}')
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+        self.epsilon = float(epsilon)
+        self.sigma0 = float(sigma)
+        self.eta = math.nan
+
+    def weights(self, rewards):
+        finite = np.isfinite(rewards)
+        if not finite.any():
+            return np.full(rewards.size, 1.0 / rewards.size)
+        r = rewards[finite]
+        self.eta = reps_temperature(r, self.epsilon)
+        w = np.zeros(rewards.size)
+        w[finite] = 1.0 if math.isinf(self.eta) else np.exp((r - r.max()) / self.eta)
+        return w / w.sum()
+
+    def ask(self):
+        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
+            safe_cholesky(self.cov).T
+
+    def _update(self, thetas, rewards):
+        w = self.weights(rewards)
+        mean = w @ thetas
+        centred = thetas - mean
+        cov = (w[:, None] * centred).T @ centred
+        cov = 0.5 * (cov + cov.T)
+        jitter = 1e-10 * max(np.trace(cov) / self.dim, 1e-12)
+        self.mean, self.cov = mean, cov + jitter * np.eye(self.dim)
+
+    def params(self):
+        return {**super().params(), 'epsilon': self.epsilon, 'sigma0': self.sigma0}
+
+
+def safe_cholesky(cov):
+    """Cholesky factor of cov, or of its nearest PD matrix (clipped eigenvalues) if it
+    is numerically semi-definite."""
+    try:
+        return np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+        floor = max(vals.max(), 1e-300) * 1e-12
+        return vecs * np.sqrt(np.maximum(vals, floor))
+
+
+class CMAES(EpisodicSearch):
+    """CMA-ES from the `cma` package behind the same ask/tell (it minimises -R)."""
+
+    name = 'cmaes'
+
+    def __init__(self, dim=10, sigma=100.0, **kw):
+        import cma
+
+        if not sigma > 0:
+            raise ValueError(f'sigma must be positive, got {sigma}')
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+        self.sigma0 = float(sigma)
+        self.es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma, {
+            'popsize': self.num_samples, 'seed': self.seed + 1, 'verbose': -9,
+            'maxiter': 10 ** 9, 'tolfun': 0, 'tolx': 0, 'tolfunhist': 0, 'tolflatfitness': 10 ** 9,
+            'tolstagnation': 10 ** 9, 'tolconditioncov': 1e300})
+        self._asked = None
+
+    def ask(self):
+        self._asked = self.es.ask()
+        return np.array(self._asked)
+
+    def _update(self, thetas, rewards):
+        # cma needs finite values: an overflowed return ranks below every finite one
+        finite = np.isfinite(rewards)
+        worst = np.min(rewards[finite]) if finite.any() else 0.0
+        costs = np.where(finite, -rewards, -worst + 1e300 * 0 + abs(worst) + 1.0)
+        asked = self._asked if self._asked is not None and len(self._asked) == len(thetas) \
+            else list(thetas)
+        self.es.tell(asked, list(costs))
+        self.mean = np.array(self.es.mean)
+        self.cov = self.es.sigma ** 2 * np.array(self.es.C)
+
+    def params(self):
+        return {**super().params(), 'sigma0': self.sigma0, 'cma_version': __import__('cma').__version__}
+
+
+def quadratic_features(z):
+    """[z_i z_j (i <= j), z, 1] of each row of z: a full quadratic in d dimensions."""
+    rows, cols = np.triu_indices(z.shape[1])
+    return np.hstack([z[:, rows] * z[:, cols], z, np.ones((len(z), 1))])
+
+
+def fit_quadratic(z, y, ridge):
+    """R(z) ~ z^T A z + a^T z + c by ridge least squares; returns (A symmetric, a, c)."""
+    d = z.shape[1]
+    phi = quadratic_features(z)
+    penalty = ridge * np.eye(phi.shape[1])
+    penalty[-1, -1] = 0.0  # the constant is not shrunk
+    coef = np.linalg.solve(phi.T @ phi + penalty, phi.T @ y)
+    rows, cols = np.triu_indices(d)
+    upper = np.zeros((d, d))
+    upper[rows, cols] = coef[:rows.size]
+    quad = 0.5 * (upper + upper.T)
+    return quad, coef[rows.size:rows.size + d], coef[-1]
+
+
+class MORE(EpisodicSearch):
+    """Model-based relative entropy stochastic search (Abdolmaleki et al., 2015).
+
+    Each iteration fits a quadratic model of the return to the recent samples, in
+    the coordinates where the current search distribution is N(0, I), and moves to
+    the Gaussian that maximises the model's expected return subject to
+    KL(new || old) <= epsilon and an entropy loss of at most `entropy_loss` nats.
+    Both bounds enter through the dual variables eta and omega, found with scipy;
+    the new Gaussian is then in closed form.
+    """
+
+    name = 'more'
+
+    def __init__(self, dim=10, epsilon=0.5, entropy_loss=0.5, pool=4, ridge=1e-6,
+                 sigma=100.0, **kw):
+        for label, value in (('epsilon', epsilon), ('entropy_loss', entropy_loss),
+                             ('sigma', sigma)):
+            if not value > 0:
+                raise ValueError(f'{label} must be positive, got {value}')
+        if pool < 1:
+            raise ValueError(f'pool must be at least 1 iteration, got {pool}')
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+        self.epsilon, self.entropy_loss = float(epsilon), float(entropy_loss)
+        self.pool, self.ridge, self.sigma0 = int(pool), float(ridge), float(sigma)
+        self._samples, self._returns = [], []
+
+    def ask(self):
+        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
+            safe_cholesky(self.cov).T
+
+    def _update(self, thetas, rewards):
+        finite = np.isfinite(rewards)
+        self._samples.append(thetas[finite])
+        self._returns.append(rewards[finite])
+        del self._samples[:-self.pool], self._returns[:-self.pool]
+        x, r = np.vstack(self._samples), np.concatenate(self._returns)
+        if len(r) < 2 or not np.std(r) > 0:
+            return
+        chol = safe_cholesky(self.cov)
+        z = np.linalg.solve(chol, (x - self.mean).T).T
+        quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge)
+        eta, omega = self.dual(quad, lin)
+        precision = (eta * np.eye(self.dim) - 2.0 * quad) / (eta + omega)
+        cov_z = np.linalg.inv(precision)
+        cov_z = 0.5 * (cov_z + cov_z.T)
+        mean_z = cov_z @ lin / (eta + omega)
+        self.mean = self.mean + chol @ mean_z
+        self.cov = chol @ cov_z @ chol.T
+        self.cov = 0.5 * (self.cov + self.cov.T)
+
+    def dual(self, quad, lin):
+        """(eta, omega) minimising MORE's dual for an old distribution N(0, I)."""
+        from scipy.optimize import minimize
+
+        d = self.dim
+        # In the eigenbasis of the model's quadratic term every matrix below is
+        # diagonal, so the dual costs O(d) to evaluate.
+        lam, vecs = np.linalg.eigh(quad)
+        lin2 = (vecs.T @ lin) ** 2
+        eta_min = max(0.0, 2.0 * float(lam.max())) + 1e-6
+        beta = 0.5 * d * math.log(2 * math.pi * math.e) - self.entropy_loss
+        log2pi = math.log(2 * math.pi)
+
+        def g(x):
+            """The dual and its gradient in x = (log(eta - eta_min), log omega)."""
+            eta, omega = eta_min + math.exp(x[0]), math.exp(x[1])
+            m = eta - 2.0 * lam  # eigenvalues of eta I - 2 A, all > 0 by eta_min
+            logdet_new = d * (log2pi + math.log(eta + omega)) - np.log(m).sum()
+            value = (eta * self.epsilon - omega * beta
+                     + 0.5 * (float((lin2 / m).sum()) - eta * d * log2pi
+                              + (eta + omega) * logdet_new))
+            d_eta = self.epsilon + 0.5 * (-float((lin2 / m ** 2).sum()) - d * log2pi + logdet_new
+                                          + (eta + omega) * (d / (eta + omega)
+                                                             - float((1.0 / m).sum())))
+            d_omega = -beta + 0.5 * (logdet_new + d)
+            return value, np.array([d_eta * (eta - eta_min), d_omega * omega])
+
+        best = minimize(g, np.array([0.0, -3.0]), jac=True, method='L-BFGS-B',
+                        bounds=[(-30.0, 30.0), (-30.0, 30.0)])
+        return eta_min + math.exp(best.x[0]), math.exp(best.x[1])
+
+    def params(self):
+        return {**super().params(), 'epsilon': self.epsilon, 'entropy_loss': self.entropy_loss,
+                'pool': self.pool, 'ridge': self.ridge, 'sigma0': self.sigma0}
+
+
+ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES, MORE)}
 
 
 def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=None) -> dict:

@@ -147,3 +147,19 @@ def test_simulator_dying_mid_run_is_a_clear_failure_with_partial_results(start_n
     assert 'got no answer within 1.0 s' in out and 'Traceback' not in out
     result = read_result(tmp_path / 'orphan')
     assert result['status'] == 'interrupted' and result['iterations'] >= 20
+
+
+@pytest.mark.parametrize('algorithm', sorted(__import__('throw_learner.algorithms',
+                                                        fromlist=['ALGORITHMS']).ALGORITHMS))
+def test_every_algorithm_runs_from_the_learner_node(start_node, tmp_path, algorithm):
+    start_node('throw_sim')
+    proc, code, run_dir = learn(start_node, tmp_path, algorithm, algorithm=algorithm,
+                                max_iterations=4, tolerance=0.0)
+    assert code == 0, output_of(proc)
+    result = read_result(run_dir)
+    assert result['algorithm'] == algorithm and result['iterations'] == 4
+    node_defaults = dict(lam=7.0, alpha=0.1, baseline='mean', alpha_sigma=0.1, sigma_min=0.05,
+                         kl=0.5, epsilon=0.5, entropy_loss=0.5)
+    local = make_algorithm(algorithm, seed=0, max_iterations=4, tolerance=0.0, **node_defaults)
+    run(local, BatchEvaluator())
+    assert [h.mean_return for h in local.history] == result['mean_returns']

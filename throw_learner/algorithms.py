@@ -524,6 +524,27 @@ class MORE(EpisodicSearch):
 ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES, MORE)}
 
 
+def make_algorithm(name: str, *, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
+                   dim=10, sigma=0.0, **hyper) -> EpisodicSearch:
+    """Build an algorithm by name from a flat parameter set (the learner node's).
+
+    Each algorithm takes the hyperparameters its constructor names (lam, alpha,
+    baseline, alpha_sigma, sigma_min, kl, epsilon, entropy_loss, ...); the others
+    are ignored. sigma = 0 picks the algorithm's own default.
+    """
+    import inspect
+
+    if name not in ALGORITHMS:
+        raise ValueError(f'unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}')
+    cls = ALGORITHMS[name]
+    accepted = set(inspect.signature(cls.__init__).parameters)
+    kwargs = {k: v for k, v in hyper.items() if k in accepted}
+    if sigma:
+        kwargs['sigma'] = sigma
+    return cls(dim=dim, num_samples=num_samples, max_iterations=max_iterations,
+               tolerance=tolerance, seed=seed, **kwargs)
+
+
 def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=None) -> dict:
     """Drive an ask/tell algorithm until it stops, and return its stop() dict.
 

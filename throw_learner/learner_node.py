@@ -35,11 +35,17 @@ PARAMS = (
               0, 2**31 - 1),
     ParamSpec('lambda', 7.0, 'em: the temperature scale, beta = lambda / (max R - min R).',
               1e-9, 1e6),
-    ParamSpec('alpha', 0.1, 'pg: learning rate.', 1e-12, 1e6),
+    ParamSpec('alpha', 0.1, 'pg, pg_sigma: learning rate of the mean.', 1e-12, 1e6),
     ParamSpec('baseline', 'mean', 'pg: reward baseline b.', choices=PolicyGradient.BASELINES),
-    ParamSpec('sigma', 0.0, 'Initial (em) or fixed (pg) standard deviation per parameter; '
-              '0 picks the algorithm default (em: 1000, so Sigma0 = 1e6 I; pg: sqrt(10), '
-              'so Sigma = 10 I).', 0.0, 1e9),
+    ParamSpec('sigma', 0.0, 'Initial (fixed for pg) standard deviation per parameter; '
+              '0 picks the algorithm default (em, reps: 1000, so Sigma0 = 1e6 I; pg, pg_sigma: '
+              'sqrt(10), so Sigma = 10 I; npg, cmaes, more: 100).', 0.0, 1e9),
+    ParamSpec('alpha_sigma', 0.1, 'pg_sigma: step size of log sigma.', 1e-12, 1e6),
+    ParamSpec('sigma_min', 0.05, 'pg_sigma, npg: lower bound on sigma.', 1e-12, 1e9),
+    ParamSpec('kl', 0.5, 'npg: KL size of each natural-gradient step.', 1e-12, 1e6),
+    ParamSpec('epsilon', 0.5, 'reps, more: KL bound of each update.', 1e-12, 1e6),
+    ParamSpec('entropy_loss', 0.5, 'more: largest entropy decrease per update (nats).',
+              1e-12, 1e6),
     ParamSpec('output_dir', 'results', 'Folder under which the run folder is written.',
               nonempty=True),
     ParamSpec('run_name', '', 'Name of the run folder (empty: <algorithm>_seed<seed>_<time>).'),
@@ -62,7 +68,9 @@ class ThrowLearnerNode(Node):
             self.algorithm = make_algorithm(
                 v['algorithm'], num_samples=v['num_samples'], max_iterations=v['max_iterations'],
                 tolerance=v['tolerance'], seed=v['seed'], lam=v['lambda'], alpha=v['alpha'],
-                baseline=v['baseline'], sigma=v['sigma'], dim=NUM_PARAMS)
+                baseline=v['baseline'], sigma=v['sigma'], alpha_sigma=v['alpha_sigma'],
+                sigma_min=v['sigma_min'], kl=v['kl'], epsilon=v['epsilon'],
+                entropy_loss=v['entropy_loss'], dim=NUM_PARAMS)
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         self.progress_pub = self.create_publisher(LearningProgress, '~/progress', qos.PROGRESS)

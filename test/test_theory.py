@@ -1,0 +1,181 @@
+"""docs/theory.md, checked numerically: each derivation against an independent computation."""
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from throw_learner.algorithms import (EM, MORE, REPS, LearnedSigmaPG, NaturalPG, fit_quadratic,
+                                      quadratic_features, reps_dual, reps_temperature)
+
+
+def batch(seed=0, n=25, dim=10, scale=30.0):
+    rng = np.random.default_rng(seed)
+    return rng.normal(0, scale, size=(n, dim)), -rng.uniform(1, 1e3, size=n)
+
+
+def diag_log_density(thetas, mean, sigma):
+    return np.sum(-0.5 * ((thetas - mean) / sigma) ** 2 - np.log(sigma)
+                  - 0.5 * math.log(2 * math.pi), axis=1)
+
+
+def test_score_of_a_diagonal_gaussian_matches_finite_differences():
+    algo = LearnedSigmaPG()
+    rng = np.random.default_rng(1)
+    algo.mean, algo.sigma = rng.normal(size=10), rng.uniform(0.5, 3.0, size=10)
+    thetas = algo.ask()
+    g_mean, g_sigma = algo.scores(thetas)
+    eps = 1e-6
+    for j in range(10):
+        e = np.eye(10)[j] * eps
+        num_mean = (diag_log_density(thetas, algo.mean + e, algo.sigma)
+                    - diag_log_density(thetas, algo.mean - e, algo.sigma)) / (2 * eps)
+        num_sigma = (diag_log_density(thetas, algo.mean, algo.sigma + e)
+                     - diag_log_density(thetas, algo.mean, algo.sigma - e)) / (2 * eps)
+        np.testing.assert_allclose(g_mean[:, j], num_mean, rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(g_sigma[:, j], num_sigma, rtol=1e-6, atol=1e-8)
+    # the doc's closed form: -1/sigma + (theta - mu)^2 / sigma^3
+    np.testing.assert_allclose(g_sigma, -1 / algo.sigma + (thetas - algo.mean) ** 2 / algo.sigma ** 3)
+
+
+def test_learned_sigma_gradient_is_the_surrogates_gradient():
+    algo = LearnedSigmaPG()
+    thetas, rewards = batch(2, scale=3.0)
+    adv = rewards - rewards.mean()
+    g_mean, g_sigma = algo.gradient(thetas, rewards)
+    eps = 1e-6
+
+    def surrogate(mean, sigma):
+        return np.mean(diag_log_density(thetas, mean, sigma) * adv)
+
+    for j in range(10):
+        e = np.eye(10)[j] * eps
+        assert g_mean[j] == pytest.approx((surrogate(algo.mean + e, algo.sigma)
+                                           - surrogate(algo.mean - e, algo.sigma)) / (2 * eps),
+                                          rel=1e-5, abs=1e-6)
+        assert g_sigma[j] == pytest.approx((surrogate(algo.mean, algo.sigma + e)
+                                            - surrogate(algo.mean, algo.sigma - e)) / (2 * eps),
+                                           rel=1e-5, abs=1e-6)
+
+
+def test_baseline_is_unbiased_and_lowers_variance():
+    # E[score * b] = 0 for a constant b, so the expected gradient does not change;
+    # for R = -|theta - c|^2 + large offset the variance falls sharply.
+    rng = np.random.default_rng(3)
+    sigma, c = 2.0, np.full(3, 1.0)
+    grads = {'none': [], 'mean': []}
+    for _ in range(4000):
+        theta = rng.normal(0, sigma, size=(25, 3))
+        r = -np.sum((theta - c) ** 2, axis=1) - 1e3
+        score = theta / sigma ** 2
+        grads['none'].append((score * r[:, None]).mean(axis=0))
+        grads['mean'].append((score * (r - r.mean())[:, None]).mean(axis=0))
+    none, mean = np.array(grads['none']), np.array(grads['mean'])
+    true = 2 * c  # d/dmu E[-(theta - c)^2] at mu = 0
+    assert np.allclose(none.mean(axis=0), true, atol=4 * none.std(axis=0).max() / math.sqrt(4000))
+    # the batch mean baseline has a small O(1/N) bias; it is well inside the noise here
+    assert np.allclose(mean.mean(axis=0), true * 24 / 25, atol=0.1)
+    assert mean.var(axis=0).max() < none.var(axis=0).min() / 100
+
+
+def test_fisher_information_of_the_diagonal_gaussian():
+    rng = np.random.default_rng(4)
+    algo = NaturalPG(num_samples=200_000)
+    algo.mean, algo.sigma = rng.normal(size=10), rng.uniform(0.5, 2.0, size=10)
+    g_mean, g_sigma = algo.scores(algo.ask())
+    empirical = np.r_[np.mean(g_mean ** 2, axis=0), np.mean(g_sigma ** 2, axis=0)]
+    np.testing.assert_allclose(empirical, algo.fisher_diagonal(), rtol=0.03)
+    off = np.mean(g_mean[:, 0] * g_sigma[:, 0])  # E[score_mu score_sigma] = 0
+    assert abs(off) < 0.05 / algo.sigma[0] ** 2
+
+
+def test_natural_step_moves_by_the_kl_bound():
+    algo = NaturalPG(kl=0.3)
+    algo.sigma = np.full(10, 2.0)
+    thetas, rewards = batch(5, scale=2.0)
+    step = algo.natural_step(thetas, rewards)
+    fisher = algo.fisher_diagonal()
+    assert 0.5 * step @ (fisher * step) == pytest.approx(0.3)   # quadratic KL of the step
+    old_mean, old_sigma = algo.mean.copy(), algo.sigma.copy()
+    new_mean, new_sigma = old_mean + step[:10], old_sigma + step[10:]
+    kl = np.sum(np.log(old_sigma / new_sigma) + (new_sigma ** 2 + (new_mean - old_mean) ** 2)
+                / (2 * old_sigma ** 2) - 0.5)
+    assert kl == pytest.approx(0.3, rel=0.5)  # the exact KL, to second order
+
+
+def test_weighted_ml_update_is_the_numerical_maximiser():
+    thetas, rewards = batch(6, n=40, dim=3, scale=5.0)
+    em = EM(dim=3, lam=7.0, reg=0.0)
+    w = em.weights(rewards)
+    em.tell(thetas, rewards)
+
+    def neg_loglik(x):
+        mean, chol = x[:3], np.zeros((3, 3))
+        chol[np.tril_indices(3)] = x[3:]
+        cov = chol @ chol.T + 1e-12 * np.eye(3)
+        d = thetas - mean
+        sol = np.linalg.solve(cov, d.T).T
+        return float(np.sum(w * 0.5 * (np.sum(d * sol, axis=1) + np.linalg.slogdet(cov)[1])))
+
+    x0 = np.r_[np.zeros(3), np.eye(3)[np.tril_indices(3)] * 5]
+    best = minimize(neg_loglik, x0, method='BFGS', options={'gtol': 1e-9, 'maxiter': 10000})
+    chol = np.zeros((3, 3))
+    chol[np.tril_indices(3)] = best.x[3:]
+    np.testing.assert_allclose(em.mean, best.x[:3], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(em.cov, chol @ chol.T, rtol=1e-3, atol=1e-3)
+
+
+def test_reps_temperature_meets_its_kl_bound():
+    for seed in range(5):
+        _, rewards = batch(seed)
+        for epsilon in (0.1, 0.5, 1.0):
+            eta = reps_temperature(rewards, epsilon)
+            w = np.exp((rewards - rewards.max()) / eta)
+            w /= w.sum()
+            kl = float(np.sum(w * np.log(len(w) * w + 1e-300)))  # KL(weights || uniform)
+            assert kl == pytest.approx(epsilon, rel=1e-3, abs=1e-4)
+            # and eta is the dual's minimiser
+            for factor in (0.9, 1.1):
+                assert reps_dual(eta, rewards, epsilon) <= reps_dual(eta * factor, rewards, epsilon)
+
+
+def test_reps_survives_degenerate_covariances():
+    algo = REPS(dim=10, epsilon=0.5)
+    rng = np.random.default_rng(0)
+    for _ in range(60):  # rewards that single out one sample collapse the ML covariance
+        thetas = algo.ask()
+        rewards = np.full(25, -1e6)
+        rewards[rng.integers(25)] = 0.0
+        algo.tell(thetas, rewards)
+        assert np.all(np.isfinite(algo.mean)) and np.all(np.isfinite(algo.cov))
+    assert algo.ask().shape == (25, 10)
+
+
+def test_quadratic_fit_recovers_a_quadratic():
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(4, 4))
+    quad, lin = -(a @ a.T) / 2, rng.normal(size=4)
+    z = rng.normal(size=(200, 4))
+    y = np.einsum('ni,ij,nj->n', z, quad, z) + z @ lin + 3.0
+    q, l, c = fit_quadratic(z, y, ridge=0.0)
+    np.testing.assert_allclose(q, quad, atol=1e-9)
+    np.testing.assert_allclose(l, lin, atol=1e-9)
+    assert c == pytest.approx(3.0)
+    assert quadratic_features(z).shape == (200, 4 * 5 // 2 + 4 + 1)
+
+
+def test_more_update_respects_its_kl_and_entropy_bounds():
+    algo = MORE(dim=10, epsilon=0.4, entropy_loss=0.5, sigma=5.0)
+    rng = np.random.default_rng(8)
+    target = rng.normal(size=10) * 20
+    for _ in range(8):
+        old_mean, old_cov = algo.mean.copy(), algo.cov.copy()
+        thetas = algo.ask()
+        algo.tell(thetas, -np.sum((thetas - target) ** 2, axis=1))
+        inv_old = np.linalg.inv(old_cov)
+        d = algo.mean - old_mean
+        kl = 0.5 * (np.trace(inv_old @ algo.cov) + d @ inv_old @ d - 10
+                    + np.linalg.slogdet(old_cov)[1] - np.linalg.slogdet(algo.cov)[1])
+        entropy_drop = 0.5 * (np.linalg.slogdet(old_cov)[1] - np.linalg.slogdet(algo.cov)[1])
+        assert kl <= 0.4 * 1.01
+        assert entropy_drop <= 0.5 * 1.01

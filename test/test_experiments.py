@@ -52,7 +52,7 @@ def test_shipped_config_loads_and_covers_every_algorithm():
     (lambda d: d['configurations']['em'].update(tolerance=-1), '`tolerance` must be'),
     (lambda d: d['configurations']['em'].update(colour='red'), 'unknown key(s) colour'),
     (lambda d: d.update(trials=1), '`trials` must be at least 2'),
-    (lambda d: d.update(trials='ten'), '`trials` must be a int'),
+    (lambda d: d.update(trials='ten'), '`trials` must be an integer'),
     (lambda d: d['figures']['f'].update(configurations=['nope']), 'unknown configuration(s) nope'),
     (lambda d: d.pop('configurations'), '`configurations` must map'),
 ])

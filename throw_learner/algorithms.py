@@ -23,6 +23,12 @@ class IterationRecord:
     max_return: float
 
 
+def require_positive(**values) -> None:
+    for name, value in values.items():
+        if not value > 0:
+            raise ValueError(f'{name} must be positive, got {value}')
+
+
 class EpisodicSearch:
     """What every algorithm shares: a Gaussian search distribution, the iteration
     log, and the stopping rules (iteration budget, |R̄_k - R̄_{k-1}| < tolerance,
@@ -52,6 +58,11 @@ class EpisodicSearch:
         self.history: list[IterationRecord] = []
         self.evaluations = 0
         self.diverged_reason = ''
+
+    def ask_pd_safe(self) -> np.ndarray:
+        """Samples through a Cholesky factor that survives a numerically singular cov."""
+        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
+            safe_cholesky(self.cov).T
 
     @property
     def dim(self) -> int:
@@ -126,10 +137,7 @@ class EM(EpisodicSearch):
     name = 'em'
 
     def __init__(self, dim=10, lam=7.0, sigma=1000.0, reg=1.0, **kw):
-        if not lam > 0:
-            raise ValueError(f'lambda must be positive, got {lam}')
-        if not sigma > 0:
-            raise ValueError(f'sigma must be positive, got {sigma}')
+        require_positive(**{'lambda': lam, 'sigma': sigma})
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
         self.lam = float(lam)
         self.sigma0 = float(sigma)
@@ -174,10 +182,7 @@ class PolicyGradient(EpisodicSearch):
     def __init__(self, dim=10, alpha=0.1, baseline='mean', sigma=None, **kw):
         if baseline not in self.BASELINES:
             raise ValueError(f'baseline must be one of {self.BASELINES}, got {baseline!r}')
-        if not alpha > 0:
-            raise ValueError(f'alpha must be positive, got {alpha}')
-        if sigma is not None and not sigma > 0:
-            raise ValueError(f'sigma must be positive, got {sigma}')
+        require_positive(alpha=alpha, sigma=self.DEFAULT_VARIANCE if sigma is None else sigma)
         variance = self.DEFAULT_VARIANCE if sigma is None else sigma ** 2
         super().__init__(np.zeros(dim), variance * np.eye(dim), **kw)
         self.alpha = float(alpha)
@@ -201,8 +206,7 @@ class DiagonalGaussianSearch(EpisodicSearch):
     """A search distribution N(mean, diag(sigma^2)) whose sigma is learned, with a floor."""
 
     def __init__(self, dim, sigma, sigma_min, **kw):
-        if not sigma > 0 or not sigma_min > 0:
-            raise ValueError(f'sigma and sigma_min must be positive, got {sigma}, {sigma_min}')
+        require_positive(sigma=sigma, sigma_min=sigma_min)
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
         self.sigma = np.full(dim, float(sigma))
         self.sigma0 = float(sigma)
@@ -239,8 +243,7 @@ class LearnedSigmaPG(DiagonalGaussianSearch):
 
     def __init__(self, dim=10, alpha=0.4, alpha_sigma=0.1, sigma=math.sqrt(10.0),
                  sigma_min=0.05, **kw):
-        if not alpha > 0 or not alpha_sigma > 0:
-            raise ValueError(f'alpha and alpha_sigma must be positive, got {alpha}, {alpha_sigma}')
+        require_positive(alpha=alpha, alpha_sigma=alpha_sigma)
         super().__init__(dim, sigma, sigma_min, **kw)
         self.alpha = float(alpha)
         self.alpha_sigma = float(alpha_sigma)
@@ -274,8 +277,7 @@ class NaturalPG(DiagonalGaussianSearch):
     name = 'npg'
 
     def __init__(self, dim=10, kl=0.5, sigma=100.0, sigma_min=0.05, **kw):
-        if not kl > 0:
-            raise ValueError(f'kl must be positive, got {kl}')
+        require_positive(kl=kl)
         super().__init__(dim, sigma, sigma_min, **kw)
         self.kl = float(kl)
 
@@ -331,10 +333,7 @@ class REPS(EpisodicSearch):
     name = 'reps'
 
     def __init__(self, dim=10, epsilon=0.5, sigma=1000.0, **kw):
-        if not epsilon > 0:
-            raise ValueError(f'epsilon must be positive, got {epsilon}')
-        if not sigma > 0:
-            raise ValueError(f'sigma must be positive, got {sigma}')
+        require_positive(epsilon=epsilon, sigma=sigma)
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
         self.epsilon = float(epsilon)
         self.sigma0 = float(sigma)
@@ -350,9 +349,7 @@ class REPS(EpisodicSearch):
         w[finite] = 1.0 if math.isinf(self.eta) else np.exp((r - r.max()) / self.eta)
         return w / w.sum()
 
-    def ask(self):
-        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
-            safe_cholesky(self.cov).T
+    ask = EpisodicSearch.ask_pd_safe
 
     def _update(self, thetas, rewards):
         w = self.weights(rewards)
@@ -386,8 +383,7 @@ class CMAES(EpisodicSearch):
     def __init__(self, dim=10, sigma=100.0, **kw):
         import cma
 
-        if not sigma > 0:
-            raise ValueError(f'sigma must be positive, got {sigma}')
+        require_positive(sigma=sigma)
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
         self.sigma0 = float(sigma)
         self.es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma, {
@@ -450,10 +446,7 @@ class MORE(EpisodicSearch):
 
     def __init__(self, dim=10, epsilon=0.5, entropy_loss=0.5, pool=4, ridge=1e-6,
                  sigma=100.0, **kw):
-        for label, value in (('epsilon', epsilon), ('entropy_loss', entropy_loss),
-                             ('sigma', sigma)):
-            if not value > 0:
-                raise ValueError(f'{label} must be positive, got {value}')
+        require_positive(epsilon=epsilon, entropy_loss=entropy_loss, sigma=sigma)
         if pool < 1:
             raise ValueError(f'pool must be at least 1 iteration, got {pool}')
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
@@ -461,9 +454,7 @@ class MORE(EpisodicSearch):
         self.pool, self.ridge, self.sigma0 = int(pool), float(ridge), float(sigma)
         self._samples, self._returns = [], []
 
-    def ask(self):
-        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
-            safe_cholesky(self.cov).T
+    ask = EpisodicSearch.ask_pd_safe
 
     def _update(self, thetas, rewards):
         finite = np.isfinite(rewards)

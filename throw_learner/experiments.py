@@ -78,7 +78,8 @@ def load_grid(path) -> Grid:
     def need(key, kind, low=None, default=None):
         value = raw.get(key, default)
         if value is None or isinstance(value, bool) or not isinstance(value, kind):
-            raise ConfigError(f'{path}: `{key}` must be a {kind.__name__}, got {value!r}')
+            noun = {int: 'an integer', str: 'a string'}[kind]
+            raise ConfigError(f'{path}: `{key}` must be {noun}, got {value!r}')
         if low is not None and value < low:
             raise ConfigError(f'{path}: `{key}` must be at least {low}, got {value}')
         return value

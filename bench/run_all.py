@@ -5,6 +5,8 @@ The simulator runs in its own process; this process is the client.
 """
 from __future__ import annotations
 
+import throw_learner.single_thread_blas  # noqa: F401  (before numpy: the grid runs in processes)
+
 import argparse
 import json
 import os
@@ -191,11 +193,25 @@ def bench_recorder(quick):
            target=2e4)
 
 
+def bench_experiments(quick):
+    """The homework grid in-process on all cores, against the same grid on one worker."""
+    from throw_learner.experiments import load_grid, run_grid
+
+    grid = load_grid(Path(__file__).resolve().parent.parent / 'config' / 'hw4.yaml')
+    jobs = os.cpu_count() or 1
+    parallel = median_time(lambda: run_grid(grid, jobs=jobs, progress=False), 1 if quick else 3)
+    serial = median_time(lambda: run_grid(grid, jobs=1, progress=False), 1)
+    report(f'experiments grid config/hw4.yaml ({len(grid.configurations) * grid.trials} runs, '
+           f'{jobs} workers)', parallel, 's', 'the same grid on 1 worker', serial, target=30.0,
+           higher_is_better=False)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--quick', action='store_true', help='fewer repeats')
     args = parser.parse_args(argv)
     bench_evaluator(args.quick)
+    bench_experiments(args.quick)
     bench_recorder(args.quick)
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
         bench_service(args.quick)

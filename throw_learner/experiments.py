@@ -10,19 +10,14 @@ runs.json with every trial's numbers.
 """
 from __future__ import annotations
 
-import os
-
-# The grid is parallel over processes; BLAS threads inside each would only fight
-# over the same cores (the small matrices here gain nothing from them). This must
-# happen before numpy is imported.
-for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
-    os.environ.setdefault(_var, '1')
+import throw_learner.single_thread_blas  # noqa: F401  (before numpy)
 
 import argparse  # noqa: E402
 import csv  # noqa: E402
 import inspect  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
+import os  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from concurrent.futures import ProcessPoolExecutor  # noqa: E402

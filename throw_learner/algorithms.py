@@ -399,8 +399,8 @@ class CMAES(EpisodicSearch):
     def _update(self, thetas, rewards):
         # cma needs finite values: an overflowed return ranks below every finite one
         finite = np.isfinite(rewards)
-        worst = np.min(rewards[finite]) if finite.any() else 0.0
-        costs = np.where(finite, -rewards, -worst + 1e300 * 0 + abs(worst) + 1.0)
+        worst_cost = -np.min(rewards[finite]) if finite.any() else 0.0
+        costs = np.where(finite, -rewards, worst_cost + abs(worst_cost) + 1.0)
         asked = self._asked if self._asked is not None and len(self._asked) == len(thetas) \
             else list(thetas)
         self.es.tell(asked, list(costs))

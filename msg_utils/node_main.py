@@ -52,7 +52,15 @@ def run_node(prog: str, make_node, work=spin_until_stopped, args=None) -> int:
     Bad parameters give a one-line message and 2; SIGINT/SIGTERM end in 0; the node
     is destroyed and rclpy shut down on every path.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except rclpy_implementation.RCLError as exc:
+        # rcl refuses arguments it cannot parse, e.g. `-p name:=` with no value
+        reason = str(exc).split(', at ')[0]
+        print(f'{prog}: bad ROS arguments: {reason}', file=sys.stderr)
+        return 2
     stop = StopRequest().install()
     node = None
     try:

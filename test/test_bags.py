@@ -305,3 +305,25 @@ def test_bag_without_the_expected_topics(start_node, ros_client, tmp_path):
     assert done.returncode == 1 and 'no topic /nothing' in done.stderr
     done = run_cmd('-m', 'msg_utils.replay', 'info', str(bag_dir))
     assert done.returncode == 0 and 'no learner iterations' in done.stdout
+
+
+@pytest.mark.parametrize('params, words', [
+    ({'compression': 'gzip'}, 'compression must be one of'),
+    ({'run_name': 'a/b'}, 'plain folder name'),
+    ({'chunk_size': 10}, 'chunk_size'),
+    ({'bag_dir': ''}, 'bag_dir must not be empty'),
+])
+def test_bad_recorder_parameters_exit_2(start_node, tmp_path, params, words):
+    proc = start_node('throw_record', {'bag_dir': str(tmp_path), 'run_name': 'r', **params})
+    assert proc.wait(timeout=20) == 2
+    out = output_of(proc)
+    assert words in out and 'Traceback' not in out
+
+
+def test_recorder_never_overwrites_a_bag(start_node, tmp_path):
+    (tmp_path / 'taken').mkdir()
+    (tmp_path / 'taken' / 'keep.txt').write_text('mine')
+    proc = start_node('throw_record', {'bag_dir': str(tmp_path), 'run_name': 'taken'})
+    assert proc.wait(timeout=20) == 2
+    assert 'already exists' in output_of(proc)
+    assert (tmp_path / 'taken' / 'keep.txt').read_text() == 'mine'

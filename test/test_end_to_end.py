@@ -115,6 +115,15 @@ def test_bad_learner_parameters_exit_2(start_node, tmp_path, params, words):
     assert words in out and 'Traceback' not in out
 
 
+@pytest.mark.parametrize('name', ['throw_sim', 'throw_learner', 'throw_record'])
+def test_unparsable_ros_arguments_exit_2_with_one_line(start_node, name):
+    proc = start_node(name, extra_args=['-p', 'seed:='])
+    assert proc.wait(timeout=20) == 2
+    out = output_of(proc)
+    assert f'{name}: bad ROS arguments: ' in out and "'-p seed:='" in out
+    assert 'Traceback' not in out
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_interrupted_run_keeps_its_results(start_node, tmp_path, sig):
     start_node('throw_sim')

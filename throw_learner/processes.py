@@ -38,6 +38,8 @@ def ros_args(params: dict | None = None, extra: list[str] | None = None) -> list
     for name, value in (params or {}).items():
         if isinstance(value, bool):
             value = 'true' if value else 'false'
+        elif value == '':
+            value = "''"
         elif isinstance(value, (list, tuple)):
             value = '[' + ', '.join(f'"{v}"' if isinstance(v, str) else repr(float(v))
                                     for v in value) + ']'

@@ -47,10 +47,6 @@ def subscription_qos(offered) -> QoSProfile:
     """Reliable/transient-local only when every publisher offers it, as rosbag2 does."""
     reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
-    return _deep(reliable, latched)
-
-
-def _deep(reliable: bool, latched: bool) -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -80,7 +76,7 @@ class ThrowRecordNode(Node):
         self.get_logger().info(f'recording into {self.bag.directory}')
         for topic, (type_name, offered) in qos.SYSTEM_TOPICS.items():
             if self.wanted is None or topic in self.wanted:
-                self.subscribe(topic, type_name, [offered], known=True)
+                self.subscribe(topic, type_name, [offered])
         self.discover()
 
     def discover(self) -> None:
@@ -94,7 +90,7 @@ class ThrowRecordNode(Node):
                 continue  # its QoS is known only once someone publishes
             self.subscribe(topic, types[0], [p.qos_profile for p in publishers])
 
-    def subscribe(self, topic: str, type_name: str, offered, known: bool = False) -> None:
+    def subscribe(self, topic: str, type_name: str, offered) -> None:
         """Subscribe raw; the bag channel is made at the first message, when the
         publishers' offered QoS and type hash can be read off the graph."""
         try:
@@ -126,11 +122,8 @@ class ThrowRecordNode(Node):
                     return
                 write(*taken)
 
-        profile = _deep(offered[0].reliability == ReliabilityPolicy.RELIABLE,
-                        offered[0].durability == DurabilityPolicy.TRANSIENT_LOCAL) if known \
-            else subscription_qos(offered)
         self.subscriptions_by_topic[topic] = self.create_subscription(
-            msg_type, topic, on_message, profile, raw=True)
+            msg_type, topic, on_message, subscription_qos(offered), raw=True)
         self.get_logger().info(f'recording {topic} ({type_name})')
 
     def open_channel(self, topic, type_name, fallback_offered):

@@ -264,6 +264,8 @@ def cmd_play(bag: Bag, args) -> int:
 # ---------------------------------------------------------------- recover
 
 def cmd_recover(args) -> int:
+    import yaml
+
     from msg_utils.bag import BagWriter
 
     src = Path(args.bag)
@@ -275,7 +277,6 @@ def cmd_recover(args) -> int:
     writer = BagWriter(out, custom_data={'ball_throw.recovered_from': str(src)})
     records = {}
     for cid, ch in channels.items():
-        import yaml
         profiles = yaml.safe_load(ch.metadata.get('offered_qos_profiles') or '[]') or []
         records[cid] = writer.add_topic(ch.topic, schemas[ch.schema_id].name, profiles,
                                         ch.metadata.get('topic_type_hash', ''))

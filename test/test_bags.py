@@ -18,6 +18,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from conftest import assert_throw_is_the_oracles, output_of, spin_until
 from msg_utils import qos
 from msg_utils.bag_reader import Bag, BagError, readable_prefix
+from ball_throw_interfaces.msg import LearningProgress
 from sensor_msgs.msg import JointState
 
 pytestmark = pytest.mark.ros
@@ -327,3 +328,34 @@ def test_recorder_never_overwrites_a_bag(start_node, tmp_path):
     assert proc.wait(timeout=20) == 2
     assert 'already exists' in output_of(proc)
     assert (tmp_path / 'taken' / 'keep.txt').read_text() == 'mine'
+
+
+def test_all_topics_records_what_it_discovers(start_node, ros_client, tmp_path):
+    rec = start_node('throw_record', {'bag_dir': str(tmp_path), 'run_name': 'all',
+                                      'all_topics': True, 'discovery_period': 0.05})
+    pub = ros_client.node.create_publisher(JointState, '/not_in_any_list', qos.ROLLOUT_STREAM)
+    assert spin_until(ros_client, lambda: pub.get_subscription_count() > 0, timeout=20), \
+        output_of(rec)
+    for i in range(50):
+        pub.publish(JointState(position=[float(i)]))
+    spin_until(ros_client, lambda: False, timeout=0.5)
+    assert rec.stop(signal.SIGINT) == 0
+    positions = [m.position[0] for m in rosbags_messages(tmp_path / 'all', '/not_in_any_list')]
+    assert positions == [float(i) for i in range(50)]
+
+
+def test_replay_play_loops_until_stopped(recorded, ros_client):
+    bag_dir, _ = recorded
+    got = []
+    ros_client.node.create_subscription(LearningProgress, '/throw_learner/progress',
+                                        got.append, qos.PROGRESS)
+    proc = subprocess.Popen([sys.executable, '-m', 'msg_utils.replay', 'play', str(bag_dir),
+                             '--rate', '100', '--loop', '--topics', '/throw_learner/progress'],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert spin_until(ros_client, lambda: len(got) >= 3 * ITERATIONS, timeout=60)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0 and 'Traceback' not in err
+    assert [m.iteration for m in got[:3 * ITERATIONS]] == list(range(1, ITERATIONS + 1)) * 3

@@ -54,6 +54,11 @@ def qos_yaml(profiles: list[dict]) -> str:
     return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False)
 
 
+def qos_profiles_of(channel_metadata: dict) -> list[dict]:
+    """The offered QoS profiles a channel was recorded with (the inverse of qos_yaml)."""
+    return yaml.safe_load(channel_metadata.get('offered_qos_profiles') or '[]') or []
+
+
 def qos_profile_from(profiles: list[dict]):
     """The rclpy QoSProfile to republish with: the first offered profile's policies."""
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)

@@ -213,10 +213,9 @@ def cmd_play(bag: Bag, args) -> int:
     import json
 
     import rclpy
-    import yaml
     from rclpy.signals import SignalHandlerOptions
 
-    from msg_utils.bag import qos_profile_from
+    from msg_utils.bag import qos_profile_from, qos_profiles_of
     from msg_utils.schemas import message_class
 
     if not args.rate > 0:
@@ -235,9 +234,9 @@ def cmd_play(bag: Bag, args) -> int:
     publishers = {}
     try:
         for channel in {c.topic: c for _k, c, _d in schedule}.values():
-            profiles = yaml.safe_load(channel.metadata.get('offered_qos_profiles') or '[]') or []
             publishers[channel.topic] = node.create_publisher(
-                message_class(channel.type), channel.topic, qos_profile_from(profiles))
+                message_class(channel.type), channel.topic,
+                qos_profile_from(qos_profiles_of(channel.metadata)))
         time.sleep(0.5)  # let subscribers discover the publishers before the first message
         span = (schedule[-1][0] - schedule[0][0]) / 1e9 / args.rate
         print(json.dumps({'playing': str(bag.path), 'messages': len(schedule),
@@ -264,9 +263,7 @@ def cmd_play(bag: Bag, args) -> int:
 # ---------------------------------------------------------------- recover
 
 def cmd_recover(args) -> int:
-    import yaml
-
-    from msg_utils.bag import BagWriter
+    from msg_utils.bag import BagWriter, qos_profiles_of
 
     src = Path(args.bag)
     mcap_path = find_mcap(src)
@@ -277,8 +274,8 @@ def cmd_recover(args) -> int:
     writer = BagWriter(out, custom_data={'ball_throw.recovered_from': str(src)})
     records = {}
     for cid, ch in channels.items():
-        profiles = yaml.safe_load(ch.metadata.get('offered_qos_profiles') or '[]') or []
-        records[cid] = writer.add_topic(ch.topic, schemas[ch.schema_id].name, profiles,
+        records[cid] = writer.add_topic(ch.topic, schemas[ch.schema_id].name,
+                                        qos_profiles_of(ch.metadata),
                                         ch.metadata.get('topic_type_hash', ''))
     for m in messages:
         writer.write(records[m.channel_id], m.data, m.log_time, m.publish_time)

@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from throw_learner.algorithms import ALGORITHMS, run  # noqa: E402
+from throw_learner.results import status_of  # noqa: E402
 
 
 class ConfigError(ValueError):
@@ -160,8 +161,7 @@ def run_trial(grid: Grid, key: str, trial: int, evaluator=None) -> dict:
         stop, error = {}, f'{type(exc).__name__}: {exc}'
     returns = [h.mean_return for h in algo.history]
     return {'configuration': key, 'trial': trial, 'seed': seed, 'returns': returns,
-            'status': ('crashed' if error else 'diverged' if 'diverged' in stop
-                       else 'converged' if 'tolerance' in stop else 'max_iterations'),
+            'status': 'crashed' if error else status_of(stop),
             'error': error, 'iterations': len(returns), 'evaluations': algo.evaluations,
             'final_mean': algo.mean.tolist(), 'wall_time_s': time.perf_counter() - start}
 

@@ -69,7 +69,7 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig, wal
         'backend': backend,
         'status': status_of(stop, interrupted),
         'stop_reasons': {k: str(v) for k, v in stop.items()},
-        'converged': bool('tolerance' in stop and not algo.diverged_reason),
+        'converged': algo.converged,
         'iterations': len(algo.history),
         'evaluations': algo.evaluations,
         'mean_returns': [json_number(h.mean_return) for h in algo.history],

@@ -135,17 +135,16 @@ def bench_recorder(quick):
     """Sustained write rate of throw_record: JointStates published as fast as this
     process can, received over DDS and written; baseline: the bag writer alone."""
     import rclpy
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
+    from msg_utils import qos
     from msg_utils.bag import BagWriter, qos_dict
     from msg_utils.bag_reader import Bag
 
     n = 20_000 if quick else 60_000
     offered = 30_000
-    profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10_000,
-                         reliability=ReliabilityPolicy.RELIABLE)
+    profile = qos.reliable(10_000)
     rates, complete = [], []
     with tempfile.TemporaryDirectory() as out:
         for trial in range(1 if quick else 3):

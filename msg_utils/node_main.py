@@ -22,11 +22,10 @@ class StopRequest:
     def __init__(self):
         self.signum = None
 
-    def __bool__(self):
-        return self.signum is not None
-
     def __call__(self) -> bool:
         return self.signum is not None
+
+    __bool__ = __call__
 
     def install(self):
         def handler(signum, _frame):

@@ -2,29 +2,30 @@
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_services_default)
 
+
+def reliable(depth: int, latched: bool = False) -> QoSProfile:
+    """Reliable, keep-last `depth`; latched = transient-local (late joiners get the history)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
+
+
 # A published rollout is a burst of one message per model step (100 by default);
 # the history must hold a whole burst so a reliable subscriber (a recorder) that
 # is a little behind loses nothing.
-ROLLOUT_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.VOLATILE)
+ROLLOUT_STREAM = reliable(1000)
 
 # One message per learner iteration; late joiners get the recent ones.
-PROGRESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PROGRESS = reliable(100, latched=True)
 
 SERVICE = qos_profile_services_default
 
 # What rcl offers on /rosout (latched, so late joiners get a node's recent lines).
-ROSOUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                    reliability=ReliabilityPolicy.RELIABLE,
-                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ROSOUT = reliable(1000, latched=True)
 
 # Service introspection events (~/evaluate/_service_event).
-SERVICE_EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.VOLATILE)
+SERVICE_EVENTS = reliable(1000)
 
 # The topics ball_throw publishes: type and offered QoS. The recorder subscribes to
 # these before their publishers exist, so a short-lived learner loses nothing.

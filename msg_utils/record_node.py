@@ -66,7 +66,7 @@ class ThrowRecordNode(Node):
         try:
             self.bag = BagWriter(Path(v['bag_dir']) / name, chunk_size=v['chunk_size'],
                                  compression=v['compression'], custom_data=custom)
-        except (FileExistsError, OSError) as exc:
+        except OSError as exc:  # FileExistsError included: a bag is never overwritten
             raise ParameterError(f'cannot create the bag: {exc}') from None
         self.wanted = None if v['all_topics'] else set(v['topics'])
         self.subscriptions_by_topic = {}

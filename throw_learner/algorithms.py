@@ -37,8 +37,8 @@ class EpisodicSearch:
     name = 'base'
 
     # A run whose average return falls this many times below its first
-    # iteration's is reported as diverged (PG without a baseline gets there in a
-    # few dozen iterations, on its way to overflowing float64).
+    # iteration's is reported as diverged (PG without a baseline gets there in
+    # about five iterations, on its way to overflowing float64).
     DIVERGENCE_FACTOR = 1e6
 
     def __init__(self, mean, cov, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0):

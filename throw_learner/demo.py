@@ -18,7 +18,6 @@ from throw_learner.processes import MissingExecutable, NodeProcess
 from throw_learner.results import default_run_name
 
 
-
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog='make demo ARGS=...', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -105,6 +104,7 @@ def main(argv=None) -> int:
         print(f'demo: results in {args.results}/{name}, bag in {args.bags}/{name} '
               f'(try: throw_replay info {args.bags}/{name})')
     return max(codes.values())
+
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -11,7 +11,7 @@ import sys
 import time
 
 import numpy as np
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.duration import Duration
 from rclpy.node import Node
 
@@ -76,9 +76,7 @@ class ThrowLearnerNode(Node):
         self.progress_pub = self.create_publisher(LearningProgress, '~/progress', qos.PROGRESS)
         self.spinner = SingleThreadedExecutor()
         self.spinner.add_node(self)
-        self.stop_request = lambda: False
-        self.evaluator = RosEvaluator(self, self.spinner, v['evaluate_service'], v['call_timeout'],
-                                      stop=lambda: self.stop_request())
+        self.evaluator = RosEvaluator(self, self.spinner, v['evaluate_service'], v['call_timeout'])
 
     def publish_progress(self, algo) -> None:
         h = algo.history[-1]
@@ -105,7 +103,7 @@ class ThrowLearnerNode(Node):
         stop() turns true on SIGINT/SIGTERM: the run then ends at the next safe point
         and its results are still written.
         """
-        self.stop_request = stop
+        self.evaluator.stop = stop
         try:
             return self._run()
         except Interrupted:
@@ -132,12 +130,12 @@ class ThrowLearnerNode(Node):
         start = time.perf_counter()
         failure, interrupted = '', ''
         try:
-            run(algo, self.evaluator, self.on_iteration, should_stop=self.stop_request)
-            if self.stop_request():
+            run(algo, self.evaluator, self.on_iteration, should_stop=self.evaluator.stop)
+            if self.evaluator.stop():
                 interrupted = 'stopped by a signal'
         except EvaluationError as exc:
             failure = str(exc)
-        except (Interrupted, KeyboardInterrupt, ExternalShutdownException):
+        except Interrupted:
             interrupted = 'stopped by a signal'
         wall = time.perf_counter() - start
         final_return = self.final_policy_return(algo, interrupted or failure)
@@ -147,8 +145,8 @@ class ThrowLearnerNode(Node):
                                extra={'evaluate_service': service, 'bag': v['bag'] or None})
         run_dir = new_run_dir(v['output_dir'], v['run_name'] or default_run_name(algo.name, algo.seed))
         path = write_run(run_dir, record, algo.mean, model)
-        if self.context.ok():  # hand the last progress messages over before exiting
-            self.progress_pub.wait_for_all_acked(Duration(seconds=5))
+        # hand the last progress messages over before exiting
+        self.progress_pub.wait_for_all_acked(Duration(seconds=5))
         summary = (f'{record["status"]} after {record["iterations"]} iterations, '
                    f'{record["evaluations"]} evaluations in {wall:.3f} s; final average return '
                    f'{algo.history[-1].mean_return if algo.history else float("nan"):.6g}')
@@ -171,7 +169,7 @@ class ThrowLearnerNode(Node):
             return math.nan
         try:
             return float(self.evaluator.evaluate(algo.mean)[0][0])
-        except (EvaluationError, Interrupted, KeyboardInterrupt, ExternalShutdownException):
+        except (EvaluationError, Interrupted):
             return math.nan
 
 

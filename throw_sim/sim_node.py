@@ -71,9 +71,7 @@ class ThrowSimNode(Node):
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', qos.ROLLOUT_STREAM)
         self.service = self.create_service(EvaluatePolicy, '~/evaluate', self._on_evaluate,
                                            qos_profile=qos.SERVICE)
-        state = {'off': ServiceIntrospectionState.OFF,
-                 'metadata': ServiceIntrospectionState.METADATA,
-                 'contents': ServiceIntrospectionState.CONTENTS}[self._values['introspection']]
+        state = getattr(ServiceIntrospectionState, self._values['introspection'].upper())
         self.service.configure_introspection(self.get_clock(), qos.SERVICE_EVENTS, state)
         self._next_stamp_ns = 0
         self.get_logger().info(

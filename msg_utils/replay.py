@@ -28,7 +28,8 @@ THROW_SECONDS = 1.0  # a throw plays in its model time: 100 steps of 0.01 s
 # ---------------------------------------------------------------- info
 
 def progress_rows(bag: Bag):
-    return [(t, m) for t, m in bag.decoded(PROGRESS)]
+    """(log_time, LearningProgress) of every iteration in the bag ([] if none)."""
+    return list(bag.decoded(PROGRESS))
 
 
 def cmd_info(bag: Bag, args) -> int:
@@ -71,17 +72,18 @@ class Throw:
         return np.array(self.elbow), np.array(self.hand), np.array(self.ball)
 
 
-def throws_of(bag: Bag) -> list[Throw]:
+def throws_of(bag: Bag, progress) -> list[Throw]:
     """The recorded throws, each tagged with the learner iteration it followed.
 
     A throw starts at the MarkerArray whose step counter reads 1; the learner
     streams the mean policy right after each iteration, so a throw belongs to the
-    latest progress message before it (iteration 0 if none).
+    latest progress message before it (iteration 0 if none). `progress` is
+    progress_rows(bag).
     """
     from msg_utils.rollout_msgs import ARM, BALL, TARGET, step_of
 
     bag.require(MARKERS)
-    iterations = [(t, m.iteration) for t, m in progress_rows(bag)] if bag.count(PROGRESS) else []
+    iterations = [(t, m.iteration) for t, m in progress]
     throws, current, it_index = [], None, 0
     for log_time, arr in bag.decoded(MARKERS):
         step = step_of(arr)
@@ -108,7 +110,8 @@ def cmd_render(bag: Bag, args) -> int:
     from throw_learner.results import learning_curve_figure
     from throw_sim.render import five_panel_figure
 
-    throws = throws_of(bag)
+    progress = progress_rows(bag)
+    throws = throws_of(bag, progress)
     if not throws:
         raise BagError(f'{bag.path}: {MARKERS} holds no throws to render')
     out = Path(args.out) if args.out else bag.path.parent / f'{bag.path.stem}_render'
@@ -131,11 +134,10 @@ def cmd_render(bag: Bag, args) -> int:
     png = out / f'throw_{name}_panels.png'
     five_panel_figure(elbow, hand, ball, last.target, png, f'iteration {last.iteration}')
     print(f'wrote {png}')
-    if bag.count(PROGRESS):
+    if progress:
         curve = out / 'learning_curve.png'
-        rows = progress_rows(bag)
-        learning_curve_figure([m.mean_return for _t, m in rows], curve,
-                              f'{rows[-1][1].algorithm}: {bag.path.name}')
+        learning_curve_figure([m.mean_return for _t, m in progress], curve,
+                              f'{progress[-1][1].algorithm}: {bag.path.name}')
         print(f'wrote {curve}')
     return 0
 

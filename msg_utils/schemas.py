@@ -96,7 +96,7 @@ def _field_types(text: str, package: str):
             yield package, base
 
 
-def _kind_of(package: str, name: str, parent_kind: str) -> str:
+def _kind_of(name: str, parent_kind: str) -> str:
     if parent_kind == 'srv' and (name.endswith('_Request') or name.endswith('_Response')):
         return 'srv'
     return 'msg'
@@ -115,7 +115,7 @@ def message_definition(type_name: str) -> str:
             if (dep_pkg, dep_name) in seen:
                 continue
             seen.add((dep_pkg, dep_name))
-            dep_kind = _kind_of(dep_pkg, dep_name, parent_kind)
+            dep_kind = _kind_of(dep_name, parent_kind)
             dep_text = own_text(dep_pkg, dep_kind, dep_name)
             parts.append(f'{SEPARATOR}\nMSG: {dep_pkg}/{dep_name}\n{dep_text.rstrip(chr(10))}')
             add_deps(dep_text, dep_pkg, dep_kind)

@@ -29,6 +29,24 @@ def require_positive(**values) -> None:
             raise ValueError(f'{name} must be positive, got {value}')
 
 
+def exponential_weights(rewards: np.ndarray, log_weights) -> np.ndarray:
+    """Normalised weights exp(log_weights(R)) of the finite returns; a non-finite return
+    gets none, and a batch with no finite return is weighted uniformly."""
+    finite = np.isfinite(rewards)
+    if not finite.any():
+        return np.full(rewards.size, 1.0 / rewards.size)
+    w = np.zeros(rewards.size)
+    w[finite] = np.exp(log_weights(rewards[finite]))
+    return w / w.sum()
+
+
+def weighted_gaussian_fit(thetas: np.ndarray, w: np.ndarray):
+    """The weighted maximum-likelihood mean and covariance of the samples."""
+    mean = w @ thetas
+    centred = thetas - mean
+    return mean, (w[:, None] * centred).T @ centred
+
+
 class EpisodicSearch:
     """What every algorithm shares: a Gaussian search distribution, the iteration
     log, and the stopping rules (iteration budget, |R̄_k - R̄_{k-1}| < tolerance,
@@ -145,22 +163,15 @@ class EM(EpisodicSearch):
 
     def weights(self, rewards: np.ndarray) -> np.ndarray:
         """Normalised weights; -inf returns get none, equal returns share equally."""
-        finite = np.isfinite(rewards)
-        if not finite.any():
-            return np.full(rewards.size, 1.0 / rewards.size)
-        r = np.where(finite, rewards, -np.inf)
-        spread = r[finite].max() - r[finite].min()
-        if spread == 0:
-            w = finite.astype(float)
-        else:
-            w = np.exp((r - r[finite].max()) * (self.lam / spread))
-        return w / w.sum()
+        def log_weights(r):
+            spread = r.max() - r.min()
+            return np.zeros(r.size) if spread == 0 else (r - r.max()) * (self.lam / spread)
+
+        return exponential_weights(rewards, log_weights)
 
     def _update(self, thetas, rewards):
-        w = self.weights(rewards)
-        self.mean = w @ thetas
-        centred = thetas - self.mean
-        self.cov = (w[:, None] * centred).T @ centred + self.reg * np.eye(self.dim)
+        self.mean, cov = weighted_gaussian_fit(thetas, self.weights(rewards))
+        self.cov = cov + self.reg * np.eye(self.dim)
 
     def params(self):
         return {**super().params(), 'lambda': self.lam, 'sigma0': self.sigma0,
@@ -340,22 +351,16 @@ class REPS(EpisodicSearch):
         self.eta = math.nan
 
     def weights(self, rewards):
-        finite = np.isfinite(rewards)
-        if not finite.any():
-            return np.full(rewards.size, 1.0 / rewards.size)
-        r = rewards[finite]
-        self.eta = reps_temperature(r, self.epsilon)
-        w = np.zeros(rewards.size)
-        w[finite] = 1.0 if math.isinf(self.eta) else np.exp((r - r.max()) / self.eta)
-        return w / w.sum()
+        def log_weights(r):
+            self.eta = reps_temperature(r, self.epsilon)
+            return np.zeros(r.size) if math.isinf(self.eta) else (r - r.max()) / self.eta
+
+        return exponential_weights(rewards, log_weights)
 
     ask = EpisodicSearch.ask_pd_safe
 
     def _update(self, thetas, rewards):
-        w = self.weights(rewards)
-        mean = w @ thetas
-        centred = thetas - mean
-        cov = (w[:, None] * centred).T @ centred
+        mean, cov = weighted_gaussian_fit(thetas, self.weights(rewards))
         cov = 0.5 * (cov + cov.T)
         jitter = 1e-10 * max(np.trace(cov) / self.dim, 1e-12)
         self.mean, self.cov = mean, cov + jitter * np.eye(self.dim)

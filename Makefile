@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 RUN := source ./env.sh &&
 
-SOURCES := $(shell find throw_sim throw_learner msg_utils ball_throw_interfaces config resource \
+SOURCES := $(shell find msg_utils throw_sim throw_learner throw_bag throw_system ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
 .PHONY: demo test bench setup build clean help example-bag experiments
@@ -17,7 +17,7 @@ help:
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
 demo: build
-	$(RUN) python -m throw_learner.demo $(ARGS)
+	$(RUN) python -m throw_system.demo $(ARGS)
 
 test: build
 	$(RUN) python -m pytest $(PYTEST_ARGS)
@@ -48,7 +48,7 @@ install/.built: $(VENV)/.installed $(SOURCES)
 # The small example bag shipped in bags/example (regenerate after changing what is recorded).
 example-bag: build
 	rm -rf bags/example results/example
-	$(RUN) python -m throw_learner.demo --compression zstd -p run_name:=example -p max_iterations:=20
+	$(RUN) python -m throw_system.demo --compression zstd -p run_name:=example -p max_iterations:=20
 
 clean:
 	rm -rf build install log

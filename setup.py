@@ -7,7 +7,7 @@ package_name = 'ball_throw'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['throw_sim', 'throw_learner', 'msg_utils'],
+    packages=['msg_utils', 'throw_sim', 'throw_learner', 'throw_bag', 'throw_system'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -22,10 +22,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'throw_sim = throw_sim.sim_node:main',
-            'throw_learner = throw_learner.learner_node:main',
-            'throw_record = msg_utils.record_node:main',
-            'throw_replay = msg_utils.replay:main',
+            'throw_sim = throw_sim.entry:throw_sim',
+            'throw_learner = throw_learner.entry:throw_learner',
+            'throw_record = throw_bag.entry:throw_record',
+            'throw_replay = throw_bag.replay:main',
             'throw_experiments = throw_learner.experiments:main',
         ],
     },

@@ -19,7 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from throw_learner.algorithms import make_algorithm, run
-from throw_learner.processes import NodeProcess
+from throw_sim.interface import EVALUATE
+from throw_sim.interface import NAMES as SIM
+from throw_system.processes import NodeProcess
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
 
 ROWS = []
@@ -68,7 +70,7 @@ def ros_client():
     node = rclpy.create_node('bench_client')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    return rclpy, node, RosEvaluator(node, executor, '/throw_sim/evaluate', call_timeout=10.0)
+    return rclpy, node, RosEvaluator(node, executor, SIM.resolved_service(EVALUATE), call_timeout=10.0)
 
 
 def bench_service(quick):
@@ -139,8 +141,8 @@ def bench_recorder(quick):
     from sensor_msgs.msg import JointState
 
     from msg_utils import qos
-    from msg_utils.bag import BagWriter, qos_dict
-    from msg_utils.bag_reader import Bag
+    from throw_bag.reader import Bag
+    from throw_bag.writer import BagWriter
 
     n = 20_000 if quick else 60_000
     offered = 30_000
@@ -170,7 +172,7 @@ def bench_recorder(quick):
                 time.sleep(2.0)
                 node.destroy_node()
                 rclpy.try_shutdown()
-                rec.stop()
+                rec.end()
             bag = Bag(Path(out) / f'r{trial}')
             times = [t for _c, t, _p, _d in bag.messages()]
             rates.append(len(times) / ((times[-1] - times[0]) / 1e9))
@@ -180,7 +182,7 @@ def bench_recorder(quick):
 
         def write_only():
             w = BagWriter(Path(tempfile.mkdtemp(dir=out)) / 'w')
-            topic = w.add_topic('/bench_stream', 'sensor_msgs/msg/JointState', [qos_dict(profile)])
+            topic = w.add_topic('/bench_stream', 'sensor_msgs/msg/JointState', [qos.to_dict(profile)])
             for i in range(n):
                 w.write(topic, data, i, i)
             w.close()

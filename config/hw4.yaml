@@ -32,3 +32,22 @@ figures:
   q4_pg_alpha:       {title: "Policy gradient: learning rate α", configurations: [pg_a01, pg_a02, pg_a04]}
   q5_learned_sigma:  {title: "Learned σ against fixed σ at α = 0.4", configurations: [pg_a04, pg_sigma]}
   all_algorithms:    {title: "All algorithms", configurations: [em_l7, pg_a04, pg_sigma, npg, reps, cmaes, more]}
+
+# What the summary's "Checks" report: the homework's findings and the project's target.
+# `label` may name {value} (or {values} for `increasing`, {label} for `best`); a check
+# with neither min nor max is reported for scale (INFO).
+checks:
+  - {label: "EM λ = 7 final median {value} (spec ballpark about −73, wide spread)",
+     configuration: em_l7, stat: final_median, min: -300, max: -10}
+  - {label: "PG without baseline: {diverged}/{trials} trials diverged",
+     configuration: pg_none, stat: diverged_fraction, min: 0.5}
+  - {label: "PG with baseline: larger α is better (medians {values})",
+     increasing: [pg_a01, pg_a02, pg_a04], stat: final_median}
+  - {label: "PG α = 0.4 final median {value} (spec about −11)",
+     configuration: pg_a04, stat: final_median, min: -20, max: -5}
+  - {label: "learned σ beats fixed σ at α = 0.4 (medians {values})",
+     increasing: [pg_a04, pg_sigma], stat: final_median}
+  - {label: "best algorithm: {label}, final median {value} at {evaluations} evaluations (target ≥ −3.0)",
+     best: true, stat: final_median, min: -3.0}
+  - {label: "for scale: CMA-ES median {value} (IQR {final_q25} to {final_q75}); spec: −3.6 (−5.8 to −2.9)",
+     configuration: cmaes, stat: final_median}

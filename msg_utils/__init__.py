@@ -1,1 +1,2 @@
-"""Conversions between the model's numpy data and ROS messages, and the QoS profiles."""
+"""ROS plumbing that knows nothing of throwing: numpy <-> message fields, message
+definitions, topic names, QoS profiles, parameter tables and the one node main()."""

@@ -1,7 +1,10 @@
-"""The one main() of every node: init, build, work, and a clean exit whatever happens."""
+"""The one main() of every node: init, build, work, and a clean exit whatever happens.
+
+Exit codes: 0 when the node's work ended (or a signal ended it), 1 when the work
+failed (the node says why), 2 for bad parameters or arguments.
+"""
 from __future__ import annotations
 
-import signal
 import sys
 
 import rclpy
@@ -9,67 +12,53 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from msg_utils.params import ParameterError
+from msg_utils.signals import SignalFlag
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_PARAMETERS = 0, 1, 2
 
 
-class StopRequest:
-    """Set by SIGINT/SIGTERM; nodes look at it between units of work.
-
-    A KeyboardInterrupt can land anywhere, even half-way through rclpy's own
-    bookkeeping; a flag is looked at only where stopping is safe, and the context
-    stays valid so a node can still finish its work (write results, close a bag).
-    """
-
-    def __init__(self):
-        self.signum = None
-
-    def __call__(self) -> bool:
-        return self.signum is not None
-
-    __bool__ = __call__
-
-    def install(self):
-        def handler(signum, _frame):
-            self.signum = signum
-
-        signal.signal(signal.SIGINT, handler)
-        signal.signal(signal.SIGTERM, handler)
-        return self
-
-
-def spin_until_stopped(node, stop: StopRequest) -> int:
-    executor = node.executor or SingleThreadedExecutor()
-    if node.executor is None:
+def spin_until_signalled(node, flag: SignalFlag, executor=None):
+    """Spin node until flag is raised; returns the executor, which the caller may go
+    on spinning (a node holds its executor only through a weak reference)."""
+    if executor is None:
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
-    while not stop:
+    while not flag.raised():
         executor.spin_once(timeout_sec=0.1)
-    return 0
+    return executor
 
 
-def run_node(prog: str, make_node, work=spin_until_stopped, args=None) -> int:
-    """Exit code of running work(make_node(), stop) (default: spin until a signal).
+def spin(node, flag: SignalFlag) -> int:
+    spin_until_signalled(node, flag)
+    return EXIT_OK
+
+
+def run_node(prog: str, make_node, work=spin, args=None, flag: SignalFlag | None = None) -> int:
+    """Exit code of running work(make_node(), flag) (default: spin until a signal).
 
     Bad parameters give a one-line message and 2; SIGINT/SIGTERM end in 0; the node
-    is destroyed and rclpy shut down on every path.
+    is destroyed and rclpy shut down on every path. `flag` is the one the console
+    entry point installed before importing the node (see msg_utils.signals).
     """
     from rclpy.impl.implementation_singleton import rclpy_implementation
 
+    flag = flag or SignalFlag().install()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except rclpy_implementation.RCLError as exc:
         # rcl refuses arguments it cannot parse, e.g. `-p name:=` with no value
         reason = str(exc).split(', at ')[0]
         print(f'{prog}: bad ROS arguments: {reason}', file=sys.stderr)
-        return 2
-    stop = StopRequest().install()
+        return EXIT_BAD_PARAMETERS
     node = None
     try:
         node = make_node()
-        return work(node, stop)
+        return work(node, flag)
     except ParameterError as exc:
         print(f'{prog}: {exc}', file=sys.stderr)
-        return 2
+        return EXIT_BAD_PARAMETERS
     except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
+        return EXIT_OK
     finally:
         if node is not None:
             node.destroy_node()

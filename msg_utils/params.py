@@ -15,6 +15,8 @@ class ParamSpec:
     high: float | None = None
     choices: tuple[str, ...] = ()
     nonempty: bool = False
+    # A folder name to create under a given folder: never a path that leaves it.
+    plain_name: bool = False
 
     def descriptor(self, read_only: bool) -> ParameterDescriptor:
         text = self.description
@@ -32,12 +34,32 @@ class ParamSpec:
             d.additional_constraints = 'one of: ' + ', '.join(self.choices)
         return d
 
+    def check(self, value) -> str:
+        """Why value is not acceptable at all: its type and range as the descriptor
+        enforces them in a node, then problem(). For checking values off the graph
+        (the demo checks a learner's overrides before starting any process)."""
+        kind = type(self.default)
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if kind is list:
+            ok = isinstance(value, list)
+        else:
+            ok = type(value) is kind
+        if not ok:
+            return (f'{self.name} must be {_TYPE_NAMES.get(kind, kind.__name__)}, got {value!r}'
+                    + (' (YAML reads on/off/yes/no as booleans)' if isinstance(value, bool) else ''))
+        if self.low is not None and not self.low <= value <= self.high:
+            return f'{self.name} must be in [{self.low:g}, {self.high:g}], got {value!r}'
+        return self.problem(value)
+
     def problem(self, value) -> str:
         """Why value is not acceptable, beyond what the descriptor enforces ('' if fine)."""
         if value is None:
             return f'{self.name} has no value (an empty override?)'
         if self.nonempty and not str(value).strip():
             return f'{self.name} must not be empty'
+        if self.plain_name and value != '' and plain_name_problem(str(value)):
+            return f'{self.name} {plain_name_problem(str(value))}'
         if self.choices and value not in self.choices:
             return f'{self.name} must be one of {", ".join(self.choices)}; got {value!r}'
         if isinstance(value, float) and value != value:
@@ -45,15 +67,50 @@ class ParamSpec:
         return ''
 
 
+def plain_name_problem(name: str) -> str:
+    """Why name is not a plain folder name (one path component, no escape), or ''."""
+    if not name.strip():
+        return 'must be a plain folder name, got an empty one'
+    if name in ('.', '..') or any(c in name for c in '/\\\0') or name != name.strip():
+        return f'must be a plain folder name (no /, \\, NUL, . or .., no outer spaces), got {name!r}'
+    return ''
+
+
+_TYPE_NAMES = {bool: 'true or false', int: 'an integer', float: 'a number', str: 'a string',
+               list: 'a list'}
+
+
+def parse_override(text: str):
+    """A `-p name:=value` value as rcl reads it: a YAML scalar or list."""
+    import yaml
+
+    try:
+        return yaml.safe_load(text) if text.strip() else None
+    except yaml.YAMLError:
+        return text
+
+
 class ParameterError(ValueError):
     """A parameter value the node refuses; the text names the parameter and the problem."""
+
+
+def problems(specs, values: dict) -> list[str]:
+    """Every spec's problem with its value in values (a whole set, checked at once)."""
+    return [p for p in (spec.problem(values[spec.name]) for spec in specs) if p]
+
+
+def defaults(specs) -> dict:
+    """{name: default} of a table: what launch files and tests start from."""
+    return {spec.name: spec.default for spec in specs}
 
 
 def declare_all(node, specs, read_only: bool = False) -> dict:
     """Declare every spec on node and return {name: value}, or raise ParameterError.
 
     rclpy's own type and range errors are turned into ParameterError too, so a node's
-    main() has one exception to report.
+    main() has one exception to report. A parameter given at start that the node
+    does not declare is refused by name: rclpy would ignore it, and a misspelt
+    `-p max_iteration:=5` would silently run with the default.
     """
     from rclpy.exceptions import ParameterException
 
@@ -64,7 +121,12 @@ def declare_all(node, specs, read_only: bool = False) -> dict:
                 spec.name, spec.default, spec.descriptor(read_only)).value
         except ParameterException as exc:
             raise ParameterError(f'parameter {spec.name}: {exc}') from None
-        problem = spec.problem(values[spec.name])
-        if problem:
-            raise ParameterError(problem)
+    found = problems(specs, values)
+    if found:
+        raise ParameterError('; '.join(found))
+    # rclpy keeps the start-up overrides only in this attribute; there is no public getter.
+    unknown = sorted(set(getattr(node, '_parameter_overrides', {})) - set(node._parameters))
+    if unknown:
+        raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}; '
+                             f'{node.get_name()} takes: {", ".join(s.name for s in specs)}')
     return values

@@ -9,6 +9,8 @@ import os
 
 import pytest
 
+from support import SIM_EVALUATE
+
 _domain = contextlib.ExitStack()
 
 
@@ -37,7 +39,7 @@ def rclpy_context():
 def start_node(tmp_path):
     """start_node(name, params) runs an installed node in its own process, with its
     output in tmp_path/<name>.log; every node is stopped at teardown, pass or fail."""
-    from throw_learner.processes import NodeProcess
+    from throw_system.processes import NodeProcess
 
     started = []
 
@@ -50,14 +52,8 @@ def start_node(tmp_path):
 
     yield start
     for proc in started:
-        proc.stop(timeout=5)
+        proc.end(timeout=5)
         proc.log.close()
-
-
-def output_of(proc) -> str:
-    proc.log.flush()
-    proc.log.seek(0)
-    return proc.log.read()
 
 
 @pytest.fixture
@@ -70,38 +66,7 @@ def ros_client(rclpy_context):
     node = rclpy_context.create_node(f'test_client_{os.getpid()}')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    evaluator = RosEvaluator(node, executor, '/throw_sim/evaluate', call_timeout=10.0)
+    evaluator = RosEvaluator(node, executor, SIM_EVALUATE, call_timeout=10.0)
     yield evaluator
     executor.shutdown()
     node.destroy_node()
-
-
-def spin_until(evaluator, condition, timeout=10.0):
-    """Spin the client's executor until condition() holds; False on timeout."""
-    import time
-
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        evaluator.executor.spin_once(timeout_sec=0.05)
-    return True
-
-
-def assert_throw_is_the_oracles(theta, joint_states, ball_poses):
-    """One throw's JointState and PoseStamped messages (any decoder's objects) hold
-    exactly what the oracle simulator computes for theta."""
-    import numpy as np
-
-    from throw_sim.model import simulate
-
-    ref = simulate(theta)
-    assert len(joint_states) == len(ball_poses) == len(ref.time)
-    np.testing.assert_array_equal([list(m.name) for m in joint_states],
-                                  [['shoulder', 'elbow']] * len(ref.time))
-    np.testing.assert_array_equal([m.position for m in joint_states], ref.q)
-    np.testing.assert_array_equal([m.velocity for m in joint_states], ref.q_dot)
-    np.testing.assert_array_equal([m.effort for m in joint_states], ref.u)
-    np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y] for p in ball_poses],
-                                  ref.ball)
-    assert all(p.header.frame_id == 'world' for p in ball_poses)

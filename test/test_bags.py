@@ -15,9 +15,9 @@ from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from conftest import assert_throw_is_the_oracles, output_of, spin_until
+from support import assert_throw_is_the_oracles, output_of, spin_until
 from msg_utils import qos
-from msg_utils.bag_reader import Bag, BagError, readable_prefix
+from throw_bag.reader import Bag, BagError, readable_prefix
 from ball_throw_interfaces.msg import LearningProgress
 from sensor_msgs.msg import JointState
 
@@ -35,7 +35,7 @@ def run_cmd(*args, timeout=120, **kw):
 def recorded(tmp_path_factory):
     """One demo run (sim + recorder + learner as processes) into a temporary folder."""
     tmp = tmp_path_factory.mktemp('demo')
-    done = run_cmd('-m', 'throw_learner.demo', '--results', str(tmp / 'results'),
+    done = run_cmd('-m', 'throw_system.demo', '--results', str(tmp / 'results'),
                    '--bags', str(tmp / 'bags'), '-p', f'max_iterations:={ITERATIONS}',
                    '-p', 'run_name:=run', '-p', 'tolerance:=0.0')
     assert done.returncode == 0, done.stdout + done.stderr
@@ -162,11 +162,13 @@ def test_service_events_hold_the_thetas_and_rewards_the_learner_saw(recorded):
 
 def test_replay_info(recorded):
     bag_dir, result = recorded
-    done = run_cmd('-m', 'msg_utils.replay', 'info', str(bag_dir))
+    done = run_cmd('-m', 'throw_bag.replay', 'info', str(bag_dir))
     assert done.returncode == 0, done.stderr
     out = done.stdout
-    assert f'/joint_states {100 * ITERATIONS:>8}' in ' '.join(out.split('  ')).replace('  ', ' ') \
-        or f'{100 * ITERATIONS}' in out
+    counts = {line.split()[0]: int(line.split()[1]) for line in out.splitlines()
+              if line.startswith('  /')}
+    assert counts['/joint_states'] == counts['/ball_pose'] == 100 * ITERATIONS
+    assert counts['/throw_learner/progress'] == ITERATIONS
     for topic in ('/joint_states', '/ball_pose', '/throw_sim/markers', '/throw_learner/progress',
                   '/throw_sim/evaluate/_service_event', '/rosout'):
         assert topic in out
@@ -179,19 +181,19 @@ def test_replay_info(recorded):
 
 def test_replay_render(recorded, tmp_path):
     bag_dir, _ = recorded
-    done = run_cmd('-m', 'msg_utils.replay', 'render', str(bag_dir), '--out', str(tmp_path))
+    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--out', str(tmp_path))
     assert done.returncode == 0, done.stderr
     last = f'throw_iteration{ITERATIONS:03d}'
     for name in (f'{last}.gif', f'{last}_panels.png', 'learning_curve.png'):
         assert (tmp_path / name).stat().st_size > 5000
     assert (tmp_path / f'{last}.gif').read_bytes()[:6] == b'GIF89a'
-    done = run_cmd('-m', 'msg_utils.replay', 'render', str(bag_dir), '--iteration', '3',
+    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--iteration', '3',
                    '--out', str(tmp_path))
     assert done.returncode == 0 and (tmp_path / 'throw_iteration003.gif').exists()
-    done = run_cmd('-m', 'msg_utils.replay', 'render', str(bag_dir), '--all', '--stride', '25',
+    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--all', '--stride', '25',
                    '--out', str(tmp_path))
     assert done.returncode == 0 and (tmp_path / 'throw_all.gif').exists()
-    done = run_cmd('-m', 'msg_utils.replay', 'render', str(bag_dir), '--iteration', '999',
+    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--iteration', '999',
                    '--out', str(tmp_path))
     assert done.returncode == 1 and 'no throw recorded for iteration 999' in done.stderr
 
@@ -203,7 +205,7 @@ def test_replay_play_keeps_timing_qos_and_content(recorded, ros_client):
     node.create_subscription(JointState, '/joint_states', lambda m: got.append(time.monotonic()),
                              qos.ROLLOUT_STREAM)
     rate = 8.0
-    proc = subprocess.Popen([sys.executable, '-m', 'msg_utils.replay', 'play', str(bag_dir),
+    proc = subprocess.Popen([sys.executable, '-m', 'throw_bag.replay', 'play', str(bag_dir),
                              '--rate', str(rate), '--topics', '/joint_states',
                              '/throw_learner/progress'], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -238,7 +240,7 @@ def record_some(start_node, ros_client, tmp_path, count, **params):
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signals_give_a_complete_finalised_bag(start_node, ros_client, tmp_path, sig):
     rec, bag_dir = record_some(start_node, ros_client, tmp_path, 3000)
-    assert rec.stop(sig, timeout=30) == 0
+    assert rec.end(sig, timeout=30) == 0
     assert 'Traceback' not in output_of(rec)
     positions = [m.position[0] for m in rosbags_messages(bag_dir, '/test_stream')]
     assert positions == [float(i) for i in range(3000)]  # none lost, in order
@@ -249,14 +251,14 @@ def test_sigkill_leaves_everything_up_to_the_last_flush_readable(start_node, ros
     rec, bag_dir = record_some(start_node, ros_client, tmp_path, 2000, flush_period=0.1,
                                chunk_size=4096)
     time.sleep(1.0)  # several flush periods
-    rec.stop(signal.SIGKILL)
+    rec.end(signal.SIGKILL)
     mcap_path = bag_dir / 'some_0.mcap'
     assert not (bag_dir / 'metadata.yaml').exists()
     with pytest.raises(BagError, match='unfinished|truncated'):
         Bag(bag_dir)
     _schemas, channels, messages, _error = readable_prefix(mcap_path)
     assert len(messages) == 2000
-    done = run_cmd('-m', 'msg_utils.replay', 'recover', str(bag_dir))
+    done = run_cmd('-m', 'throw_bag.replay', 'recover', str(bag_dir))
     assert done.returncode == 0, done.stderr
     recovered = bag_dir.with_name('some-recovered')
     positions = [m.position[0] for m in rosbags_messages(recovered, '/test_stream')]
@@ -287,7 +289,7 @@ def bad_inputs(tmp_path, good_mcap):
 def test_bad_bags_get_one_clear_line_and_exit_1(recorded, tmp_path, case, command):
     bag_dir, _ = recorded
     path, words = bad_inputs(tmp_path, bag_dir / 'run_0.mcap')[case]
-    done = run_cmd('-m', 'msg_utils.replay', command, str(path), timeout=60)
+    done = run_cmd('-m', 'throw_bag.replay', command, str(path), timeout=60)
     assert done.returncode == 1
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('throw_replay: '), done.stderr
@@ -297,14 +299,14 @@ def test_bad_bags_get_one_clear_line_and_exit_1(recorded, tmp_path, case, comman
 
 def test_bag_without_the_expected_topics(start_node, ros_client, tmp_path):
     rec, bag_dir = record_some(start_node, ros_client, tmp_path, 10)
-    assert rec.stop(signal.SIGINT) == 0
-    done = run_cmd('-m', 'msg_utils.replay', 'render', str(bag_dir))
+    assert rec.end(signal.SIGINT) == 0
+    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir))
     assert done.returncode == 1
     assert 'no messages on /throw_sim/markers' in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
-    done = run_cmd('-m', 'msg_utils.replay', 'play', str(bag_dir), '--topics', '/nothing')
+    done = run_cmd('-m', 'throw_bag.replay', 'play', str(bag_dir), '--topics', '/nothing')
     assert done.returncode == 1 and 'no topic /nothing' in done.stderr
-    done = run_cmd('-m', 'msg_utils.replay', 'info', str(bag_dir))
+    done = run_cmd('-m', 'throw_bag.replay', 'info', str(bag_dir))
     assert done.returncode == 0 and 'no learner iterations' in done.stdout
 
 
@@ -339,7 +341,7 @@ def test_all_topics_records_what_it_discovers(start_node, ros_client, tmp_path):
     for i in range(50):
         pub.publish(JointState(position=[float(i)]))
     spin_until(ros_client, lambda: False, timeout=0.5)
-    assert rec.stop(signal.SIGINT) == 0
+    assert rec.end(signal.SIGINT) == 0
     positions = [m.position[0] for m in rosbags_messages(tmp_path / 'all', '/not_in_any_list')]
     assert positions == [float(i) for i in range(50)]
 
@@ -349,7 +351,7 @@ def test_replay_play_loops_until_stopped(recorded, ros_client):
     got = []
     ros_client.node.create_subscription(LearningProgress, '/throw_learner/progress',
                                         got.append, qos.PROGRESS)
-    proc = subprocess.Popen([sys.executable, '-m', 'msg_utils.replay', 'play', str(bag_dir),
+    proc = subprocess.Popen([sys.executable, '-m', 'throw_bag.replay', 'play', str(bag_dir),
                              '--rate', '100', '--loop', '--topics', '/throw_learner/progress'],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:

@@ -6,9 +6,11 @@ import time
 import pytest
 
 from ball_throw_interfaces.msg import LearningProgress
-from conftest import output_of, spin_until
+from support import output_of, spin_until
 from msg_utils import qos
-from throw_learner.algorithms import make_algorithm, run
+from msg_utils.params import defaults
+from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
+from throw_learner.interface import PARAMS, algorithm_from
 from throw_learner.results import CURVE_FILE, RESULT_FILE, THROW_FILE
 from throw_sim.model import BatchEvaluator
 
@@ -36,17 +38,18 @@ def test_em_over_ros_learns_and_writes_its_run_folder(start_node, ros_client, tm
     ros_client.node.create_subscription(LearningProgress, '/throw_learner/progress',
                                         progress.append, qos.PROGRESS)
     assert ros_client.wait_for_service(15.0)
-    # `bag` tells the learner that a recorder must see every progress message, so it
-    # waits for a subscriber on ~/progress (here, this test's) before learning
+    # `recorder` names the node that must see every progress message (here, this
+    # test's), so the learner waits for its subscription before learning
     proc = start_node('throw_learner', {'output_dir': str(tmp_path / 'results'),
-                                        'run_name': 'em_run', 'seed': 0, 'bag': 'listener'})
+                                        'run_name': 'em_run', 'seed': 0,
+                                        'recorder': ros_client.node.get_fully_qualified_name()})
     # spin while it runs: its progress is transient-local, so even a subscription
     # matched late gets every message while the learner is alive
     assert spin_until(ros_client, lambda: proc.proc.poll() is not None, timeout=60)
     code, run_dir = proc.wait(), tmp_path / 'results' / 'em_run'
     out = output_of(proc)
     assert code == 0, out
-    assert sim.stop(signal.SIGINT) == 0
+    assert sim.end(signal.SIGINT) == 0
     assert 'Traceback' not in out + output_of(sim)
 
     result = read_result(run_dir)
@@ -54,7 +57,8 @@ def test_em_over_ros_learns_and_writes_its_run_folder(start_node, ros_client, tm
     assert r[0] < -1e5                       # about -6e5 at the start
     assert r[-1] > 100 * r[0]                # two orders of magnitude better
     assert result['algorithm'] == 'em' and result['seed'] == 0
-    assert result['params']['lambda'] == 7.0 and result['params']['num_samples'] == 25
+    assert result['params']['lam'] == 7.0 and result['params']['num_samples'] == 25
+    assert make_algorithm('em', seed=0, **result['params']).params() == result['params']
     assert result['iterations'] == len(r) <= 100
     assert result['evaluations'] == 25 * len(r)
     assert result['status'] in ('converged', 'max_iterations')
@@ -102,17 +106,23 @@ def test_missing_service_fails_within_the_timeout(start_node, tmp_path):
 
 @pytest.mark.parametrize('params, words', [
     ({'algorithm': 'sgd'}, 'algorithm must be one of'),
-    ({'lambda': -1.0}, 'lambda'),
+    ({'lam': -1.0}, 'lam'),
+    ({'lambda': 3.0}, 'unknown parameter(s) lambda'),
+    ({'max_iteration': 5}, 'unknown parameter(s) max_iteration'),
+    ({'sigma': 1e-200}, 'sigma must be 0 (the default) or between'),
+    ({'run_name': '../../x'}, 'run_name must be a plain folder name'),
     ({'num_samples': 1}, 'num_samples'),
     ({'baseline': 'median'}, 'baseline'),
     ({'seed': 'x'}, 'seed'),
     ({'output_dir': ' '}, 'output_dir'),
 ])
 def test_bad_learner_parameters_exit_2(start_node, tmp_path, params, words):
-    proc, code, _ = learn(start_node, tmp_path, 'bad', timeout=20, **params)
+    proc, code, _ = learn(start_node, tmp_path, params.pop('run_name', 'bad'), timeout=20,
+                          **params)
     out = output_of(proc)
     assert code == 2, out
     assert words in out and 'Traceback' not in out
+    assert not (tmp_path.parent / 'x').exists() and not (tmp_path / 'results').exists()
 
 
 @pytest.mark.parametrize('name', ['throw_sim', 'throw_learner', 'throw_record'])
@@ -134,7 +144,7 @@ def test_interrupted_run_keeps_its_results(start_node, tmp_path, sig):
     while 'iteration  50' not in output_of(proc):
         assert time.monotonic() < deadline, output_of(proc)
         time.sleep(0.1)
-    assert proc.stop(sig) == 0
+    assert proc.end(sig) == 0
     result = read_result(tmp_path / 'long')
     assert result['status'] == 'interrupted'
     assert result['iterations'] >= 50 and len(result['mean_returns']) == result['iterations']
@@ -150,7 +160,7 @@ def test_simulator_dying_mid_run_is_a_clear_failure_with_partial_results(start_n
     while 'iteration  20' not in output_of(proc):
         assert time.monotonic() < deadline, output_of(proc)
         time.sleep(0.1)
-    sim.stop(signal.SIGKILL)
+    sim.end(signal.SIGKILL)
     assert proc.wait(timeout=20) == 1
     out = output_of(proc)
     assert 'got no answer within 1.0 s' in out and 'Traceback' not in out
@@ -158,8 +168,7 @@ def test_simulator_dying_mid_run_is_a_clear_failure_with_partial_results(start_n
     assert result['status'] == 'interrupted' and result['iterations'] >= 20
 
 
-@pytest.mark.parametrize('algorithm', sorted(__import__('throw_learner.algorithms',
-                                                        fromlist=['ALGORITHMS']).ALGORITHMS))
+@pytest.mark.parametrize('algorithm', sorted(ALGORITHMS))
 def test_every_algorithm_runs_from_the_learner_node(start_node, tmp_path, algorithm):
     start_node('throw_sim')
     proc, code, run_dir = learn(start_node, tmp_path, algorithm, algorithm=algorithm,
@@ -167,8 +176,7 @@ def test_every_algorithm_runs_from_the_learner_node(start_node, tmp_path, algori
     assert code == 0, output_of(proc)
     result = read_result(run_dir)
     assert result['algorithm'] == algorithm and result['iterations'] == 4
-    node_defaults = dict(lam=7.0, alpha=0.1, baseline='mean', alpha_sigma=0.1, sigma_min=0.05,
-                         kl=0.5, epsilon=0.5, entropy_loss=0.5)
-    local = make_algorithm(algorithm, seed=0, max_iterations=4, tolerance=0.0, **node_defaults)
+    local = algorithm_from({**defaults(PARAMS), 'algorithm': algorithm, 'max_iterations': 4,
+                            'tolerance': 0.0}, 10)
     run(local, BatchEvaluator())
     assert [h.mean_return for h in local.history] == result['mean_returns']

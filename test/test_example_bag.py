@@ -29,7 +29,7 @@ def test_example_bag_is_small_and_complete():
 
 
 def test_replay_info_on_the_example():
-    done = subprocess.run([sys.executable, '-m', 'msg_utils.replay', 'info', str(EXAMPLE)],
+    done = subprocess.run([sys.executable, '-m', 'throw_bag.replay', 'info', str(EXAMPLE)],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert re.search(r'^\s+20\s+-[\d.e+]+\s+-[\d.e+]+\s+500\s+em', done.stdout, re.M)

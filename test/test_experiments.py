@@ -48,7 +48,7 @@ def test_shipped_config_loads_and_covers_every_algorithm():
 @pytest.mark.parametrize('change, words', [
     (lambda d: d['configurations']['em'].update(algorithm='sgd'), "algorithm 'sgd' is not one of"),
     (lambda d: d['configurations']['em']['params'].update(lamda=3), 'takes no parameter(s) lamda'),
-    (lambda d: d['configurations']['em']['params'].update(lam=-1.0), 'lambda must be positive'),
+    (lambda d: d['configurations']['em']['params'].update(lam=-1.0), 'lam must be positive'),
     (lambda d: d['configurations']['em'].update(tolerance=-1), '`tolerance` must be'),
     (lambda d: d['configurations']['em'].update(colour='red'), 'unknown key(s) colour'),
     (lambda d: d.update(trials=1), '`trials` must be at least 2'),

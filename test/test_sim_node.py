@@ -8,11 +8,11 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
 from ball_throw_interfaces.srv import EvaluatePolicy
-from conftest import assert_throw_is_the_oracles, output_of, spin_until
+from support import assert_throw_is_the_oracles, output_of, spin_until
 from geometry_msgs.msg import PoseStamped
 from msg_utils import qos
 from msg_utils.batch import to_float64_array
-from msg_utils.rollout_msgs import JOINT_NAMES
+from throw_sim.messages import JOINT_NAMES
 from sensor_msgs.msg import JointState
 from throw_sim.model import BatchEvaluator, ThrowConfig
 
@@ -153,5 +153,5 @@ def test_bad_start_parameters_exit_non_zero_with_a_message(start_node, params, w
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_clean_exit_on_signals(sim, ros_client, sig):
     ros_client.evaluate(np.zeros(10))
-    assert sim.stop(sig, timeout=10) == 0
+    assert sim.end(sig, timeout=10) == 0
     assert 'Traceback' not in output_of(sim)

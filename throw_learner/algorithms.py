@@ -9,9 +9,15 @@ experiment grid, or behind the ROS learner node.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
+
+
+# Seeds go to numpy's generators and to cma, whose own seeding takes 32 bits (cma
+# gets seed + 1); the ROS parameter is an int64, so the range is set here.
+MAX_SEED = 2 ** 31 - 1
 
 
 @dataclass
@@ -27,6 +33,23 @@ def require_positive(**values) -> None:
     for name, value in values.items():
         if not value > 0:
             raise ValueError(f'{name} must be positive, got {value}')
+
+
+def initial_sigma(sigma, default):
+    """The initial standard deviation: `sigma`, or the algorithm's default for 0.
+
+    sigma^2 must be a normal positive float: a sigma of 1e-200 squares to 0, and a
+    zero covariance has no Cholesky factor and no inverse.
+    """
+    if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not sigma >= 0:
+        raise ValueError(f'sigma must be a number >= 0 (0: the default), got {sigma!r}')
+    if sigma == 0:
+        return default
+    if not sys.float_info.min <= float(sigma) ** 2 < math.inf:
+        raise ValueError(f'sigma must be 0 (the default) or between {math.sqrt(sys.float_info.min):.3g} '
+                         f'and {math.sqrt(sys.float_info.max):.3g}, so that sigma^2 is a normal '
+                         f'float; got {sigma!r}')
+    return float(sigma)
 
 
 def exponential_weights(rewards: np.ndarray, log_weights) -> np.ndarray:
@@ -59,9 +82,15 @@ class EpisodicSearch:
     # about five iterations, on its way to overflowing float64).
     DIVERGENCE_FACTOR = 1e6
 
-    def __init__(self, mean, cov, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0):
+    def __init__(self, mean, cov, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
+                 *, given: dict):
+        """`given` holds the subclass's own constructor arguments as passed, so that
+        params() can hand them back (one spelling: the constructor's)."""
         self.mean = np.array(mean, dtype=float)
         self.cov = np.array(cov, dtype=float)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) \
+                or not 0 <= seed <= MAX_SEED:
+            raise ValueError(f'seed must be an integer in [0, {MAX_SEED}], got {seed!r}')
         if num_samples < 2:
             raise ValueError(f'num_samples must be at least 2, got {num_samples}')
         if max_iterations < 1:
@@ -76,11 +105,8 @@ class EpisodicSearch:
         self.history: list[IterationRecord] = []
         self.evaluations = 0
         self.diverged_reason = ''
+        self._given = dict(given)
 
-    def ask_pd_safe(self) -> np.ndarray:
-        """Samples through a Cholesky factor that survives a numerically singular cov."""
-        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
-            safe_cholesky(self.cov).T
 
     @property
     def dim(self) -> int:
@@ -91,9 +117,13 @@ class EpisodicSearch:
         return np.sqrt(np.diag(self.cov))
 
     def ask(self) -> np.ndarray:
-        """num_samples parameter vectors drawn from N(mean, cov), shape (N, dim)."""
-        return self.rng.multivariate_normal(self.mean, self.cov, size=self.num_samples,
-                                            method='cholesky')
+        """num_samples parameter vectors drawn from N(mean, cov), shape (N, dim).
+
+        Through a Cholesky factor that survives a numerically singular cov; where the
+        factor exists this is bit for bit numpy's multivariate_normal(method='cholesky').
+        """
+        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
+            safe_cholesky(self.cov).T
 
     def tell(self, thetas, rewards) -> None:
         thetas = np.asarray(thetas, dtype=float)
@@ -140,9 +170,14 @@ class EpisodicSearch:
         return 'tolerance' in self.stop() and not self.diverged_reason
 
     def params(self) -> dict:
-        """The hyperparameters, for result files."""
-        return {'num_samples': self.num_samples, 'max_iterations': self.max_iterations,
-                'tolerance': self.tolerance}
+        """Every constructor argument but the seed, as given (sigma 0 = the default):
+        make_algorithm(name, seed=seed, **params()) builds the same algorithm."""
+        return {**self._given, 'num_samples': self.num_samples,
+                'max_iterations': self.max_iterations, 'tolerance': self.tolerance}
+
+    def provenance(self) -> dict:
+        """Versions of outside libraries the run depends on, for result files."""
+        return {}
 
 
 class EM(EpisodicSearch):
@@ -154,11 +189,16 @@ class EM(EpisodicSearch):
 
     name = 'em'
 
-    def __init__(self, dim=10, lam=7.0, sigma=1000.0, reg=1.0, **kw):
-        require_positive(**{'lambda': lam, 'sigma': sigma})
-        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+    DEFAULT_SIGMA = 1000.0  # the spec's Sigma0 = 1e6 I
+
+    def __init__(self, dim=10, lam=7.0, sigma=0.0, reg=1.0, **kw):
+        given = dict(dim=dim, lam=lam, sigma=sigma, reg=reg)
+        sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        require_positive(lam=lam)
+        if not reg >= 0:
+            raise ValueError(f'reg must be >= 0, got {reg}')
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.lam = float(lam)
-        self.sigma0 = float(sigma)
         self.reg = float(reg)
 
     def weights(self, rewards: np.ndarray) -> np.ndarray:
@@ -173,9 +213,6 @@ class EM(EpisodicSearch):
         self.mean, cov = weighted_gaussian_fit(thetas, self.weights(rewards))
         self.cov = cov + self.reg * np.eye(self.dim)
 
-    def params(self):
-        return {**super().params(), 'lambda': self.lam, 'sigma0': self.sigma0,
-                'regularisation': self.reg}
 
 
 class PolicyGradient(EpisodicSearch):
@@ -190,15 +227,16 @@ class PolicyGradient(EpisodicSearch):
 
     DEFAULT_VARIANCE = 10.0  # the spec's Sigma = 10 I, exactly (sqrt(10)**2 is not 10)
 
-    def __init__(self, dim=10, alpha=0.1, baseline='mean', sigma=None, **kw):
+    def __init__(self, dim=10, alpha=0.1, baseline='mean', sigma=0.0, **kw):
+        given = dict(dim=dim, alpha=alpha, baseline=baseline, sigma=sigma)
         if baseline not in self.BASELINES:
             raise ValueError(f'baseline must be one of {self.BASELINES}, got {baseline!r}')
-        require_positive(alpha=alpha, sigma=self.DEFAULT_VARIANCE if sigma is None else sigma)
-        variance = self.DEFAULT_VARIANCE if sigma is None else sigma ** 2
-        super().__init__(np.zeros(dim), variance * np.eye(dim), **kw)
+        require_positive(alpha=alpha)
+        variance = initial_sigma(sigma, None)
+        variance = self.DEFAULT_VARIANCE if variance is None else variance ** 2
+        super().__init__(np.zeros(dim), variance * np.eye(dim), given=given, **kw)
         self.alpha = float(alpha)
         self.baseline = baseline
-        self.sigma = math.sqrt(variance)
 
     def gradient(self, thetas, rewards) -> np.ndarray:
         b = np.mean(rewards) if self.baseline == 'mean' else 0.0
@@ -208,19 +246,18 @@ class PolicyGradient(EpisodicSearch):
     def _update(self, thetas, rewards):
         self.mean = self.mean + self.alpha * self.gradient(thetas, rewards)
 
-    def params(self):
-        return {**super().params(), 'alpha': self.alpha, 'baseline': self.baseline,
-                'sigma': self.sigma}
 
 
 class DiagonalGaussianSearch(EpisodicSearch):
     """A search distribution N(mean, diag(sigma^2)) whose sigma is learned, with a floor."""
 
-    def __init__(self, dim, sigma, sigma_min, **kw):
-        require_positive(sigma=sigma, sigma_min=sigma_min)
-        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+    DEFAULT_SIGMA = 1.0
+
+    def __init__(self, dim, sigma, sigma_min, given, **kw):
+        sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        require_positive(sigma_min=sigma_min)
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.sigma = np.full(dim, float(sigma))
-        self.sigma0 = float(sigma)
         self.sigma_min = float(sigma_min)
 
     def ask(self):
@@ -251,11 +288,13 @@ class LearnedSigmaPG(DiagonalGaussianSearch):
     """
 
     name = 'pg_sigma'
+    DEFAULT_SIGMA = math.sqrt(10.0)
 
-    def __init__(self, dim=10, alpha=0.4, alpha_sigma=0.1, sigma=math.sqrt(10.0),
-                 sigma_min=0.05, **kw):
+    def __init__(self, dim=10, alpha=0.4, alpha_sigma=0.1, sigma=0.0, sigma_min=0.05, **kw):
+        given = dict(dim=dim, alpha=alpha, alpha_sigma=alpha_sigma, sigma=sigma,
+                     sigma_min=sigma_min)
         require_positive(alpha=alpha, alpha_sigma=alpha_sigma)
-        super().__init__(dim, sigma, sigma_min, **kw)
+        super().__init__(dim, sigma, sigma_min, given, **kw)
         self.alpha = float(alpha)
         self.alpha_sigma = float(alpha_sigma)
 
@@ -271,9 +310,6 @@ class LearnedSigmaPG(DiagonalGaussianSearch):
         self.mean = self.mean + self.alpha * g_mean
         self.set_sigma(self.sigma * np.exp(self.alpha_sigma * self.sigma * g_sigma / spread))
 
-    def params(self):
-        return {**super().params(), 'alpha': self.alpha, 'alpha_sigma': self.alpha_sigma,
-                'sigma0': self.sigma0, 'sigma_min': self.sigma_min}
 
 
 class NaturalPG(DiagonalGaussianSearch):
@@ -286,10 +322,12 @@ class NaturalPG(DiagonalGaussianSearch):
     """
 
     name = 'npg'
+    DEFAULT_SIGMA = 100.0
 
-    def __init__(self, dim=10, kl=0.5, sigma=100.0, sigma_min=0.05, **kw):
+    def __init__(self, dim=10, kl=0.5, sigma=0.0, sigma_min=0.05, **kw):
+        given = dict(dim=dim, kl=kl, sigma=sigma, sigma_min=sigma_min)
         require_positive(kl=kl)
-        super().__init__(dim, sigma, sigma_min, **kw)
+        super().__init__(dim, sigma, sigma_min, given, **kw)
         self.kl = float(kl)
 
     def fisher_diagonal(self):
@@ -311,9 +349,6 @@ class NaturalPG(DiagonalGaussianSearch):
         self.mean = self.mean + step[:self.dim]
         self.set_sigma(self.sigma + step[self.dim:])
 
-    def params(self):
-        return {**super().params(), 'kl': self.kl, 'sigma0': self.sigma0,
-                'sigma_min': self.sigma_min}
 
 
 def reps_dual(eta, rewards, epsilon):
@@ -342,12 +377,14 @@ class REPS(EpisodicSearch):
     weighted maximum-likelihood fit, kept positive definite by a small jitter."""
 
     name = 'reps'
+    DEFAULT_SIGMA = 1000.0
 
-    def __init__(self, dim=10, epsilon=0.5, sigma=1000.0, **kw):
-        require_positive(epsilon=epsilon, sigma=sigma)
-        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+    def __init__(self, dim=10, epsilon=0.5, sigma=0.0, **kw):
+        given = dict(dim=dim, epsilon=epsilon, sigma=sigma)
+        sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        require_positive(epsilon=epsilon)
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.epsilon = float(epsilon)
-        self.sigma0 = float(sigma)
         self.eta = math.nan
 
     def weights(self, rewards):
@@ -357,16 +394,12 @@ class REPS(EpisodicSearch):
 
         return exponential_weights(rewards, log_weights)
 
-    ask = EpisodicSearch.ask_pd_safe
-
     def _update(self, thetas, rewards):
         mean, cov = weighted_gaussian_fit(thetas, self.weights(rewards))
         cov = 0.5 * (cov + cov.T)
         jitter = 1e-10 * max(np.trace(cov) / self.dim, 1e-12)
         self.mean, self.cov = mean, cov + jitter * np.eye(self.dim)
 
-    def params(self):
-        return {**super().params(), 'epsilon': self.epsilon, 'sigma0': self.sigma0}
 
 
 def safe_cholesky(cov):
@@ -384,13 +417,14 @@ class CMAES(EpisodicSearch):
     """CMA-ES from the `cma` package behind the same ask/tell (it minimises -R)."""
 
     name = 'cmaes'
+    DEFAULT_SIGMA = 100.0
 
-    def __init__(self, dim=10, sigma=100.0, **kw):
+    def __init__(self, dim=10, sigma=0.0, **kw):
         import cma
 
-        require_positive(sigma=sigma)
-        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
-        self.sigma0 = float(sigma)
+        given = dict(dim=dim, sigma=sigma)
+        sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma, {
             'popsize': self.num_samples, 'seed': self.seed + 1, 'verbose': -9,
             'maxiter': 10 ** 9, 'tolfun': 0, 'tolx': 0, 'tolfunhist': 0, 'tolflatfitness': 10 ** 9,
@@ -412,8 +446,10 @@ class CMAES(EpisodicSearch):
         self.mean = np.array(self.es.mean)
         self.cov = self.es.sigma ** 2 * np.array(self.es.C)
 
-    def params(self):
-        return {**super().params(), 'sigma0': self.sigma0, 'cma_version': __import__('cma').__version__}
+    def provenance(self):
+        import cma
+
+        return {'cma': cma.__version__}
 
 
 def quadratic_features(z):
@@ -448,18 +484,22 @@ class MORE(EpisodicSearch):
     """
 
     name = 'more'
+    DEFAULT_SIGMA = 100.0
 
     def __init__(self, dim=10, epsilon=0.5, entropy_loss=0.5, pool=4, ridge=1e-6,
-                 sigma=100.0, **kw):
-        require_positive(epsilon=epsilon, entropy_loss=entropy_loss, sigma=sigma)
+                 sigma=0.0, **kw):
+        given = dict(dim=dim, epsilon=epsilon, entropy_loss=entropy_loss, pool=pool,
+                     ridge=ridge, sigma=sigma)
+        sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        require_positive(epsilon=epsilon, entropy_loss=entropy_loss)
         if pool < 1:
             raise ValueError(f'pool must be at least 1 iteration, got {pool}')
-        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), **kw)
+        if not ridge >= 0:
+            raise ValueError(f'ridge must be >= 0, got {ridge}')
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.epsilon, self.entropy_loss = float(epsilon), float(entropy_loss)
-        self.pool, self.ridge, self.sigma0 = int(pool), float(ridge), float(sigma)
+        self.pool, self.ridge = int(pool), float(ridge)
         self._samples, self._returns = [], []
-
-    ask = EpisodicSearch.ask_pd_safe
 
     def _update(self, thetas, rewards):
         finite = np.isfinite(rewards)
@@ -512,33 +552,35 @@ class MORE(EpisodicSearch):
                         bounds=[(-30.0, 30.0), (-30.0, 30.0)])
         return eta_min + math.exp(best.x[0]), math.exp(best.x[1])
 
-    def params(self):
-        return {**super().params(), 'epsilon': self.epsilon, 'entropy_loss': self.entropy_loss,
-                'pool': self.pool, 'ridge': self.ridge, 'sigma0': self.sigma0}
 
 
 ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES, MORE)}
 
 
-def make_algorithm(name: str, *, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
-                   dim=10, sigma=0.0, **hyper) -> EpisodicSearch:
-    """Build an algorithm by name from a flat parameter set (the learner node's).
+COMMON = ('dim', 'num_samples', 'max_iterations', 'tolerance', 'seed')
 
-    Each algorithm takes the hyperparameters its constructor names (lam, alpha,
-    baseline, alpha_sigma, sigma_min, kl, epsilon, entropy_loss, ...); the others
-    are ignored. sigma = 0 picks the algorithm's own default.
-    """
+
+def hyperparameters(name: str) -> tuple[str, ...]:
+    """The names of an algorithm's own hyperparameters (what its constructor takes
+    besides COMMON), in the constructor's order."""
     import inspect
 
     if name not in ALGORITHMS:
-        raise ValueError(f'unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}')
-    cls = ALGORITHMS[name]
-    accepted = set(inspect.signature(cls.__init__).parameters)
-    kwargs = {k: v for k, v in hyper.items() if k in accepted}
-    if sigma:
-        kwargs['sigma'] = sigma
-    return cls(dim=dim, num_samples=num_samples, max_iterations=max_iterations,
-               tolerance=tolerance, seed=seed, **kwargs)
+        raise ValueError(f'unknown algorithm {name!r}; choose one of {", ".join(sorted(ALGORITHMS))}')
+    signature = inspect.signature(ALGORITHMS[name].__init__).parameters
+    return tuple(p for p in signature if p not in ('self', 'kw') and p not in COMMON)
+
+
+def make_algorithm(name: str, **params) -> EpisodicSearch:
+    """The one factory: build algorithm `name` from COMMON settings and its own
+    hyperparameters. A hyperparameter it does not take is refused, naming the ones
+    it does (a misspelling must not silently run with the default)."""
+    accepted = hyperparameters(name)
+    unknown = sorted(set(params) - set(accepted) - set(COMMON))
+    if unknown:
+        raise ValueError(f'{name} takes no parameter(s) {", ".join(unknown)} '
+                         f'(it takes: {", ".join(accepted)})')
+    return ALGORITHMS[name](**params)
 
 
 def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=None) -> dict:

@@ -11,72 +11,41 @@ import sys
 import time
 
 import numpy as np
-from rclpy.executors import SingleThreadedExecutor
+from ball_throw_interfaces.msg import LearningProgress
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from ball_throw_interfaces.msg import LearningProgress
-from msg_utils import qos
 from msg_utils.batch import to_float64_array
-from msg_utils.node_main import run_node
-from msg_utils.params import ParameterError, ParamSpec, declare_all
-from throw_learner.algorithms import ALGORITHMS, PolicyGradient, make_algorithm, run
+from msg_utils.node_main import EXIT_FAILED, EXIT_OK, run_node
+from msg_utils.params import ParameterError, declare_all
+from throw_learner import interface as names
+from throw_learner.algorithms import run
+from throw_learner.interface import PARAMS, algorithm_from
 from throw_learner.results import default_run_name, new_run_dir, result_record, write_run
 from throw_learner.ros_evaluator import EvaluationError, Interrupted, RosEvaluator
 from throw_sim.model import NUM_PARAMS, ThrowConfig
 
-PARAMS = (
-    ParamSpec('algorithm', 'em', 'Policy-search algorithm.', choices=tuple(sorted(ALGORITHMS))),
-    ParamSpec('num_samples', 25, 'Rollouts N per iteration.', 2, 100_000),
-    ParamSpec('max_iterations', 100, 'Iteration budget.', 1, 1_000_000),
-    ParamSpec('tolerance', 1e-3, 'Stop when |R̄_k - R̄_(k-1)| falls below this (0: never).',
-              0.0, 1e12),
-    ParamSpec('seed', 0, 'Seed of the sampling generator; the same seed gives the same run.',
-              0, 2**31 - 1),
-    ParamSpec('lambda', 7.0, 'em: the temperature scale, beta = lambda / (max R - min R).',
-              1e-9, 1e6),
-    ParamSpec('alpha', 0.1, 'pg, pg_sigma: learning rate of the mean.', 1e-12, 1e6),
-    ParamSpec('baseline', 'mean', 'pg: reward baseline b.', choices=PolicyGradient.BASELINES),
-    ParamSpec('sigma', 0.0, 'Initial (fixed for pg) standard deviation per parameter; '
-              '0 picks the algorithm default (em, reps: 1000, so Sigma0 = 1e6 I; pg, pg_sigma: '
-              'sqrt(10), so Sigma = 10 I; npg, cmaes, more: 100).', 0.0, 1e9),
-    ParamSpec('alpha_sigma', 0.1, 'pg_sigma: step size of log sigma.', 1e-12, 1e6),
-    ParamSpec('sigma_min', 0.05, 'pg_sigma, npg: lower bound on sigma.', 1e-12, 1e9),
-    ParamSpec('kl', 0.5, 'npg: KL size of each natural-gradient step.', 1e-12, 1e6),
-    ParamSpec('epsilon', 0.5, 'reps, more: KL bound of each update.', 1e-12, 1e6),
-    ParamSpec('entropy_loss', 0.5, 'more: largest entropy decrease per update (nats).',
-              1e-12, 1e6),
-    ParamSpec('output_dir', 'results', 'Folder under which the run folder is written.',
-              nonempty=True),
-    ParamSpec('run_name', '', 'Name of the run folder (empty: <algorithm>_seed<seed>_<time>).'),
-    ParamSpec('bag', '', 'The bag that records this run, if any (kept in result.json).'),
-    ParamSpec('evaluate_service', '/throw_sim/evaluate', 'The simulator\'s EvaluatePolicy '
-              'service.', nonempty=True),
-    ParamSpec('service_timeout', 10.0, 'Seconds to wait for the service to appear.', 0.0, 3600.0),
-    ParamSpec('call_timeout', 30.0, 'Seconds to wait for one evaluate call.', 0.01, 3600.0),
-    ParamSpec('publish_mean', False, 'Ask the simulator to stream the current mean policy\'s '
-              'throw once per iteration (not counted as an evaluation).'),
-)
+
+class RecorderGone(EvaluationError):
+    """The recorder this run was started with stopped subscribing to ~/progress."""
 
 
 class ThrowLearnerNode(Node):
     def __init__(self, **kwargs):
-        super().__init__('throw_learner', **kwargs)
+        super().__init__(names.NODE, **kwargs)
         # Read once at start: a run's settings cannot change under it.
         self.values = v = declare_all(self, PARAMS, read_only=True)
         try:
-            self.algorithm = make_algorithm(
-                v['algorithm'], num_samples=v['num_samples'], max_iterations=v['max_iterations'],
-                tolerance=v['tolerance'], seed=v['seed'], lam=v['lambda'], alpha=v['alpha'],
-                baseline=v['baseline'], sigma=v['sigma'], alpha_sigma=v['alpha_sigma'],
-                sigma_min=v['sigma_min'], kl=v['kl'], epsilon=v['epsilon'],
-                entropy_loss=v['entropy_loss'], dim=NUM_PARAMS)
+            self.algorithm = algorithm_from(v, NUM_PARAMS)
+            self.service_name = self.resolve_service_name(v['evaluate_service'])
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
-        self.progress_pub = self.create_publisher(LearningProgress, '~/progress', qos.PROGRESS)
+        self.progress_pub = self.create_publisher(LearningProgress, names.PROGRESS.name,
+                                                  names.PROGRESS.qos)
         self.spinner = SingleThreadedExecutor()
         self.spinner.add_node(self)
-        self.evaluator = RosEvaluator(self, self.spinner, v['evaluate_service'], v['call_timeout'])
+        self.evaluator = None
 
     def publish_progress(self, algo) -> None:
         h = algo.history[-1]
@@ -94,32 +63,39 @@ class ThrowLearnerNode(Node):
         self.get_logger().info(f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
                                f'best {h.max_return:.6g}, evaluations {h.evaluations}')
         self.publish_progress(algo)
+        if self.values['recorder'] and not self.recorder_subscribed():
+            raise RecorderGone(f'the recorder {self.values["recorder"]} no longer subscribes to '
+                               f'{self.progress_pub.topic_name}; stopping, so that the run is '
+                               'not left half recorded')
         if self.values['publish_mean'] and np.all(np.isfinite(algo.mean)):
             self.evaluator.evaluate(algo.mean, publish=True)
 
-    def run(self, stop=lambda: False) -> int:
+    def run(self, flag) -> int:
         """Learn, write the run folder, and return the process exit code.
 
-        stop() turns true on SIGINT/SIGTERM: the run then ends at the next safe point
+        flag is raised on SIGINT/SIGTERM: the run then ends at the next safe point
         and its results are still written.
         """
-        self.evaluator.stop = stop
+        self.evaluator = RosEvaluator(self, self.spinner, self.service_name,
+                                      self.values['call_timeout'], interrupted=flag.raised)
         try:
-            return self._run()
+            return self._run(flag)
         except Interrupted:
-            return 0
+            return EXIT_OK
 
-    def _run(self) -> int:
+    def _run(self, flag) -> int:
         v, log = self.values, self.get_logger()
         service = self.evaluator.service_name
         log.info(f'waiting up to {v["service_timeout"]} s for {service}')
         if not self.evaluator.wait_for_service(v['service_timeout']):
             log.error(f'{service} did not appear within {v["service_timeout"]} s: '
                       'is throw_sim running, in the same ROS_DOMAIN_ID?')
-            return 1
-        if v['bag'] and not self.wait_for_recorder(v['service_timeout']):
-            log.warning(f'no subscriber on {self.progress_pub.topic_name} within '
-                        f'{v["service_timeout"]} s: the bag {v["bag"]} may miss progress')
+            return EXIT_FAILED
+        if v['recorder'] and not self.evaluator.wait_until(self.recorder_subscribed,
+                                                           v['service_timeout']):
+            log.error(f'the recorder {v["recorder"]} did not subscribe to '
+                      f'{self.progress_pub.topic_name} within {v["service_timeout"]} s')
+            return EXIT_FAILED
         model = self.evaluator.model_config()
         if model is None:
             log.warning('could not read the simulator\'s model parameters; '
@@ -130,8 +106,8 @@ class ThrowLearnerNode(Node):
         start = time.perf_counter()
         failure, interrupted = '', ''
         try:
-            run(algo, self.evaluator, self.on_iteration, should_stop=self.evaluator.stop)
-            if self.evaluator.stop():
+            run(algo, self.evaluator, self.on_iteration, should_stop=flag.raised)
+            if flag.raised():
                 interrupted = 'stopped by a signal'
         except EvaluationError as exc:
             failure = str(exc)
@@ -152,17 +128,18 @@ class ThrowLearnerNode(Node):
                    f'{algo.history[-1].mean_return if algo.history else float("nan"):.6g}')
         if failure:
             log.error(f'{failure}; partial results in {path}')
-            return 1
+            return EXIT_FAILED
         if algo.diverged_reason:
             log.warning(f'diverged: {algo.diverged_reason}')
         log.info(f'{summary}; results in {run_dir}')
         print(f'final average return: {record["final_mean_return"]}', flush=True)
-        return 0
+        return EXIT_OK
 
-    def wait_for_recorder(self, timeout: float) -> bool:
-        """Wait until someone (the recorder) subscribes to ~/progress."""
-        return self.evaluator.wait_until(lambda: self.progress_pub.get_subscription_count() > 0,
-                                         timeout)
+    def recorder_subscribed(self) -> bool:
+        """True while the node named by `recorder` subscribes to ~/progress."""
+        wanted = '/' + self.values['recorder'].lstrip('/')
+        return any(f'{i.node_namespace.rstrip("/")}/{i.node_name}' == wanted
+                   for i in self.get_subscriptions_info_by_topic(self.progress_pub.topic_name))
 
     def final_policy_return(self, algo, broken: str) -> float:
         if broken or not np.all(np.isfinite(algo.mean)):
@@ -173,8 +150,8 @@ class ThrowLearnerNode(Node):
             return math.nan
 
 
-def main(args=None):
-    return run_node('throw_learner', ThrowLearnerNode, ThrowLearnerNode.run, args=args)
+def main(args=None, flag=None):
+    return run_node(names.NODE, ThrowLearnerNode, ThrowLearnerNode.run, args=args, flag=flag)
 
 
 if __name__ == '__main__':

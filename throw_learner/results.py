@@ -3,19 +3,17 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import asdict
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from throw_learner.algorithms import EpisodicSearch  # noqa: E402
-from throw_sim.model import ThrowConfig, simulate  # noqa: E402
-from throw_sim.render import five_panel_figure  # noqa: E402
+from msg_utils.params import plain_name_problem
+from throw_learner.algorithms import EpisodicSearch
+from throw_sim.model import ThrowConfig, simulate
+from throw_sim.render import five_panel_figure, pyplot
 
 RESULT_FILE = 'result.json'
 CURVE_FILE = 'learning_curve.png'
@@ -36,18 +34,30 @@ def json_array(a):
 
 
 def new_run_dir(output_dir, run_name: str) -> Path:
-    """output_dir/run_name, with a numeric suffix if that folder is taken."""
-    base = Path(output_dir) / run_name
-    path, n = base, 1
-    while path.exists():
-        n += 1
-        path = base.with_name(f'{base.name}-{n}')
-    path.mkdir(parents=True)
-    return path
+    """A new folder output_dir/run_name, with a numeric suffix if that name is taken.
+
+    The name is one plain path component, so nothing lands outside output_dir;
+    mkdir is the test of "taken", so two runs racing for a name both get a folder.
+    """
+    problem = plain_name_problem(run_name)
+    if problem:
+        raise ValueError(f'run name {problem}')
+    parent = Path(output_dir)
+    parent.mkdir(parents=True, exist_ok=True)
+    for n in range(1, 10_000):
+        path = parent / (run_name if n == 1 else f'{run_name}-{n}')
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f'{parent / run_name}: every numbered variant is taken')
 
 
 def default_run_name(algorithm: str, seed: int) -> str:
-    return f'{algorithm}_seed{seed}_{time.strftime("%Y%m%d-%H%M%S")}'
+    """<algorithm>_seed<seed>_<date-time>-<tag>: the tag keeps two runs started in the
+    same second apart."""
+    return f'{algorithm}_seed{seed}_{time.strftime("%Y%m%d-%H%M%S")}-{os.urandom(2).hex()}'
 
 
 def status_of(stop: dict, interrupted: str = '') -> str:
@@ -82,6 +92,7 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig, wal
         'final_policy_return': json_number(final_policy_return),
         'wall_time_s': wall_time,
         'model': asdict(model),
+        'libraries': algo.provenance(),
     }
     if interrupted:
         record['interrupted'] = interrupted
@@ -95,6 +106,7 @@ def learning_curve_figure(mean_returns, path, title: str = '') -> None:
     r = np.asarray([np.nan if v is None else v for v in mean_returns], dtype=float)
     it = np.arange(1, r.size + 1)
     ok = np.isfinite(r) & (r < 0)
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.plot(it[ok], -r[ok], '-o', ms=3)
     ax.set_yscale('log')

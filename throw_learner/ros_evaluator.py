@@ -10,6 +10,8 @@ from rclpy.parameter import parameter_value_to_python
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
 from msg_utils.batch import from_float64_array, to_float64_array
+from msg_utils.params import ParameterError
+from throw_sim.interface import MODEL_PARAMS, config_from
 from throw_sim.model import ThrowConfig
 
 
@@ -18,7 +20,7 @@ class EvaluationError(RuntimeError):
 
 
 class Interrupted(Exception):
-    """A stop was requested (SIGINT/SIGTERM) while waiting."""
+    """interrupted() turned true (SIGINT/SIGTERM) while waiting."""
 
 
 class RosEvaluator:
@@ -30,9 +32,9 @@ class RosEvaluator:
     """
 
     def __init__(self, node, executor, service_name: str, call_timeout: float,
-                 stop=lambda: False):
+                 interrupted=lambda: False):
         self.node = node
-        self.stop = stop
+        self.interrupted = interrupted
         self.executor = executor
         self.service_name = node.resolve_service_name(service_name)
         self.call_timeout = float(call_timeout)
@@ -45,7 +47,7 @@ class RosEvaluator:
         """Spin until condition() holds (True) or timeout passes (False)."""
         deadline = time.monotonic() + timeout
         while not condition():
-            if self.stop():
+            if self.interrupted():
                 raise Interrupted()
             if time.monotonic() > deadline:
                 return False
@@ -57,7 +59,7 @@ class RosEvaluator:
         future = client.call_async(request)
         deadline = time.monotonic() + self.call_timeout
         while not future.done():
-            if self.stop():
+            if self.interrupted():
                 client.remove_pending_request(future)
                 raise Interrupted()
             remaining = deadline - time.monotonic()
@@ -88,16 +90,13 @@ class RosEvaluator:
         """
         server = self.service_name.rsplit('/', 1)[0] or '/'
         client = self.node.create_client(GetParameters, f'{server}/get_parameters')
-        names = ['target', 'release_step', 'kp', 'kd', 'dt', 'steps']
         try:
             if not self.wait_until(client.service_is_ready, timeout):
                 return None
-            response = self.call(client, GetParameters.Request(names=names), server)
-            values = dict(zip(names, (parameter_value_to_python(v) for v in response.values)))
-            return ThrowConfig(target=tuple(values['target']), release_step=values['release_step'],
-                               kp=values['kp'], kd=values['kd'], dt=values['dt'],
-                               steps=values['steps']).validated()
-        except (EvaluationError, KeyError, TypeError, ValueError):
+            response = self.call(client, GetParameters.Request(names=list(MODEL_PARAMS)), server)
+            return config_from(dict(zip(MODEL_PARAMS, (parameter_value_to_python(v)
+                                                       for v in response.values))))
+        except (EvaluationError, ParameterError):
             return None
         finally:
             self.node.destroy_client(client)

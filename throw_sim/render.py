@@ -1,14 +1,22 @@
-"""Pictures of a throw: the homework's 5-panel figure (matplotlib, no display needed)."""
+"""Pictures of a throw: the homework's 5-panel figure, and the project's one way into
+matplotlib (file output, no display needed)."""
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
 
 # The homework's panels, as 1-based step numbers.
 PANEL_STEPS = (1, 25, 50, 75, 100)
+
+
+def pyplot():
+    """matplotlib.pyplot on the file-only Agg backend: nothing here opens a window,
+    and a machine without a display must draw the same figures."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def panel_steps(steps: int) -> list[int]:
@@ -31,6 +39,7 @@ def draw_arm(ax, elbow, hand, ball, target, title=''):
 def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, target,
                       path, suptitle: str = '') -> None:
     """Write the 5-panel PNG of one throw from per-step elbow, hand and ball positions."""
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(PANEL_STEPS), figsize=(16, 3.8))
     for ax, label, k in zip(axes, PANEL_STEPS, panel_steps(len(ball))):
         draw_arm(ax, elbow[k], hand[k], ball[k], target, f'step {label}')

@@ -1,18 +1,17 @@
 """The simulator node: serves the throwing model's returns over ~/evaluate.
 
-Thin by design: parameters become a ThrowConfig, requests go through
-msg_utils.batch.parse_batch to the BatchEvaluator, and published rollouts come
-from the oracle simulator.
+Thin by design: parameters become a ThrowConfig (throw_sim.interface), requests go
+through msg_utils.batch.parse_batch to the BatchEvaluator, and published rollouts
+come from the oracle simulator.
 """
 from __future__ import annotations
 
 import sys
 
-from rclpy.node import Node
-from rcl_interfaces.msg import SetParametersResult
-
 from ball_throw_interfaces.srv import EvaluatePolicy
 from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
 from rclpy.service_introspection import ServiceIntrospectionState
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -20,85 +19,64 @@ from visualization_msgs.msg import MarkerArray
 from msg_utils import qos
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
 from msg_utils.node_main import run_node
-from msg_utils.params import ParameterError, ParamSpec, declare_all
-from msg_utils.rollout_msgs import rollout_messages
+from msg_utils.params import ParameterError, declare_all, problems
+from throw_sim import interface as names
+from throw_sim.interface import MODEL_PARAMS, PARAMS, config_from
+from throw_sim.messages import rollout_messages
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig, simulate
 
-_DEFAULT = ThrowConfig()
-
-PARAMS = (
-    ParamSpec('target', list(_DEFAULT.target), 'Target (x, y) in metres that the ball should hit '
-              'at the last step.'),
-    ParamSpec('release_step', _DEFAULT.release_step, 'The ball stays in the hand for steps '
-              '0..release_step and leaves with the hand state of step release_step+1.', 0, 100_000),
-    ParamSpec('kp', _DEFAULT.kp, 'Proportional gain of each joint\'s PD controller.', 0.0, 1e9),
-    ParamSpec('kd', _DEFAULT.kd, 'Derivative gain of each joint\'s PD controller '
-              '(the spec\'s default is 2*sqrt(1400)).', 0.0, 1e9),
-    ParamSpec('dt', _DEFAULT.dt, 'Model time step in seconds.', 1e-6, 1.0),
-    ParamSpec('steps', _DEFAULT.steps, 'Number of model steps T of a throw.', 3, 100_000),
-    ParamSpec('max_batch', 10_000, 'Most parameter vectors one evaluate request may carry.',
-              1, 10_000_000),
-    ParamSpec('introspection', 'contents', 'Service introspection of ~/evaluate on '
-              '~/evaluate/_service_event: off, metadata, or contents (every theta and reward, '
-              'so a bag holds the whole run).', choices=('off', 'metadata', 'contents')),
-    ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
-              '(each streams one message per model step on every topic).', 1, 100_000),
-)
-MODEL_PARAMS = ('target', 'release_step', 'kp', 'kd', 'dt', 'steps')
-
-
-def config_from(values: dict) -> ThrowConfig:
-    target = tuple(float(v) for v in values['target'])
-    if len(target) != 2:
-        raise ParameterError(f'target must have 2 entries (x, y), got {len(target)}')
-    cfg = ThrowConfig(target=target, release_step=int(values['release_step']),
-                      kp=float(values['kp']), kd=float(values['kd']), dt=float(values['dt']),
-                      steps=int(values['steps']))
-    problems = cfg.problems()
-    if problems:
-        raise ParameterError('; '.join(problems))
-    return cfg
+INTROSPECTION_STATES = {'none': ServiceIntrospectionState.OFF,
+                        'metadata': ServiceIntrospectionState.METADATA,
+                        'contents': ServiceIntrospectionState.CONTENTS}
 
 
 class ThrowSimNode(Node):
     def __init__(self, **kwargs):
-        super().__init__('throw_sim', **kwargs)
+        super().__init__(names.NODE, **kwargs)
         self._values = declare_all(self, PARAMS)
         self._set_model(config_from(self._values))
         self.add_on_set_parameters_callback(self._check_parameters)
-        self.joint_pub = self.create_publisher(JointState, '/joint_states', qos.ROLLOUT_STREAM)
-        self.ball_pub = self.create_publisher(PoseStamped, '/ball_pose', qos.ROLLOUT_STREAM)
-        self.marker_pub = self.create_publisher(MarkerArray, '~/markers', qos.ROLLOUT_STREAM)
-        self.service = self.create_service(EvaluatePolicy, '~/evaluate', self._on_evaluate,
+        self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES.name,
+                                               names.JOINT_STATES.qos)
+        self.ball_pub = self.create_publisher(PoseStamped, names.BALL_POSE.name,
+                                              names.BALL_POSE.qos)
+        self.marker_pub = self.create_publisher(MarkerArray, names.MARKERS.name,
+                                                names.MARKERS.qos)
+        self.service = self.create_service(EvaluatePolicy, names.EVALUATE, self._on_evaluate,
                                            qos_profile=qos.SERVICE)
-        state = getattr(ServiceIntrospectionState, self._values['introspection'].upper())
-        self.service.configure_introspection(self.get_clock(), qos.SERVICE_EVENTS, state)
+        self._set_introspection(self._values['introspection'])
         self._next_stamp_ns = 0
         self.get_logger().info(
-            f'serving {self.resolve_service_name("~/evaluate")}: {NUM_PARAMS} parameters per vector, '
-            f'target {self.cfg.target}, {self.cfg.steps} steps of {self.cfg.dt} s')
+            f'serving {self.resolve_service_name(names.EVALUATE)}: {NUM_PARAMS} parameters per '
+            f'vector, target {self.cfg.target}, {self.cfg.steps} steps of {self.cfg.dt} s')
 
     def _set_model(self, cfg: ThrowConfig) -> None:
         self.cfg = cfg
         self.evaluator = BatchEvaluator(cfg)
 
+    def _set_introspection(self, value: str) -> None:
+        self.service.configure_introspection(self.get_clock(), names.SERVICE_EVENTS.qos,
+                                             INTROSPECTION_STATES[value])
+
     def _check_parameters(self, params) -> SetParametersResult:
-        """Validate a change as a whole and swap the model in only if it is sound."""
+        """Validate a change as a whole and apply it only if it is sound."""
         values = dict(self._values)
         for p in params:
             values[p.name] = p.value
         try:
-            for spec in PARAMS:
-                problem = spec.problem(values[spec.name])
-                if problem:
-                    raise ParameterError(problem)
+            found = problems(PARAMS, values)
+            if found:
+                raise ParameterError('; '.join(found))
             cfg = config_from(values)
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        changed = {p.name for p in params}
         self._values = values
-        if any(p.name in MODEL_PARAMS for p in params):
+        if changed & set(MODEL_PARAMS):
             self._set_model(cfg)
             self.get_logger().info(f'model parameters changed: {cfg}')
+        if 'introspection' in changed:
+            self._set_introspection(values['introspection'])
         return SetParametersResult(successful=True)
 
     def _on_evaluate(self, request, response):
@@ -140,8 +118,8 @@ class ThrowSimNode(Node):
         self._next_stamp_ns = stamps[-1] + round(self.cfg.dt * 1e9)
 
 
-def main(args=None):
-    return run_node('throw_sim', ThrowSimNode, args=args)
+def main(args=None, flag=None):
+    return run_node(names.NODE, ThrowSimNode, args=args, flag=flag)
 
 
 if __name__ == '__main__':

@@ -1,8 +1,11 @@
 """A simulated throw as ROS messages, one of each per model step: JointState,
-PoseStamped of the ball, and a MarkerArray (arm links, ball, target, step counter)."""
-from __future__ import annotations
+PoseStamped of the ball, and a MarkerArray (arm links, ball, target, step counter).
 
-import re
+The MarkerArray of a throw's first step begins with a DELETEALL marker: viewers
+(RViz, Foxglove) clear what the previous throw left, and a reader of a bag finds
+where each throw starts without parsing the label text.
+"""
+from __future__ import annotations
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PoseStamped
@@ -10,7 +13,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from throw_sim.model import Rollout
 
 JOINT_NAMES = ('shoulder', 'elbow')
 WORLD_FRAME = 'world'
@@ -18,7 +20,6 @@ MARKER_NS = 'throw'
 # Marker ids within each MarkerArray.
 ARM, BALL, TARGET, STEP = 0, 1, 2, 3
 BALL_DIAMETER = 0.12
-_STEP_TEXT = re.compile(r'^step (\d+)/(\d+)$')
 
 
 def stamp(nanoseconds: int) -> Time:
@@ -39,6 +40,7 @@ def _marker(kind: int, marker_id: int, header_stamp, rgba) -> Marker:
 
 
 def throw_markers(header_stamp, elbow, hand, ball, target, step: int, steps: int) -> MarkerArray:
+    """The markers of step `step` (1-based) of a throw of `steps` steps."""
     arm = _marker(Marker.LINE_STRIP, ARM, header_stamp, (0.12, 0.47, 0.71, 1.0))
     arm.scale.x = 0.06
     arm.points = [Point(x=0.0, y=0.0), Point(x=float(elbow[0]), y=float(elbow[1])),
@@ -54,20 +56,31 @@ def throw_markers(header_stamp, elbow, hand, ball, target, step: int, steps: int
     text.pose.position.x, text.pose.position.y = -1.5, 2.2
     text.scale.z = 0.25
     text.text = f'step {step}/{steps}'
-    return MarkerArray(markers=[arm, *spheres, text])
+    markers = [arm, *spheres, text]
+    if step == 1:
+        clear = _marker(Marker.SPHERE, 0, header_stamp, (0.0, 0.0, 0.0, 0.0))
+        clear.action = Marker.DELETEALL
+        markers.insert(0, clear)
+    return MarkerArray(markers=markers)
 
 
-def step_of(markers: MarkerArray) -> tuple[int, int] | None:
-    """(step, steps) of a throw's MarkerArray, 1-based, or None if it is not one."""
-    for m in markers.markers:
-        if m.ns == MARKER_NS and m.id == STEP:
-            match = _STEP_TEXT.match(m.text)
-            if match:
-                return int(match.group(1)), int(match.group(2))
-    return None
+def starts_a_throw(markers: MarkerArray) -> bool:
+    """True for the MarkerArray of a throw's first step."""
+    return bool(markers.markers) and markers.markers[0].action == Marker.DELETEALL
 
 
-def rollout_messages(rollout: Rollout, start_ns: int, dt: float, target):
+def throw_parts(markers: MarkerArray):
+    """(elbow, hand, ball, target) positions drawn by one of our MarkerArrays, or None
+    for a MarkerArray that is not a throw's."""
+    by_id = {m.id: m for m in markers.markers if m.ns == MARKER_NS and m.action == Marker.ADD}
+    if not {ARM, BALL, TARGET} <= set(by_id) or len(by_id[ARM].points) != 3:
+        return None
+    arm = by_id[ARM].points
+    ball, target = by_id[BALL].pose.position, by_id[TARGET].pose.position
+    return ((arm[1].x, arm[1].y), (arm[2].x, arm[2].y), (ball.x, ball.y), (target.x, target.y))
+
+
+def rollout_messages(rollout, start_ns: int, dt: float, target):
     """(stamps_ns, joint_states, ball_poses, marker_arrays) of a rollout whose step 0 is at
     start_ns.
 

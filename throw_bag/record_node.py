@@ -15,24 +15,24 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from msg_utils import qos
-from msg_utils.bag import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter, qos_dict
-from msg_utils.node_main import run_node, spin_until_stopped
+from msg_utils.node_main import EXIT_OK, run_node, spin_until_signalled
 from msg_utils.params import ParameterError, ParamSpec, declare_all
 from msg_utils.schemas import UnknownType, message_class
+from throw_bag.topics import SYSTEM_TOPICS
+from throw_bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter
 
-# Deep enough for a burst of whole throws while the writer catches up.
-RECORD_DEPTH = 10_000
+NODE = 'throw_record'
 
 PARAMS = (
-    ParamSpec('topics', list(qos.SYSTEM_TOPICS), 'Topics to record (default: everything ball_throw '
+    ParamSpec('topics', list(SYSTEM_TOPICS), 'Topics to record (default: everything ball_throw '
               'publishes: throws, markers, service events, learner progress, logs).'),
     ParamSpec('all_topics', False, 'Record every topic that appears, like ros2 bag record -a.'),
     ParamSpec('bag_dir', 'bags', 'Folder under which the bag directory is created.',
               nonempty=True),
-    ParamSpec('run_name', '', 'Name of the bag directory (empty: run_<date-time>).'),
+    ParamSpec('run_name', '', 'Name of the bag directory, a plain folder name '
+              '(empty: run_<date-time>).', plain_name=True),
     ParamSpec('results', '', 'The results folder of the run this bag holds (kept in the '
               'bag\'s custom_data).'),
     ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk size in bytes.', 1024, 1 << 30),
@@ -43,23 +43,11 @@ PARAMS = (
 )
 
 
-def subscription_qos(offered) -> QoSProfile:
-    """Reliable/transient-local only when every publisher offers it, as rosbag2 does."""
-    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
-    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
 class ThrowRecordNode(Node):
     def __init__(self, **kwargs):
-        super().__init__('throw_record', **kwargs)
+        super().__init__(NODE, **kwargs)
         v = self.values = declare_all(self, PARAMS, read_only=True)
         name = v['run_name'] or time.strftime('run_%Y%m%d-%H%M%S')
-        if '/' in name or name in ('.', '..'):
-            raise ParameterError(f'run_name must be a plain folder name, got {name!r}')
         custom = {'ball_throw.run_name': name}
         if v['results']:
             custom['ball_throw.results'] = v['results']
@@ -74,9 +62,9 @@ class ThrowRecordNode(Node):
         self.create_timer(v['discovery_period'], self.discover)
         self.create_timer(v['flush_period'], self.bag.flush)
         self.get_logger().info(f'recording into {self.bag.directory}')
-        for topic, (type_name, offered) in qos.SYSTEM_TOPICS.items():
-            if self.wanted is None or topic in self.wanted:
-                self.subscribe(topic, type_name, [offered])
+        for name, topic in SYSTEM_TOPICS.items():
+            if self.wanted is None or name in self.wanted:
+                self.subscribe(name, topic.type, [topic.qos])
         self.discover()
 
     def discover(self) -> None:
@@ -123,7 +111,7 @@ class ThrowRecordNode(Node):
                 write(*taken)
 
         self.subscriptions_by_topic[topic] = self.create_subscription(
-            msg_type, topic, on_message, subscription_qos(offered), raw=True)
+            msg_type, topic, on_message, qos.recording(offered), raw=True)
         self.get_logger().info(f'recording {topic} ({type_name})')
 
     def open_channel(self, topic, type_name, fallback_offered):
@@ -131,7 +119,7 @@ class ThrowRecordNode(Node):
         offered = [p.qos_profile for p in publishers] or fallback_offered
         hashes = {str(getattr(p, 'topic_type_hash', '')) for p in publishers}
         try:
-            return self.bag.add_topic(topic, type_name, [qos_dict(q) for q in offered],
+            return self.bag.add_topic(topic, type_name, [qos.to_dict(q) for q in offered],
                                       hashes.pop() if len(hashes) == 1 else None)
         except UnknownType as exc:
             self._skipped.add(topic)
@@ -139,10 +127,9 @@ class ThrowRecordNode(Node):
             self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
             return None
 
-    def record_until_signalled(self, stop) -> int:
-        spin_until_stopped(self, stop)
-        self.drain(self.executor)
-        return 0
+    def record_until_signalled(self, flag) -> int:
+        self.drain(spin_until_signalled(self, flag))
+        return EXIT_OK
 
     def drain(self, executor, quiet: float = 0.3, limit: float = 10.0) -> None:
         """Take what is still queued: spin until nothing new arrives for `quiet` seconds."""
@@ -162,9 +149,9 @@ class ThrowRecordNode(Node):
         return super().destroy_node()
 
 
-def main(args=None):
-    return run_node('throw_record', ThrowRecordNode, ThrowRecordNode.record_until_signalled,
-                    args=args)
+def main(args=None, flag=None):
+    return run_node(NODE, ThrowRecordNode, ThrowRecordNode.record_until_signalled, args=args,
+                    flag=flag)
 
 
 if __name__ == '__main__':

@@ -1,4 +1,4 @@
-"""rosbag2 (Jazzy) bags in MCAP: writing, opening, and the QoS text they carry.
+"""Writing rosbag2 (Jazzy) bags in MCAP.
 
 A bag is a directory `<name>/` with `metadata.yaml` (version 9) and `<name>_0.mcap`:
 profile `ros2`, one `ros2msg` schema per type (with its dependencies), one `cdr`
@@ -14,65 +14,13 @@ from pathlib import Path
 import yaml
 from mcap.writer import CompressionType, Writer
 
+from msg_utils import qos
 from msg_utils.schemas import message_definition, type_hash
 
 ROS_DISTRO = 'jazzy'
 DEFAULT_CHUNK_SIZE = 768 * 1024  # rosbag2's default
 COMPRESSION = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD,
                'lz4': CompressionType.LZ4}
-INFINITE_NS = 9223372036854775807
-
-
-def _duration(ns: int) -> dict:
-    ns = INFINITE_NS if ns is None or ns >= INFINITE_NS else int(ns)
-    return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
-
-
-def qos_dict(profile) -> dict:
-    """A QoS profile as rosbag2 writes it in offered_qos_profiles."""
-    def name(policy):
-        return policy.name.lower() if hasattr(policy, 'name') else str(policy)
-
-    def ns(d):
-        return getattr(d, 'nanoseconds', d)
-
-    return {
-        'history': name(profile.history),
-        'depth': int(profile.depth),
-        'reliability': name(profile.reliability),
-        'durability': name(profile.durability),
-        'deadline': _duration(ns(profile.deadline)),
-        'lifespan': _duration(ns(profile.lifespan)),
-        'liveliness': name(profile.liveliness),
-        'liveliness_lease_duration': _duration(ns(profile.liveliness_lease_duration)),
-        'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions),
-    }
-
-
-def qos_yaml(profiles: list[dict]) -> str:
-    """The channel-metadata text of a list of offered QoS profiles."""
-    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False)
-
-
-def qos_profiles_of(channel_metadata: dict) -> list[dict]:
-    """The offered QoS profiles a channel was recorded with (the inverse of qos_yaml)."""
-    return yaml.safe_load(channel_metadata.get('offered_qos_profiles') or '[]') or []
-
-
-def qos_profile_from(profiles: list[dict]):
-    """The rclpy QoSProfile to republish with: the first offered profile's policies."""
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
-
-    if not profiles:
-        return QoSProfile(depth=10)
-    p = profiles[0]
-    history = HistoryPolicy.KEEP_ALL if p.get('history') == 'keep_all' else HistoryPolicy.KEEP_LAST
-    return QoSProfile(
-        history=history, depth=max(1, int(p.get('depth', 10) or 10)),
-        reliability=(ReliabilityPolicy.BEST_EFFORT if p.get('reliability') == 'best_effort'
-                     else ReliabilityPolicy.RELIABLE),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if p.get('durability') == 'transient_local'
-                    else DurabilityPolicy.VOLATILE))
 
 
 @dataclass
@@ -127,7 +75,7 @@ class BagWriter:
         hash_string = type_hash(type_name) if hash_string is None else hash_string
         channel = self._writer.register_channel(
             topic=name, message_encoding='cdr', schema_id=self._schemas[type_name],
-            metadata={'offered_qos_profiles': qos_yaml(qos_profiles),
+            metadata={'offered_qos_profiles': qos.to_yaml(qos_profiles),
                       'topic_type_hash': hash_string})
         record = TopicRecord(name, type_name, channel, qos_profiles, hash_string)
         self.topics[name] = record

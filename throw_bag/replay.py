@@ -10,6 +10,7 @@ BAG is a bag directory (metadata.yaml + .mcap) or a bare .mcap file.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -17,12 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from msg_utils.bag_reader import Bag, BagError, find_mcap, readable_prefix
-
-PROGRESS = '/throw_learner/progress'
-MARKERS = '/throw_sim/markers'
-THROW_TOPICS = ('/joint_states', '/ball_pose', MARKERS)
-THROW_SECONDS = 1.0  # a throw plays in its model time: 100 steps of 0.01 s
+from msg_utils import qos
+from throw_bag.reader import Bag, BagError, find_mcap, readable_prefix
+from throw_bag.topics import MARKERS, PROGRESS, THROW_TOPICS
 
 
 # ---------------------------------------------------------------- info
@@ -65,42 +63,47 @@ class Throw:
     elbow: list = field(default_factory=list)
     hand: list = field(default_factory=list)
     ball: list = field(default_factory=list)
+    stamps: list = field(default_factory=list)
     target: tuple = (np.nan, np.nan)
-    steps: int = 0
 
     def arrays(self):
         return np.array(self.elbow), np.array(self.hand), np.array(self.ball)
+
+    @property
+    def dt(self) -> float:
+        """The model's time step, read off the stamps (0.01 s if there is one step)."""
+        steps = np.diff(self.stamps)
+        return float(np.median(steps)) / 1e9 if steps.size and np.median(steps) > 0 else 0.01
 
 
 def throws_of(bag: Bag, progress) -> list[Throw]:
     """The recorded throws, each tagged with the learner iteration it followed.
 
-    A throw starts at the MarkerArray whose step counter reads 1; the learner
-    streams the mean policy right after each iteration, so a throw belongs to the
-    latest progress message before it (iteration 0 if none). `progress` is
-    progress_rows(bag).
+    A throw starts at the MarkerArray that begins with DELETEALL (see
+    throw_sim.messages); the learner streams the mean policy right after each
+    iteration, so a throw belongs to the latest progress message before it
+    (iteration 0 if none). `progress` is progress_rows(bag).
     """
-    from msg_utils.rollout_msgs import ARM, BALL, TARGET, step_of
+    from throw_sim.messages import stamp_ns, starts_a_throw, throw_parts
 
     bag.require(MARKERS)
     iterations = [(t, m.iteration) for t, m in progress]
     throws, current, it_index = [], None, 0
     for log_time, arr in bag.decoded(MARKERS):
-        step = step_of(arr)
-        if step is None:
+        parts = throw_parts(arr)
+        if parts is None:
             continue
         while it_index < len(iterations) and iterations[it_index][0] <= log_time:
             it_index += 1
-        if step[0] == 1 or current is None:
+        if starts_a_throw(arr) or current is None:
             iteration = iterations[it_index - 1][1] if it_index else 0
-            current = Throw(iteration=iteration, log_time=log_time, steps=step[1])
+            current = Throw(iteration=iteration, log_time=log_time)
             throws.append(current)
-        by_id = {m.id: m for m in arr.markers}
-        arm = by_id[ARM].points
-        current.elbow.append((arm[1].x, arm[1].y))
-        current.hand.append((arm[2].x, arm[2].y))
-        current.ball.append((by_id[BALL].pose.position.x, by_id[BALL].pose.position.y))
-        current.target = (by_id[TARGET].pose.position.x, by_id[TARGET].pose.position.y)
+        elbow, hand, ball, current.target = parts
+        current.elbow.append(elbow)
+        current.hand.append(hand)
+        current.ball.append(ball)
+        current.stamps.append(stamp_ns(arr.markers[-1].header.stamp))
     return throws
 
 
@@ -110,6 +113,8 @@ def cmd_render(bag: Bag, args) -> int:
     from throw_learner.results import learning_curve_figure
     from throw_sim.render import five_panel_figure
 
+    if args.stride is not None and args.stride < 1:
+        raise BagError(f'--stride must be a whole number >= 1, got {args.stride}')
     progress = progress_rows(bag)
     throws = throws_of(bag, progress)
     if not throws:
@@ -143,14 +148,13 @@ def cmd_render(bag: Bag, args) -> int:
 
 
 def animate(throws, path: Path, stride: int) -> None:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    """A GIF of the throws at their model time: one frame every `stride` steps."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from throw_sim.render import draw_arm
+    from throw_sim.render import draw_arm, pyplot
 
+    plt = pyplot()
+    frame_s = throws[0].dt * stride
     frames = [(t, k) for t in throws for k in range(0, len(t.ball), stride)]
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
 
@@ -162,8 +166,8 @@ def animate(throws, path: Path, stride: int) -> None:
                  f'iteration {throw.iteration}, step {k + 1}/{len(ball)}')
         ax.plot(ball[:k + 1, 0], ball[:k + 1, 1], ':', color='tab:red', lw=1)
 
-    anim = FuncAnimation(fig, draw, frames=frames, interval=1000 * 0.01 * stride)
-    anim.save(path, writer=PillowWriter(fps=max(1, round(100 / stride))))
+    anim = FuncAnimation(fig, draw, frames=frames, interval=1000 * frame_s)
+    anim.save(path, writer=PillowWriter(fps=max(1, round(1 / frame_s))))
     plt.close(fig)
 
 
@@ -179,8 +183,8 @@ def play_schedule(bag: Bag, topics=None):
     """
     from rclpy.serialization import deserialize_message
 
-    from msg_utils.rollout_msgs import stamp_ns
     from msg_utils.schemas import message_class
+    from throw_sim.messages import stamp_ns
 
     entries = []  # [log_time, channel, data, stamp or None]
     classes = {}
@@ -217,11 +221,10 @@ def cmd_play(bag: Bag, args) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from msg_utils.bag import qos_profile_from, qos_profiles_of
     from msg_utils.schemas import message_class
 
-    if not args.rate > 0:
-        raise BagError(f'--rate must be positive, got {args.rate}')
+    if not (args.rate > 0 and math.isfinite(args.rate)):
+        raise BagError(f'--rate must be a positive finite number, got {args.rate}')
     topics = args.topics or None
     if topics:
         missing = [t for t in topics if t not in bag.topics()]
@@ -238,7 +241,9 @@ def cmd_play(bag: Bag, args) -> int:
         for channel in {c.topic: c for _k, c, _d in schedule}.values():
             publishers[channel.topic] = node.create_publisher(
                 message_class(channel.type), channel.topic,
-                qos_profile_from(qos_profiles_of(channel.metadata)))
+                qos.playback(qos.from_yaml(channel.metadata.get('offered_qos_profiles')),
+                             channel.topic, warn=lambda text: print(f'throw_replay: warning: {text}',
+                                                                    file=sys.stderr)))
         time.sleep(0.5)  # let subscribers discover the publishers before the first message
         span = (schedule[-1][0] - schedule[0][0]) / 1e9 / args.rate
         print(json.dumps({'playing': str(bag.path), 'messages': len(schedule),
@@ -265,7 +270,7 @@ def cmd_play(bag: Bag, args) -> int:
 # ---------------------------------------------------------------- recover
 
 def cmd_recover(args) -> int:
-    from msg_utils.bag import BagWriter, qos_profiles_of
+    from throw_bag.writer import BagWriter
 
     src = Path(args.bag)
     mcap_path = find_mcap(src)
@@ -277,7 +282,7 @@ def cmd_recover(args) -> int:
     records = {}
     for cid, ch in channels.items():
         records[cid] = writer.add_topic(ch.topic, schemas[ch.schema_id].name,
-                                        qos_profiles_of(ch.metadata),
+                                        qos.from_yaml(ch.metadata.get('offered_qos_profiles')),
                                         ch.metadata.get('topic_type_hash', ''))
     for m in messages:
         writer.write(records[m.channel_id], m.data, m.log_time, m.publish_time)

@@ -34,14 +34,26 @@ def find_mcap(path: Path) -> Path:
     return path
 
 
-def check_magic(mcap_path: Path) -> None:
+def check_magic(mcap_path: Path) -> bool:
+    """Refuse a file that does not start with the MCAP magic; True if it also ends with
+    it (a finished file), which is checked before any record is read, so a large file
+    that is not a finished MCAP is refused at once, not after a scan."""
     try:
         with open(mcap_path, 'rb') as f:
             head = f.read(len(MCAP_MAGIC))
+            f.seek(0, 2)
+            size = f.tell()
+            f.seek(max(0, size - len(MCAP_MAGIC)))
+            tail = f.read(len(MCAP_MAGIC))
     except OSError as exc:
         raise BagError(f'{mcap_path}: cannot read: {exc.strerror}') from None
     if head != MCAP_MAGIC:
         raise BagError(f'{mcap_path}: not an MCAP file (it does not start with the MCAP magic)')
+    return size >= 2 * len(MCAP_MAGIC) and tail == MCAP_MAGIC
+
+
+UNFINISHED = ('unfinished (no summary section): the recording did not end cleanly; '
+              '`throw_replay recover {path}` saves what was written')
 
 
 class Bag:
@@ -50,7 +62,8 @@ class Bag:
     def __init__(self, path):
         self.path = Path(path)
         self.mcap_path = find_mcap(self.path)
-        check_magic(self.mcap_path)
+        if not check_magic(self.mcap_path):
+            raise BagError(f'{self.mcap_path}: ' + UNFINISHED.format(path=self.path))
         self.metadata = self._read_metadata_yaml()
         try:
             with open(self.mcap_path, 'rb') as f:
@@ -58,8 +71,9 @@ class Bag:
                 self.header = reader.get_header()
                 summary = reader.get_summary()
                 self.custom = {}
-                for record in reader.iter_metadata():
-                    self.custom.update(record.metadata)
+                if summary is not None:
+                    for record in reader.iter_metadata():
+                        self.custom.update(record.metadata)
         except BagError:
             raise
         except Exception as exc:  # the mcap library raises many kinds on bad bytes
@@ -67,25 +81,35 @@ class Bag:
                            f'recorder was killed, `throw_replay recover {self.path}` saves what '
                            'was written') from None
         if summary is None or summary.statistics is None:
-            raise BagError(f'{self.mcap_path}: unfinished (no summary section): the recording '
-                           f'did not end cleanly; `throw_replay recover {self.path}` saves what '
-                           'was written')
+            raise BagError(f'{self.mcap_path}: ' + UNFINISHED.format(path=self.path))
         self.statistics = summary.statistics
         self.channels = {cid: Channel(cid, ch.topic, summary.schemas[ch.schema_id].name
                                       if ch.schema_id in summary.schemas else '', dict(ch.metadata))
                          for cid, ch in summary.channels.items()}
         if self.metadata:
-            self.custom.update(self.metadata.get('custom_data') or {})
+            self.custom.update({str(k): str(v) for k, v in
+                                (self.metadata.get('custom_data') or {}).items()})
 
     def _read_metadata_yaml(self) -> dict:
-        if not self.path.is_dir() or not (self.path / 'metadata.yaml').exists():
+        """metadata.yaml's rosbag2_bagfile_information ({} for a bare .mcap), checked for
+        the shape this tool reads: a mapping, whose custom_data is a mapping."""
+        path = self.path / 'metadata.yaml'
+        if not self.path.is_dir() or not path.exists():
             return {}
+        where = f'{path}: not rosbag2 metadata'
         try:
-            info = yaml.safe_load((self.path / 'metadata.yaml').read_text())
-            return info['rosbag2_bagfile_information']
-        except (yaml.YAMLError, TypeError, KeyError) as exc:
-            raise BagError(f'{self.path}/metadata.yaml: not rosbag2 metadata ({describe(exc)})') \
-                from None
+            info = yaml.safe_load(path.read_bytes().decode('utf-8'))
+        except UnicodeDecodeError as exc:
+            raise BagError(f'{where} (not UTF-8 text: byte {exc.start})') from None
+        except (OSError, yaml.YAMLError) as exc:
+            raise BagError(f'{where} ({describe(exc)})') from None
+        info = info.get('rosbag2_bagfile_information') if isinstance(info, dict) else None
+        if not isinstance(info, dict):
+            raise BagError(f'{where} (no rosbag2_bagfile_information mapping)')
+        if not isinstance(info.get('custom_data') or {}, dict):
+            raise BagError(f'{where} (custom_data is a {type(info["custom_data"]).__name__}, '
+                           'not a mapping)')
+        return info
 
     @property
     def start_ns(self) -> int:

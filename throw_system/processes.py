@@ -1,7 +1,7 @@
 """Starting the package's nodes as separate processes, and stopping them cleanly.
 
-Used by the demo (the PyPI platform has no `launch`), the end-to-end tests and
-the benchmarks, so all three run the installed executables the same way.
+Used by the demo (the PyPI platform has no `launch`), the tests and the benchmarks,
+so all three run the installed executables the same way.
 """
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ class NodeProcess:
     def wait(self, timeout: float | None = None) -> int:
         return self.proc.wait(timeout)
 
-    def stop(self, sig=signal.SIGINT, timeout: float = 10.0) -> int:
+    def end(self, sig=signal.SIGINT, timeout: float = 10.0) -> int:
         """Send sig and wait; kill the process group if it does not end in time."""
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
@@ -79,4 +79,4 @@ class NodeProcess:
         return self
 
     def __exit__(self, *exc):
-        self.stop()
+        self.end()

@@ -1,0 +1,40 @@
+"""Helpers the tests share (a plain module: pytest's pythonpath puts test/ on sys.path)."""
+import time
+
+import numpy as np
+
+from throw_sim import interface as sim
+from throw_sim.model import simulate
+
+SIM_EVALUATE = sim.NAMES.resolved_service(sim.EVALUATE)
+
+
+def output_of(proc) -> str:
+    proc.log.flush()
+    proc.log.seek(0)
+    return proc.log.read()
+
+
+def spin_until(evaluator, condition, timeout=10.0):
+    """Spin the client's executor until condition() holds; False on timeout."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        evaluator.executor.spin_once(timeout_sec=0.05)
+    return True
+
+
+def assert_throw_is_the_oracles(theta, joint_states, ball_poses):
+    """One throw's JointState and PoseStamped messages (any decoder's objects) hold
+    exactly what the oracle simulator computes for theta."""
+    ref = simulate(theta)
+    assert len(joint_states) == len(ball_poses) == len(ref.time)
+    np.testing.assert_array_equal([list(m.name) for m in joint_states],
+                                  [['shoulder', 'elbow']] * len(ref.time))
+    np.testing.assert_array_equal([m.position for m in joint_states], ref.q)
+    np.testing.assert_array_equal([m.velocity for m in joint_states], ref.q_dot)
+    np.testing.assert_array_equal([m.effort for m in joint_states], ref.u)
+    np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y] for p in ball_poses],
+                                  ref.ball)
+    assert all(p.header.frame_id == 'world' for p in ball_poses)

@@ -1,0 +1,273 @@
+"""An experiment grid's config file: loading it strictly, so that a mistake in it is
+refused with one line saying where, before anything runs.
+
+    name: hw4                 # output folder name (a plain folder name)
+    trials: 10                # seeds seed, seed+1, ...
+    seed: 0
+    num_samples: 25
+    max_iterations: 100
+    configurations:           # key: {label, algorithm, params, tolerance}
+      em_l7: {label: "EM", algorithm: em, params: {lam: 7.0}, tolerance: 1.0e-3}
+    figures:                  # name: {title, configurations: [keys]}
+      f: {title: "EM", configurations: [em_l7]}
+    checks:                   # findings the summary reports as PASS or MISS
+      - {label: "EM final median {value}", configuration: em_l7, stat: final_median,
+         min: -300, max: -10}
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from msg_utils.params import plain_name_problem
+from throw_learner.algorithms import ALGORITHMS, MAX_SEED, make_algorithm
+
+
+class ConfigError(ValueError):
+    """A config file that cannot be run; the text says where and why."""
+
+
+@dataclass(frozen=True)
+class Configuration:
+    key: str
+    label: str
+    algorithm: str
+    params: dict
+    tolerance: float = 0.0
+
+
+# The per-configuration figures a check can name (see grid_stats.summary_rows).
+CHECK_STATS = ('final_mean', 'final_median', 'final_q25', 'final_q75', 'final_best',
+               'evaluations', 'diverged_fraction', 'converged_fraction')
+
+
+@dataclass(frozen=True)
+class Check:
+    """One finding: a configuration's stat within (min, max), configurations in
+    increasing order of a stat, or the best configuration's stat at least min."""
+
+    label: str
+    stat: str
+    configuration: str = ''
+    increasing: tuple = ()
+    best: bool = False
+    low: float | None = None
+    high: float | None = None
+
+
+@dataclass
+class Grid:
+    name: str
+    trials: int
+    seed: int
+    num_samples: int
+    max_iterations: int
+    configurations: dict
+    figures: dict = field(default_factory=dict)
+    checks: list = field(default_factory=list)
+
+    def build(self, cfg: Configuration, seed: int, dim: int = 10):
+        return make_algorithm(cfg.algorithm, dim=dim, num_samples=self.num_samples,
+                              max_iterations=self.max_iterations, tolerance=cfg.tolerance,
+                              seed=seed, **cfg.params)
+
+    def seeds(self) -> range:
+        return range(self.seed, self.seed + self.trials)
+
+
+class StrictLoader(yaml.SafeLoader):
+    """safe_load without aliases (a few hundred bytes of nested aliases expand to
+    gigabytes once a label is turned into text) and without duplicate keys (YAML
+    keeps the last one silently)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, 'aliases (*name) are not accepted',
+                                              event.start_mark)
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _value in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:
+                raise yaml.constructor.ConstructorError(
+                    None, None, 'a mapping key must be a plain value', key_node.start_mark) from None
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'duplicate key {key!r}', key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
+
+
+TOP_KEYS = {'name', 'trials', 'seed', 'num_samples', 'max_iterations', 'configurations',
+            'figures', 'checks'}
+CONFIG_KEYS = {'label', 'algorithm', 'params', 'tolerance'}
+FIGURE_KEYS = {'title', 'configurations'}
+CHECK_KEYS = {'label', 'stat', 'configuration', 'increasing', 'best', 'min', 'max'}
+
+
+def _unknown(where: str, raw: dict, allowed: set) -> None:
+    unknown = set(map(str, raw)) - allowed
+    if unknown:
+        raise ConfigError(f'{where}: unknown key(s) {", ".join(sorted(unknown))} '
+                          f'(allowed: {", ".join(sorted(allowed))})')
+
+
+def _number(where: str, value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f'{where}: `{what}` must be a finite number, got {value!r}')
+    return float(value)
+
+
+def _text(where: str, value, what: str) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(f'{where}: `{what}` must be a string, got {type(value).__name__}')
+    return value
+
+
+def read_yaml(path: Path):
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read ({exc.strerror})') from None
+    try:
+        text = data.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'{path}: not UTF-8 text (byte {exc.start})') from None
+    try:
+        return yaml.load(text, Loader=StrictLoader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: not valid YAML ({" ".join(str(exc).split())})') from None
+
+
+def load_grid(path) -> Grid:
+    path = Path(path)
+    raw = read_yaml(path)
+    if not isinstance(raw, dict):
+        raise ConfigError(f'{path}: expected a mapping at the top level')
+    _unknown(str(path), raw, TOP_KEYS)
+
+    def need(key, kind, low=None, default=None, high=None):
+        value = raw.get(key, default)
+        if value is None or isinstance(value, bool) or not isinstance(value, kind):
+            noun = {int: 'an integer', str: 'a string'}[kind]
+            raise ConfigError(f'{path}: `{key}` must be {noun}, got {value!r}')
+        if low is not None and value < low:
+            raise ConfigError(f'{path}: `{key}` must be at least {low}, got {value}')
+        if high is not None and value > high:
+            raise ConfigError(f'{path}: `{key}` must be at most {high}, got {value}')
+        return value
+
+    grid = Grid(name=need('name', str), trials=need('trials', int, 2, high=100_000),
+                seed=need('seed', int, 0, 0, MAX_SEED), num_samples=need('num_samples', int, 2, 25),
+                max_iterations=need('max_iterations', int, 1, 100, 1_000_000), configurations={})
+    problem = plain_name_problem(grid.name)
+    if problem:
+        raise ConfigError(f'{path}: `name` {problem}')
+    check_seeds(path, grid)
+    configs = raw.get('configurations')
+    if not isinstance(configs, dict) or not configs:
+        raise ConfigError(f'{path}: `configurations` must map names to configurations')
+    for key, c in configs.items():
+        where = f'{path}: configuration {key!r}'
+        if not isinstance(c, dict):
+            raise ConfigError(f'{where}: expected a mapping')
+        _unknown(where, c, CONFIG_KEYS)
+        algorithm = c.get('algorithm')
+        if not isinstance(algorithm, str) or algorithm not in ALGORITHMS:
+            raise ConfigError(f'{where}: algorithm {algorithm!r} is not one of '
+                              f'{", ".join(sorted(ALGORITHMS))}')
+        params = c.get('params') or {}
+        if not isinstance(params, dict):
+            raise ConfigError(f'{where}: `params` must be a mapping')
+        tolerance = c.get('tolerance', 0.0)
+        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or \
+                not tolerance >= 0 or not math.isfinite(tolerance):
+            raise ConfigError(f'{where}: `tolerance` must be a number >= 0, got {tolerance!r}')
+        cfg = Configuration(key=str(key), label=_text(where, c.get('label', str(key)), 'label'),
+                            algorithm=algorithm, params=dict(params), tolerance=float(tolerance))
+        for seed in sorted({grid.seed, grid.seed + grid.trials - 1}):
+            try:
+                grid.build(cfg, seed)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f'{where}: {exc}') from None
+        grid.configurations[cfg.key] = cfg
+    grid.figures = load_figures(path, raw.get('figures') or {}, grid)
+    grid.checks = load_checks(path, raw.get('checks') or [], grid)
+    return grid
+
+
+def check_seeds(path, grid: Grid) -> None:
+    last = grid.seed + grid.trials - 1
+    if last > MAX_SEED:
+        raise ConfigError(f'{path}: seeds {grid.seed}..{last} go past the largest seed '
+                          f'{MAX_SEED}; lower `seed` or `trials`')
+
+
+def load_figures(path, figures, grid: Grid) -> dict:
+    if not isinstance(figures, dict):
+        raise ConfigError(f'{path}: `figures` must map names to figures')
+    out = {}
+    for fig, spec in figures.items():
+        where = f'{path}: figure {fig!r}'
+        if not isinstance(spec, dict):
+            raise ConfigError(f'{where}: expected a mapping with `configurations`')
+        _unknown(where, spec, FIGURE_KEYS)
+        problem = plain_name_problem(str(fig))
+        if problem:
+            raise ConfigError(f'{where}: a figure name is a file name and {problem}')
+        keys = spec.get('configurations')
+        if not isinstance(keys, list) or not keys:
+            raise ConfigError(f'{where}: needs a list of configurations')
+        bad = [k for k in keys if not isinstance(k, str)]
+        if bad:
+            raise ConfigError(f'{where}: configurations are named by strings, got {bad[0]!r}')
+        missing = [k for k in keys if k not in grid.configurations]
+        if missing:
+            raise ConfigError(f'{where}: names unknown configuration(s) {", ".join(missing)}')
+        out[str(fig)] = {'title': _text(where, spec.get('title', str(fig)), 'title'),
+                         'configurations': keys}
+    return out
+
+
+def load_checks(path, checks, grid: Grid) -> list[Check]:
+    if not isinstance(checks, list):
+        raise ConfigError(f'{path}: `checks` must be a list of checks')
+    out = []
+    for i, c in enumerate(checks):
+        where = f'{path}: check {i + 1}'
+        if not isinstance(c, dict):
+            raise ConfigError(f'{where}: expected a mapping')
+        _unknown(where, c, CHECK_KEYS)
+        stat = c.get('stat')
+        if stat not in CHECK_STATS:
+            raise ConfigError(f'{where}: `stat` must be one of {", ".join(CHECK_STATS)}, '
+                              f'got {stat!r}')
+        kinds = [k for k in ('configuration', 'increasing', 'best') if c.get(k) is not None]
+        if len(kinds) != 1:
+            raise ConfigError(f'{where}: give exactly one of `configuration`, `increasing` '
+                              'or `best: true`')
+        named = ([c['configuration']] if 'configuration' in kinds else
+                 c['increasing'] if 'increasing' in kinds else [])
+        if 'increasing' in kinds and (not isinstance(named, list) or len(named) < 2):
+            raise ConfigError(f'{where}: `increasing` must list at least two configurations')
+        missing = [k for k in named if not isinstance(k, str) or k not in grid.configurations]
+        if missing:
+            raise ConfigError(f'{where}: names unknown configuration(s) '
+                              f'{", ".join(map(str, missing))}')
+        if 'best' in kinds and c['best'] is not True:
+            raise ConfigError(f'{where}: `best` must be true')
+        low = None if c.get('min') is None else _number(where, c['min'], 'min')
+        high = None if c.get('max') is None else _number(where, c['max'], 'max')
+        out.append(Check(label=_text(where, c.get('label', stat), 'label'), stat=stat,
+                         configuration=c.get('configuration') or '',
+                         increasing=tuple(c.get('increasing') or ()), best='best' in kinds,
+                         low=low, high=high))
+    return out

@@ -1,0 +1,76 @@
+"""What other nodes and tools may know of the learner: its names and its parameter
+table (one home: launch files, the demo and the tests read their defaults here)."""
+from __future__ import annotations
+
+from msg_utils import qos
+from msg_utils.names import NodeNames, Topic
+from msg_utils.params import ParamSpec
+from throw_learner.algorithms import ALGORITHMS, MAX_SEED, PolicyGradient
+from throw_sim import interface as sim
+
+NODE = 'throw_learner'
+PROGRESS = Topic('~/progress', 'ball_throw_interfaces/msg/LearningProgress', qos.PROGRESS)
+NAMES = NodeNames(NODE, (PROGRESS,))
+
+# Settings every algorithm shares (algorithms.COMMON, less dim, which is the model's).
+RUN_PARAMS = (
+    ParamSpec('algorithm', 'em', 'Policy-search algorithm.', choices=tuple(sorted(ALGORITHMS))),
+    ParamSpec('num_samples', 25, 'Rollouts N per iteration.', 2, 100_000),
+    ParamSpec('max_iterations', 100, 'Iteration budget.', 1, 1_000_000),
+    ParamSpec('tolerance', 1e-3, 'Stop when |R̄_k - R̄_(k-1)| falls below this (0: never).',
+              0.0, 1e12),
+    ParamSpec('seed', 0, 'Seed of the sampling generator; the same seed gives the same run.',
+              0, MAX_SEED),
+)
+
+# The algorithms' own hyperparameters, spelt as their constructors spell them; each
+# is passed to the algorithms that take it (test_interfaces checks the two agree).
+HYPERPARAMS = (
+    ParamSpec('lam', 7.0, 'em: the temperature scale λ, beta = lam / (max R - min R).',
+              1e-9, 1e6),
+    ParamSpec('reg', 1.0, 'em: the regulariser added to the covariance (the spec\'s +I).',
+              0.0, 1e12),
+    ParamSpec('alpha', 0.1, 'pg, pg_sigma: learning rate of the mean.', 1e-12, 1e6),
+    ParamSpec('baseline', 'mean', 'pg: reward baseline b.', choices=PolicyGradient.BASELINES),
+    ParamSpec('sigma', 0.0, 'Initial (fixed for pg) standard deviation per parameter; '
+              '0 picks the algorithm default (em, reps: 1000, so Sigma0 = 1e6 I; pg, pg_sigma: '
+              'sqrt(10), so Sigma = 10 I; npg, cmaes, more: 100).', 0.0, 1e150),
+    ParamSpec('alpha_sigma', 0.1, 'pg_sigma: step size of log sigma.', 1e-12, 1e6),
+    ParamSpec('sigma_min', 0.05, 'pg_sigma, npg: lower bound on sigma.', 1e-12, 1e9),
+    ParamSpec('kl', 0.5, 'npg: KL size of each natural-gradient step.', 1e-12, 1e6),
+    ParamSpec('epsilon', 0.5, 'reps, more: KL bound of each update.', 1e-12, 1e6),
+    ParamSpec('entropy_loss', 0.5, 'more: largest entropy decrease per update (nats).',
+              1e-12, 1e6),
+    ParamSpec('pool', 4, 'more: iterations of samples the quadratic model is fitted to.',
+              1, 1000),
+    ParamSpec('ridge', 1e-6, 'more: ridge penalty of the quadratic fit.', 0.0, 1e6),
+)
+
+NODE_PARAMS = (
+    ParamSpec('output_dir', 'results', 'Folder under which the run folder is written.',
+              nonempty=True),
+    ParamSpec('run_name', '', 'Name of the run folder, a plain folder name '
+              '(empty: <algorithm>_seed<seed>_<time>-<tag>).', plain_name=True),
+    ParamSpec('bag', '', 'The bag that records this run, if any (kept in result.json).'),
+    ParamSpec('recorder', '', 'Fully qualified node name of the recorder of this run; if set, '
+              'the learner waits (up to service_timeout) for it to subscribe to ~/progress, '
+              'and stops with exit 1 if it goes away during the run.'),
+    ParamSpec('evaluate_service', sim.NAMES.resolved_service(sim.EVALUATE),
+              'The simulator\'s EvaluatePolicy service.', nonempty=True),
+    ParamSpec('service_timeout', 10.0, 'Seconds to wait for the service to appear.', 0.0, 3600.0),
+    ParamSpec('call_timeout', 30.0, 'Seconds to wait for one evaluate call.', 0.01, 3600.0),
+    ParamSpec('publish_mean', False, 'Ask the simulator to stream the current mean policy\'s '
+              'throw once per iteration (not counted as an evaluation).'),
+)
+
+PARAMS = RUN_PARAMS + HYPERPARAMS + NODE_PARAMS
+
+
+def algorithm_from(values: dict, dim: int):
+    """The algorithm a full set of learner parameter values asks for (ValueError if bad)."""
+    from throw_learner.algorithms import hyperparameters, make_algorithm
+
+    name = values['algorithm']
+    return make_algorithm(name, dim=dim, **{k: values[k] for k in ('num_samples', 'max_iterations',
+                                                                 'tolerance', 'seed')},
+                          **{k: values[k] for k in hyperparameters(name)})

@@ -1,0 +1,66 @@
+"""What other nodes and tools may know of the simulator: its names, its parameter
+table, and how its model parameters make a ThrowConfig. One home for each."""
+from __future__ import annotations
+
+from msg_utils import qos
+from msg_utils.names import NodeNames, Topic
+from msg_utils.params import ParameterError, ParamSpec
+from throw_sim.model import ThrowConfig
+
+NODE = 'throw_sim'
+EVALUATE = '~/evaluate'
+JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', qos.ROLLOUT_STREAM)
+BALL_POSE = Topic('ball_pose', 'geometry_msgs/msg/PoseStamped', qos.ROLLOUT_STREAM)
+MARKERS = Topic('~/markers', 'visualization_msgs/msg/MarkerArray', qos.ROLLOUT_STREAM)
+# rcl names a service's introspection topic <service>/_service_event.
+SERVICE_EVENTS = Topic(f'{EVALUATE}/_service_event',
+                       'ball_throw_interfaces/srv/EvaluatePolicy_Event', qos.SERVICE_EVENTS)
+# The topics a throw streams on, one message per model step each.
+THROW_TOPICS = (JOINT_STATES, BALL_POSE, MARKERS)
+NAMES = NodeNames(NODE, (*THROW_TOPICS, SERVICE_EVENTS), (EVALUATE,))
+
+INTROSPECTION = ('none', 'metadata', 'contents')
+
+_DEFAULT = ThrowConfig()
+
+# The parameters that define the model (a learner compares them across simulators).
+MODEL_PARAMS = ('target', 'release_step', 'kp', 'kd', 'dt', 'steps')
+
+PARAMS = (
+    ParamSpec('target', list(_DEFAULT.target), 'Target (x, y) in metres that the ball should hit '
+              'at the last step.'),
+    ParamSpec('release_step', _DEFAULT.release_step, 'The ball stays in the hand for steps '
+              '0..release_step and leaves with the hand state of step release_step+1.', 0, 100_000),
+    ParamSpec('kp', _DEFAULT.kp, 'Proportional gain of each joint\'s PD controller.', 0.0, 1e9),
+    ParamSpec('kd', _DEFAULT.kd, 'Derivative gain of each joint\'s PD controller '
+              '(the spec\'s default is 2*sqrt(1400)).', 0.0, 1e9),
+    ParamSpec('dt', _DEFAULT.dt, 'Model time step in seconds.', 1e-6, 1.0),
+    ParamSpec('steps', _DEFAULT.steps, 'Number of model steps T of a throw.', 3, 100_000),
+    ParamSpec('max_batch', 10_000, 'Most parameter vectors one evaluate request may carry.',
+              1, 10_000_000),
+    ParamSpec('introspection', 'contents', 'Service introspection of ~/evaluate on '
+              '~/evaluate/_service_event: none, metadata, or contents (every theta and reward, '
+              'so a bag holds the whole run). Applies from the next request when changed.',
+              choices=INTROSPECTION),
+    ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
+              '(each streams one message per model step on every topic).', 1, 100_000),
+)
+assert set(MODEL_PARAMS) <= {spec.name for spec in PARAMS}
+
+
+def config_from(values: dict) -> ThrowConfig:
+    """The model of a set of parameter values, or ParameterError naming what is wrong."""
+    try:
+        target = tuple(float(v) for v in values['target'])
+        if len(target) != 2:
+            raise ParameterError(f'target must have 2 entries (x, y), got {len(target)}')
+        cfg = ThrowConfig(target=target, release_step=int(values['release_step']),
+                          kp=float(values['kp']), kd=float(values['kd']),
+                          dt=float(values['dt']), steps=int(values['steps']))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ParameterError(f'not a model: {exc}') from None
+    problems = cfg.problems()
+    if problems:
+        raise ParameterError('; '.join(problems))
+    return cfg
+

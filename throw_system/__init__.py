@@ -1,0 +1,1 @@
+"""The whole system at once: starting the nodes as processes, and `make demo`."""

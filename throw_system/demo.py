@@ -1,0 +1,217 @@
+"""`make demo`: simulator, recorder and learner as three ROS 2 processes over DDS.
+
+This is what launch/demo.launch.py does on a ROS 2 install, for the PyPI platform
+that has no `launch`; keep the two in step. The learner's parameters are checked
+before any process starts; the recorder is subscribed before the learner learns,
+so the bag holds the whole run. Extra arguments are learner parameters, e.g.
+    python -m throw_system.demo -p algorithm:=pg -p alpha:=0.4
+
+Exit codes: 0 when the run ended and its results were written, 1 when a node failed
+or was killed, 2 for bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import fcntl
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from msg_utils.params import defaults, parse_override, plain_name_problem
+from throw_bag.record_node import NODE as RECORDER
+from throw_bag.topics import SYSTEM_TOPICS
+from throw_learner.interface import PARAMS as LEARNER_PARAMS
+from throw_learner.interface import algorithm_from
+from throw_learner.results import RESULT_FILE, default_run_name
+from throw_sim.model import NUM_PARAMS
+from throw_system.processes import MissingExecutable, NodeProcess
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class DemoError(RuntimeError):
+    """A demo that cannot go on; the text is the whole story."""
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog='make demo ARGS=...', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('-p', dest='params', action='append', default=[], metavar='NAME:=VALUE',
+                        help='a throw_learner parameter (repeatable)')
+    parser.add_argument('--results', default='results', help='results folder (default results)')
+    parser.add_argument('--bags', default='bags', help='bag folder (default bags)')
+    parser.add_argument('--no-record', action='store_true', help='run without the recorder')
+    parser.add_argument('--compression', default='none', choices=('none', 'zstd', 'lz4'),
+                        help='MCAP chunk compression of the bag (default none, as rosbag2)')
+    args = parser.parse_args(argv)
+    for p in args.params:
+        if ':=' not in p:
+            parser.error(f'parameter {p!r} is not of the form NAME:=VALUE')
+    return args
+
+
+def checked_learner_params(texts: list[str]) -> dict:
+    """The learner's -p overrides as given, once they pass the learner's own table and
+    algorithm factory (so a bad value fails here, before any process or bag exists)."""
+    specs = {spec.name: spec for spec in LEARNER_PARAMS}
+    given = dict(p.split(':=', 1) for p in texts)
+    values = defaults(LEARNER_PARAMS)
+    for name, text in given.items():
+        if name not in specs:
+            raise DemoError(f'unknown throw_learner parameter {name!r} '
+                            f'(it takes: {", ".join(specs)})')
+        value = parse_override(text)
+        problem = specs[name].check(value)
+        if problem:
+            raise DemoError(problem)
+        values[name] = float(value) if isinstance(specs[name].default, float) else value
+    try:
+        algorithm_from(values, NUM_PARAMS)
+    except ValueError as exc:
+        raise DemoError(str(exc)) from None
+    return given
+
+
+def claim_domain() -> tuple[int, object]:
+    """The ROS domain this demo runs in, held with a lock for its lifetime.
+
+    Two demos in one domain would answer each other's requests and record each
+    other's messages. A demo takes ROS_DOMAIN_ID (0 if unset); if another demo holds
+    it, an unset ROS_DOMAIN_ID moves this one to the next free domain, a set one is
+    an error.
+    """
+    wanted = os.environ.get('ROS_DOMAIN_ID', '')
+    if wanted and not (wanted.isdigit() and 0 <= int(wanted) <= 232):
+        raise DemoError(f'ROS_DOMAIN_ID must be an integer in [0, 232], got {wanted!r}')
+    candidates = [int(wanted)] if wanted else list(range(0, 101))
+    for domain in candidates:
+        lock = open(Path(tempfile.gettempdir()) / f'ball_throw-demo-domain{domain}.lock', 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return domain, lock
+        except OSError:
+            lock.close()
+    raise DemoError(f'another ball_throw demo is running in ROS_DOMAIN_ID={wanted}; '
+                    'wait for it, or run this one with another ROS_DOMAIN_ID'
+                    if wanted else 'every ROS domain 0..100 has a ball_throw demo running')
+
+
+def wait_for_recorder(recorder: NodeProcess, timeout: float = 20.0) -> None:
+    """Return once the recorder subscribes to every topic of the system; raise at once
+    if it exits (a bag that exists, a folder it cannot write), or after timeout."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('demo_watch')
+    try:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            code = recorder.proc.poll()
+            if code is not None:
+                raise DemoError(f'the recorder exited ({describe(code)}) before recording')
+            if all(any(i.node_name == RECORDER for i in node.get_subscriptions_info_by_topic(t))
+                   for t in SYSTEM_TOPICS):
+                return
+            time.sleep(0.05)
+        raise DemoError(f'the recorder did not subscribe within {timeout:.0f} s')
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def describe(code: int) -> str:
+    if code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'killed by signal {-code}'
+    return f'exit {code}'
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    children: list[NodeProcess] = []
+    interrupted = []
+
+    def forward(signum, _frame):
+        # The nodes run in sessions of their own, so a signal reaches each exactly
+        # once, from here; the learner then writes its partial results.
+        interrupted.append(signum)
+        for child in children:
+            if child.proc.poll() is None:
+                child.proc.send_signal(signum)
+
+    signal.signal(signal.SIGINT, forward)
+    signal.signal(signal.SIGTERM, forward)
+    try:
+        overrides = checked_learner_params(args.params)
+        name = overrides.get('run_name') or default_run_name(
+            overrides.get('algorithm', 'em'), overrides.get('seed', 0))
+        problem = plain_name_problem(name)
+        if problem:
+            raise DemoError(f'run_name {problem}')
+        domain, _lock = claim_domain()
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        # Other hosts only when asked: the demo's nodes take requests and parameter
+        # changes from anyone who can reach the domain.
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        return run(args, overrides, name, children, interrupted)
+    except DemoError as exc:
+        print(f'demo: {exc}', file=sys.stderr)
+        return EXIT_USAGE if not children else EXIT_FAILED
+    except MissingExecutable as exc:
+        print(f'demo: {exc}', file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        for child in children:
+            child.end(signal.SIGINT)
+
+
+def run(args, overrides: dict, name: str, children: list, interrupted: list) -> int:
+    shared = {'output_dir': args.results, 'run_name': name, 'publish_mean': True}
+    if not args.no_record:
+        shared.update(bag=f'{args.bags}/{name}', recorder=f'/{RECORDER}')
+    learner_params = {**shared, **overrides}
+    sim = NodeProcess('throw_sim')
+    children.append(sim)
+    codes = {}
+    recorder = None
+    if not args.no_record:
+        recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
+                                                'results': f'{args.results}/{name}',
+                                                'compression': args.compression})
+        children.append(recorder)
+        wait_for_recorder(recorder)
+    learner = NodeProcess('throw_learner', learner_params)
+    children.append(learner)
+    while learner.proc.poll() is None:
+        if recorder is not None and recorder.proc.poll() is not None and not interrupted:
+            learner.end(signal.SIGINT)
+            codes['throw_record'] = recorder.proc.returncode
+            print(f'demo: the recorder stopped ({describe(recorder.proc.returncode)}); '
+                  'stopped the learner', file=sys.stderr)
+        time.sleep(0.05)
+    codes['throw_learner'] = learner.proc.returncode
+    if recorder is not None:
+        codes.setdefault('throw_record', recorder.end(signal.SIGINT, timeout=30))
+    codes['throw_sim'] = sim.end(signal.SIGINT)
+    print('demo: ' + ', '.join(f'{k} {describe(v)}' for k, v in codes.items()))
+    result = Path(args.results) / name / RESULT_FILE
+    if result.exists():
+        print(f'demo: results in {result.parent}' + (
+            f', bag in {args.bags}/{name} (try: throw_replay info {args.bags}/{name})'
+            if recorder is not None and codes['throw_record'] == 0 else ''))
+    failed = {k: v for k, v in codes.items() if v != 0}
+    if failed or not result.exists():
+        print('demo: failed: ' + (', '.join(f'{k} {describe(v)}' for k, v in failed.items())
+                                  or f'no {result}'), file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -107,6 +107,53 @@ def bench_service(quick):
         rclpy.try_shutdown()
 
 
+def bench_request_during_stream(quick):
+    """A 25-vector request from one client while another client's request streams 100
+    throws: the answer must not wait behind the stream. Baseline: the same request
+    with the simulator idle."""
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.ros_evaluator import RosEvaluator
+
+    rclpy.init()
+    clients = []
+    for name in ('bench_requester', 'bench_streamer'):
+        node = rclpy.create_node(name)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        clients.append(RosEvaluator(node, executor, SIM.resolved_service(EVALUATE), 60.0))
+    requester, streamer = clients
+    try:
+        if not (requester.wait_for_service(20.0) and streamer.wait_for_service(20.0)):
+            raise SystemExit('bench: the simulator did not come up')
+        batch = np.random.default_rng(2).normal(0, 300, size=(25, NUM_PARAMS))
+        for _ in range(50):
+            requester.evaluate(batch)
+        idle = median_time(lambda: requester.evaluate(batch), 200 if quick else 1000) * 1e3
+        streaming = threading.Event()
+        stream = threading.Thread(target=lambda: (streaming.set(), streamer.evaluate(
+            np.zeros((100, NUM_PARAMS)), publish=True)))
+        stream.start()
+        streaming.wait()
+        time.sleep(0.05)
+        times = []
+        while stream.is_alive() and len(times) < (100 if quick else 400):
+            t = time.perf_counter()
+            requester.evaluate(batch)
+            times.append(time.perf_counter() - t)
+        stream.join()
+        report(f'evaluate round trip, batch 25, while another client streams 100 throws '
+               f'({len(times)} requests)', statistics.median(times) * 1e3, 'ms',
+               'the same request, simulator idle', idle, target=10.0, higher_is_better=False)
+    finally:
+        for c in clients:
+            c.node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def bench_em_run(quick):
     runs = 3 if quick else 7
     loop_times, process_times = [], []
@@ -217,6 +264,9 @@ def main(argv=None):
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
         bench_service(args.quick)
         bench_em_run(args.quick)
+    with NodeProcess('throw_sim', {'max_publish_batch': 100}, stdout=open(os.devnull, 'w'),
+                     stderr=open(os.devnull, 'w')):
+        bench_request_during_stream(args.quick)
     print('\n| figure | value | baseline | baseline value | ratio | target |')
     print('|---|---|---|---|---|---|')
     for row in ROWS:

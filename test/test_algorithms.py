@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from throw_learner.algorithms import EM, PolicyGradient, make_algorithm, run
+from throw_learner.algorithms import ALGORITHMS, EM, PolicyGradient, make_algorithm, run
 from throw_learner.results import json_number, result_record
 from throw_sim.model import BatchEvaluator, ThrowConfig
 
@@ -147,3 +147,44 @@ def test_tell_checks_shapes():
 def test_json_number():
     assert json_number(-np.inf) is None and json_number(np.nan) is None
     assert json_number(np.float64(-2.5)) == -2.5
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+def test_every_algorithm_shapes_determinism_stop_rules_and_rebuild(name):
+    ev = BatchEvaluator()
+    a, b = (make_algorithm(name, seed=11, max_iterations=5, tolerance=0.0) for _ in range(2))
+    thetas = a.ask()
+    assert thetas.shape == (25, 10) and np.all(np.isfinite(thetas))
+    a.tell(thetas, ev.evaluate(thetas)[0])
+    assert a.mean.shape == (10,) and a.cov.shape == (10, 10) and a.std.shape == (10,)
+    assert run(a, ev) == {'max_iterations': 5} and a.evaluations == 125
+    run(b, ev)
+    assert [h.mean_return for h in a.history] == [h.mean_return for h in b.history]
+    assert np.array_equal(a.mean, b.mean)
+    # result.json's parameters rebuild the same algorithm
+    again = make_algorithm(name, seed=11, **json.loads(json.dumps(a.params())))
+    run(again, ev)
+    assert [h.mean_return for h in again.history] == [h.mean_return for h in a.history]
+    assert again.params() == a.params()
+    with pytest.raises(ValueError, match=f'{name} takes no parameter.s. bogus .it takes'):
+        make_algorithm(name, bogus=1.0)
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+@pytest.mark.parametrize('sigma', [1e-200, 1e200, -1.0, float('nan'), float('inf')])
+def test_initial_sigma_whose_square_is_not_a_normal_float_is_refused(name, sigma):
+    with pytest.raises(ValueError, match='sigma'):
+        make_algorithm(name, sigma=sigma)
+
+
+@pytest.mark.parametrize('name', ['em', 'pg'])
+def test_smallest_accepted_sigma_runs_without_a_linear_algebra_error(name):
+    algo = make_algorithm(name, sigma=1.5e-154, max_iterations=3, tolerance=0.0)
+    run(algo, BatchEvaluator())
+    assert len(algo.history) == 3
+
+
+@pytest.mark.parametrize('seed', [-1, 2**31, 2**40, 1.5, True])
+def test_seeds_outside_the_range_are_refused(seed):
+    with pytest.raises(ValueError, match='seed'):
+        make_algorithm('cmaes', seed=seed)

@@ -14,10 +14,11 @@ import sys
 import time
 from pathlib import Path
 
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from msg_utils import qos
-from msg_utils.node_main import EXIT_OK, run_node, spin_until_signalled
+from msg_utils.node_main import EXIT_FAILED, EXIT_OK, run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
 from msg_utils.schemas import UnknownType, message_class
 from throw_bag.topics import SYSTEM_TOPICS
@@ -60,7 +61,8 @@ class ThrowRecordNode(Node):
         self.subscriptions_by_topic = {}
         self._skipped = set()
         self.create_timer(v['discovery_period'], self.discover)
-        self.create_timer(v['flush_period'], self.bag.flush)
+        self.failure = ''
+        self.create_timer(v['flush_period'], lambda: self.guarded(self.bag.flush))
         self.get_logger().info(f'recording into {self.bag.directory}')
         for name, topic in SYSTEM_TOPICS.items():
             if self.wanted is None or name in self.wanted:
@@ -90,8 +92,11 @@ class ThrowRecordNode(Node):
         channel = []
 
         def write(data, info):
+            if self.failure:
+                return
             received = info.get('received_timestamp') or time.time_ns()
-            self.bag.write(channel[0], data, received, info.get('source_timestamp') or received)
+            self.guarded(self.bag.write, channel[0], data, received,
+                         info.get('source_timestamp') or received)
 
         def on_message(data, info):
             if not channel:
@@ -127,9 +132,26 @@ class ThrowRecordNode(Node):
             self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
             return None
 
+    def guarded(self, write, *args) -> None:
+        """Do one write to the bag; the first that fails (a full disk, a file-size limit)
+        ends the recording, with what was flushed before it kept readable."""
+        if self.failure:
+            return
+        try:
+            write(*args)
+        except OSError as exc:
+            self.failure = (f'cannot write {self.bag.mcap_path} ({exc.strerror or exc}); '
+                            f'stopped after {self.bag.message_count} messages')
+            self.get_logger().error(self.failure)
+
     def record_until_signalled(self, flag) -> int:
-        self.drain(spin_until_signalled(self, flag))
-        return EXIT_OK
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        while not flag.raised() and not self.failure:
+            executor.spin_once(timeout_sec=0.1)
+        if not self.failure:
+            self.drain(executor)
+        return EXIT_FAILED if self.failure else EXIT_OK
 
     def drain(self, executor, quiet: float = 0.3, limit: float = 10.0) -> None:
         """Take what is still queued: spin until nothing new arrives for `quiet` seconds."""
@@ -141,11 +163,15 @@ class ThrowRecordNode(Node):
                 count, last_change = self.bag.message_count, time.monotonic()
 
     def destroy_node(self):
-        if not self.bag.closed:
-            path = self.bag.close()
+        if not self.bag.closed and not self.failure:
+            self.guarded(self.bag.close)
+        if self.failure:
+            print(f'{NODE}: {self.failure}; the bag is unfinished: `throw_replay recover '
+                  f'{self.bag.directory}` saves what was written', file=sys.stderr, flush=True)
+        elif self.bag.closed:
             counts = ', '.join(f'{t.name} {t.count}' for t in self.bag.topics.values())
-            self.get_logger().info(f'bag {path} closed: {self.bag.message_count} messages '
-                                   f'({counts or "no topics"})')
+            self.get_logger().info(f'bag {self.bag.directory} closed: {self.bag.message_count} '
+                                   f'messages ({counts or "no topics"})')
         return super().destroy_node()
 
 

@@ -45,7 +45,7 @@ def initial_sigma(sigma, default):
         raise ValueError(f'sigma must be a number >= 0 (0: the default), got {sigma!r}')
     if sigma == 0:
         return default
-    if not sys.float_info.min <= float(sigma) ** 2 < math.inf:
+    if not math.sqrt(sys.float_info.min) <= float(sigma) <= math.sqrt(sys.float_info.max):
         raise ValueError(f'sigma must be 0 (the default) or between {math.sqrt(sys.float_info.min):.3g} '
                          f'and {math.sqrt(sys.float_info.max):.3g}, so that sigma^2 is a normal '
                          f'float; got {sigma!r}')
@@ -426,7 +426,11 @@ class CMAES(EpisodicSearch):
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma, {
+            # cma draws from numpy's global generator, seeded by 'seed'; a generator of
+            # its own, seeded alike, gives the same numbers and keeps two runs in one
+            # process (a grid worker, a learner serving goals) from drawing each other's.
             'popsize': self.num_samples, 'seed': self.seed + 1, 'verbose': -9,
+            'randn': np.random.RandomState(self.seed + 1).randn,
             'maxiter': 10 ** 9, 'tolfun': 0, 'tolx': 0, 'tolfunhist': 0, 'tolflatfitness': 10 ** 9,
             'tolstagnation': 10 ** 9, 'tolconditioncov': 1e300})
         self._asked = None

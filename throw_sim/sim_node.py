@@ -6,12 +6,17 @@ come from the oracle simulator.
 """
 from __future__ import annotations
 
+import queue
 import sys
+import threading
+import time
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.service_introspection import ServiceIntrospectionState
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -42,8 +47,14 @@ class ThrowSimNode(Node):
                                               names.BALL_POSE.qos)
         self.marker_pub = self.create_publisher(MarkerArray, names.MARKERS.name,
                                                 names.MARKERS.qos)
+        # Reentrant: a request awaiting its stream must not keep the next one out.
         self.service = self.create_service(EvaluatePolicy, names.EVALUATE, self._on_evaluate,
-                                           qos_profile=qos.SERVICE)
+                                           qos_profile=qos.SERVICE,
+                                           callback_group=ReentrantCallbackGroup())
+        # Streaming a throw takes milliseconds per throw; a streaming thread does it, so
+        # that other clients' requests are answered meanwhile (see _on_evaluate).
+        self._streams = queue.Queue()
+        threading.Thread(target=self._stream_worker, name='throw_stream', daemon=True).start()
         self._set_introspection(self._values['introspection'])
         self._next_stamp_ns = 0
         self.get_logger().info(
@@ -79,7 +90,14 @@ class ThrowSimNode(Node):
             self._set_introspection(values['introspection'])
         return SetParametersResult(successful=True)
 
-    def _on_evaluate(self, request, response):
+    async def _on_evaluate(self, request, response):
+        """Answer at once, or for publish=true once its throws have been streamed.
+
+        A coroutine: while it awaits the streaming thread, the executor (single
+        threaded, so a round trip stays at the rclpy floor) serves other requests.
+        The requester still gets its answer after its throws, so what it publishes
+        next (the learner's progress) follows them in every recording.
+        """
         try:
             thetas = parse_batch(request.thetas, request.num_params, NUM_PARAMS,
                                  self._values['max_batch'])
@@ -96,9 +114,22 @@ class ThrowSimNode(Node):
         response.rewards = to_float64_array(rewards)
         response.ball_final = to_float64_array(ball_final.ravel())
         if request.publish:
-            for theta in thetas:
-                self.publish_rollout(theta)
+            done = Future(executor=self.executor)
+            # A done callback makes set_result wake the executor from the other thread.
+            done.add_done_callback(lambda _f: None)
+            self._streams.put((thetas, done))
+            await done
         return response
+
+    def _stream_worker(self) -> None:
+        """Stream queued throws in order, one request after the other."""
+        while True:
+            thetas, done = self._streams.get()
+            try:
+                for theta in thetas:
+                    self.publish_rollout(theta)
+            finally:
+                done.set_result(True)
 
     def publish_rollout(self, theta) -> None:
         """Stream one throw, one message per model step, stamped in model time.
@@ -115,6 +146,7 @@ class ThrowSimNode(Node):
             self.joint_pub.publish(js)
             self.ball_pub.publish(pose)
             self.marker_pub.publish(marker)
+            time.sleep(0)  # hand the GIL to the executor thread at every step
         self._next_stamp_ns = stamps[-1] + round(self.cfg.dt * 1e9)
 
 

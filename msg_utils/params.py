@@ -85,9 +85,16 @@ def parse_override(text: str):
     import yaml
 
     try:
-        return yaml.safe_load(text) if text.strip() else None
+        value = yaml.safe_load(text) if text.strip() else None
     except yaml.YAMLError:
         return text
+    if isinstance(value, str):  # PyYAML wants a dot in 1e-3; rcl reads it as a number
+        for kind in (int, float):
+            try:
+                return kind(value)
+            except ValueError:
+                pass
+    return value
 
 
 class ParameterError(ValueError):

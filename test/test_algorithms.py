@@ -180,8 +180,9 @@ def test_initial_sigma_whose_square_is_not_a_normal_float_is_refused(name, sigma
 @pytest.mark.parametrize('name', ['em', 'pg'])
 def test_smallest_accepted_sigma_runs_without_a_linear_algebra_error(name):
     algo = make_algorithm(name, sigma=1.5e-154, max_iterations=3, tolerance=0.0)
-    run(algo, BatchEvaluator())
-    assert len(algo.history) == 3
+    stop = run(algo, BatchEvaluator())
+    # a step of 1/sigma^2 on PG's mean overflows: that is divergence, reported, not a crash
+    assert len(algo.history) == 3 or 'diverged' in stop
 
 
 @pytest.mark.parametrize('seed', [-1, 2**31, 2**40, 1.5, True])

@@ -129,3 +129,78 @@ def test_ros_backend_without_a_simulator_fails_clearly(tmp_path):
                        '/nobody/evaluate', '--quiet', '--out', str(tmp_path))
     assert done.returncode == 2
     assert '/nobody/evaluate did not appear' in done.stderr and 'Traceback' not in done.stderr
+
+
+@pytest.mark.parametrize('change, words', [
+    (lambda d: d.update(max_iteration=5), 'unknown key(s) max_iteration'),
+    (lambda d: d.update(num_sample=5), 'unknown key(s) num_sample'),
+    (lambda d: d.update(extras={'a': 1}), 'unknown key(s) extras'),
+    (lambda d: d['figures']['f'].update(titel='x'), 'unknown key(s) titel'),
+    (lambda d: d['figures']['f'].update(configurations=[{'em': 1}]), 'named by strings'),
+    (lambda d: d['figures']['f'].update(configurations=[['em']]), 'named by strings'),
+    (lambda d: d.update(name='..'), 'plain folder name'),
+    (lambda d: d.update(name='a/b'), 'plain folder name'),
+    (lambda d: d.update(seed=2**32), '`seed` must be at most'),
+    (lambda d: d.update(seed=2**31 - 2), 'go past the largest seed'),
+    (lambda d: d['configurations']['em'].update(label=['x'] * 3), '`label` must be a string'),
+    (lambda d: d.update(checks=[{'stat': 'final_median', 'configuration': 'nope'}]),
+     'unknown configuration(s) nope'),
+    (lambda d: d.update(checks=[{'stat': 'speed', 'best': True}]), '`stat` must be one of'),
+])
+def test_every_mistake_is_refused_before_anything_runs(tmp_path, change, words):
+    data = json.loads(json.dumps(TINY))
+    change(data)
+    with pytest.raises(ConfigError) as err:
+        load_grid(write(tmp_path, data))
+    assert words in str(err.value)
+
+
+@pytest.mark.parametrize('text, words', [
+    ('name: a\nname: b\ntrials: 2\n', "duplicate key 'name'"),
+    ('name: x\ntrials: 2\nconfigurations:\n  a: {algorithm: em}\n  a: {algorithm: pg}\n',
+     "duplicate key 'a'"),
+    ('a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\n'
+     'c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b]\nname: *c\n', 'aliases'),
+])
+def test_duplicate_keys_and_aliases_are_refused(tmp_path, text, words):
+    with pytest.raises(ConfigError) as err:
+        load_grid(write(tmp_path, text))
+    assert words in str(err.value)
+
+
+def test_a_file_that_is_not_utf8_and_an_unwritable_out_exit_2_at_once(tmp_path):
+    latin = tmp_path / 'latin.yaml'
+    latin.write_bytes('name: caf\xe9\n'.encode('latin-1'))
+    done = experiments(str(latin), '--quiet')
+    assert done.returncode == 2 and 'not UTF-8' in done.stderr and done.stderr.count('\n') == 1
+    a_file = tmp_path / 'file'
+    a_file.write_text('')
+    done = experiments(str(write(tmp_path, TINY)), '--quiet', '--out', str(a_file))
+    assert done.returncode == 2 and '--out: cannot write into' in done.stderr, done.stderr
+    assert 'Traceback' not in done.stderr and not (tmp_path / 'file' / 'tiny').exists()
+
+
+def test_runs_json_is_strict_json_even_with_an_overflowed_mean():
+    from throw_learner.grid_report import runs_json
+
+    text = runs_json([{'configuration': 'x', 'returns': [-1.0, float('-inf')],
+                       'final_mean': [float('nan'), 1.0, float('inf')]}])
+    assert 'NaN' not in text and 'Infinity' not in text
+    assert json.loads(text)[0]['final_mean'] == [None, 1.0, None]
+
+
+def test_checks_are_declared_in_the_config_and_can_fail(tmp_path):
+    from throw_learner.grid_stats import check_results, summary_rows
+
+    data = json.loads(json.dumps(TINY))
+    data['checks'] = [{'label': 'em median {value}', 'configuration': 'em',
+                       'stat': 'final_median', 'min': 0.0},
+                      {'label': 'pg diverges', 'configuration': 'pg_none',
+                       'stat': 'diverged_fraction', 'min': 0.5},
+                      {'label': 'order {values}', 'increasing': ['em', 'more'],
+                       'stat': 'final_median'}]
+    grid = load_grid(write(tmp_path, data))
+    results = run_grid(grid, jobs=1, progress=False)
+    verdicts = check_results(grid, summary_rows(grid, results))
+    assert verdicts[0][0].startswith('em median -') and verdicts[0][1] is False
+    assert verdicts[-1] == ('crashed runs: 0', True)

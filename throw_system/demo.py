@@ -99,7 +99,7 @@ def claim_domain() -> tuple[int, object]:
                     if wanted else 'every ROS domain 0..100 has a ball_throw demo running')
 
 
-def wait_for_recorder(recorder: NodeProcess, timeout: float = 20.0) -> None:
+def wait_for_recorder(recorder: NodeProcess, interrupted: list, timeout: float = 20.0) -> None:
     """Return once the recorder subscribes to every topic of the system; raise at once
     if it exits (a bag that exists, a folder it cannot write), or after timeout."""
     import rclpy
@@ -110,6 +110,8 @@ def wait_for_recorder(recorder: NodeProcess, timeout: float = 20.0) -> None:
     try:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
+            if interrupted:
+                raise DemoError('interrupted before the learner started')
             code = recorder.proc.poll()
             if code is not None:
                 raise DemoError(f'the recorder exited ({describe(code)}) before recording')
@@ -185,10 +187,12 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
                                                 'results': f'{args.results}/{name}',
                                                 'compression': args.compression})
         children.append(recorder)
-        wait_for_recorder(recorder)
+        wait_for_recorder(recorder, interrupted)
     learner = NodeProcess('throw_learner', learner_params)
     children.append(learner)
     while learner.proc.poll() is None:
+        if interrupted:  # a learner still starting up ignored the forwarded signal
+            learner.end(signal.SIGINT, timeout=60)
         if recorder is not None and recorder.proc.poll() is not None and not interrupted:
             learner.end(signal.SIGINT)
             codes['throw_record'] = recorder.proc.returncode

@@ -8,9 +8,21 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 PACKAGE = 'ball_throw'
+
+
+def _ignore_sigint():
+    """In the child, before exec: SIGINT ignored until the node installs its own flag.
+
+    Python keeps an inherited SIG_IGN instead of installing its KeyboardInterrupt
+    handler, so a Ctrl-C in the first tenth of a second (the interpreter's own
+    start-up, before any of our code runs) cannot end in a traceback; end() waits
+    until the node has its handler before it signals.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class MissingExecutable(RuntimeError):
@@ -55,7 +67,8 @@ class NodeProcess:
         self.name = name
         self.cmd = [executable(name)] + ros_args(params, extra_args)
         self.proc = subprocess.Popen(self.cmd, env=env, stdout=stdout, stderr=stderr,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+                                     stdin=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=_ignore_sigint)
 
     @property
     def pid(self) -> int:
@@ -64,12 +77,27 @@ class NodeProcess:
     def wait(self, timeout: float | None = None) -> int:
         return self.proc.wait(timeout)
 
+    def catches(self, sig) -> bool:
+        """True once the process has a handler for sig (Linux: SigCgt in /proc)."""
+        try:
+            for line in open(f'/proc/{self.proc.pid}/status'):
+                if line.startswith('SigCgt:'):
+                    return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+        except OSError:
+            pass
+        return False
+
     def end(self, sig=signal.SIGINT, timeout: float = 10.0) -> int:
-        """Send sig and wait; kill the process group if it does not end in time."""
+        """Send sig once the node catches it (a node still starting up ignores SIGINT)
+        and wait; kill the process group if it does not end in time."""
+        deadline = time.monotonic() + timeout
+        while self.proc.poll() is None and sig == signal.SIGINT and not self.catches(sig) \
+                and time.monotonic() < deadline:
+            time.sleep(0.02)
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
             try:
-                self.proc.wait(timeout)
+                self.proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()

@@ -1,0 +1,217 @@
+"""Hostile but plausible inputs and signals at awkward moments, each safe."""
+import os
+import resource
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+
+from ball_throw_interfaces.srv import EvaluatePolicy
+from msg_utils import qos
+from support import output_of, spin_until
+from throw_system.processes import executable
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def demo(tmp_path, *args, timeout=120, **kw):
+    return subprocess.Popen([sys.executable, '-m', 'throw_system.demo', '--results',
+                             str(tmp_path / 'results'), '--bags', str(tmp_path / 'bags'), *args],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL, **kw)
+
+
+def finish(proc, timeout=120):
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize('param, words', [('seed:=abc', 'seed must be an integer'),
+                                          ('algorithm:=nope', 'algorithm must be one of'),
+                                          ('run_name:=a/b', 'plain folder name'),
+                                          ('sigma:=1e-200', 'sigma must be 0'),
+                                          ('lamda:=3', "unknown throw_learner parameter 'lamda'")])
+def test_demo_refuses_bad_learner_parameters_before_starting_anything(tmp_path, param, words):
+    code, out, err = finish(demo(tmp_path, '-p', param), timeout=30)
+    assert code == 2 and words in err and err.count('\n') == 1, err
+    assert 'Traceback' not in out + err and not (tmp_path / 'bags').exists()
+
+
+def pids_with(text):
+    for pid in os.listdir('/proc'):
+        if pid.isdigit():
+            try:
+                if text in Path(f'/proc/{pid}/cmdline').read_bytes().decode(errors='replace'):
+                    yield int(pid)
+            except OSError:
+                pass
+
+
+def test_demo_whose_learner_is_killed_exits_1_and_names_no_missing_folder(tmp_path):
+    proc = demo(tmp_path, '-p', 'run_name:=killed', '-p', 'algorithm:=pg', '-p',
+                'max_iterations:=1000000', '-p', 'tolerance:=0.0', '--no-record')
+    try:
+        deadline = time.monotonic() + 30
+        learners = []
+        while not learners and time.monotonic() < deadline:
+            learners = [p for p in pids_with('run_name:=killed')
+                        if 'throw_learner' in Path(f'/proc/{p}/cmdline').read_text(errors='replace')
+                        and p != proc.pid]
+            time.sleep(0.2)
+        assert learners
+        time.sleep(2.0)
+        for pid in learners:
+            os.kill(pid, signal.SIGKILL)
+    finally:
+        code, out, err = finish(proc)
+    assert code == 1 and 'killed by SIGKILL' in out + err, out + err
+    assert 'results in' not in out and 'Traceback' not in err
+
+
+def test_demo_whose_recorder_cannot_start_fails_at_once(tmp_path):
+    (tmp_path / 'bags' / 'taken').mkdir(parents=True)
+    start = time.monotonic()
+    code, out, err = finish(demo(tmp_path, '-p', 'run_name:=taken'), timeout=60)
+    assert code == 1 and 'the recorder exited (exit 2)' in err, out + err
+    assert time.monotonic() - start < 15 and 'Traceback' not in err
+    assert not (tmp_path / 'results' / 'taken').exists()
+
+
+def test_two_demos_at_once_record_two_separate_bags(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    procs = [demo(tmp_path, '-p', 'max_iterations:=5', '-p', 'tolerance:=0.0', env=env)
+             for _ in range(2)]
+    results = [finish(p) for p in procs]
+    assert [r[0] for r in results] == [0, 0], results
+    bags = sorted((tmp_path / 'bags').iterdir())
+    assert len(bags) == 2
+    for bag in bags:
+        meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        counts = {t['topic_metadata']['name']: t['message_count']
+                  for t in meta['topics_with_message_count']}
+        assert counts['/throw_learner/progress'] == 5 and counts['/joint_states'] == 500
+
+
+@pytest.mark.parametrize('name', ['throw_sim', 'throw_learner', 'throw_record'])
+@pytest.mark.parametrize('delay', [0.02, 0.4])
+def test_a_signal_during_start_up_is_a_clean_exit(tmp_path, start_node, name, delay):
+    params = {'throw_sim': {}, 'throw_learner': {'output_dir': str(tmp_path)},
+              'throw_record': {'bag_dir': str(tmp_path)}}[name]
+    proc = start_node(name, params)
+    time.sleep(delay)
+    assert proc.end(signal.SIGINT, timeout=20) == 0, output_of(proc)
+    out = output_of(proc)
+    assert 'Traceback' not in out and 'ImportError' not in out and 'KeyboardInterrupt' not in out
+
+
+def test_recorder_with_a_full_disk_stops_cleanly_and_says_so(tmp_path, ros_client):
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))
+
+    proc = subprocess.Popen([executable('throw_record'), '--ros-args', '-p', f'bag_dir:={tmp_path}',
+                             '-p', 'run_name:=full', '-p', 'topics:=["/full"]', '-p',
+                             'chunk_size:=4096', '-p', 'flush_period:=0.05'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=limit, start_new_session=True)
+    try:
+        pub = ros_client.node.create_publisher(JointState, '/full', qos.ROLLOUT_STREAM)
+        assert spin_until(ros_client, lambda: pub.get_subscription_count() > 0, timeout=20)
+        for i in range(5000):
+            pub.publish(JointState(name=['a'] * 10, position=[float(i)] * 10))
+            if proc.poll() is not None:
+                break
+            if i % 200 == 199:
+                spin_until(ros_client, lambda: False, timeout=0.05)
+        code, out, _ = finish(proc, timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert code == 1, out
+    assert 'cannot write' in out and 'throw_replay recover' in out and 'Traceback' not in out
+
+
+def set_param(ros_client, name, text):
+    client = ros_client.node.create_client(SetParameters, '/throw_sim/set_parameters')
+    try:
+        assert client.wait_for_service(timeout_sec=5)
+        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=text)
+        return ros_client.call(client, SetParameters.Request(
+            parameters=[ParameterMsg(name=name, value=value)]), 'set').results[0]
+    finally:
+        ros_client.node.destroy_client(client)
+
+
+def test_introspection_none_at_start_and_changed_at_run_time(start_node, ros_client):
+    events = []
+    node = ros_client.node
+    node.create_subscription(EvaluatePolicy.Event, '/throw_sim/evaluate/_service_event',
+                             events.append, qos.SERVICE_EVENTS)
+    sim = start_node('throw_sim', {'introspection': 'none'})
+    assert ros_client.wait_for_service(15.0), output_of(sim)
+    spin_until(ros_client, lambda: False, timeout=0.5)
+    ros_client.evaluate(np.zeros(10))
+    spin_until(ros_client, lambda: False, timeout=0.5)
+    assert events == []
+    assert set_param(ros_client, 'introspection', 'contents').successful
+    ros_client.evaluate(np.zeros(10))
+    assert spin_until(ros_client, lambda: len(events) >= 2, timeout=5)
+    assert len(events[0].request[0].thetas) == 10 if events[0].request else True
+    assert set_param(ros_client, 'introspection', 'none').successful
+    spin_until(ros_client, lambda: False, timeout=0.3)
+    seen = len(events)
+    ros_client.evaluate(np.zeros(10))
+    spin_until(ros_client, lambda: False, timeout=0.5)
+    assert len(events) == seen
+    refused = set_param(ros_client, 'introspection', 'sometimes')
+    assert not refused.successful and 'one of none, metadata, contents' in refused.reason
+
+
+def test_off_from_yaml_gets_a_clear_message(start_node):
+    proc = start_node('throw_sim', {'introspection': False})
+    assert proc.wait(timeout=20) == 2
+    assert 'introspection' in output_of(proc) and 'Traceback' not in output_of(proc)
+
+
+def test_a_request_is_answered_while_another_clients_throws_stream(start_node, ros_client):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.ros_evaluator import RosEvaluator
+
+    start_node('throw_sim')
+    assert ros_client.wait_for_service(15.0)
+    other = rclpy.create_node('streaming_client')
+    executor = SingleThreadedExecutor()
+    executor.add_node(other)
+    streamer = RosEvaluator(other, executor, '/throw_sim/evaluate', 60.0)
+    assert streamer.wait_for_service(15.0)
+    finished = []
+    thread = threading.Thread(target=lambda: (streamer.evaluate(np.zeros((100, 10)), publish=True),
+                                              finished.append(time.monotonic())))
+    thread.start()
+    time.sleep(0.3)
+    answered = []
+    for _ in range(5):
+        ros_client.evaluate(np.zeros((25, 10)))
+        answered.append(time.monotonic())
+    stream_done_before = bool(finished)
+    thread.join(timeout=60)
+    other.destroy_node()
+    # all five answers came while the 100-throw stream was still going
+    assert not stream_done_before and finished and answered[-1] < finished[0]

@@ -55,6 +55,20 @@ def test_shipped_config_loads_and_covers_every_algorithm():
     (lambda d: d.update(trials='ten'), '`trials` must be an integer'),
     (lambda d: d['figures']['f'].update(configurations=['nope']), 'unknown configuration(s) nope'),
     (lambda d: d.pop('configurations'), '`configurations` must map'),
+    (lambda d: d.update(max_iteration=5), 'unknown key(s) max_iteration'),
+    (lambda d: d.update(num_sample=5), 'unknown key(s) num_sample'),
+    (lambda d: d.update(extras={'a': 1}), 'unknown key(s) extras'),
+    (lambda d: d['figures']['f'].update(titel='x'), 'unknown key(s) titel'),
+    (lambda d: d['figures']['f'].update(configurations=[{'em': 1}]), 'named by strings'),
+    (lambda d: d['figures']['f'].update(configurations=[['em']]), 'named by strings'),
+    (lambda d: d.update(name='..'), 'plain folder name'),
+    (lambda d: d.update(name='a/b'), 'plain folder name'),
+    (lambda d: d.update(seed=2**32), '`seed` must be at most'),
+    (lambda d: d.update(seed=2**31 - 2), 'go past the largest seed'),
+    (lambda d: d['configurations']['em'].update(label=['x'] * 3), '`label` must be a string'),
+    (lambda d: d.update(checks=[{'stat': 'final_median', 'configuration': 'nope'}]),
+     'unknown configuration(s) nope'),
+    (lambda d: d.update(checks=[{'stat': 'speed', 'best': True}]), '`stat` must be one of'),
 ])
 def test_bad_configs_are_refused_with_the_reason(tmp_path, change, words):
     data = json.loads(json.dumps(TINY))
@@ -129,30 +143,6 @@ def test_ros_backend_without_a_simulator_fails_clearly(tmp_path):
                        '/nobody/evaluate', '--quiet', '--out', str(tmp_path))
     assert done.returncode == 2
     assert '/nobody/evaluate did not appear' in done.stderr and 'Traceback' not in done.stderr
-
-
-@pytest.mark.parametrize('change, words', [
-    (lambda d: d.update(max_iteration=5), 'unknown key(s) max_iteration'),
-    (lambda d: d.update(num_sample=5), 'unknown key(s) num_sample'),
-    (lambda d: d.update(extras={'a': 1}), 'unknown key(s) extras'),
-    (lambda d: d['figures']['f'].update(titel='x'), 'unknown key(s) titel'),
-    (lambda d: d['figures']['f'].update(configurations=[{'em': 1}]), 'named by strings'),
-    (lambda d: d['figures']['f'].update(configurations=[['em']]), 'named by strings'),
-    (lambda d: d.update(name='..'), 'plain folder name'),
-    (lambda d: d.update(name='a/b'), 'plain folder name'),
-    (lambda d: d.update(seed=2**32), '`seed` must be at most'),
-    (lambda d: d.update(seed=2**31 - 2), 'go past the largest seed'),
-    (lambda d: d['configurations']['em'].update(label=['x'] * 3), '`label` must be a string'),
-    (lambda d: d.update(checks=[{'stat': 'final_median', 'configuration': 'nope'}]),
-     'unknown configuration(s) nope'),
-    (lambda d: d.update(checks=[{'stat': 'speed', 'best': True}]), '`stat` must be one of'),
-])
-def test_every_mistake_is_refused_before_anything_runs(tmp_path, change, words):
-    data = json.loads(json.dumps(TINY))
-    change(data)
-    with pytest.raises(ConfigError) as err:
-        load_grid(write(tmp_path, data))
-    assert words in str(err.value)
 
 
 @pytest.mark.parametrize('text, words', [

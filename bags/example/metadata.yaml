@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 3861641901
+    nanoseconds: 7210281301
   starting_time:
-    nanoseconds_since_epoch: 1797124372148924996
+    nanoseconds_since_epoch: 1797193703318575635
   message_count: 6133
   topics_with_message_count:
   - topic_metadata:
@@ -12,21 +12,6 @@ rosbag2_bagfile_information:
       type: rcl_interfaces/msg/Log
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 10
-          nsec: 0
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
       - history: unknown
         depth: 0
         reliability: reliable
@@ -161,9 +146,9 @@ rosbag2_bagfile_information:
   files:
   - path: example_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797124372148924996
+      nanoseconds_since_epoch: 1797193703318575635
     duration:
-      nanoseconds: 3861641901
+      nanoseconds: 7210281301
     message_count: 6133
   custom_data:
     ball_throw.run_name: example

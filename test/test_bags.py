@@ -204,10 +204,13 @@ def test_replay_play_keeps_timing_qos_and_content(recorded, ros_client):
     got = []
     node.create_subscription(JointState, '/joint_states', lambda m: got.append(time.monotonic()),
                              qos.ROLLOUT_STREAM)
+    node.create_subscription(LearningProgress, '/throw_learner/progress', lambda m: None,
+                             qos.PROGRESS)
     rate = 8.0
     proc = subprocess.Popen([sys.executable, '-m', 'throw_bag.replay', 'play', str(bag_dir),
                              '--rate', str(rate), '--topics', '/joint_states',
-                             '/throw_learner/progress'], cwd=ROOT, stdout=subprocess.PIPE,
+                             '/throw_learner/progress', '--wait-for-subscribers', '20'],
+                            cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         assert spin_until(ros_client, lambda: proc.poll() is not None, timeout=60)

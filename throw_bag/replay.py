@@ -225,6 +225,9 @@ def cmd_play(bag: Bag, args) -> int:
 
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise BagError(f'--rate must be a positive finite number, got {args.rate}')
+    if not (0 <= args.wait_for_subscribers <= 3600):
+        raise BagError(f'--wait-for-subscribers must be 0 to 3600 seconds, got '
+                       f'{args.wait_for_subscribers}')
     topics = args.topics or None
     if topics:
         missing = [t for t in topics if t not in bag.topics()]
@@ -245,6 +248,10 @@ def cmd_play(bag: Bag, args) -> int:
                              channel.topic, warn=lambda text: print(f'throw_replay: warning: {text}',
                                                                     file=sys.stderr)))
         time.sleep(0.5)  # let subscribers discover the publishers before the first message
+        deadline = time.monotonic() + args.wait_for_subscribers
+        while time.monotonic() < deadline and \
+                not all(p.get_subscription_count() for p in publishers.values()):
+            time.sleep(0.05)
         span = (schedule[-1][0] - schedule[0][0]) / 1e9 / args.rate
         print(json.dumps({'playing': str(bag.path), 'messages': len(schedule),
                           'seconds': round(span, 3), 'rate': args.rate, 'loop': args.loop}),
@@ -305,6 +312,9 @@ def parser():
     play.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
     play.add_argument('--loop', action='store_true', help='play again and again until Ctrl-C')
     play.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
+    play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='SECONDS',
+                      help='before playing, wait up to this long until every topic has a '
+                           'subscriber (default 0: play at once)')
     render = sub.add_parser('render', help='GIF and PNGs of throws, from the bag alone')
     render.add_argument('bag')
     which = render.add_mutually_exclusive_group()

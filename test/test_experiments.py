@@ -140,7 +140,8 @@ def test_ros_backend_gives_the_same_numbers(tmp_path, start_node, ros_client):
 
 def test_ros_backend_without_a_simulator_fails_clearly(tmp_path):
     done = experiments(str(write(tmp_path, TINY)), '--backend', 'ros', '--service',
-                       '/nobody/evaluate', '--quiet', '--out', str(tmp_path))
+                       '/nobody/evaluate', '--service-timeout', '1', '--quiet',
+                       '--out', str(tmp_path))
     assert done.returncode == 2
     assert '/nobody/evaluate did not appear' in done.stderr and 'Traceback' not in done.stderr
 

@@ -202,7 +202,7 @@ def test_a_request_is_answered_while_another_clients_throws_stream(start_node, r
     streamer = RosEvaluator(other, executor, '/throw_sim/evaluate', 60.0)
     assert streamer.wait_for_service(15.0)
     finished = []
-    thread = threading.Thread(target=lambda: (streamer.evaluate(np.zeros((100, 10)), publish=True),
+    thread = threading.Thread(target=lambda: (streamer.evaluate(np.zeros((40, 10)), publish=True),
                                               finished.append(time.monotonic())))
     thread.start()
     time.sleep(0.3)
@@ -213,5 +213,5 @@ def test_a_request_is_answered_while_another_clients_throws_stream(start_node, r
     stream_done_before = bool(finished)
     thread.join(timeout=60)
     other.destroy_node()
-    # all five answers came while the 100-throw stream was still going
+    # all five answers came while the 40-throw stream was still going
     assert not stream_done_before and finished and answered[-1] < finished[0]

@@ -148,27 +148,46 @@ def cmd_render(bag: Bag, args) -> int:
 
 
 def animate(throws, path: Path, stride: int) -> None:
-    """A GIF of the throws at their model time: one frame every `stride` steps."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    """A GIF of the throws at their model time: one frame every `stride` steps.
+
+    The axes are drawn once; each frame restores that background and draws only
+    the moving artists (a full redraw per frame, twice over in matplotlib's
+    animation writer, took nine tenths of the render time).
+    """
+    from PIL import Image
 
     from throw_sim.render import draw_arm, pyplot
 
     plt = pyplot()
     frame_s = throws[0].dt * stride
-    frames = [(t, k) for t in throws for k in range(0, len(t.ball), stride)]
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
-
-    def draw(frame):
-        throw, k = frame
-        ax.clear()
+    first = throws[0]
+    elbow, hand, ball = first.arrays()
+    moving = list(draw_arm(ax, elbow[0], hand[0], ball[0], first.target))
+    moving.append(ax.plot([], [], ':', color='tab:red', lw=1)[0])
+    moving.append(ax.text(0.5, 1.02, '', transform=ax.transAxes, ha='center', va='bottom'))
+    for artist in moving:
+        artist.set_animated(True)
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    arm, dot, target, trail, title = moving
+    images = []
+    for throw in throws:
         elbow, hand, ball = throw.arrays()
-        draw_arm(ax, elbow[k], hand[k], ball[k], throw.target,
-                 f'iteration {throw.iteration}, step {k + 1}/{len(ball)}')
-        ax.plot(ball[:k + 1, 0], ball[:k + 1, 1], ':', color='tab:red', lw=1)
-
-    anim = FuncAnimation(fig, draw, frames=frames, interval=1000 * frame_s)
-    anim.save(path, writer=PillowWriter(fps=max(1, round(1 / frame_s))))
+        for k in range(0, len(ball), stride):
+            fig.canvas.restore_region(background)
+            arm.set_data([0.0, elbow[k][0], hand[k][0]], [0.0, elbow[k][1], hand[k][1]])
+            dot.set_data([ball[k][0]], [ball[k][1]])
+            target.set_data([throw.target[0]], [throw.target[1]])
+            trail.set_data(ball[:k + 1, 0], ball[:k + 1, 1])
+            title.set_text(f'iteration {throw.iteration}, step {k + 1}/{len(ball)}')
+            for artist in moving:
+                ax.draw_artist(artist)
+            rgb = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert('RGB')
+            images.append(rgb.convert('P', palette=Image.Palette.ADAPTIVE))
     plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:],
+                   duration=max(20, round(1000 * frame_s)), loop=0)
 
 
 # ---------------------------------------------------------------- play

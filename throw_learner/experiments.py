@@ -105,8 +105,9 @@ def writable_folder(path: Path) -> Path:
 class ros_evaluator:
     """A RosEvaluator on its own node, for the duration of a grid."""
 
-    def __init__(self, service):
+    def __init__(self, service, timeout: float = 15.0):
         self.service = service
+        self.timeout = timeout
 
     def __enter__(self):
         import rclpy
@@ -119,9 +120,9 @@ class ros_evaluator:
         executor = SingleThreadedExecutor()
         executor.add_node(self.node)
         evaluator = RosEvaluator(self.node, executor, self.service, call_timeout=30.0)
-        if not evaluator.wait_for_service(15.0):
+        if not evaluator.wait_for_service(self.timeout):
             self.__exit__()
-            raise ConfigError(f'{self.service} did not appear within 15 s: start throw_sim '
+            raise ConfigError(f'{self.service} did not appear within {self.timeout:g} s: start throw_sim '
                               '(same ROS_DOMAIN_ID) or use --backend in-process')
         return evaluator
 
@@ -139,6 +140,8 @@ def main(argv=None) -> int:
     p.add_argument('--backend', choices=('in-process', 'ros'), default='in-process')
     p.add_argument('--service', default=SIM_NAMES.resolved_service(EVALUATE),
                    help='ros backend: the service')
+    p.add_argument('--service-timeout', type=float, default=15.0, metavar='SECONDS',
+                   help='ros backend: how long to wait for the service (default 15)')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                    help='in-process worker processes (default: all cores)')
     p.add_argument('--out', default='results/experiments', help='parent folder of the output')
@@ -157,13 +160,16 @@ def main(argv=None) -> int:
             grid.max_iterations = args.max_iterations
         if grid.trials < 2 or grid.max_iterations < 1 or args.jobs < 1:
             raise ConfigError('trials must be >= 2, max-iterations and jobs >= 1')
+        if not 0 <= args.service_timeout <= 3600:
+            raise ConfigError(f'--service-timeout must be 0 to 3600 seconds, got '
+                              f'{args.service_timeout}')
         check_seeds(args.config, grid)
         name = grid.name + (f'_sweep{grid.trials}' if args.sweep else '') + \
             ('_ros' if args.backend == 'ros' else '')
         out = writable_folder(Path(args.out) / name)
         start = time.perf_counter()
         if args.backend == 'ros':
-            with ros_evaluator(args.service) as evaluator:
+            with ros_evaluator(args.service, args.service_timeout) as evaluator:
                 model = evaluator.model_config() or ThrowConfig()
                 results = run_grid(grid, evaluator=evaluator, progress=not args.quiet,
                                    backend='ros')

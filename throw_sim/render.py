@@ -25,15 +25,17 @@ def panel_steps(steps: int) -> list[int]:
 
 
 def draw_arm(ax, elbow, hand, ball, target, title=''):
-    ax.plot([0.0, elbow[0], hand[0]], [0.0, elbow[1], hand[1]], '-o', color='tab:blue', lw=3,
-            ms=5, label='arm')
-    ax.plot(ball[0], ball[1], 'o', color='tab:red', ms=9, label='ball')
-    ax.plot(target[0], target[1], 'x', color='k', ms=12, mew=3, label='target')
+    """Draw the arm, the ball and the target; returns their three line artists."""
+    arm, = ax.plot([0.0, elbow[0], hand[0]], [0.0, elbow[1], hand[1]], '-o', color='tab:blue',
+                   lw=3, ms=5, label='arm')
+    dot, = ax.plot(ball[0], ball[1], 'o', color='tab:red', ms=9, label='ball')
+    mark, = ax.plot(target[0], target[1], 'x', color='k', ms=12, mew=3, label='target')
     ax.set_xlim(-2.5, 3.0)
     ax.set_ylim(-3.5, 2.5)
     ax.set_aspect('equal')
     ax.grid(alpha=0.3)
     ax.set_title(title)
+    return arm, dot, mark
 
 
 def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, target,

@@ -38,3 +38,20 @@ def assert_throw_is_the_oracles(theta, joint_states, ball_poses):
     np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y] for p in ball_poses],
                                   ref.ball)
     assert all(p.header.frame_id == 'world' for p in ball_poses)
+
+
+def call_main(main, *args):
+    """A command-line tool's main(argv) run in this process, as a subprocess.run-like
+    result (returncode, stdout, stderr): the same one-line errors and exit codes, without
+    a second of interpreter start-up per call."""
+    import contextlib
+    import io
+    from types import SimpleNamespace
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse's usage errors
+            code = exc.code
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())

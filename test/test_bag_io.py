@@ -1,8 +1,6 @@
 """Bags without DDS: the writer and reader round trip (as rosbag2_py's own tests do),
 the schemas, the playback schedule and QoS, throws read back from markers, and every
 kind of bad bag refused with one line."""
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,8 +14,9 @@ from rosbags.rosbag2 import Reader
 from msg_utils import qos
 from msg_utils.params import ParamSpec, parse_override, plain_name_problem
 from msg_utils.schemas import SEPARATOR, message_definition
-from support import assert_throw_is_the_oracles
+from support import assert_throw_is_the_oracles, call_main
 from throw_bag.reader import Bag, BagError
+from throw_bag.replay import main as replay_main
 from throw_bag.replay import play_schedule, throws_of
 from throw_bag.topics import MARKERS, SYSTEM_TOPICS
 from throw_bag.writer import BagWriter
@@ -117,9 +116,8 @@ def test_param_spec_checks_types_ranges_choices_and_plain_names():
         assert plain_name_problem(bad), bad
 
 
-def replay(*args, timeout=60):
-    return subprocess.run([sys.executable, '-m', 'throw_bag.replay', *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+def replay(*args):
+    return call_main(replay_main, *args)
 
 
 @pytest.mark.parametrize('metadata, words', [

@@ -15,9 +15,10 @@ from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from support import assert_throw_is_the_oracles, output_of, spin_until
 from msg_utils import qos
+from support import assert_throw_is_the_oracles, call_main, output_of, spin_until
 from throw_bag.reader import Bag, BagError, readable_prefix
+from throw_bag.replay import main as replay_main
 from ball_throw_interfaces.msg import LearningProgress
 from sensor_msgs.msg import JointState
 
@@ -181,20 +182,17 @@ def test_replay_info(recorded):
 
 def test_replay_render(recorded, tmp_path):
     bag_dir, _ = recorded
-    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--out', str(tmp_path))
+    done = call_main(replay_main, 'render', bag_dir, '--out', tmp_path)
     assert done.returncode == 0, done.stderr
     last = f'throw_iteration{ITERATIONS:03d}'
     for name in (f'{last}.gif', f'{last}_panels.png', 'learning_curve.png'):
         assert (tmp_path / name).stat().st_size > 5000
     assert (tmp_path / f'{last}.gif').read_bytes()[:6] == b'GIF89a'
-    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--iteration', '3',
-                   '--out', str(tmp_path))
+    done = call_main(replay_main, 'render', bag_dir, '--iteration', '3', '--out', tmp_path)
     assert done.returncode == 0 and (tmp_path / 'throw_iteration003.gif').exists()
-    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--all', '--stride', '25',
-                   '--out', str(tmp_path))
+    done = call_main(replay_main, 'render', bag_dir, '--all', '--stride', '25', '--out', tmp_path)
     assert done.returncode == 0 and (tmp_path / 'throw_all.gif').exists()
-    done = run_cmd('-m', 'throw_bag.replay', 'render', str(bag_dir), '--iteration', '999',
-                   '--out', str(tmp_path))
+    done = call_main(replay_main, 'render', bag_dir, '--iteration', '999', '--out', tmp_path)
     assert done.returncode == 1 and 'no throw recorded for iteration 999' in done.stderr
 
 
@@ -292,7 +290,7 @@ def bad_inputs(tmp_path, good_mcap):
 def test_bad_bags_get_one_clear_line_and_exit_1(recorded, tmp_path, case, command):
     bag_dir, _ = recorded
     path, words = bad_inputs(tmp_path, bag_dir / 'run_0.mcap')[case]
-    done = run_cmd('-m', 'throw_bag.replay', command, str(path), timeout=60)
+    done = call_main(replay_main, command, path)
     assert done.returncode == 1
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('throw_replay: '), done.stderr

@@ -180,3 +180,31 @@ def test_every_algorithm_runs_from_the_learner_node(start_node, tmp_path, algori
                             'tolerance': 0.0}, 10)
     run(local, BatchEvaluator())
     assert [h.mean_return for h in local.history] == result['mean_returns']
+
+
+def test_learner_stops_when_its_recorder_goes_away(start_node, ros_client, tmp_path):
+    start_node('throw_sim')
+    node = ros_client.node
+    sub = node.create_subscription(LearningProgress, '/throw_learner/progress', lambda m: None,
+                                   qos.PROGRESS)
+    proc = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'watched',
+                                        'algorithm': 'pg', 'max_iterations': 1_000_000,
+                                        'tolerance': 0.0,
+                                        'recorder': node.get_fully_qualified_name()})
+    deadline = time.monotonic() + 30
+    while 'iteration  20' not in output_of(proc):
+        assert time.monotonic() < deadline, output_of(proc)
+        spin_until(ros_client, lambda: False, timeout=0.1)
+    node.destroy_subscription(sub)
+    assert spin_until(ros_client, lambda: proc.proc.poll() is not None, timeout=20)
+    out = output_of(proc)
+    assert proc.wait() == 1 and 'no longer subscribes' in out and 'Traceback' not in out
+    assert read_result(tmp_path / 'watched')['status'] == 'interrupted'
+
+
+def test_learner_refuses_to_start_without_its_recorder(start_node, tmp_path):
+    start_node('throw_sim')
+    proc, code, run_dir = learn(start_node, tmp_path, 'unwatched', service_timeout=1.0,
+                                recorder='/nobody_records')
+    assert code == 1 and 'did not subscribe' in output_of(proc)
+    assert not run_dir.exists()

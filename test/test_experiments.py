@@ -195,3 +195,20 @@ def test_checks_are_declared_in_the_config_and_can_fail(tmp_path):
     verdicts = check_results(grid, summary_rows(grid, results))
     assert verdicts[0][0].startswith('em median -') and verdicts[0][1] is False
     assert verdicts[-1] == ('crashed runs: 0', True)
+
+
+def test_curves_hold_a_converged_run_and_end_a_diverged_one():
+    from scipy import stats
+
+    from throw_learner.grid_stats import curves, mean_and_band
+
+    results = [{'configuration': 'a', 'returns': [-4.0, -2.0], 'status': 'converged'},
+               {'configuration': 'a', 'returns': [-6.0, float('-inf')], 'status': 'diverged'},
+               {'configuration': 'a', 'returns': [-5.0, -3.0, -1.0], 'status': 'max_iterations'},
+               {'configuration': 'b', 'returns': [-1.0], 'status': 'converged'}]
+    rows = curves(results, 'a', 3)
+    assert rows.tolist()[0] == [-4.0, -2.0, -2.0] and rows[1, 0] == -6.0
+    assert all(v != v for v in rows[1, 1:])  # NaN after divergence
+    mean, half, n = mean_and_band(rows)
+    assert n.tolist() == [3, 2, 2] and mean[0] == pytest.approx(-5.0)
+    assert half[0] == pytest.approx(stats.t.ppf(0.975, 2) * 1.0 / 3 ** 0.5)

@@ -137,17 +137,17 @@ class ThrowSimNode(Node):
         Each throw starts after the previous one ended, so stamps only increase
         even when throws are published faster than real time.
         """
+        cfg = self.cfg  # once: a parameter change on the executor thread swaps it whole
         now_ns = self.get_clock().now().nanoseconds
         start_ns = max(now_ns, self._next_stamp_ns)
-        rollout = simulate(theta, self.cfg)
-        stamps, joints, poses, markers = rollout_messages(rollout, start_ns, self.cfg.dt,
-                                                          self.cfg.target)
+        stamps, joints, poses, markers = rollout_messages(simulate(theta, cfg), start_ns, cfg.dt,
+                                                          cfg.target)
         for js, pose, marker in zip(joints, poses, markers):
             self.joint_pub.publish(js)
             self.ball_pub.publish(pose)
             self.marker_pub.publish(marker)
             time.sleep(0)  # hand the GIL to the executor thread at every step
-        self._next_stamp_ns = stamps[-1] + round(self.cfg.dt * 1e9)
+        self._next_stamp_ns = stamps[-1] + round(cfg.dt * 1e9)
 
 
 def main(args=None, flag=None):

@@ -154,6 +154,52 @@ def bench_request_during_stream(quick):
         rclpy.try_shutdown()
 
 
+def bench_fanout(quick):
+    """Throughput of one learner's evaluator over K simulators whose rollouts take 4 ms
+    each (real_time_factor 250), and the scaling efficiency thr(K) / (K thr(1))."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.ros_evaluator import FanOutEvaluator
+
+    rows, repeats = 400, 2 if quick else 3
+    batch = np.random.default_rng(4).normal(0, 300, size=(rows, NUM_PARAMS))
+    rclpy.init()
+    node = rclpy.create_node('bench_fanout')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    throughput = {}
+    try:
+        for k in (1, 2, 4, 8):
+            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
+                                extra_args=['-r', f'__ns:=/bench_{k}_{i}'],
+                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
+                    for i in range(k)]
+            try:
+                evaluator = FanOutEvaluator(
+                    node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
+                    call_timeout=30.0)
+                if not evaluator.wait_until(lambda: len(evaluator.ready()) == k, 30.0):
+                    raise SystemExit('bench: the simulators did not come up')
+                evaluator.evaluate(batch[:8 * k])
+                throughput[k] = rows / median_time(lambda: evaluator.evaluate(batch), repeats)
+                for client in evaluator.clients.values():
+                    node.destroy_client(client)
+            finally:
+                for sim in sims:
+                    sim.end()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    for k in (2, 4, 8):
+        report(f'fan-out over {k} simulators, 4 ms a rollout, batch {rows}', throughput[k],
+               'rollouts/s', '1 simulator', throughput[1])
+    efficiency = throughput[8] / (8 * throughput[1])
+    ROWS.append(('  scaling efficiency thr(8) / (8 thr(1))', f'{efficiency:.3g}', '', '', '',
+                 'meets target (>= 0.8)' if efficiency >= 0.8 else 'MISSES target (>= 0.8)'))
+    print(f'scaling efficiency at K = 8: {efficiency:.3g}', flush=True)
+
+
 def bench_em_run(quick):
     runs = 3 if quick else 7
     loop_times, process_times = [], []
@@ -267,6 +313,7 @@ def main(argv=None):
     with NodeProcess('throw_sim', {'max_publish_batch': 100}, stdout=open(os.devnull, 'w'),
                      stderr=open(os.devnull, 'w')):
         bench_request_during_stream(args.quick)
+    bench_fanout(args.quick)
     print('\n| figure | value | baseline | baseline value | ratio | target |')
     print('|---|---|---|---|---|---|')
     for row in ROWS:

@@ -17,12 +17,14 @@ class ParamSpec:
     nonempty: bool = False
     # A folder name to create under a given folder: never a path that leaves it.
     plain_name: bool = False
+    # Fixed for the node's life even where its other parameters may change.
+    read_only: bool = False
 
     def descriptor(self, read_only: bool) -> ParameterDescriptor:
         text = self.description
         if self.choices:
             text += f' One of: {", ".join(self.choices)}.'
-        d = ParameterDescriptor(description=text, read_only=read_only)
+        d = ParameterDescriptor(description=text, read_only=read_only or self.read_only)
         if self.low is not None and isinstance(self.default, bool):
             raise TypeError(f'{self.name}: a bool parameter takes no range')
         if self.low is not None and isinstance(self.default, int):

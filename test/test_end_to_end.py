@@ -155,7 +155,8 @@ def test_simulator_dying_mid_run_is_a_clear_failure_with_partial_results(start_n
     sim = start_node('throw_sim')
     proc = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'orphan',
                                         'algorithm': 'pg', 'max_iterations': 1_000_000,
-                                        'tolerance': 0.0, 'call_timeout': 1.0})
+                                        'tolerance': 0.0, 'call_timeout': 1.0,
+                                        'reconnect_timeout': 0.5})
     deadline = time.monotonic() + 20
     while 'iteration  20' not in output_of(proc):
         assert time.monotonic() < deadline, output_of(proc)
@@ -163,7 +164,7 @@ def test_simulator_dying_mid_run_is_a_clear_failure_with_partial_results(start_n
     sim.end(signal.SIGKILL)
     assert proc.wait(timeout=20) == 1
     out = output_of(proc)
-    assert 'got no answer within 1.0 s' in out and 'Traceback' not in out
+    assert 'no simulator answered for 1.5 s' in out and 'Traceback' not in out
     result = read_result(tmp_path / 'orphan')
     assert result['status'] == 'interrupted' and result['iterations'] >= 20
 
@@ -208,3 +209,36 @@ def test_learner_refuses_to_start_without_its_recorder(start_node, tmp_path):
                                 recorder='/nobody_records')
     assert code == 1 and 'did not subscribe' in output_of(proc)
     assert not run_dir.exists()
+
+
+def test_a_server_of_another_dimension_and_no_throw_model(start_node, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tiny_server import tiny_rewards
+
+    here = Path(__file__).resolve().parent
+    server = subprocess.Popen([sys.executable, str(here / 'tiny_server.py'), '3'],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    try:
+        proc, code, run_dir = learn(start_node, tmp_path, 'tiny', evaluate_service='/tiny/evaluate',
+                                    algorithm='cmaes', max_iterations=20, tolerance=0.0,
+                                    sigma=1.0)
+    finally:
+        server.send_signal(signal.SIGINT)
+        server.wait(timeout=10)
+    assert code == 0, output_of(proc)
+    result = read_result(run_dir)
+    assert len(result['final_mean']) == 3 and result['model'] is None
+    assert not (run_dir / THROW_FILE).exists() and is_png(run_dir / CURVE_FILE)
+
+    class Tiny:
+        def evaluate(self, thetas):
+            return tiny_rewards(thetas), None
+
+    local = make_algorithm('cmaes', dim=3, seed=0, max_iterations=20, tolerance=0.0, sigma=1.0)
+    run(local, Tiny())
+    assert [h.mean_return for h in local.history] == result['mean_returns']
+    assert result['mean_returns'][-1] > 0.01 * result['mean_returns'][0]

@@ -155,3 +155,41 @@ def test_clean_exit_on_signals(sim, ros_client, sig):
     ros_client.evaluate(np.zeros(10))
     assert sim.end(sig, timeout=10) == 0
     assert 'Traceback' not in output_of(sim)
+
+
+def test_a_simulator_in_a_namespace_serves_and_publishes_there(start_node, ros_client, tmp_path):
+    from throw_learner.ros_evaluator import RosEvaluator
+
+    start_node('throw_sim', {'target': [1.5, 0.5]}, extra_args=['-r', '__ns:=/sim_3'])
+    node = ros_client.node
+    joints = []
+    node.create_subscription(JointState, '/sim_3/joint_states', joints.append, qos.ROLLOUT_STREAM)
+    there = RosEvaluator(node, ros_client.executor, '/sim_3/throw_sim/evaluate', 10.0)
+    assert there.wait_for_service(15.0)
+    assert there.model_config() == ThrowConfig(target=(1.5, 0.5)) and there.num_params() == 10
+    assert spin_until(ros_client, lambda: node.count_publishers('/sim_3/joint_states') > 0)
+    spin_until(ros_client, lambda: False, timeout=0.5)
+    there.evaluate(np.zeros(10), publish=True)
+    assert spin_until(ros_client, lambda: len(joints) >= 100)
+    assert node.count_publishers('/joint_states') == 0  # nothing in the root namespace
+    assert '/sim_3/throw_sim/markers' in dict(node.get_topic_names_and_types())
+
+
+def test_real_time_factor_makes_each_rollout_take_its_model_time(start_node, ros_client):
+    import time
+
+    start_node('throw_sim', {'real_time_factor': 10.0})  # 100 steps of 0.01 s: 0.1 s each
+    assert ros_client.wait_for_service(15.0)
+    thetas = np.random.default_rng(3).normal(0, 300, size=(4, 10))
+    start = time.monotonic()
+    rewards, _ = ros_client.evaluate(thetas)
+    assert time.monotonic() - start >= 0.4
+    assert np.array_equal(rewards, BatchEvaluator().evaluate(thetas)[0])
+
+
+@pytest.mark.parametrize('value', [-1.0, float('nan')])
+def test_bad_real_time_factor_and_num_params_are_refused(start_node, value):
+    proc = start_node('throw_sim', {'real_time_factor': value})
+    assert proc.wait(timeout=20) == 2 and 'real_time_factor' in output_of(proc)
+    proc = start_node('throw_sim', {'num_params': 5})
+    assert proc.wait(timeout=20) == 2 and 'num_params' in output_of(proc)

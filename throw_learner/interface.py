@@ -55,8 +55,13 @@ NODE_PARAMS = (
     ParamSpec('recorder', '', 'Fully qualified node name of the recorder of this run; if set, '
               'the learner waits (up to service_timeout) for it to subscribe to ~/progress, '
               'and stops with exit 1 if it goes away during the run.'),
-    ParamSpec('evaluate_service', sim.NAMES.resolved_service(sim.EVALUATE),
-              'The simulator\'s EvaluatePolicy service.', nonempty=True),
+    ParamSpec('evaluate_services', [sim.NAMES.resolved_service(sim.EVALUATE)],
+              'The EvaluatePolicy services to fan each batch out over (simulators or robots '
+              'serving the same model).'),
+    ParamSpec('evaluate_service', '', 'One EvaluatePolicy service; if set, used instead of '
+              'evaluate_services (the single-simulator spelling).'),
+    ParamSpec('reconnect_timeout', 10.0, 'Seconds to go on waiting, after call_timeout, for a '
+              'simulator to answer (a restarted one) before the run fails.', 0.0, 3600.0),
     ParamSpec('service_timeout', 10.0, 'Seconds to wait for the service to appear.', 0.0, 3600.0),
     ParamSpec('call_timeout', 30.0, 'Seconds to wait for one evaluate call.', 0.01, 3600.0),
     ParamSpec('publish_mean', False, 'Ask the simulator to stream the current mean policy\'s '
@@ -64,6 +69,12 @@ NODE_PARAMS = (
 )
 
 PARAMS = RUN_PARAMS + HYPERPARAMS + NODE_PARAMS
+
+
+def services_of(values: dict) -> list[str]:
+    """The services a learner evaluates on: evaluate_service alone if set."""
+    return [values['evaluate_service']] if values['evaluate_service'] else \
+        list(values['evaluate_services'])
 
 
 def algorithm_from(values: dict, dim: int):

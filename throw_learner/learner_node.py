@@ -21,10 +21,10 @@ from msg_utils.node_main import EXIT_FAILED, EXIT_OK, run_node
 from msg_utils.params import ParameterError, declare_all
 from throw_learner import interface as names
 from throw_learner.algorithms import run
-from throw_learner.interface import PARAMS, algorithm_from
+from throw_learner.interface import PARAMS, algorithm_from, services_of
 from throw_learner.results import default_run_name, new_run_dir, result_record, write_run
-from throw_learner.ros_evaluator import EvaluationError, Interrupted, RosEvaluator
-from throw_sim.model import NUM_PARAMS, ThrowConfig
+from throw_learner.ros_evaluator import EvaluationError, FanOutEvaluator, Interrupted
+from throw_sim.model import NUM_PARAMS
 
 
 class RecorderGone(EvaluationError):
@@ -38,7 +38,9 @@ class ThrowLearnerNode(Node):
         self.values = v = declare_all(self, PARAMS, read_only=True)
         try:
             self.algorithm = algorithm_from(v, NUM_PARAMS)
-            self.service_name = self.resolve_service_name(v['evaluate_service'])
+            self.evaluate_services = [self.resolve_service_name(name) for name in services_of(v)]
+            if not self.evaluate_services:
+                raise ValueError('evaluate_services is empty: name at least one service')
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         self.progress_pub = self.create_publisher(LearningProgress, names.PROGRESS.name,
@@ -76,8 +78,9 @@ class ThrowLearnerNode(Node):
         flag is raised on SIGINT/SIGTERM: the run then ends at the next safe point
         and its results are still written.
         """
-        self.evaluator = RosEvaluator(self, self.spinner, self.service_name,
-                                      self.values['call_timeout'], interrupted=flag.raised)
+        self.evaluator = FanOutEvaluator(self, self.spinner, self.evaluate_services,
+                                         self.values['call_timeout'],
+                                         self.values['reconnect_timeout'], interrupted=flag.raised)
         try:
             return self._run(flag)
         except Interrupted:
@@ -85,7 +88,7 @@ class ThrowLearnerNode(Node):
 
     def _run(self, flag) -> int:
         v, log = self.values, self.get_logger()
-        service = self.evaluator.service_name
+        service = ', '.join(self.evaluate_services)
         log.info(f'waiting up to {v["service_timeout"]} s for {service}')
         if not self.evaluator.wait_for_service(v['service_timeout']):
             log.error(f'{service} did not appear within {v["service_timeout"]} s: '
@@ -96,11 +99,16 @@ class ThrowLearnerNode(Node):
             log.error(f'the recorder {v["recorder"]} did not subscribe to '
                       f'{self.progress_pub.topic_name} within {v["service_timeout"]} s')
             return EXIT_FAILED
+        dim = self.evaluator.num_params()
+        if dim is None:
+            log.error(f'the server of {service} declares no integer parameter num_params, so '
+                      'the length of a parameter vector is unknown')
+            return EXIT_FAILED
+        if dim != self.algorithm.dim:
+            self.algorithm = algorithm_from(v, dim)
         model = self.evaluator.model_config()
         if model is None:
-            log.warning('could not read the simulator\'s model parameters; '
-                        'figures use the default model')
-            model = ThrowConfig()
+            log.info(f'the server of {service} has no throw model: no throw figure')
         algo = self.algorithm
         log.info(f'{algo.name} {algo.params()} seed {algo.seed}')
         start = time.perf_counter()
@@ -118,7 +126,8 @@ class ThrowLearnerNode(Node):
         record = result_record(algo, backend='ros', model=model, wall_time=wall,
                                final_policy_return=final_return,
                                interrupted=interrupted or failure,
-                               extra={'evaluate_service': service, 'bag': v['bag'] or None})
+                               extra={'evaluate_services': self.evaluate_services,
+                                      'bag': v['bag'] or None})
         run_dir = new_run_dir(v['output_dir'], v['run_name'] or default_run_name(algo.name, algo.seed))
         path = write_run(run_dir, record, algo.mean, model)
         # hand the last progress messages over before exiting

@@ -69,7 +69,8 @@ def status_of(stop: dict, interrupted: str = '') -> str:
     return 'running'
 
 
-def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig, wall_time: float,
+def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | None,
+                  wall_time: float,
                   final_policy_return: float, interrupted: str = '', extra=None) -> dict:
     stop = algo.stop()
     record = {
@@ -91,7 +92,7 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig, wal
         'final_std': json_array(algo.std),
         'final_policy_return': json_number(final_policy_return),
         'wall_time_s': wall_time,
-        'model': asdict(model),
+        'model': asdict(model) if model is not None else None,
         'libraries': algo.provenance(),
     }
     if interrupted:
@@ -122,12 +123,13 @@ def learning_curve_figure(mean_returns, path, title: str = '') -> None:
     plt.close(fig)
 
 
-def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig) -> Path:
-    """Write the three files of a run into run_dir and return the result.json path."""
+def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig | None) -> Path:
+    """Write the files of a run into run_dir and return the result.json path: the throw
+    figure only where the server has a throw model."""
     label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
     learning_curve_figure(record['mean_returns'], run_dir / CURVE_FILE, label)
     theta = np.asarray(mean_policy, dtype=float)
-    if np.all(np.isfinite(theta)):
+    if model is not None and np.all(np.isfinite(theta)):
         rollout = simulate(theta, model)
         five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target,
                           run_dir / THROW_FILE,

@@ -23,6 +23,22 @@ class Interrupted(Exception):
     """interrupted() turned true (SIGINT/SIGTERM) while waiting."""
 
 
+def request_of(thetas: np.ndarray, publish: bool = False):
+    request = EvaluatePolicy.Request(num_params=thetas.shape[1], publish=publish)
+    request.thetas = to_float64_array(thetas.ravel())
+    return request
+
+
+def unpack(response, server: str, rows: int):
+    """(rewards, ball_final) of a response, or EvaluationError for a refusal or a wrong size."""
+    if not response.success:
+        raise EvaluationError(f'{server} refused the request: {response.message}')
+    rewards = from_float64_array(response.rewards)
+    if rewards.size != rows or len(response.ball_final) != 2 * rows:
+        raise EvaluationError(f'{server} answered {rewards.size} rewards for {rows} vectors')
+    return rewards, from_float64_array(response.ball_final).reshape(-1, 2)
+
+
 class RosEvaluator:
     """Calls <service> (ball_throw_interfaces/srv/EvaluatePolicy) synchronously.
 
@@ -71,20 +87,12 @@ class RosEvaluator:
 
     def evaluate(self, thetas, publish: bool = False):
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        request = EvaluatePolicy.Request(num_params=thetas.shape[1], publish=publish)
-        request.thetas = to_float64_array(thetas.ravel())
-        response = self.call(self.client, request, self.service_name)
-        if not response.success:
-            raise EvaluationError(f'{self.service_name} refused the request: {response.message}')
-        rewards = from_float64_array(response.rewards)
-        ball = from_float64_array(response.ball_final).reshape(-1, 2)
-        if rewards.size != len(thetas):
-            raise EvaluationError(f'{self.service_name} answered {rewards.size} rewards '
-                                  f'for {len(thetas)} vectors')
-        return rewards, ball
+        response = self.call(self.client, request_of(thetas, publish), self.service_name)
+        return unpack(response, self.service_name, len(thetas))
 
-    def model_config(self, timeout: float = 2.0) -> ThrowConfig | None:
-        """The simulator's model, read from its parameters (None if they cannot be read).
+    def server_parameters(self, names, timeout: float = 2.0) -> dict | None:
+        """Parameters of the service's server node (None if they cannot be read); a name
+        the node does not declare reads as None.
 
         The server node is the service's namespace: /throw_sim/evaluate -> /throw_sim.
         """
@@ -93,10 +101,103 @@ class RosEvaluator:
         try:
             if not self.wait_until(client.service_is_ready, timeout):
                 return None
-            response = self.call(client, GetParameters.Request(names=list(MODEL_PARAMS)), server)
-            return config_from(dict(zip(MODEL_PARAMS, (parameter_value_to_python(v)
-                                                       for v in response.values))))
-        except (EvaluationError, ParameterError):
+            response = self.call(client, GetParameters.Request(names=list(names)), server)
+            return dict(zip(names, (parameter_value_to_python(v) for v in response.values)))
+        except EvaluationError:
             return None
         finally:
             self.node.destroy_client(client)
+
+    def num_params(self) -> int | None:
+        """The length of one parameter vector, as the server declares it (num_params)."""
+        value = (self.server_parameters(['num_params']) or {}).get('num_params')
+        return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 \
+            else None
+
+    def model_config(self) -> ThrowConfig | None:
+        """The simulator's model, read from its parameters (None if it has none)."""
+        values = self.server_parameters(MODEL_PARAMS)
+        try:
+            return config_from(values) if values else None
+        except ParameterError:
+            return None
+
+
+class FanOutEvaluator(RosEvaluator):
+    """The same evaluate() over several EvaluatePolicy servers (throw_learner.fanout).
+
+    Each server has at most one request out. A request not answered within
+    call_timeout is given up (a killed server never answers) and its chunk goes to
+    whoever is free, the same server included once it is back; the batch fails only
+    when no server has answered for call_timeout + reconnect_timeout. A refusal
+    (success=false) fails at once: another server would refuse it too. A publish
+    request goes to one server, the first that is ready.
+    """
+
+    def __init__(self, node, executor, service_names, call_timeout: float,
+                 reconnect_timeout: float = 10.0, interrupted=lambda: False):
+        super().__init__(node, executor, service_names[0], call_timeout, interrupted)
+        self.clients = {self.service_name: self.client}
+        for name in service_names[1:]:
+            resolved = node.resolve_service_name(name)
+            if resolved not in self.clients:
+                self.clients[resolved] = node.create_client(EvaluatePolicy, name,
+                                                            qos_profile=qos.SERVICE)
+        self.reconnect_timeout = float(reconnect_timeout)
+        self.seconds_per_row = []  # learned across batches, for the hedging deadline
+
+    def ready(self) -> list[str]:
+        return [name for name, c in self.clients.items() if c.service_is_ready()]
+
+    def wait_for_service(self, timeout: float) -> bool:
+        return self.wait_until(lambda: bool(self.ready()), timeout)
+
+    def evaluate(self, thetas, publish: bool = False):
+        from throw_learner.fanout import FanOut, chunk_rows
+
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
+        if publish:
+            name = (self.ready() or [self.service_name])[0]
+            return unpack(self.call(self.clients[name], request_of(thetas, True), name), name,
+                          len(thetas))
+        fan = FanOut(len(thetas), chunk_rows(len(thetas), len(self.clients)),
+                     self.seconds_per_row, first_deadline=self.call_timeout)
+        busy = {}  # server -> (future, chunk index, time sent)
+        last_answer = time.monotonic()
+        try:
+            while not fan.done():
+                if self.interrupted():
+                    raise Interrupted()
+                now = time.monotonic()
+                for name, (future, index, sent) in list(busy.items()):
+                    if future.done():
+                        del busy[name]
+                        chunk = fan.chunks[index]
+                        rewards, ball = unpack(future.result(), name, chunk.rows)
+                        fan.answered(index, name, now, rewards, ball)
+                        last_answer = now
+                    elif now - sent > self.call_timeout:
+                        self.clients[name].remove_pending_request(future)
+                        del busy[name]
+                        fan.forget(name)
+                if now - last_answer > self.call_timeout + self.reconnect_timeout:
+                    raise EvaluationError(
+                        f'no simulator answered for {self.call_timeout + self.reconnect_timeout:g}'
+                        f' s (call_timeout + reconnect_timeout); tried {", ".join(self.clients)}')
+                for name in self.ready():
+                    if name in busy:
+                        continue
+                    index = fan.next_for(name, now)
+                    if index is None:
+                        continue
+                    chunk = fan.chunks[index]
+                    future = self.clients[name].call_async(
+                        request_of(thetas[chunk.start:chunk.stop]))
+                    busy[name] = (future, index, now)
+                    fan.sent(index, name, now)
+                if not fan.done():
+                    self.executor.spin_once(timeout_sec=0.05)
+        finally:
+            for name, (future, _index, _sent) in busy.items():
+                self.clients[name].remove_pending_request(future)
+        return fan.result()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParameterError, ParamSpec
-from throw_sim.model import ThrowConfig
+from throw_sim.model import NUM_PARAMS, ThrowConfig
 
 NODE = 'throw_sim'
 EVALUATE = '~/evaluate'
@@ -42,6 +42,13 @@ PARAMS = (
               '~/evaluate/_service_event: none, metadata, or contents (every theta and reward, '
               'so a bag holds the whole run). Applies from the next request when changed.',
               choices=INTROSPECTION),
+    ParamSpec('real_time_factor', 0.0, 'Gazebo\'s convention: 0 answers as fast as the machine '
+              'allows; r > 0 makes each rollout take steps * dt / r seconds of wall time, one '
+              'after the other (publish=true streams each step at that pace), to stand in for an '
+              'expensive simulator or a robot.', 0.0, 1e6),
+    ParamSpec('num_params', NUM_PARAMS, 'Length of one parameter vector (read only): what a '
+              'learner reads to size its search distribution.', NUM_PARAMS, NUM_PARAMS,
+              read_only=True),
     ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
               '(each streams one message per model step on every topic).', 1, 100_000),
 )

@@ -51,10 +51,10 @@ class ThrowSimNode(Node):
         self.service = self.create_service(EvaluatePolicy, names.EVALUATE, self._on_evaluate,
                                            qos_profile=qos.SERVICE,
                                            callback_group=ReentrantCallbackGroup())
-        # Streaming a throw takes milliseconds per throw; a streaming thread does it, so
-        # that other clients' requests are answered meanwhile (see _on_evaluate).
-        self._streams = queue.Queue()
-        threading.Thread(target=self._stream_worker, name='throw_stream', daemon=True).start()
+        # Streaming a throw takes milliseconds, a real-time rollout its model time: a
+        # rollout thread does both, so that other requests are answered meanwhile.
+        self._rollouts = queue.Queue()
+        threading.Thread(target=self._rollout_worker, name='rollouts', daemon=True).start()
         self._set_introspection(self._values['introspection'])
         self._next_stamp_ns = 0
         self.get_logger().info(
@@ -91,12 +91,13 @@ class ThrowSimNode(Node):
         return SetParametersResult(successful=True)
 
     async def _on_evaluate(self, request, response):
-        """Answer at once, or for publish=true once its throws have been streamed.
+        """Answer at once, or once the rollouts have taken their time (real_time_factor
+        > 0) and, for publish=true, once its throws have been streamed.
 
-        A coroutine: while it awaits the streaming thread, the executor (single
-        threaded, so a round trip stays at the rclpy floor) serves other requests.
-        The requester still gets its answer after its throws, so what it publishes
-        next (the learner's progress) follows them in every recording.
+        A coroutine: while it awaits the rollout thread, the executor (single threaded,
+        so a round trip stays at the rclpy floor) serves other requests. The requester
+        still gets its answer after its throws, so what it publishes next (the
+        learner's progress) follows them in every recording.
         """
         try:
             thetas = parse_batch(request.thetas, request.num_params, NUM_PARAMS,
@@ -113,25 +114,32 @@ class ThrowSimNode(Node):
         response.success = True
         response.rewards = to_float64_array(rewards)
         response.ball_final = to_float64_array(ball_final.ravel())
-        if request.publish:
+        rate = self._values['real_time_factor']
+        if request.publish or rate > 0:
             done = Future(executor=self.executor)
             # A done callback makes set_result wake the executor from the other thread.
             done.add_done_callback(lambda _f: None)
-            self._streams.put((thetas, done))
+            self._rollouts.put((thetas, request.publish, rate, done))
             await done
         return response
 
-    def _stream_worker(self) -> None:
-        """Stream queued throws in order, one request after the other."""
+    def _rollout_worker(self) -> None:
+        """Perform queued rollouts in order, one request after the other, as one robot
+        would: each takes steps * dt / real_time_factor of wall time (none at 0), and
+        a published one streams its steps at that pace."""
         while True:
-            thetas, done = self._streams.get()
+            thetas, publish, rate, done = self._rollouts.get()
             try:
                 for theta in thetas:
-                    self.publish_rollout(theta)
+                    step_s = self.cfg.dt / rate if rate > 0 else 0.0
+                    if publish:
+                        self.publish_rollout(theta, step_s)
+                    elif step_s:
+                        time.sleep(self.cfg.steps * step_s)
             finally:
                 done.set_result(True)
 
-    def publish_rollout(self, theta) -> None:
+    def publish_rollout(self, theta, step_s: float = 0.0) -> None:
         """Stream one throw, one message per model step, stamped in model time.
 
         Each throw starts after the previous one ended, so stamps only increase
@@ -142,11 +150,13 @@ class ThrowSimNode(Node):
         start_ns = max(now_ns, self._next_stamp_ns)
         stamps, joints, poses, markers = rollout_messages(simulate(theta, cfg), start_ns, cfg.dt,
                                                           cfg.target)
-        for js, pose, marker in zip(joints, poses, markers):
+        start = time.monotonic()
+        for k, (js, pose, marker) in enumerate(zip(joints, poses, markers)):
             self.joint_pub.publish(js)
             self.ball_pub.publish(pose)
             self.marker_pub.publish(marker)
-            time.sleep(0)  # hand the GIL to the executor thread at every step
+            # paced at step_s; at 0, still hand the GIL to the executor at every step
+            time.sleep(max(0.0, start + (k + 1) * step_s - time.monotonic()))
         self._next_stamp_ns = stamps[-1] + round(cfg.dt * 1e9)
 
 

@@ -1,0 +1,134 @@
+"""Fan-out: the pure scheduler, then one learner over several simulator processes,
+bit-identical to the in-process run whatever the number of simulators and faults."""
+import json
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from support import output_of
+from throw_learner.fanout import FanOut, chunk_rows
+from throw_learner.algorithms import make_algorithm, run
+from throw_sim.model import BatchEvaluator
+
+
+def test_chunks_cover_the_batch_in_order():
+    assert chunk_rows(25, 1) == 25 and chunk_rows(25, 2) == 7 and chunk_rows(25, 8) == 2
+    fan = FanOut(25, 7)
+    assert [(c.start, c.stop) for c in fan.chunks] == [(0, 7), (7, 14), (14, 21), (21, 25)]
+
+
+def test_answers_go_back_in_order_whoever_answered_first():
+    rewards = -np.arange(10.0)
+    fan = FanOut(10, 3)  # chunks of rows 0-2, 3-5, 6-8, 9
+    order = []
+    for server in 'abc':
+        order.append(fan.next_for(server, 0.0))
+        fan.sent(order[-1], server, 0.0)
+    assert order == [0, 1, 2]
+    for i, server in reversed(list(zip(order, 'abc'))):  # the last sent answers first
+        c = fan.chunks[i]
+        assert fan.answered(i, server, 0.01, rewards[c.start:c.stop], np.zeros((c.rows, 2)))
+        assert not fan.done()
+    assert fan.next_for('c', 0.02) == 3  # a free server takes the next unsent chunk
+    fan.sent(3, 'c', 0.02)
+    fan.answered(3, 'c', 0.03, rewards[9:], np.zeros((1, 2)))
+    assert fan.done() and np.array_equal(fan.result()[0], rewards)
+
+
+def test_an_overdue_chunk_is_sent_again_and_the_first_answer_wins():
+    fan = FanOut(4, 2, seconds_per_row=[0.001], first_deadline=30.0)
+    fan.sent(fan.next_for('slow', 0.0), 'slow', 0.0)
+    fan.sent(fan.next_for('fast', 0.0), 'fast', 0.0)
+    fan.answered(1, 'fast', 0.002, [-1.0, -2.0], np.zeros((2, 2)))
+    assert fan.next_for('fast', 0.01) is None       # not overdue yet (deadline 50 ms)
+    assert fan.next_for('slow', 1.0) is None        # never hedged to the same server
+    assert fan.next_for('fast', 1.0) == 0           # overdue on 'slow': hedge to 'fast'
+    fan.sent(0, 'fast', 1.0)
+    assert fan.answered(0, 'fast', 1.001, [-3.0, -4.0], np.zeros((2, 2)))
+    assert not fan.answered(0, 'slow', 2.0, [9.0, 9.0], np.zeros((2, 2)))  # late: ignored
+    assert fan.result()[0].tolist() == [-3.0, -4.0, -1.0, -2.0]
+
+
+def test_a_forgotten_server_frees_its_chunks():
+    fan = FanOut(4, 2)
+    fan.sent(0, 'dead', 0.0)
+    assert fan.forget('dead') == [0] and fan.next_for('dead', 0.1) == 0
+
+
+def em_reference(max_iterations):
+    algo = make_algorithm('em', seed=0, max_iterations=max_iterations, tolerance=0.0)
+    run(algo, BatchEvaluator())
+    return [h.mean_return for h in algo.history], algo.mean.tolist()
+
+
+def sims(start_node, k, **params):
+    return [start_node('throw_sim', params, extra_args=['-r', f'__ns:=/sim_{i}'])
+            for i in range(k)]
+
+
+def learn_over(start_node, tmp_path, k, name, **params):
+    services = [f'/sim_{i}/throw_sim/evaluate' for i in range(k)]
+    return start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': name,
+                                        'evaluate_services': services, 'tolerance': 0.0,
+                                        **params})
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('k', [1, 2, 4])
+def test_bit_identical_over_1_2_and_4_simulators(start_node, tmp_path, k):
+    sims(start_node, k)
+    proc = learn_over(start_node, tmp_path, k, f'k{k}', max_iterations=15)
+    assert proc.wait(timeout=60) == 0, output_of(proc)
+    result = json.loads((tmp_path / f'k{k}' / 'result.json').read_text())
+    assert (result['mean_returns'], result['final_mean']) == em_reference(15)
+    assert len(result['evaluate_services']) == k
+
+
+def wait_for_iteration(proc, n, timeout=60):
+    deadline = time.monotonic() + timeout
+    while f'iteration {n:3d}' not in output_of(proc):
+        assert time.monotonic() < deadline, output_of(proc)
+        time.sleep(0.05)
+
+
+@pytest.mark.ros
+def test_sigkill_of_one_simulator_of_three_mid_run_is_bit_identical(start_node, tmp_path):
+    running = sims(start_node, 3, real_time_factor=200.0)  # 5 ms a rollout
+    proc = learn_over(start_node, tmp_path, 3, 'kill1', max_iterations=40, call_timeout=2.0)
+    wait_for_iteration(proc, 10)
+    running[1].end(signal.SIGKILL)
+    assert proc.wait(timeout=120) == 0, output_of(proc)
+    result = json.loads((tmp_path / 'kill1' / 'result.json').read_text())
+    assert (result['mean_returns'], result['final_mean']) == em_reference(40)
+
+
+@pytest.mark.ros
+def test_the_only_simulator_restarted_within_reconnect_timeout_is_bit_identical(start_node,
+                                                                                tmp_path):
+    first = sims(start_node, 1, real_time_factor=100.0)[0]  # 10 ms a rollout
+    proc = learn_over(start_node, tmp_path, 1, 'restart', max_iterations=30, call_timeout=1.0,
+                      reconnect_timeout=20.0)
+    wait_for_iteration(proc, 8)
+    first.end(signal.SIGKILL)
+    time.sleep(0.5)
+    sims(start_node, 1, real_time_factor=100.0)
+    assert proc.wait(timeout=120) == 0, output_of(proc)
+    result = json.loads((tmp_path / 'restart' / 'result.json').read_text())
+    assert (result['mean_returns'], result['final_mean']) == em_reference(30)
+
+
+@pytest.mark.ros
+def test_no_simulator_back_within_reconnect_timeout_fails_with_partial_results(start_node,
+                                                                              tmp_path):
+    only = sims(start_node, 1, real_time_factor=100.0)[0]
+    proc = learn_over(start_node, tmp_path, 1, 'gone', max_iterations=1000, call_timeout=0.5,
+                      reconnect_timeout=1.0)
+    wait_for_iteration(proc, 5)
+    only.end(signal.SIGKILL)
+    assert proc.wait(timeout=60) == 1
+    out = output_of(proc)
+    assert 'no simulator answered for 1.5 s' in out and 'Traceback' not in out
+    result = json.loads((tmp_path / 'gone' / 'result.json').read_text())
+    assert result['status'] == 'interrupted' and result['iterations'] >= 5

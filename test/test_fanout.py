@@ -63,6 +63,14 @@ def em_reference(max_iterations):
     return [h.mean_return for h in algo.history], algo.mean.tolist()
 
 
+def assert_same_as_in_process(proc, run_dir, iterations) -> dict:
+    """The learner ended well and its run is the in-process run of the same seed, bit for bit."""
+    assert proc.wait(timeout=120) == 0, output_of(proc)
+    result = json.loads((run_dir / 'result.json').read_text())
+    assert (result['mean_returns'], result['final_mean']) == em_reference(iterations)
+    return result
+
+
 def sims(start_node, k, **params):
     return [start_node('throw_sim', params, extra_args=['-r', f'__ns:=/sim_{i}'])
             for i in range(k)]
@@ -80,9 +88,7 @@ def learn_over(start_node, tmp_path, k, name, **params):
 def test_bit_identical_over_1_2_and_4_simulators(start_node, tmp_path, k):
     sims(start_node, k)
     proc = learn_over(start_node, tmp_path, k, f'k{k}', max_iterations=15)
-    assert proc.wait(timeout=60) == 0, output_of(proc)
-    result = json.loads((tmp_path / f'k{k}' / 'result.json').read_text())
-    assert (result['mean_returns'], result['final_mean']) == em_reference(15)
+    result = assert_same_as_in_process(proc, tmp_path / f'k{k}', 15)
     assert len(result['evaluate_services']) == k
 
 
@@ -99,9 +105,7 @@ def test_sigkill_of_one_simulator_of_three_mid_run_is_bit_identical(start_node, 
     proc = learn_over(start_node, tmp_path, 3, 'kill1', max_iterations=40, call_timeout=2.0)
     wait_for_iteration(proc, 10)
     running[1].end(signal.SIGKILL)
-    assert proc.wait(timeout=120) == 0, output_of(proc)
-    result = json.loads((tmp_path / 'kill1' / 'result.json').read_text())
-    assert (result['mean_returns'], result['final_mean']) == em_reference(40)
+    assert_same_as_in_process(proc, tmp_path / 'kill1', 40)
 
 
 @pytest.mark.ros
@@ -114,9 +118,7 @@ def test_the_only_simulator_restarted_within_reconnect_timeout_is_bit_identical(
     first.end(signal.SIGKILL)
     time.sleep(0.5)
     sims(start_node, 1, real_time_factor=100.0)
-    assert proc.wait(timeout=120) == 0, output_of(proc)
-    result = json.loads((tmp_path / 'restart' / 'result.json').read_text())
-    assert (result['mean_returns'], result['final_mean']) == em_reference(30)
+    assert_same_as_in_process(proc, tmp_path / 'restart', 30)
 
 
 @pytest.mark.ros

@@ -102,6 +102,12 @@ def bench_service(quick):
         local = median_time(lambda: ev.evaluate(batch), 200) * 1e3
         ROWS.append(('  (for scale) in-process evaluate of the same batch', f'{local:.4g} ms',
                      '', '', '', ''))
+        big = np.random.default_rng(5).normal(0, 300, size=(10_000, NUM_PARAMS))
+        evaluator.evaluate(big)
+        through_ros = 10_000 / median_time(lambda: evaluator.evaluate(big), 5 if quick else 20)
+        in_process = 10_000 / median_time(lambda: ev.evaluate(big), 5 if quick else 20)
+        report('throughput through ROS, batch 10,000', through_ros, 'rollouts/s',
+               'the same batch in-process', in_process, target=1e6)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

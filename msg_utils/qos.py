@@ -7,7 +7,7 @@ import logging
 
 import yaml
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_services_default)
+                       qos_profile_parameter_events, qos_profile_services_default)
 
 INFINITE_NS = 9223372036854775807
 
@@ -34,6 +34,9 @@ SERVICE = qos_profile_services_default
 
 # What rcl offers on /rosout (latched, so late joiners get a node's recent lines).
 ROSOUT = reliable(1000, latched=True)
+
+# What rclpy offers on /parameter_events.
+PARAMETER_EVENTS = qos_profile_parameter_events
 
 # Service introspection events (~/evaluate/_service_event).
 SERVICE_EVENTS = reliable(1000)

@@ -55,3 +55,13 @@ def call_main(main, *args):
         except SystemExit as exc:  # argparse's usage errors
             code = exc.code
     return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
+
+
+def em_reference(max_iterations):
+    """(average returns, final mean) of EM, seed 0, no tolerance, run in-process."""
+    from throw_learner.algorithms import make_algorithm, run
+    from throw_sim.model import BatchEvaluator
+
+    algo = make_algorithm('em', seed=0, max_iterations=max_iterations, tolerance=0.0)
+    run(algo, BatchEvaluator())
+    return [h.mean_return for h in algo.history], algo.mean.tolist()

@@ -128,6 +128,7 @@ def test_seed_sweep_runs_every_configuration_without_crashing(tmp_path):
 @pytest.mark.ros
 def test_ros_backend_gives_the_same_numbers(tmp_path, start_node, ros_client):
     start_node('throw_sim')
+    start_node('throw_sim', extra_args=['-r', '__ns:=/second'])  # found by discovery
     assert ros_client.wait_for_service(15.0)
     path = write(tmp_path, TINY)
     done = experiments(str(path), '--backend', 'ros', '--out', str(tmp_path), '--quiet')

@@ -7,10 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from support import output_of
+from support import em_reference, output_of
 from throw_learner.fanout import FanOut, chunk_rows
-from throw_learner.algorithms import make_algorithm, run
-from throw_sim.model import BatchEvaluator
 
 
 def test_chunks_cover_the_batch_in_order():
@@ -57,12 +55,6 @@ def test_a_forgotten_server_frees_its_chunks():
     assert fan.forget('dead') == [0] and fan.next_for('dead', 0.1) == 0
 
 
-def em_reference(max_iterations):
-    algo = make_algorithm('em', seed=0, max_iterations=max_iterations, tolerance=0.0)
-    run(algo, BatchEvaluator())
-    return [h.mean_return for h in algo.history], algo.mean.tolist()
-
-
 def assert_same_as_in_process(proc, run_dir, iterations) -> dict:
     """The learner ended well and its run is the in-process run of the same seed, bit for bit."""
     assert proc.wait(timeout=120) == 0, output_of(proc)
@@ -77,7 +69,7 @@ def sims(start_node, k, **params):
 
 
 def learn_over(start_node, tmp_path, k, name, **params):
-    services = [f'/sim_{i}/throw_sim/evaluate' for i in range(k)]
+    services = [f'/sim_{i}/throw_sim/evaluate' for i in range(k)] or ['/throw_sim/evaluate']
     return start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': name,
                                         'evaluate_services': services, 'tolerance': 0.0,
                                         **params})
@@ -134,3 +126,66 @@ def test_no_simulator_back_within_reconnect_timeout_fails_with_partial_results(s
     assert 'no simulator answered for 1.5 s' in out and 'Traceback' not in out
     result = json.loads((tmp_path / 'gone' / 'result.json').read_text())
     assert result['status'] == 'interrupted' and result['iterations'] >= 5
+
+
+@pytest.mark.ros
+def test_a_simulator_with_another_target_is_not_used(start_node, tmp_path):
+    start_node('throw_sim', {}, extra_args=['-r', '__ns:=/sim_0'])
+    start_node('throw_sim', {'target': [1.5, 0.5]}, extra_args=['-r', '__ns:=/sim_1'])
+    proc = learn_over(start_node, tmp_path, 2, 'other', max_iterations=10)
+    assert_same_as_in_process(proc, tmp_path / 'other', 10)
+    out = output_of(proc)
+    assert 'not using /sim_1/throw_sim/evaluate: it serves another model: target' in out
+
+
+@pytest.mark.ros
+def test_a_model_change_mid_run_takes_that_simulator_out(start_node, ros_client, tmp_path):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    sims(start_node, 2, real_time_factor=50.0)  # 20 ms a rollout: about 8 s in all
+    proc = learn_over(start_node, tmp_path, 2, 'changed', max_iterations=30)
+    wait_for_iteration(proc, 3)
+    client = ros_client.node.create_client(SetParameters, '/sim_1/throw_sim/set_parameters')
+    assert client.wait_for_service(timeout_sec=10)
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=900.0)
+    reply = ros_client.call(client, SetParameters.Request(
+        parameters=[Parameter(name='kp', value=value)]), 'set')
+    assert reply.results[0].successful
+    assert_same_as_in_process(proc, tmp_path / 'changed', 30)
+    assert 'not using /sim_1/throw_sim/evaluate' in output_of(proc)
+
+
+@pytest.mark.ros
+def test_a_simulator_found_by_discovery_joins_mid_run(start_node, tmp_path):
+    sims(start_node, 1, real_time_factor=200.0)
+    proc = learn_over(start_node, tmp_path, 0, 'joined', max_iterations=30,
+                      discover_simulators=True)
+    wait_for_iteration(proc, 5)
+    start_node('throw_sim', {'real_time_factor': 200.0}, extra_args=['-r', '__ns:=/sim_9'])
+    result = assert_same_as_in_process(proc, tmp_path / 'joined', 30)
+    assert 'found a simulator: /sim_9/throw_sim/evaluate' in output_of(proc)
+    assert result['iterations'] == 30
+
+
+@pytest.mark.ros
+def test_demo_fans_out_over_several_simulators_and_records_every_namespace(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from throw_bag.reader import Bag
+
+    root = Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, '-m', 'throw_system.demo', '--sims', '3',
+                           '--results', str(tmp_path / 'results'), '--bags', str(tmp_path / 'bags'),
+                           '-p', 'max_iterations:=6', '-p', 'tolerance:=0.0', '-p', 'run_name:=s3'],
+                          cwd=root, capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stdout + done.stderr
+    result = json.loads((tmp_path / 'results' / 's3' / 'result.json').read_text())
+    assert (result['mean_returns'], result['final_mean']) == em_reference(6)
+    bag = Bag(tmp_path / 'bags' / 's3')
+    assert bag.count('/joint_states') == 600 and bag.count('/throw_learner/progress') == 6
+    assert bag.count('/sim_1/throw_sim/evaluate/_service_event') > 0
+    assert bag.count('/sim_2/throw_sim/evaluate/_service_event') > 0

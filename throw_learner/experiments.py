@@ -103,7 +103,9 @@ def writable_folder(path: Path) -> Path:
 
 
 class ros_evaluator:
-    """A RosEvaluator on its own node, for the duration of a grid."""
+    """A fan-out evaluator on its own node, for the duration of a grid: over `service`
+    and every other EvaluatePolicy service it finds (the grid's trials run one after
+    the other, each batch over every simulator)."""
 
     def __init__(self, service, timeout: float = 15.0):
         self.service = service
@@ -113,17 +115,22 @@ class ros_evaluator:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from throw_learner.ros_evaluator import RosEvaluator
+        from throw_learner.ros_evaluator import FanOutEvaluator
 
         rclpy.init()
         self.node = rclpy.create_node('throw_experiments')
         executor = SingleThreadedExecutor()
         executor.add_node(self.node)
-        evaluator = RosEvaluator(self.node, executor, self.service, call_timeout=30.0)
+        evaluator = FanOutEvaluator(self.node, executor, [self.service], call_timeout=30.0,
+                                    discover=True)
         if not evaluator.wait_for_service(self.timeout):
             self.__exit__()
-            raise ConfigError(f'{self.service} did not appear within {self.timeout:g} s: start throw_sim '
-                              '(same ROS_DOMAIN_ID) or use --backend in-process')
+            raise ConfigError(f'{self.service} did not appear within {self.timeout:g} s: start '
+                              'throw_sim (same ROS_DOMAIN_ID) or use --backend in-process')
+        if evaluator.num_params() != 10:
+            self.__exit__()
+            raise ConfigError(f'{self.service} does not take 10 parameters per vector, as the '
+                              'grid\'s algorithms do')
         return evaluator
 
     def __exit__(self, *exc):

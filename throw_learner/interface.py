@@ -60,6 +60,8 @@ NODE_PARAMS = (
               'serving the same model).'),
     ParamSpec('evaluate_service', '', 'One EvaluatePolicy service; if set, used instead of '
               'evaluate_services (the single-simulator spelling).'),
+    ParamSpec('discover_simulators', False, 'Also use every EvaluatePolicy service on the graph '
+              '(by type), including simulators that appear during the run.'),
     ParamSpec('reconnect_timeout', 10.0, 'Seconds to go on waiting, after call_timeout, for a '
               'simulator to answer (a restarted one) before the run fails.', 0.0, 3600.0),
     ParamSpec('service_timeout', 10.0, 'Seconds to wait for the service to appear.', 0.0, 3600.0),

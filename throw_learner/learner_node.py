@@ -39,8 +39,9 @@ class ThrowLearnerNode(Node):
         try:
             self.algorithm = algorithm_from(v, NUM_PARAMS)
             self.evaluate_services = [self.resolve_service_name(name) for name in services_of(v)]
-            if not self.evaluate_services:
-                raise ValueError('evaluate_services is empty: name at least one service')
+            if not self.evaluate_services and not v['discover_simulators']:
+                raise ValueError('evaluate_services is empty: name a service, or set '
+                                 'discover_simulators')
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         self.progress_pub = self.create_publisher(LearningProgress, names.PROGRESS.name,
@@ -80,7 +81,8 @@ class ThrowLearnerNode(Node):
         """
         self.evaluator = FanOutEvaluator(self, self.spinner, self.evaluate_services,
                                          self.values['call_timeout'],
-                                         self.values['reconnect_timeout'], interrupted=flag.raised)
+                                         self.values['reconnect_timeout'], interrupted=flag.raised,
+                                         discover=self.values['discover_simulators'])
         try:
             return self._run(flag)
         except Interrupted:
@@ -90,10 +92,22 @@ class ThrowLearnerNode(Node):
         v, log = self.values, self.get_logger()
         service = ', '.join(self.evaluate_services)
         log.info(f'waiting up to {v["service_timeout"]} s for {service}')
-        if not self.evaluator.wait_for_service(v['service_timeout']):
+        # Every listed simulator gets service_timeout to come up, so that a run starts
+        # on all of them; it goes on with those that came, and fails with none.
+        listed = set(self.evaluate_services)
+        self.evaluator.wait_until(lambda: self.evaluator.candidates() and (
+            v['discover_simulators'] or listed <= set(self.evaluator.candidates())),
+            v['service_timeout'])
+        self.evaluator.wait_until(self.evaluator.settle, 2.0)
+        ready = self.evaluator.ready()
+        if not ready:
             log.error(f'{service} did not appear within {v["service_timeout"]} s: '
                       'is throw_sim running, in the same ROS_DOMAIN_ID?')
             return EXIT_FAILED
+        missing = sorted(listed - set(ready))
+        if missing and not v['discover_simulators']:
+            log.warning(f'starting without {", ".join(missing)}: not there within '
+                        f'{v["service_timeout"]} s')
         if v['recorder'] and not self.evaluator.wait_until(self.recorder_subscribed,
                                                            v['service_timeout']):
             log.error(f'the recorder {v["recorder"]} did not subscribe to '

@@ -23,6 +23,17 @@ class Interrupted(Exception):
     """interrupted() turned true (SIGINT/SIGTERM) while waiting."""
 
 
+def server_node(service: str) -> str:
+    """The node that serves a service: its namespace (/sim_1/throw_sim/evaluate ->
+    /sim_1/throw_sim), as ~/evaluate puts it there."""
+    return service.rsplit('/', 1)[0] or '/'
+
+
+# What every server a run uses must agree on.
+SERVER_MODEL = ('num_params', *MODEL_PARAMS)
+EVALUATE_TYPE = 'ball_throw_interfaces/srv/EvaluatePolicy'
+
+
 def request_of(thetas: np.ndarray, publish: bool = False):
     request = EvaluatePolicy.Request(num_params=thetas.shape[1], publish=publish)
     request.thetas = to_float64_array(thetas.ravel())
@@ -90,13 +101,10 @@ class RosEvaluator:
         response = self.call(self.client, request_of(thetas, publish), self.service_name)
         return unpack(response, self.service_name, len(thetas))
 
-    def server_parameters(self, names, timeout: float = 2.0) -> dict | None:
-        """Parameters of the service's server node (None if they cannot be read); a name
-        the node does not declare reads as None.
-
-        The server node is the service's namespace: /throw_sim/evaluate -> /throw_sim.
-        """
-        server = self.service_name.rsplit('/', 1)[0] or '/'
+    def server_parameters(self, names, timeout: float = 2.0, service: str = '') -> dict | None:
+        """Parameters of the server node of `service` (default: the first; None if they
+        cannot be read); a name the node does not declare reads as None."""
+        server = server_node(service or self.service_name)
         client = self.node.create_client(GetParameters, f'{server}/get_parameters')
         try:
             if not self.wait_until(client.service_is_ready, timeout):
@@ -135,22 +143,119 @@ class FanOutEvaluator(RosEvaluator):
     """
 
     def __init__(self, node, executor, service_names, call_timeout: float,
-                 reconnect_timeout: float = 10.0, interrupted=lambda: False):
-        super().__init__(node, executor, service_names[0], call_timeout, interrupted)
-        self.clients = {self.service_name: self.client}
+                 reconnect_timeout: float = 10.0, interrupted=lambda: False,
+                 discover: bool = False):
+        super().__init__(node, executor, service_names[0] if service_names else '/_none',
+                         call_timeout, interrupted)
+        self.clients = {} if not service_names else {self.service_name: self.client}
         for name in service_names[1:]:
-            resolved = node.resolve_service_name(name)
-            if resolved not in self.clients:
-                self.clients[resolved] = node.create_client(EvaluatePolicy, name,
-                                                            qos_profile=qos.SERVICE)
+            self.add(node.resolve_service_name(name))
         self.reconnect_timeout = float(reconnect_timeout)
         self.seconds_per_row = []  # learned across batches, for the hedging deadline
+        self.discover = discover
+        self._looked = 0.0
+        # Every server is vetted once before use: its model must be the first one's.
+        self.reference = None
+        self.fingerprint = None
+        self.verdicts = {}  # service -> '' (usable) or why not
+        from rcl_interfaces.msg import ParameterEvent
+
+        node.create_subscription(ParameterEvent, '/parameter_events', self._on_parameters,
+                                 qos.PARAMETER_EVENTS)
+
+    def add(self, service: str) -> None:
+        if service not in self.clients:
+            self.clients[service] = self.node.create_client(EvaluatePolicy, service,
+                                                            qos_profile=qos.SERVICE)
+            if len(self.clients) == 1:
+                self.service_name, self.client = service, self.clients[service]
+
+    def look_for_servers(self) -> None:
+        """Discovery mode: every EvaluatePolicy service on the graph, by type."""
+        now = time.monotonic()
+        if not self.discover or now - self._looked < 0.5:
+            return
+        self._looked = now
+        for name, types in self.node.get_service_names_and_types():
+            if EVALUATE_TYPE in types and name not in self.clients:
+                self.node.get_logger().info(f'found a simulator: {name}')
+                self.add(name)
+
+    def _on_parameters(self, event) -> None:
+        """A server whose model changes during the run is not used again for it; one that
+        (re)starts, declaring its parameters anew, is vetted again before use."""
+        for service in self.clients:
+            if server_node(service) != event.node:
+                continue
+            if any(p.name in SERVER_MODEL for p in event.new_parameters) and \
+                    self.verdicts.get(service) == '':
+                del self.verdicts[service]
+            changed = [p.name for p in event.changed_parameters if p.name in SERVER_MODEL]
+            if changed and self.verdicts.get(service) == '':
+                self.exclude(service, 'its model parameters changed during the run '
+                             f'({", ".join(changed)})')
+
+    def exclude(self, service: str, why: str) -> None:
+        self.verdicts[service] = why
+        self.node.get_logger().warning(f'not using {service}: {why}')
+
+    def usable(self, service: str) -> bool:
+        """Vet a server once (its model against the first server's), then remember."""
+        if service not in self.verdicts:
+            values = self.server_parameters(SERVER_MODEL, service=service)
+            if values is None:
+                return False  # not answering parameter requests yet: ask again later
+            if self.reference is None:
+                self.reference = values
+                self.verdicts[service] = ''
+            else:
+                differ = [f'{k} {values[k]!r} (not {self.reference[k]!r})' for k in SERVER_MODEL
+                          if values[k] != self.reference[k]]
+                self.verdicts[service] = ''
+                if differ:
+                    self.exclude(service, 'it serves another model: ' + ', '.join(differ))
+        return not self.verdicts[service]
+
+    def same_model(self, service: str, fingerprint: str) -> bool:
+        """An answer counts only if it comes from the run's model: the first answer's
+        fingerprint (throw_sim puts one in `message`) is the run's."""
+        if self.fingerprint is None:
+            self.fingerprint = fingerprint
+        if fingerprint == self.fingerprint:
+            return True
+        if not self.verdicts.get(service):
+            self.exclude(service, f'it answered with another model ({fingerprint or "none"}, '
+                         f'not {self.fingerprint or "none"})')
+        return False
+
+    def candidates(self) -> list[str]:
+        """Servers that are up and not excluded, in the order listed (then found)."""
+        self.look_for_servers()
+        return [name for name, client in self.clients.items()
+                if not self.verdicts.get(name) and client.service_is_ready()]
+
+    def settle(self) -> bool:
+        """Take the run's model from the first candidate (in the order listed); True once
+        there is one. Call it once the servers have had time to come up: until then,
+        ready() is empty."""
+        candidates = self.candidates()
+        if self.reference is None and candidates:
+            self.usable(candidates[0])
+        return self.reference is not None
 
     def ready(self) -> list[str]:
-        return [name for name, c in self.clients.items() if c.service_is_ready()]
+        """The usable servers that are up (vetted against the run's model)."""
+        if self.reference is None:
+            return []
+        return [name for name in self.candidates() if self.usable(name)]
 
     def wait_for_service(self, timeout: float) -> bool:
-        return self.wait_until(lambda: bool(self.ready()), timeout)
+        return self.wait_until(lambda: bool(self.candidates()) and self.settle(), timeout)
+
+    def server_parameters(self, names, timeout: float = 2.0, service: str = '') -> dict | None:
+        # The first usable server speaks for the run (num_params, the model).
+        usable = [n for n, v in self.verdicts.items() if not v]
+        return super().server_parameters(names, timeout, service or (usable or [''])[0])
 
     def evaluate(self, thetas, publish: bool = False):
         from throw_learner.fanout import FanOut, chunk_rows
@@ -173,9 +278,13 @@ class FanOutEvaluator(RosEvaluator):
                     if future.done():
                         del busy[name]
                         chunk = fan.chunks[index]
-                        rewards, ball = unpack(future.result(), name, chunk.rows)
-                        fan.answered(index, name, now, rewards, ball)
-                        last_answer = now
+                        response = future.result()
+                        rewards, ball = unpack(response, name, chunk.rows)
+                        if self.same_model(name, response.message):
+                            fan.answered(index, name, now, rewards, ball)
+                            last_answer = now
+                        else:
+                            fan.forget(name)
                     elif now - sent > self.call_timeout:
                         self.clients[name].remove_pending_request(future)
                         del busy[name]

@@ -55,6 +55,13 @@ PARAMS = (
 assert set(MODEL_PARAMS) <= {spec.name for spec in PARAMS}
 
 
+def model_fingerprint(cfg: ThrowConfig) -> str:
+    """What a successful evaluate answer carries in `message`: the model that computed it."""
+    import hashlib
+
+    return 'model ' + hashlib.sha256(repr(cfg).encode()).hexdigest()[:16]
+
+
 def config_from(values: dict) -> ThrowConfig:
     """The model of a set of parameter values, or ParameterError naming what is wrong."""
     try:

@@ -26,7 +26,7 @@ from msg_utils.batch import BadRequest, parse_batch, to_float64_array
 from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, declare_all, problems
 from throw_sim import interface as names
-from throw_sim.interface import MODEL_PARAMS, PARAMS, config_from
+from throw_sim.interface import MODEL_PARAMS, PARAMS, config_from, model_fingerprint
 from throw_sim.messages import rollout_messages
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig, simulate
 
@@ -64,6 +64,7 @@ class ThrowSimNode(Node):
     def _set_model(self, cfg: ThrowConfig) -> None:
         self.cfg = cfg
         self.evaluator = BatchEvaluator(cfg)
+        self.fingerprint = model_fingerprint(cfg)
 
     def _set_introspection(self, value: str) -> None:
         self.service.configure_introspection(self.get_clock(), names.SERVICE_EVENTS.qos,
@@ -112,6 +113,8 @@ class ThrowSimNode(Node):
             return response
         rewards, ball_final = self.evaluator.evaluate(thetas)
         response.success = True
+        # Which model computed these: a learner never mixes answers of two models.
+        response.message = self.fingerprint
         response.rewards = to_float64_array(rewards)
         response.ball_final = to_float64_array(ball_final.ravel())
         rate = self._values['real_time_factor']

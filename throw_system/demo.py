@@ -26,6 +26,8 @@ from throw_bag.topics import SYSTEM_TOPICS
 from throw_learner.interface import PARAMS as LEARNER_PARAMS
 from throw_learner.interface import algorithm_from
 from throw_learner.results import RESULT_FILE, default_run_name
+from throw_sim.interface import EVALUATE
+from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess
 
@@ -44,9 +46,17 @@ def parse_args(argv):
     parser.add_argument('--results', default='results', help='results folder (default results)')
     parser.add_argument('--bags', default='bags', help='bag folder (default bags)')
     parser.add_argument('--no-record', action='store_true', help='run without the recorder')
+    parser.add_argument('--sims', type=int, default=1, metavar='N',
+                        help='simulators to fan each batch out over: one in the root namespace, '
+                             'the others in /sim_1 ... (default 1)')
+    parser.add_argument('--network', action='store_true',
+                        help='let nodes on other hosts of the subnet join (default: this host '
+                             'only)')
     parser.add_argument('--compression', default='none', choices=('none', 'zstd', 'lz4'),
                         help='MCAP chunk compression of the bag (default none, as rosbag2)')
     args = parser.parse_args(argv)
+    if not 1 <= args.sims <= 64:
+        parser.error(f'--sims must be 1 to 64, got {args.sims}')
     for p in args.params:
         if ':=' not in p:
             parser.error(f'parameter {p!r} is not of the form NAME:=VALUE')
@@ -99,7 +109,8 @@ def claim_domain() -> tuple[int, object]:
                     if wanted else 'every ROS domain 0..100 has a ball_throw demo running')
 
 
-def wait_for_recorder(recorder: NodeProcess, interrupted: list, timeout: float = 20.0) -> None:
+def wait_for_recorder(recorder: NodeProcess, interrupted: list, topics,
+                      timeout: float = 20.0) -> None:
     """Return once the recorder subscribes to every topic of the system; raise at once
     if it exits (a bag that exists, a folder it cannot write), or after timeout."""
     import rclpy
@@ -116,7 +127,7 @@ def wait_for_recorder(recorder: NodeProcess, interrupted: list, timeout: float =
             if code is not None:
                 raise DemoError(f'the recorder exited ({describe(code)}) before recording')
             if all(any(i.node_name == RECORDER for i in node.get_subscriptions_info_by_topic(t))
-                   for t in SYSTEM_TOPICS):
+                   for t in topics):
                 return
             time.sleep(0.05)
         raise DemoError(f'the recorder did not subscribe within {timeout:.0f} s')
@@ -160,7 +171,8 @@ def main(argv=None) -> int:
         os.environ['ROS_DOMAIN_ID'] = str(domain)
         # Other hosts only when asked: the demo's nodes take requests and parameter
         # changes from anyone who can reach the domain.
-        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        if not args.network:
+            os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         return run(args, overrides, name, children, interrupted)
     except DemoError as exc:
         print(f'demo: {exc}', file=sys.stderr)
@@ -178,16 +190,25 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     if not args.no_record:
         shared.update(bag=f'{args.bags}/{name}', recorder=f'/{RECORDER}')
     learner_params = {**shared, **overrides}
-    sim = NodeProcess('throw_sim')
-    children.append(sim)
+    namespaces = ['/'] + [f'/sim_{i}' for i in range(1, args.sims)]
+    sims = [NodeProcess('throw_sim', extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
+            for ns in namespaces]
+    children.extend(sims)
+    if args.sims > 1:
+        shared['evaluate_services'] = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces]
+        learner_params = {**shared, **overrides}
     codes = {}
     recorder = None
     if not args.no_record:
         recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
                                                 'results': f'{args.results}/{name}',
-                                                'compression': args.compression})
+                                                'compression': args.compression,
+                                                # every namespace: the demo's domain is its own
+                                                'all_topics': args.sims > 1})
         children.append(recorder)
-        wait_for_recorder(recorder, interrupted)
+        topics = [*SYSTEM_TOPICS, *(topic for ns in namespaces[1:]
+                                    for topic in SIM.resolved_topics(ns))]
+        wait_for_recorder(recorder, interrupted, topics)
     learner = NodeProcess('throw_learner', learner_params)
     children.append(learner)
     while learner.proc.poll() is None:
@@ -202,7 +223,8 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     codes['throw_learner'] = learner.proc.returncode
     if recorder is not None:
         codes.setdefault('throw_record', recorder.end(signal.SIGINT, timeout=30))
-    codes['throw_sim'] = sim.end(signal.SIGINT)
+    for i, sim in enumerate(sims):
+        codes['throw_sim' + (f' {namespaces[i]}' if i else '')] = sim.end(signal.SIGINT)
     print('demo: ' + ', '.join(f'{k} {describe(v)}' for k, v in codes.items()))
     result = Path(args.results) / name / RESULT_FILE
     if result.exists():

@@ -87,6 +87,22 @@ def bench_service(quick):
             evaluator.evaluate(batch)
         n = 300 if quick else 2000
         rtt = median_time(lambda: evaluator.evaluate(batch), n) * 1e3
+        # before the spin_until_future_complete calls below: they move the node into
+        # rclpy's global executor, and the evaluator's own would no longer see answers
+        from throw_learner.ros_evaluator import FanOutEvaluator
+
+        fan_out = FanOutEvaluator(node, evaluator.executor, [evaluator.service_name], 10.0)
+        assert fan_out.wait_for_service(10.0)
+        em_times = {'fan': [], 'one': []}
+        for _ in range(2 if quick else 5):
+            for key, ev in (('fan', fan_out), ('one', evaluator)):
+                em_times[key].append(median_time(
+                    lambda: run(make_algorithm('em', seed=0, tolerance=0.0), ev), 1))
+        big = np.random.default_rng(5).normal(0, 300, size=(10_000, NUM_PARAMS))
+        evaluator.evaluate(big)
+        through_ros = 10_000 / median_time(lambda: evaluator.evaluate(big), 5 if quick else 20)
+        model = BatchEvaluator()
+        in_process = 10_000 / median_time(lambda: model.evaluate(big), 5 if quick else 20)
 
         request = EvaluatePolicy.Request(num_params=NUM_PARAMS)
         request.thetas = to_float64_array(batch.ravel())
@@ -102,12 +118,12 @@ def bench_service(quick):
         local = median_time(lambda: ev.evaluate(batch), 200) * 1e3
         ROWS.append(('  (for scale) in-process evaluate of the same batch', f'{local:.4g} ms',
                      '', '', '', ''))
-        big = np.random.default_rng(5).normal(0, 300, size=(10_000, NUM_PARAMS))
-        evaluator.evaluate(big)
-        through_ros = 10_000 / median_time(lambda: evaluator.evaluate(big), 5 if quick else 20)
-        in_process = 10_000 / median_time(lambda: ev.evaluate(big), 5 if quick else 20)
         report('throughput through ROS, batch 10,000', through_ros, 'rollouts/s',
                'the same batch in-process', in_process, target=1e6)
+        one = statistics.median(em_times['one'])
+        report('EM run (100 iterations) through the fan-out evaluator, one simulator',
+               statistics.median(em_times['fan']), 's', 'the single-service client',
+               one, target=1.1 * one, higher_is_better=False)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -185,7 +201,9 @@ def bench_fanout(quick):
                 evaluator = FanOutEvaluator(
                     node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
                     call_timeout=30.0)
-                if not evaluator.wait_until(lambda: len(evaluator.ready()) == k, 30.0):
+                if not (evaluator.wait_until(lambda: len(evaluator.candidates()) == k, 30.0)
+                        and evaluator.wait_until(
+                            lambda: evaluator.settle() and len(evaluator.ready()) == k, 30.0)):
                     raise SystemExit('bench: the simulators did not come up')
                 evaluator.evaluate(batch[:8 * k])
                 throughput[k] = rows / median_time(lambda: evaluator.evaluate(batch), repeats)

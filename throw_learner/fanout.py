@@ -57,7 +57,7 @@ class FanOut:
         observed time for its rows, and at least 50 ms; first_deadline before any."""
         if not self.seconds_per_row:
             return self.first_deadline
-        return max(0.05, 4.0 * statistics.median(self.seconds_per_row[-50:]) * chunk.rows)
+        return max(0.05, 4.0 * statistics.median(self.seconds_per_row) * chunk.rows)
 
     def next_for(self, server, now: float) -> int | None:
         """The index of the chunk `server` should evaluate next, or None."""
@@ -78,6 +78,7 @@ class FanOut:
         started = chunk.sent.get(server)
         if started is not None:
             self.seconds_per_row.append((now - started) / chunk.rows)
+            del self.seconds_per_row[:-50]  # the deadline looks at the last 50 only
         if chunk.answer is not None:
             return False
         rewards, ball = np.asarray(rewards, dtype=float), np.asarray(ball, dtype=float)

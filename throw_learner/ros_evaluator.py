@@ -158,10 +158,7 @@ class FanOutEvaluator(RosEvaluator):
         self.reference = None
         self.fingerprint = None
         self.verdicts = {}  # service -> '' (usable) or why not
-        from rcl_interfaces.msg import ParameterEvent
-
-        node.create_subscription(ParameterEvent, '/parameter_events', self._on_parameters,
-                                 qos.PARAMETER_EVENTS)
+        self._watching = False
 
     def add(self, service: str) -> None:
         if service not in self.clients:
@@ -180,6 +177,15 @@ class FanOutEvaluator(RosEvaluator):
             if EVALUATE_TYPE in types and name not in self.clients:
                 self.node.get_logger().info(f'found a simulator: {name}')
                 self.add(name)
+
+    def watch_parameters(self) -> None:
+        """For servers whose answers carry no model fingerprint: their parameter events.
+        (Only then: one more subscription in the wait set costs each call ~0.2 ms.)"""
+        from rcl_interfaces.msg import ParameterEvent
+
+        self._watching = True
+        self.node.create_subscription(ParameterEvent, '/parameter_events', self._on_parameters,
+                                      qos.PARAMETER_EVENTS)
 
     def _on_parameters(self, event) -> None:
         """A server whose model changes during the run is not used again for it; one that
@@ -216,11 +222,32 @@ class FanOutEvaluator(RosEvaluator):
                     self.exclude(service, 'it serves another model: ' + ', '.join(differ))
         return not self.verdicts[service]
 
+    def evaluate_on_one(self, thetas):
+        """The one-server case of evaluate(), without the scheduler's bookkeeping (it cost
+        each call about a quarter more): the same give-up-and-resend rule."""
+        name, since = self.service_name, time.monotonic()
+        while True:
+            try:
+                response = self.call(self.client, request_of(thetas), name)
+            except EvaluationError:  # no answer within call_timeout: send it again
+                if time.monotonic() - since > self.call_timeout + self.reconnect_timeout:
+                    raise EvaluationError(
+                        f'no simulator answered for {self.call_timeout + self.reconnect_timeout:g}'
+                        f' s (call_timeout + reconnect_timeout); tried {name}') from None
+                continue
+            rewards, ball = unpack(response, name, len(thetas))
+            if not self.same_model(name, response.message):
+                raise EvaluationError(f'{name} answered with another model; no other '
+                                      'simulator to use')
+            return rewards, ball
+
     def same_model(self, service: str, fingerprint: str) -> bool:
         """An answer counts only if it comes from the run's model: the first answer's
         fingerprint (throw_sim puts one in `message`) is the run's."""
         if self.fingerprint is None:
             self.fingerprint = fingerprint
+        if not fingerprint and not self._watching:
+            self.watch_parameters()
         if fingerprint == self.fingerprint:
             return True
         if not self.verdicts.get(service):
@@ -265,12 +292,14 @@ class FanOutEvaluator(RosEvaluator):
             name = (self.ready() or [self.service_name])[0]
             return unpack(self.call(self.clients[name], request_of(thetas, True), name), name,
                           len(thetas))
+        if len(self.clients) == 1 and not self.discover:
+            return self.evaluate_on_one(thetas)
         fan = FanOut(len(thetas), chunk_rows(len(thetas), len(self.clients)),
                      self.seconds_per_row, first_deadline=self.call_timeout)
         busy = {}  # server -> (future, chunk index, time sent)
         last_answer = time.monotonic()
         try:
-            while not fan.done():
+            while True:
                 if self.interrupted():
                     raise Interrupted()
                 now = time.monotonic()
@@ -289,23 +318,23 @@ class FanOutEvaluator(RosEvaluator):
                         self.clients[name].remove_pending_request(future)
                         del busy[name]
                         fan.forget(name)
+                if fan.done():
+                    break
                 if now - last_answer > self.call_timeout + self.reconnect_timeout:
                     raise EvaluationError(
                         f'no simulator answered for {self.call_timeout + self.reconnect_timeout:g}'
                         f' s (call_timeout + reconnect_timeout); tried {", ".join(self.clients)}')
-                for name in self.ready():
-                    if name in busy:
-                        continue
-                    index = fan.next_for(name, now)
-                    if index is None:
-                        continue
-                    chunk = fan.chunks[index]
-                    future = self.clients[name].call_async(
-                        request_of(thetas[chunk.start:chunk.stop]))
-                    busy[name] = (future, index, now)
-                    fan.sent(index, name, now)
-                if not fan.done():
-                    self.executor.spin_once(timeout_sec=0.05)
+                if len(busy) < len(self.clients):  # someone may be free: look for work
+                    for name in self.ready():
+                        index = None if name in busy else fan.next_for(name, now)
+                        if index is None:
+                            continue
+                        chunk = fan.chunks[index]
+                        future = self.clients[name].call_async(
+                            request_of(thetas[chunk.start:chunk.stop]))
+                        busy[name] = (future, index, now)
+                        fan.sent(index, name, now)
+                self.executor.spin_once(timeout_sec=0.05)
         finally:
             for name, (future, _index, _sent) in busy.items():
                 self.clients[name].remove_pending_request(future)

@@ -5,7 +5,8 @@ from __future__ import annotations
 from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParamSpec
-from throw_learner.algorithms import ALGORITHMS, MAX_SEED, PolicyGradient
+from throw_learner.algorithms import (ALGORITHMS, COMMON, MAX_SEED, PolicyGradient,
+                                      hyperparameters, make_algorithm)
 from throw_sim import interface as sim
 
 NODE = 'throw_learner'
@@ -81,9 +82,6 @@ def services_of(values: dict) -> list[str]:
 
 def algorithm_from(values: dict, dim: int):
     """The algorithm a full set of learner parameter values asks for (ValueError if bad)."""
-    from throw_learner.algorithms import hyperparameters, make_algorithm
-
     name = values['algorithm']
-    return make_algorithm(name, dim=dim, **{k: values[k] for k in ('num_samples', 'max_iterations',
-                                                                 'tolerance', 'seed')},
+    return make_algorithm(name, dim=dim, **{k: values[k] for k in COMMON if k != 'dim'},
                           **{k: values[k] for k in hyperparameters(name)})

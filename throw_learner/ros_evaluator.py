@@ -11,6 +11,7 @@ from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
 from msg_utils.batch import from_float64_array, to_float64_array
 from msg_utils.params import ParameterError
+from throw_learner.fanout import FanOut, chunk_rows
 from throw_sim.interface import MODEL_PARAMS, config_from
 from throw_sim.model import ThrowConfig
 
@@ -213,13 +214,12 @@ class FanOutEvaluator(RosEvaluator):
                 return False  # not answering parameter requests yet: ask again later
             if self.reference is None:
                 self.reference = values
-                self.verdicts[service] = ''
-            else:
-                differ = [f'{k} {values[k]!r} (not {self.reference[k]!r})' for k in SERVER_MODEL
-                          if values[k] != self.reference[k]]
-                self.verdicts[service] = ''
-                if differ:
-                    self.exclude(service, 'it serves another model: ' + ', '.join(differ))
+            self.verdicts[service] = ''
+            # a name the server does not declare may be missing from the reply: None
+            differ = [f'{k} {values.get(k)!r} (not {self.reference.get(k)!r})'
+                      for k in SERVER_MODEL if values.get(k) != self.reference.get(k)]
+            if differ:
+                self.exclude(service, 'it serves another model: ' + ', '.join(differ))
         return not self.verdicts[service]
 
     def evaluate_on_one(self, thetas):
@@ -231,15 +231,18 @@ class FanOutEvaluator(RosEvaluator):
                 response = self.call(self.client, request_of(thetas), name)
             except EvaluationError:  # no answer within call_timeout: send it again
                 if time.monotonic() - since > self.call_timeout + self.reconnect_timeout:
-                    raise EvaluationError(
-                        f'no simulator answered for {self.call_timeout + self.reconnect_timeout:g}'
-                        f' s (call_timeout + reconnect_timeout); tried {name}') from None
+                    raise self.nobody_answered() from None
                 continue
             rewards, ball = unpack(response, name, len(thetas))
             if not self.same_model(name, response.message):
                 raise EvaluationError(f'{name} answered with another model; no other '
                                       'simulator to use')
             return rewards, ball
+
+    def nobody_answered(self) -> EvaluationError:
+        return EvaluationError(
+            f'no simulator answered for {self.call_timeout + self.reconnect_timeout:g} s '
+            f'(call_timeout + reconnect_timeout); tried {", ".join(self.clients)}')
 
     def same_model(self, service: str, fingerprint: str) -> bool:
         """An answer counts only if it comes from the run's model: the first answer's
@@ -285,8 +288,6 @@ class FanOutEvaluator(RosEvaluator):
         return super().server_parameters(names, timeout, service or (usable or [''])[0])
 
     def evaluate(self, thetas, publish: bool = False):
-        from throw_learner.fanout import FanOut, chunk_rows
-
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if publish:
             name = (self.ready() or [self.service_name])[0]
@@ -321,9 +322,7 @@ class FanOutEvaluator(RosEvaluator):
                 if fan.done():
                     break
                 if now - last_answer > self.call_timeout + self.reconnect_timeout:
-                    raise EvaluationError(
-                        f'no simulator answered for {self.call_timeout + self.reconnect_timeout:g}'
-                        f' s (call_timeout + reconnect_timeout); tried {", ".join(self.clients)}')
+                    raise self.nobody_answered()
                 if len(busy) < len(self.clients):  # someone may be free: look for work
                     for name in self.ready():
                         index = None if name in busy else fan.next_for(name, now)

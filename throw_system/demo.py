@@ -189,14 +189,13 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     shared = {'output_dir': args.results, 'run_name': name, 'publish_mean': True}
     if not args.no_record:
         shared.update(bag=f'{args.bags}/{name}', recorder=f'/{RECORDER}')
-    learner_params = {**shared, **overrides}
     namespaces = ['/'] + [f'/sim_{i}' for i in range(1, args.sims)]
+    if args.sims > 1:
+        shared['evaluate_services'] = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces]
+    learner_params = {**shared, **overrides}
     sims = [NodeProcess('throw_sim', extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
             for ns in namespaces]
     children.extend(sims)
-    if args.sims > 1:
-        shared['evaluate_services'] = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces]
-        learner_params = {**shared, **overrides}
     codes = {}
     recorder = None
     if not args.no_record:

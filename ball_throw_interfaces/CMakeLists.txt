@@ -4,11 +4,13 @@ project(ball_throw_interfaces)
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/EvaluatePolicy.srv"
   "msg/LearningProgress.msg"
-  DEPENDENCIES std_msgs
+  "action/Learn.action"
+  DEPENDENCIES std_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>ball_throw_interfaces</name>
   <version>0.1.0</version>
-  <description>Service and message definitions of the ball_throw policy-search system.</description>
+  <description>Service, message and action definitions of the ball_throw policy-search system.</description>
   <maintainer email="dev@ball-throw.invalid">ball_throw developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
 
   <depend>std_msgs</depend>
   <depend>service_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -243,11 +243,79 @@ def bench_em_run(quick):
         run(make_algorithm('em', seed=0), BatchEvaluator())
 
     in_process = median_time(local, 7)
+    one_shot = statistics.median(loop_times)
     report(f'full EM run over ROS ({iterations} iterations, learning loop)',
-           statistics.median(loop_times), 's', 'the same run in-process', in_process, target=0.5,
+           one_shot, 's', 'the same run in-process', in_process, target=0.5,
            higher_is_better=False)
     ROWS.append(('  (for scale) learner process start to exit, incl. figures',
                  f'{statistics.median(process_times):.3g} s', '', '', '', ''))
+    served_loop, served_goal = action_runs(runs)
+    report('the same EM run as a goal of the action server (learning loop)', served_loop, 's',
+           'the one-shot learner, same run', one_shot, higher_is_better=False)
+    report('  the same, as the client sees it: goal sent to result received', served_goal, 's',
+           'the learning loop in-process', in_process, higher_is_better=False)
+    bench_checkpoint(one_shot / iterations)
+
+
+def action_runs(runs):
+    """Median (learning loop, goal to result) of EM goals, seed 0, sent one after the
+    other to one throw_learner serving ~/learn."""
+    import rclpy
+    from ball_throw_interfaces.action import Learn
+    from rclpy.action import ActionClient
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.interface import LEARN, NAMES as LEARNER
+
+    def wait(future, executor, timeout=60):
+        deadline = time.monotonic() + timeout
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise SystemExit('bench: the action server did not answer')
+            executor.spin_once(timeout_sec=0.05)
+        return future.result()
+
+    loops, goals = [], []
+    with tempfile.TemporaryDirectory() as out, \
+            NodeProcess('throw_learner', {'serve': True, 'output_dir': out},
+                        stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
+        rclpy.init()
+        node = rclpy.create_node('bench_action_client')
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        client = ActionClient(node, Learn, LEARNER.resolved_service(LEARN))
+        try:
+            if not client.wait_for_server(timeout_sec=30):
+                raise SystemExit('bench: the action server did not come up')
+            for i in range(runs + 1):  # the first goal pays for imports (figures): not counted
+                t = time.perf_counter()
+                handle = wait(client.send_goal_async(Learn.Goal(seed=0, run_name=f'g{i}')),
+                              executor)
+                result = wait(handle.get_result_async(), executor).result
+                if result.status not in ('converged', 'max_iterations'):
+                    raise SystemExit(f'bench: the goal ended {result.status}: {result.message}')
+                if i:
+                    goals.append(time.perf_counter() - t)
+                    loops.append(json.loads((Path(result.run_dir) / 'result.json').read_text())
+                                 ['wall_time_s'])
+        finally:
+            client.destroy()
+            node.destroy_node()
+            rclpy.try_shutdown()
+    return statistics.median(loops), statistics.median(goals)
+
+
+def bench_checkpoint(seconds_per_iteration):
+    """What the checkpoint after every iteration costs an EM run over ROS."""
+    from throw_learner import checkpoint
+
+    algo = make_algorithm('em', seed=0, max_iterations=50)
+    run(algo, BatchEvaluator())
+    with tempfile.TemporaryDirectory() as out:
+        write = median_time(lambda: checkpoint.save(out, algo, {'model': None}), 200)
+    report('checkpoint write (EM, 50 iterations in it)', write * 1e3, 'ms',
+           'one EM iteration over ROS, checkpoint included', seconds_per_iteration * 1e3,
+           higher_is_better=False)
 
 
 def bench_recorder(quick):

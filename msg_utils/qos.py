@@ -32,6 +32,11 @@ PROGRESS = reliable(100, latched=True)
 
 SERVICE = qos_profile_services_default
 
+# Action feedback: one message per iteration, which can come faster than a client
+# acknowledges (an EM iteration takes about a millisecond); a deep history keeps a
+# reliable client from losing any. Its goal, cancel and result services are SERVICE.
+ACTION_FEEDBACK = reliable(1000)
+
 # What rcl offers on /rosout (latched, so late joiners get a node's recent lines).
 ROSOUT = reliable(1000, latched=True)
 

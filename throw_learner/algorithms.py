@@ -77,6 +77,10 @@ class EpisodicSearch:
 
     name = 'base'
 
+    # What a run changes as it goes, besides the generator and the history: a
+    # checkpoint holds these, so that a resumed run is the run that never stopped.
+    STATE = ('mean', 'cov', 'evaluations', 'diverged_reason')
+
     # A run whose average return falls this many times below its first
     # iteration's is reported as diverged (PG without a baseline gets there in
     # about five iterations, on its way to overflowing float64).
@@ -179,6 +183,26 @@ class EpisodicSearch:
         """Versions of outside libraries the run depends on, for result files."""
         return {}
 
+    def state(self) -> dict:
+        """Everything the rest of the run depends on, beyond the constructor's arguments:
+        the STATE attributes, the generator's state and the iteration log."""
+        out = {name: getattr(self, name) for name in self.STATE}
+        out['rng'] = self.rng.bit_generator.state
+        out['history'] = np.array([[h.iteration, h.evaluations, h.mean_return, h.min_return,
+                                    h.max_return] for h in self.history]).reshape(-1, 5)
+        return out
+
+    def restore(self, state: dict) -> None:
+        """Go on from state(), taken from an algorithm built with the same arguments."""
+        missing = sorted(set(self.STATE) - set(state))
+        if missing:
+            raise ValueError(f'the state of {self.name} lacks {", ".join(missing)}')
+        for name in self.STATE:
+            setattr(self, name, state[name])
+        self.rng.bit_generator.state = state['rng']
+        self.history = [IterationRecord(int(row[0]), int(row[1]), *map(float, row[2:]))
+                        for row in np.asarray(state['history'], dtype=float)]
+
 
 class EM(EpisodicSearch):
     """Reward-weighted maximum likelihood (the homework's EM), with the +I regulariser.
@@ -250,6 +274,8 @@ class PolicyGradient(EpisodicSearch):
 
 class DiagonalGaussianSearch(EpisodicSearch):
     """A search distribution N(mean, diag(sigma^2)) whose sigma is learned, with a floor."""
+
+    STATE = EpisodicSearch.STATE + ('sigma',)
 
     DEFAULT_SIGMA = 1.0
 
@@ -378,6 +404,7 @@ class REPS(EpisodicSearch):
 
     name = 'reps'
     DEFAULT_SIGMA = 1000.0
+    STATE = EpisodicSearch.STATE + ('eta',)
 
     def __init__(self, dim=10, epsilon=0.5, sigma=0.0, **kw):
         given = dict(dim=dim, epsilon=epsilon, sigma=sigma)
@@ -418,6 +445,8 @@ class CMAES(EpisodicSearch):
 
     name = 'cmaes'
     DEFAULT_SIGMA = 100.0
+    # The cma object carries its own generator (randn) and its whole adaptation.
+    STATE = EpisodicSearch.STATE + ('es',)
 
     def __init__(self, dim=10, sigma=0.0, **kw):
         import cma
@@ -489,6 +518,7 @@ class MORE(EpisodicSearch):
 
     name = 'more'
     DEFAULT_SIGMA = 100.0
+    STATE = EpisodicSearch.STATE + ('_samples', '_returns')
 
     def __init__(self, dim=10, epsilon=0.5, entropy_loss=0.5, pool=4, ridge=1e-6,
                  sigma=0.0, **kw):

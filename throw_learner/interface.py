@@ -11,7 +11,14 @@ from throw_sim import interface as sim
 
 NODE = 'throw_learner'
 PROGRESS = Topic('~/progress', 'ball_throw_interfaces/msg/LearningProgress', qos.PROGRESS)
+# The action served with serve:=true (so /throw_learner/learn).
+LEARN = '~/learn'
+LEARN_TYPE = 'ball_throw_interfaces/action/Learn'
 NAMES = NodeNames(NODE, (PROGRESS,))
+# The node that makes a served goal's evaluate calls, beside the learner: its own
+# single-threaded executor keeps the calls as fast as in the one-shot mode while
+# the learner's own executor serves the action.
+ROLLOUT_CLIENT = f'{NODE}_rollouts'
 
 # Settings every algorithm shares (algorithms.COMMON, less dim, which is the model's).
 RUN_PARAMS = (
@@ -52,6 +59,11 @@ NODE_PARAMS = (
               nonempty=True),
     ParamSpec('run_name', '', 'Name of the run folder, a plain folder name '
               '(empty: <algorithm>_seed<seed>_<time>-<tag>).', plain_name=True),
+    ParamSpec('resume', '', 'A run folder under output_dir (a plain folder name) to continue '
+              'from its checkpoint, with the settings it was started with; the run '
+              'parameters are then not used.', plain_name=True),
+    ParamSpec('serve', False, 'Serve the Learn action on ~/learn and stay up between goals, '
+              'instead of one run from the parameters; each goal carries its run settings.'),
     ParamSpec('bag', '', 'The bag that records this run, if any (kept in result.json).'),
     ParamSpec('recorder', '', 'Fully qualified node name of the recorder of this run; if set, '
               'the learner waits (up to service_timeout) for it to subscribe to ~/progress, '
@@ -72,6 +84,10 @@ NODE_PARAMS = (
 )
 
 PARAMS = RUN_PARAMS + HYPERPARAMS + NODE_PARAMS
+
+# What a Learn goal carries: the run's settings, spelt and bounded as the parameters.
+GOAL_PARAMS = RUN_PARAMS + HYPERPARAMS + tuple(p for p in NODE_PARAMS
+                                               if p.name in ('run_name', 'resume'))
 
 
 def services_of(values: dict) -> list[str]:

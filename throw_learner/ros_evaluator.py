@@ -161,6 +161,16 @@ class FanOutEvaluator(RosEvaluator):
         self.verdicts = {}  # service -> '' (usable) or why not
         self._watching = False
 
+    def close(self) -> None:
+        """Destroy what this evaluator made on its node (a served learner makes one
+        evaluator per goal, on the same node)."""
+        for client in {self.client, *self.clients.values()}:
+            self.node.destroy_client(client)
+        self.clients.clear()
+        if self._watching:
+            self.node.destroy_subscription(self._watching)
+            self._watching = False
+
     def add(self, service: str) -> None:
         if service not in self.clients:
             self.clients[service] = self.node.create_client(EvaluatePolicy, service,
@@ -184,9 +194,8 @@ class FanOutEvaluator(RosEvaluator):
         (Only then: one more subscription in the wait set costs each call ~0.2 ms.)"""
         from rcl_interfaces.msg import ParameterEvent
 
-        self._watching = True
-        self.node.create_subscription(ParameterEvent, '/parameter_events', self._on_parameters,
-                                      qos.PARAMETER_EVENTS)
+        self._watching = self.node.create_subscription(
+            ParameterEvent, '/parameter_events', self._on_parameters, qos.PARAMETER_EVENTS)
 
     def _on_parameters(self, event) -> None:
         """A server whose model changes during the run is not used again for it; one that

@@ -7,7 +7,7 @@ package_name = 'ball_throw'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['msg_utils', 'throw_sim', 'throw_learner', 'throw_bag', 'throw_system'],
+    packages=['msg_utils', 'throw_sim', 'throw_learner', 'throw_bag', 'throw_viz', 'throw_system'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -25,6 +25,7 @@ setup(
             'throw_sim = throw_sim.entry:throw_sim',
             'throw_learner = throw_learner.entry:throw_learner',
             'throw_record = throw_bag.entry:throw_record',
+            'throw_viz = throw_viz.entry:throw_viz',
             'throw_replay = throw_bag.replay:main',
             'throw_experiments = throw_learner.experiments:main',
         ],

@@ -1,5 +1,8 @@
 """Helpers the tests share (a plain module: pytest's pythonpath puts test/ on sys.path)."""
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -7,6 +10,25 @@ from throw_sim import interface as sim
 from throw_sim.model import simulate
 
 SIM_EVALUATE = sim.NAMES.resolved_service(sim.EVALUATE)
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def demo(tmp_path, *args, **kw):
+    """`make demo ARGS=...` with its results and bags under tmp_path, as a Popen."""
+    return subprocess.Popen([sys.executable, '-m', 'throw_system.demo', '--results',
+                             str(tmp_path / 'results'), '--bags', str(tmp_path / 'bags'), *args],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL, **kw)
+
+
+def finish(proc, timeout=120):
+    """(exit code, stdout, stderr) of a Popen, killed if it outlives timeout."""
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, out, err
 
 
 def output_of(proc) -> str:
@@ -65,3 +87,4 @@ def em_reference(max_iterations):
     algo = make_algorithm('em', seed=0, max_iterations=max_iterations, tolerance=0.0)
     run(algo, BatchEvaluator())
     return [h.mean_return for h in algo.history], algo.mean.tolist()
+

@@ -18,34 +18,21 @@ from sensor_msgs.msg import JointState
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from support import output_of, spin_until
+from support import demo, finish, output_of, spin_until
 from throw_system.processes import executable
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def demo(tmp_path, *args, timeout=120, **kw):
-    return subprocess.Popen([sys.executable, '-m', 'throw_system.demo', '--results',
-                             str(tmp_path / 'results'), '--bags', str(tmp_path / 'bags'), *args],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            stdin=subprocess.DEVNULL, **kw)
-
-
-def finish(proc, timeout=120):
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    return proc.returncode, out, err
 
 
 @pytest.mark.parametrize('param, words', [('seed:=abc', 'seed must be an integer'),
                                           ('algorithm:=nope', 'algorithm must be one of'),
                                           ('run_name:=a/b', 'plain folder name'),
                                           ('sigma:=1e-200', 'sigma must be 0'),
-                                          ('lamda:=3', "unknown throw_learner parameter 'lamda'")])
+                                          ('lamda:=3', "unknown throw_learner parameter 'lamda'"),
+                                          ('serve:=true', 'the demo runs one learning run')])
 def test_demo_refuses_bad_learner_parameters_before_starting_anything(tmp_path, param, words):
     code, out, err = finish(demo(tmp_path, '-p', param), timeout=30)
     assert code == 2 and words in err and err.count('\n') == 1, err
@@ -87,7 +74,7 @@ def test_demo_whose_recorder_cannot_start_fails_at_once(tmp_path):
     (tmp_path / 'bags' / 'taken').mkdir(parents=True)
     start = time.monotonic()
     code, out, err = finish(demo(tmp_path, '-p', 'run_name:=taken'), timeout=60)
-    assert code == 1 and 'the recorder exited (exit 2)' in err, out + err
+    assert code == 1 and 'throw_record exited (exit 2)' in err, out + err
     assert time.monotonic() - start < 15 and 'Traceback' not in err
     assert not (tmp_path / 'results' / 'taken').exists()
 

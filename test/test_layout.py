@@ -10,7 +10,7 @@ from throw_learner.algorithms import ALGORITHMS, COMMON, hyperparameters
 
 ROOT = Path(__file__).resolve().parent.parent
 # The README's order: each package may import only those before it.
-ORDER = ('msg_utils', 'throw_sim', 'throw_learner', 'throw_bag', 'throw_system')
+ORDER = ('msg_utils', 'throw_sim', 'throw_learner', 'throw_bag', 'throw_viz', 'throw_system')
 
 
 def imported_packages(path: Path):

@@ -21,6 +21,9 @@ class Channel:
     topic: str
     type: str
     metadata: dict
+    # the schema record the channel refers to: the message definition the bag carries
+    schema_encoding: str = ''
+    schema: bytes = b''
 
 
 def find_mcap(path: Path) -> Path:
@@ -83,8 +86,13 @@ class Bag:
         if summary is None or summary.statistics is None:
             raise BagError(f'{self.mcap_path}: ' + UNFINISHED.format(path=self.path))
         self.statistics = summary.statistics
-        self.channels = {cid: Channel(cid, ch.topic, summary.schemas[ch.schema_id].name
-                                      if ch.schema_id in summary.schemas else '', dict(ch.metadata))
+        schemas = summary.schemas
+        self.channels = {cid: Channel(cid, ch.topic, schemas[ch.schema_id].name
+                                      if ch.schema_id in schemas else '', dict(ch.metadata),
+                                      schemas[ch.schema_id].encoding if ch.schema_id in schemas
+                                      else '',
+                                      bytes(schemas[ch.schema_id].data) if ch.schema_id in schemas
+                                      else b'')
                          for cid, ch in summary.channels.items()}
         if self.metadata:
             self.custom.update({str(k): str(v) for k, v in

@@ -20,7 +20,8 @@ from rclpy.node import Node
 from msg_utils import qos
 from msg_utils.node_main import EXIT_FAILED, EXIT_OK, run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
-from msg_utils.schemas import UnknownType, message_class
+from msg_utils.follow import TopicFollower
+from msg_utils.schemas import UnknownType
 from throw_bag.topics import SYSTEM_TOPICS
 from throw_bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter
 
@@ -57,80 +58,39 @@ class ThrowRecordNode(Node):
                                  compression=v['compression'], custom_data=custom)
         except OSError as exc:  # FileExistsError included: a bag is never overwritten
             raise ParameterError(f'cannot create the bag: {exc}') from None
-        self.wanted = None if v['all_topics'] else set(v['topics'])
-        self.subscriptions_by_topic = {}
-        self._skipped = set()
-        self.create_timer(v['discovery_period'], self.discover)
         self.failure = ''
+        self.topics = TopicFollower(self, None if v['all_topics'] else set(v['topics']),
+                                    self.open_channel, self.not_recording)
+        self.create_timer(v['discovery_period'], self.topics.discover)
         self.create_timer(v['flush_period'], lambda: self.guarded(self.bag.flush))
         self.get_logger().info(f'recording into {self.bag.directory}')
         for name, topic in SYSTEM_TOPICS.items():
-            if self.wanted is None or name in self.wanted:
-                self.subscribe(name, topic.type, [topic.qos])
-        self.discover()
+            if self.topics.wanted is None or name in self.topics.wanted:
+                self.topics.follow(name, topic.type, [topic.qos])
+        self.topics.discover()
 
-    def discover(self) -> None:
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self.subscriptions_by_topic or topic in self._skipped:
-                continue
-            if self.wanted is not None and topic not in self.wanted:
-                continue
-            publishers = self.get_publishers_info_by_topic(topic)
-            if not publishers:
-                continue  # its QoS is known only once someone publishes
-            self.subscribe(topic, types[0], [p.qos_profile for p in publishers])
-
-    def subscribe(self, topic: str, type_name: str, offered) -> None:
-        """Subscribe raw; the bag channel is made at the first message, when the
-        publishers' offered QoS and type hash can be read off the graph."""
+    def open_channel(self, topic, type_name, offered):
+        """The bag channel of topic, made at its first message, and the function that
+        writes each of its messages (None if the type has no definition to store)."""
         try:
-            msg_type = message_class(type_name)
-        except (ImportError, AttributeError, ValueError) as exc:
-            self._skipped.add(topic)
-            self.get_logger().warning(f'not recording {topic} ({type_name}): {exc}')
-            return
-        channel = []
+            channel = self.bag.add_topic(topic, type_name, [qos.to_dict(q) for q in offered],
+                                         self.topics.publisher_hash(topic))
+        except UnknownType as exc:
+            self.not_recording(topic, type_name, str(exc))
+            return None
+        self.get_logger().info(f'recording {topic} ({type_name})')
 
         def write(data, info):
             if self.failure:
                 return
             received = info.get('received_timestamp') or time.time_ns()
-            self.guarded(self.bag.write, channel[0], data, received,
+            self.guarded(self.bag.write, channel, data, received,
                          info.get('source_timestamp') or received)
 
-        def on_message(data, info):
-            if not channel:
-                record = self.open_channel(topic, type_name, offered)
-                if record is None:
-                    return
-                channel.append(record)
-            write(data, info)
-            # Drain what else is queued straight from the subscription: one executor
-            # round per message costs ~0.2 ms, a take costs a few microseconds.
-            sub = self.subscriptions_by_topic[topic]
-            while True:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    return
-                write(*taken)
+        return write
 
-        self.subscriptions_by_topic[topic] = self.create_subscription(
-            msg_type, topic, on_message, qos.recording(offered), raw=True)
-        self.get_logger().info(f'recording {topic} ({type_name})')
-
-    def open_channel(self, topic, type_name, fallback_offered):
-        publishers = self.get_publishers_info_by_topic(topic)
-        offered = [p.qos_profile for p in publishers] or fallback_offered
-        hashes = {str(getattr(p, 'topic_type_hash', '')) for p in publishers}
-        try:
-            return self.bag.add_topic(topic, type_name, [qos.to_dict(q) for q in offered],
-                                      hashes.pop() if len(hashes) == 1 else None)
-        except UnknownType as exc:
-            self._skipped.add(topic)
-            self.get_logger().warning(f'not recording {topic} ({type_name}): {exc}')
-            self.destroy_subscription(self.subscriptions_by_topic.pop(topic))
-            return None
+    def not_recording(self, topic, type_name, why):
+        self.get_logger().warning(f'not recording {topic} ({type_name}): {why}')
 
     def guarded(self, write, *args) -> None:
         """Do one write to the bag; the first that fails (a full disk, a file-size limit)

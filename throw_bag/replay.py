@@ -1,7 +1,7 @@
 """`throw_replay`: look into, play back, render and recover ball_throw bags.
 
     throw_replay info    BAG                  topics, counts, duration, learner iterations
-    throw_replay play    BAG [--rate R] [--loop] [--topics T ...]
+    throw_replay play    BAG [--rate R] [--loop] [--topics T ...] [--foxglove [--port P]]
     throw_replay render  BAG [--iteration N | --all] [--out DIR]
     throw_replay recover BAG                  save what a killed recorder wrote
 
@@ -235,18 +235,13 @@ def play_schedule(bag: Bag, topics=None):
 
 
 def cmd_play(bag: Bag, args) -> int:
-    import json
-
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from msg_utils.schemas import message_class
-
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise BagError(f'--rate must be a positive finite number, got {args.rate}')
     if not (0 <= args.wait_for_subscribers <= 3600):
         raise BagError(f'--wait-for-subscribers must be 0 to 3600 seconds, got '
                        f'{args.wait_for_subscribers}')
+    if not 0 <= args.port <= 65535:
+        raise BagError(f'--port must be 0 to 65535, got {args.port}')
     topics = args.topics or None
     if topics:
         missing = [t for t in topics if t not in bag.topics()]
@@ -256,6 +251,40 @@ def cmd_play(bag: Bag, args) -> int:
     schedule = play_schedule(bag, topics)
     if not schedule:
         raise BagError(f'{bag.path}: nothing to play')
+    try:
+        return (play_to_foxglove if args.foxglove else play_over_dds)(bag, schedule, args)
+    except KeyboardInterrupt:
+        return 0
+
+
+def paced(bag: Bag, schedule, args, send) -> None:
+    """send(channel, data, time_ns) each scheduled message at its time, divided by the
+    rate; with --loop again and again, the times going on increasing."""
+    import json
+
+    span = schedule[-1][0] - schedule[0][0]
+    print(json.dumps({'playing': str(bag.path), 'messages': len(schedule),
+                      'seconds': round(span / 1e9 / args.rate, 3), 'rate': args.rate,
+                      'loop': args.loop}), flush=True)
+    offset = 0
+    while True:
+        start, first = time.monotonic(), schedule[0][0]
+        for key, channel, data in schedule:
+            delay = start + (key - first) / 1e9 / args.rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            send(channel, data, key + offset)
+        if not args.loop:
+            break
+        offset += span + 1_000_000_000
+
+
+def play_over_dds(bag: Bag, schedule, args) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from msg_utils.schemas import message_class
+
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('throw_replay')
     publishers = {}
@@ -271,25 +300,43 @@ def cmd_play(bag: Bag, args) -> int:
         while time.monotonic() < deadline and \
                 not all(p.get_subscription_count() for p in publishers.values()):
             time.sleep(0.05)
-        span = (schedule[-1][0] - schedule[0][0]) / 1e9 / args.rate
-        print(json.dumps({'playing': str(bag.path), 'messages': len(schedule),
-                          'seconds': round(span, 3), 'rate': args.rate, 'loop': args.loop}),
-              flush=True)
-        while True:
-            start, first = time.monotonic(), schedule[0][0]
-            for key, channel, data in schedule:
-                delay = start + (key - first) / 1e9 / args.rate - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                publishers[channel.topic].publish(data)
-            if not args.loop:
-                break
+        paced(bag, schedule, args,
+              lambda channel, data, _t: publishers[channel.topic].publish(data))
         time.sleep(0.2)  # let reliable subscribers take the tail
-    except KeyboardInterrupt:
-        pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    return 0
+
+
+def play_to_foxglove(bag: Bag, schedule, args) -> int:
+    """The same schedule through a Foxglove WebSocket server instead of DDS: each
+    channel with the schema the bag carries, each message as its recorded bytes."""
+    import json
+
+    from msg_utils.foxglove_relay import FoxgloveRelay, RelayError
+
+    try:
+        relay = FoxgloveRelay(args.host, args.port, name=f'throw_replay {bag.path.name}')
+    except RelayError as exc:
+        raise BagError(str(exc)) from None
+    try:
+        channels = {c.topic: relay.advertise(c.topic, c.type, c.schema or None,
+                                             c.schema_encoding or 'ros2msg')
+                    for _k, c, _d in schedule}
+        print(json.dumps({'serving': relay.url}), flush=True)
+        # The app subscribes to what its panels show, not to every channel: one
+        # subscription means a viewer is there.
+        deadline = time.monotonic() + args.wait_for_subscribers
+        while time.monotonic() < deadline and not relay.watched():
+            time.sleep(0.05)
+        paced(bag, schedule, args, lambda c, data, t: relay.send(channels[c.topic], data, t))
+        time.sleep(0.5)  # let the viewers' outboxes drain
+        for viewer, times in relay.dropped_reports().items():
+            print(f'throw_replay: viewer {viewer} did not keep up: its oldest messages were '
+                  f'dropped ({times} time(s))', file=sys.stderr)
+    finally:
+        relay.stop()
     return 0
 
 
@@ -331,6 +378,12 @@ def parser():
     play.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
     play.add_argument('--loop', action='store_true', help='play again and again until Ctrl-C')
     play.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
+    play.add_argument('--foxglove', action='store_true',
+                      help='serve the bag to the Foxglove app over WebSocket instead of DDS')
+    play.add_argument('--host', default='127.0.0.1',
+                      help='with --foxglove: address to serve on (default 127.0.0.1)')
+    play.add_argument('--port', type=int, default=8765,
+                      help='with --foxglove: port (default 8765; 0 picks a free one)')
     play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='SECONDS',
                       help='before playing, wait up to this long until every topic has a '
                            'subscriber (default 0: play at once)')

@@ -30,6 +30,8 @@ from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess
+from throw_viz.viz_node import NODE as VIZ
+from throw_viz.viz_node import PORT as VIZ_PORT
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -52,11 +54,17 @@ def parse_args(argv):
     parser.add_argument('--network', action='store_true',
                         help='let nodes on other hosts of the subnet join (default: this host '
                              'only)')
+    parser.add_argument('--live', action='store_true',
+                        help='also start throw_viz, the live view for the Foxglove app')
+    parser.add_argument('--live-port', type=int, default=VIZ_PORT, metavar='PORT',
+                        help=f'its WebSocket port (default {VIZ_PORT})')
     parser.add_argument('--compression', default='none', choices=('none', 'zstd', 'lz4'),
                         help='MCAP chunk compression of the bag (default none, as rosbag2)')
     args = parser.parse_args(argv)
     if not 1 <= args.sims <= 64:
         parser.error(f'--sims must be 1 to 64, got {args.sims}')
+    if not 1 <= args.live_port <= 65535:
+        parser.error(f'--live-port must be 1 to 65535, got {args.live_port}')
     for p in args.params:
         if ':=' not in p:
             parser.error(f'parameter {p!r} is not of the form NAME:=VALUE')
@@ -75,6 +83,10 @@ def checked_learner_params(texts: list[str]) -> dict:
                             f'(it takes: {", ".join(specs)})')
         value = parse_override(text)
         problem = specs[name].check(value)
+        if name == 'serve' and value is True:
+            problem = ('serve:=true makes the learner an action server that waits for goals; '
+                       'the demo runs one learning run (start throw_learner --ros-args -p '
+                       'serve:=true yourself to serve goals)')
         if problem:
             raise DemoError(problem)
         values[name] = float(value) if isinstance(specs[name].default, float) else value
@@ -109,10 +121,11 @@ def claim_domain() -> tuple[int, object]:
                     if wanted else 'every ROS domain 0..100 has a ball_throw demo running')
 
 
-def wait_for_recorder(recorder: NodeProcess, interrupted: list, topics,
-                      timeout: float = 20.0) -> None:
-    """Return once the recorder subscribes to every topic of the system; raise at once
-    if it exits (a bag that exists, a folder it cannot write), or after timeout."""
+def wait_for_subscriber(proc: NodeProcess, node_name: str, interrupted: list, topics,
+                        timeout: float = 20.0, hint: str = '') -> None:
+    """Return once node node_name (the recorder, the live view) subscribes to every
+    topic of the system; raise at once if it exits (a bag that exists, a port in
+    use), or after timeout."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -123,14 +136,15 @@ def wait_for_recorder(recorder: NodeProcess, interrupted: list, topics,
         while time.monotonic() < deadline:
             if interrupted:
                 raise DemoError('interrupted before the learner started')
-            code = recorder.proc.poll()
+            code = proc.proc.poll()
             if code is not None:
-                raise DemoError(f'the recorder exited ({describe(code)}) before recording')
-            if all(any(i.node_name == RECORDER for i in node.get_subscriptions_info_by_topic(t))
+                raise DemoError(f'{node_name} exited ({describe(code)}) before the learner '
+                                f'started{hint}')
+            if all(any(i.node_name == node_name for i in node.get_subscriptions_info_by_topic(t))
                    for t in topics):
                 return
             time.sleep(0.05)
-        raise DemoError(f'the recorder did not subscribe within {timeout:.0f} s')
+        raise DemoError(f'{node_name} did not subscribe within {timeout:.0f} s')
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -198,6 +212,17 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     children.extend(sims)
     codes = {}
     recorder = None
+    topics = [*SYSTEM_TOPICS, *(topic for ns in namespaces[1:]
+                                for topic in SIM.resolved_topics(ns))]
+    if args.live:  # first: a port in use fails the demo before there is a bag
+        viz = NodeProcess('throw_viz', {'port': args.live_port})
+        children.append(viz)
+        # it serves before it subscribes: subscribed means a viewer can connect
+        wait_for_subscriber(viz, VIZ, interrupted, list(SYSTEM_TOPICS),
+                            hint=' (--live-port picks another port)')
+        print(f'demo: live view on ws://localhost:{args.live_port}: in the Foxglove app, Open '
+              'connection, Foxglove WebSocket, that address; then Import layout '
+              'config/foxglove_layout.json', flush=True)
     if not args.no_record:
         recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
                                                 'results': f'{args.results}/{name}',
@@ -205,9 +230,7 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
                                                 # every namespace: the demo's domain is its own
                                                 'all_topics': args.sims > 1})
         children.append(recorder)
-        topics = [*SYSTEM_TOPICS, *(topic for ns in namespaces[1:]
-                                    for topic in SIM.resolved_topics(ns))]
-        wait_for_recorder(recorder, interrupted, topics)
+        wait_for_subscriber(recorder, RECORDER, interrupted, topics)
     learner = NodeProcess('throw_learner', learner_params)
     children.append(learner)
     while learner.proc.poll() is None:
@@ -222,6 +245,8 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     codes['throw_learner'] = learner.proc.returncode
     if recorder is not None:
         codes.setdefault('throw_record', recorder.end(signal.SIGINT, timeout=30))
+    if args.live:
+        codes['throw_viz'] = viz.end(signal.SIGINT)
     for i, sim in enumerate(sims):
         codes['throw_sim' + (f' {namespaces[i]}' if i else '')] = sim.end(signal.SIGINT)
     print('demo: ' + ', '.join(f'{k} {describe(v)}' for k, v in codes.items()))

@@ -13,7 +13,7 @@ help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
 	@echo "make test    set up, build, run the test suite"
 	@echo "make bench   set up, build, run the benchmarks"
-	@echo "make experiments  the homework-4 grid (ARGS='--sweep 100', '--backend ros')"
+	@echo "make experiments  the homework-4 grid (ARGS='--sweep 100', '--backend ros'), then the aRT benchmark"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
 demo: build
@@ -24,6 +24,7 @@ test: build
 
 experiments: build
 	$(RUN) python -m throw_learner.experiments config/hw4.yaml $(ARGS)
+	$(RUN) python -m throw_learner.benchmark config/art.yaml
 
 bench: build
 	$(RUN) python -m bench.run_all $(ARGS)

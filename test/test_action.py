@@ -234,7 +234,7 @@ def test_bad_goals_are_aborted_with_the_reason_and_write_nothing(start_node, tmp
     assert not list((tmp_path / 'elsewhere').iterdir()) and not (tmp_path.parent / 'x').exists()
 
 
-ALGORITHMS = ['cmaes', 'em', 'more', 'npg', 'pg', 'pg_sigma', 'reps']
+from throw_learner.algorithms import ALGORITHMS  # noqa: E402  every one of them
 
 
 @pytest.fixture(scope='module')
@@ -250,7 +250,7 @@ def slow_sim(tmp_path_factory):
         yield sim
 
 
-@pytest.mark.parametrize('name', ALGORITHMS)
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_sigkill_at_a_random_iteration_then_resume_is_bit_identical(start_node, tmp_path, name,
                                                                     slow_sim):
     settings = dict(seed=7, max_iterations=14, num_samples=6, tolerance=0.0)  # 60 ms an iteration

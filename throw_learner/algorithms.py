@@ -546,14 +546,18 @@ class MORE(EpisodicSearch):
         chol = safe_cholesky(self.cov)
         z = np.linalg.solve(chol, (x - self.mean).T).T
         quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge)
+        mean_z, cov_z = self.step(quad, lin)
+        self.mean = self.mean + chol @ mean_z
+        self.cov = chol @ cov_z @ chol.T
+        self.cov = 0.5 * (self.cov + self.cov.T)
+
+    def step(self, quad, lin):
+        """(mean, covariance) of the new Gaussian in the old one's N(0, I) coordinates."""
         eta, omega = self.dual(quad, lin)
         precision = (eta * np.eye(self.dim) - 2.0 * quad) / (eta + omega)
         cov_z = np.linalg.inv(precision)
         cov_z = 0.5 * (cov_z + cov_z.T)
-        mean_z = cov_z @ lin / (eta + omega)
-        self.mean = self.mean + chol @ mean_z
-        self.cov = chol @ cov_z @ chol.T
-        self.cov = 0.5 * (self.cov + self.cov.T)
+        return cov_z @ lin / (eta + omega), cov_z
 
     def dual(self, quad, lin):
         """(eta, omega) minimising MORE's dual for an old distribution N(0, I)."""
@@ -588,7 +592,74 @@ class MORE(EpisodicSearch):
 
 
 
-ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES, MORE)}
+def eta_for_bound(kl_of, bound: float, eta_min: float) -> float:
+    """The eta > eta_min at which the decreasing function kl_of(eta) equals bound
+    (eta_min itself, or 0 when eta_min is 0, if kl_of is already within it there)."""
+    from scipy.optimize import brentq
+
+    floor = eta_min + 1e-12 * max(1.0, eta_min) if eta_min > 0 else 0.0
+    if floor == 0.0:
+        with np.errstate(divide='ignore', invalid='ignore'):
+            at_zero = kl_of(0.0)
+        if np.isfinite(at_zero) and at_zero <= bound:
+            return 0.0
+        floor = 1e-300
+    if kl_of(floor) <= bound:
+        return floor
+    hi = max(1.0, 2.0 * eta_min)
+    while kl_of(hi) > bound:
+        hi *= 4.0
+    return math.exp(brentq(lambda log_eta: math.log(kl_of(math.exp(log_eta))) - math.log(bound),
+                           math.log(floor), math.log(hi), xtol=1e-12))
+
+
+class DecoupledMORE(MORE):
+    """MORE with the mean and the covariance updated under separate KL bounds
+    (the decoupled update of Hüttenrauch & Neumann, JMLR 25, 2024; docs/theory.md).
+
+    The same quadratic model R(z) ~ z^T A z + a^T z of the recent samples, in the
+    coordinates where the search distribution is N(0, I). Then
+      mean: m = (eta_m I - 2A)^-1 a, the best mean with 1/2 |m|^2 <= epsilon_mean
+            (a one-dimensional root in the eigenbasis of A);
+      cov:  S = (eta + omega) (eta I - 2A)^-1, the best covariance with
+            KL(N(0, S) || N(0, I)) <= epsilon_cov and an entropy loss of at most
+            entropy_loss (MORE's dual without its linear term).
+    The mean's step no longer spends the covariance's KL budget.
+    """
+
+    name = 'dmore'
+
+    def __init__(self, dim=10, epsilon_mean=1.0, epsilon_cov=0.2, entropy_loss=0.5, pool=4,
+                 ridge=1e-6, sigma=0.0, **kw):
+        require_positive(epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov)
+        super().__init__(dim=dim, epsilon=epsilon_cov, entropy_loss=entropy_loss, pool=pool,
+                         ridge=ridge, sigma=sigma, **kw)
+        self._given = dict(dim=dim, epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov,
+                           entropy_loss=entropy_loss, pool=pool, ridge=ridge, sigma=sigma)
+        self.epsilon_mean, self.epsilon_cov = float(epsilon_mean), float(epsilon_cov)
+
+    def step(self, quad, lin):
+        """(mean, covariance) of the new Gaussian in the old one's N(0, I) coordinates."""
+        lam, vecs = np.linalg.eigh(quad)
+        lin_e = vecs.T @ lin
+        eta_min = max(0.0, 2.0 * float(lam.max()))
+
+        def mean_kl(eta):
+            return 0.5 * float(((lin_e / (eta - 2.0 * lam)) ** 2).sum())
+
+        eta_m = eta_for_bound(mean_kl, self.epsilon_mean, eta_min)
+        mean_z = vecs @ (lin_e / (eta_m - 2.0 * lam))
+        # MORE's dual with no linear term is the covariance problem alone: KL <=
+        # epsilon_cov (self.epsilon) and an entropy loss of at most entropy_loss. Without
+        # the entropy bound the covariance collapsed within 60 iterations (tuning seeds).
+        eta_s, omega = self.dual(quad, np.zeros_like(lin))
+        cov_z = (vecs * ((eta_s + omega) / (eta_s - 2.0 * lam))) @ vecs.T
+        return mean_z, 0.5 * (cov_z + cov_z.T)
+
+
+
+ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
+                                        MORE, DecoupledMORE)}
 
 
 COMMON = ('dim', 'num_samples', 'max_iterations', 'tolerance', 'seed')

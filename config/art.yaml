@@ -1,0 +1,21 @@
+# Runtimes to a target (COCO's aRT and ECDF): every learner and two pycma baselines, through
+# the same in-process evaluator, from θ0 = 0, for the same budget.
+# make experiments  ->  results/experiments/art/{art.md, art.csv, art_ecdf.png, traces.json}
+#
+# Reported on seeds 0-14. Every hyperparameter of dmore was picked on seeds 100-114 (set
+# seed: 100 to see them); nothing here was tuned on seeds 0-14.
+name: art
+trials: 15
+seed: 0
+budget: 2500
+r_star: -1.5979644    # the default model's optimum (issue 11)
+targets: [10, 1, 0.1, 0.01, 0.001]
+
+configurations:
+  dmore:    {label: "dmore (decoupled MORE, defaults)", algorithm: dmore}
+  more:     {label: "MORE (defaults)", algorithm: more}
+  lq_cma:   {label: "lq-CMA-ES (cma.fmin_lq_surr2, σ0 = 100)", algorithm: lq_cma, params: {sigma: 100.0}}
+  pycma:    {label: "pycma CMA-ES, default population, σ0 = 100", algorithm: pycma, params: {sigma: 100.0}}
+  cmaes:    {label: "cmaes (population 25, σ0 = 100)", algorithm: cmaes, params: {sigma: 100.0}}
+  pg_sigma: {label: "pg_sigma (α = 0.4)", algorithm: pg_sigma, params: {alpha: 0.4}}
+  em:       {label: "EM, λ = 7", algorithm: em, params: {lam: 7.0}}

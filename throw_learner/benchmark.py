@@ -1,0 +1,292 @@
+"""`throw_benchmark config/art.yaml`: the learners' runtimes to a target, as COCO reports
+them (aRT with success counts, and an ECDF over targets), with pycma's default
+CMA-ES and lq-CMA-ES as baselines through the same evaluator and budget.
+
+Every trial starts at θ0 = 0 and spends `budget` evaluations (no stopping rule);
+its trace is the best return so far after each batch. Output, in
+<out>/<name>/: art.md and art.csv (aRT per configuration and target, in
+evaluations and in iterations), art_ecdf.png, and traces.json.
+"""
+from __future__ import annotations
+
+import throw_learner.single_thread_blas  # noqa: F401  (before numpy: trials run in processes)
+
+import argparse
+import csv
+import json
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from throw_learner.algorithms import MAX_SEED, hyperparameters, make_algorithm
+from throw_learner.art import R_STAR, TARGETS, Trace, average_runtime, ecdf, format_art
+from throw_learner.grid_config import ConfigError, read_yaml
+
+# Baselines: outside optimisers run through the same evaluator and budget.
+BASELINES = ('pycma', 'lq_cma')
+
+
+@dataclass(frozen=True)
+class Entry:
+    key: str
+    label: str
+    algorithm: str
+    params: dict
+    num_samples: int
+
+
+@dataclass(frozen=True)
+class ArtConfig:
+    name: str
+    trials: int
+    seed: int
+    budget: int
+    r_star: float
+    targets: tuple[float, ...]
+    entries: tuple[Entry, ...]
+
+
+TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations'}
+ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
+
+
+def load_art(path) -> ArtConfig:
+    """The strict config (ConfigError naming the place of the first problem)."""
+    path = Path(path)
+    raw = read_yaml(path)
+    if not isinstance(raw, dict):
+        raise ConfigError(f'{path}: the config must be a mapping')
+    unknown = sorted(set(raw) - TOP_KEYS)
+    if unknown:
+        raise ConfigError(f'{path}: unknown key(s) {", ".join(unknown)} '
+                          f'(allowed: {", ".join(sorted(TOP_KEYS))})')
+
+    def integer(key, low, high, default=None):
+        value = raw.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ConfigError(f'{path}: {key} must be an integer in [{low}, {high}], got {value!r}')
+        return value
+
+    name = raw.get('name')
+    if not isinstance(name, str) or not name or '/' in name or name in ('.', '..'):
+        raise ConfigError(f'{path}: name must be a plain folder name, got {name!r}')
+    trials = integer('trials', 1, 10_000)
+    seed = integer('seed', 0, MAX_SEED - trials + 1)
+    budget = integer('budget', 2, 10_000_000)
+    r_star = raw.get('r_star', R_STAR)
+    if isinstance(r_star, bool) or not isinstance(r_star, (int, float)) or not math.isfinite(r_star):
+        raise ConfigError(f'{path}: r_star must be a finite number, got {r_star!r}')
+    targets = raw.get('targets', list(TARGETS))
+    if not isinstance(targets, list) or not targets or not all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 for t in targets):
+        raise ConfigError(f'{path}: targets must be a list of positive regrets, got {targets!r}')
+    configurations = raw.get('configurations')
+    if not isinstance(configurations, dict) or not configurations:
+        raise ConfigError(f'{path}: configurations must be a non-empty mapping')
+    entries = []
+    for key, c in configurations.items():
+        where = f'{path}: configurations.{key}'
+        if not isinstance(c, dict):
+            raise ConfigError(f'{where} must be a mapping')
+        bad = sorted(set(c) - ENTRY_KEYS)
+        if bad:
+            raise ConfigError(f'{where}: unknown key(s) {", ".join(bad)}')
+        algorithm, params = c.get('algorithm'), c.get('params', {})
+        if not isinstance(params, dict):
+            raise ConfigError(f'{where}.params must be a mapping')
+        num_samples = c.get('num_samples', 25)
+        if isinstance(num_samples, bool) or not isinstance(num_samples, int) or num_samples < 2:
+            raise ConfigError(f'{where}.num_samples must be an integer >= 2')
+        if algorithm in BASELINES:
+            bad = sorted(set(params) - {'sigma'})
+            if bad:
+                raise ConfigError(f'{where}.params: {algorithm} takes only sigma, not '
+                                  f'{", ".join(bad)}')
+        else:
+            try:
+                make_algorithm(algorithm, num_samples=num_samples, **params)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f'{where}: {exc}') from None
+        entries.append(Entry(key, str(c.get('label', key)), algorithm, dict(params), num_samples))
+    return ArtConfig(name, trials, seed, budget, float(r_star),
+                     tuple(float(t) for t in targets), tuple(entries))
+
+
+def trial(entry: Entry, seed: int, budget: int) -> Trace:
+    """One trial of entry from θ0 = 0: its best return so far after each batch."""
+    from throw_sim.model import BatchEvaluator
+
+    evaluator = BatchEvaluator()
+    sizes, best = [], []
+
+    def evaluate(thetas):
+        rewards = evaluator.evaluate(np.atleast_2d(thetas))[0]
+        sizes.append(len(rewards))
+        best.append(float(np.max(rewards)))
+        return rewards
+
+    if entry.algorithm == 'pycma':
+        pycma_default(evaluate, seed, budget, entry.params.get('sigma', 100.0))
+    elif entry.algorithm == 'lq_cma':
+        lq_cma(evaluate, seed, budget, entry.params.get('sigma', 100.0))
+    else:
+        algo = make_algorithm(entry.algorithm, seed=seed, num_samples=entry.num_samples,
+                              max_iterations=10 ** 9, tolerance=0.0, **entry.params)
+        while sum(sizes) < budget and not algo.stop():
+            thetas = algo.ask()
+            algo.tell(thetas, evaluate(thetas))
+    return Trace.of_batches(sizes, best)
+
+
+def cma_options(seed: int, budget: int) -> dict:
+    # cma's own generator (as throw_learner.algorithms.CMAES does): trials in one
+    # worker process must not draw from numpy's global one in turn.
+    return {'seed': seed + 1, 'randn': np.random.RandomState(seed + 1).randn, 'verbose': -9,
+            'maxfevals': budget, 'tolflatfitness': 10 ** 9}
+
+
+def pycma_default(evaluate, seed: int, budget: int, sigma: float) -> None:
+    """pycma's CMA-ES as it comes (its default population), minimising -R."""
+    import cma
+
+    es = cma.CMAEvolutionStrategy(np.zeros(10), sigma, cma_options(seed, budget))
+    spent = 0
+    while spent < budget and not es.stop():
+        xs = es.ask()
+        xs = xs[:budget - spent]
+        rewards = evaluate(np.array(xs))
+        spent += len(rewards)
+        if len(xs) == es.popsize:
+            es.tell(xs, list(-np.where(np.isfinite(rewards), rewards, -1e300)))
+
+
+def lq_cma(evaluate, seed: int, budget: int, sigma: float) -> None:
+    """cma.fmin_lq_surr2 (lq-CMA-ES: CMA-ES with a linear-quadratic surrogate), one
+    evaluation per call of the objective."""
+    import cma
+
+    spent = [0]
+
+    def cost(x):
+        if spent[0] >= budget:
+            return math.inf  # never happens before maxfevals stops it; a guard
+        spent[0] += 1
+        r = float(evaluate(np.asarray(x))[0])
+        return -r if math.isfinite(r) else 1e300
+
+    cma.fmin_lq_surr2(cost, np.zeros(10), sigma, cma_options(seed, budget))
+
+
+def run_all(config: ArtConfig, jobs: int = 1) -> dict[str, list[Trace]]:
+    work = [(e, config.seed + i, config.budget) for e in config.entries
+            for i in range(config.trials)]
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            traces = list(pool.map(_trial_args, work, chunksize=1))
+    else:
+        traces = [trial(*w) for w in work]
+    out = {}
+    for (entry, _seed, _budget), trace in zip(work, traces):
+        out.setdefault(entry.key, []).append(trace)
+    return out
+
+
+def _trial_args(args):
+    return trial(*args)
+
+
+def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    labels = {e.key: e.label for e in config.entries}
+    table = {key: [average_runtime(traces[key], t, config.r_star) for t in config.targets]
+             for key in traces}
+    head = ' | '.join(f'Δ ≤ {t:g}' for t in config.targets)
+    lines = [f'# aRT, {config.trials} trials (seeds {config.seed}–{config.seed + config.trials - 1}), '
+             f'budget {config.budget} evaluations, θ0 = 0, R* = {config.r_star}',
+             '', 'Evaluations (success count):', '',
+             f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
+    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_evaluations, r.successes,
+                                                          r.trials) for r in rows) + ' |'
+              for k, rows in table.items()]
+    lines += ['', 'Iterations (batches of num_samples; one evaluation each for lq-CMA-ES):', '',
+              f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
+    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_batches, r.successes, r.trials)
+                                               for r in rows) + ' |'
+              for k, rows in table.items()]
+    (out_dir / 'art.md').write_text('\n'.join(lines) + '\n')
+    with open(out_dir / 'art.csv', 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['configuration', 'target', 'successes', 'trials', 'art_evaluations',
+                    'art_iterations'])
+        for key, rows in table.items():
+            for r in rows:
+                w.writerow([key, r.target, r.successes, r.trials,
+                            '' if math.isinf(r.art_evaluations) else f'{r.art_evaluations:.1f}',
+                            '' if math.isinf(r.art_batches) else f'{r.art_batches:.2f}'])
+    ecdf_figure(config, table, labels, out_dir / 'art_ecdf.png')
+    (out_dir / 'traces.json').write_text(json.dumps(
+        {k: [{'evaluations': list(t.evaluations),
+              'best': [b if math.isfinite(b) else None for b in t.best]} for t in ts]
+         for k, ts in traces.items()}) + '\n')
+    return out_dir / 'art.md'
+
+
+def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> None:
+    """COCO's runtime ECDF: fraction of (trial, target) pairs reached, evaluations on a
+    log axis, one line per configuration."""
+    from throw_sim.render import pyplot
+
+    plt = pyplot()
+    budgets = np.unique(np.geomspace(1, config.budget, 400).round())
+    fig, ax = plt.subplots(figsize=(7.0, 4.4))
+    for key, rows in table.items():
+        ax.step(budgets, ecdf(rows, budgets), where='post', label=labels[key])
+    ax.set_xscale('log')
+    ax.set_ylim(0, 1)
+    ax.set_xlabel('evaluations')
+    ax.set_ylabel('fraction of (trial, target) pairs reached')
+    ax.set_title(f'runtime ECDF, targets Δ ∈ {{{", ".join(f"{t:g}" for t in config.targets)}}}, '
+                 f'{config.trials} trials', fontsize=9)
+    ax.grid(alpha=0.3, which='both')
+    ax.legend(fontsize=7, loc='upper left')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    import os
+
+    parser = argparse.ArgumentParser(prog='throw_benchmark', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('config')
+    parser.add_argument('--out', default='results/experiments', help='output folder')
+    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1)
+    args = parser.parse_args(argv)
+    if args.jobs < 1:
+        print('throw_benchmark: --jobs must be at least 1', file=sys.stderr)
+        return 2
+    try:
+        config = load_art(args.config)
+    except ConfigError as exc:
+        print(f'throw_benchmark: {exc}', file=sys.stderr)
+        return 2
+    out = Path(args.out) / config.name
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'throw_benchmark: cannot write {out}: {exc}', file=sys.stderr)
+        return 2
+    traces = run_all(config, args.jobs)
+    report = write_report(config, traces, out)
+    print(report.read_text(), end='')
+    print(f'written: {report}, {out / "art.csv"}, {out / "art_ecdf.png"}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

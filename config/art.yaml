@@ -18,4 +18,7 @@ configurations:
   pycma:    {label: "pycma CMA-ES, default population, σ0 = 100", algorithm: pycma, params: {sigma: 100.0}}
   cmaes:    {label: "cmaes (population 25, σ0 = 100)", algorithm: cmaes, params: {sigma: 100.0}}
   pg_sigma: {label: "pg_sigma (α = 0.4)", algorithm: pg_sigma, params: {alpha: 0.4}}
+  npg:      {label: "natural PG (KL step 0.5, σ0 = 100)", algorithm: npg, params: {kl: 0.5, sigma: 100.0}}
+  pg:       {label: "PG, baseline, α = 0.4", algorithm: pg, params: {alpha: 0.4, baseline: mean}}
+  reps:     {label: "REPS (ε = 0.5)", algorithm: reps, params: {epsilon: 0.5}}
   em:       {label: "EM, λ = 7", algorithm: em, params: {lam: 7.0}}

@@ -37,10 +37,17 @@ def experiments(*args, timeout=300):
                           stdin=subprocess.DEVNULL)
 
 
-def test_shipped_config_loads_and_covers_every_algorithm():
+def test_shipped_configs_load_and_cover_every_algorithm():
+    from throw_learner.benchmark import BASELINES, load_art
+
     grid = load_grid(ROOT / 'config' / 'hw4.yaml')
+    art = load_art(ROOT / 'config' / 'art.yaml')
     assert grid.trials == 10 and grid.num_samples == 25 and grid.max_iterations == 100
-    assert {c.algorithm for c in grid.configurations.values()} == set(ALGORITHMS)
+    assert art.trials == 15 and art.budget == 2500 and set(BASELINES) <= {
+        e.algorithm for e in art.entries}
+    # the homework's grid has the homework's learners; the aRT benchmark has them all
+    assert {c.algorithm for c in grid.configurations.values()} == set(ALGORITHMS) - {'dmore'}
+    assert set(ALGORITHMS) <= {e.algorithm for e in art.entries}
     assert {'q1_em_lambda', 'q2_pg_no_baseline', 'q3_pg_baseline', 'q4_pg_alpha',
             'q5_learned_sigma', 'all_algorithms'} <= set(grid.figures)
 

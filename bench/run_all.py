@@ -320,49 +320,47 @@ def bench_checkpoint(seconds_per_iteration):
 
 def bench_live_view(quick):
     """The learner's EM run streaming the mean policy's throw every iteration (what a
-    viewer watches), with no live view, with throw_viz and a viewer reading every
-    topic, and with a viewer that never reads."""
+    viewer watches), with throw_viz up: no viewer, a viewer reading every topic, and a
+    viewer that never reads. The three take turns, so that the machine's drift
+    falls on each alike."""
     import re
     import subprocess
 
     from throw_viz.client import FoxgloveViewer
 
     runs = 3 if quick else 7
-
-    def loop_time(out, tag):
-        times = []
+    times = {'none': [], 'reading': [], 'stalled': []}
+    received = 0
+    with tempfile.TemporaryDirectory() as out, \
+            open(Path(out) / 'viz.log', 'w+') as log, \
+            NodeProcess('throw_viz', {'port': 0}, stdout=log, stderr=subprocess.STDOUT):
+        deadline = time.monotonic() + 30
+        while not (found := re.search(r'live view on (ws://\S+):', Path(log.name).read_text())):
+            if time.monotonic() > deadline:
+                raise SystemExit('bench: throw_viz did not start')
+            time.sleep(0.05)
+        url = found.group(1)
         for i in range(runs):
-            with NodeProcess('throw_learner', {'output_dir': out, 'run_name': f'{tag}{i}',
-                                               'seed': 0, 'publish_mean': True},
-                             stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as p:
-                if p.wait(60) != 0:
-                    raise SystemExit('bench: the learner failed')
-            times.append(json.loads((Path(out) / f'{tag}{i}' / 'result.json').read_text())
-                         ['wall_time_s'])
-        return statistics.median(times)
-
-    with tempfile.TemporaryDirectory() as out:
-        alone = loop_time(out, 'alone')
-        with open(Path(out) / 'viz.log', 'w+') as log, \
-                NodeProcess('throw_viz', {'port': 0}, stdout=log, stderr=subprocess.STDOUT):
-            deadline = time.monotonic() + 30
-            while not (found := re.search(r'live view on (ws://\S+):', Path(log.name).read_text())):
-                if time.monotonic() > deadline:
-                    raise SystemExit('bench: throw_viz did not start')
-                time.sleep(0.05)
-            url = found.group(1)
-            viewer = FoxgloveViewer(url)
-            watched = loop_time(out, 'watched')
-            received = len(viewer.messages)
-            viewer.close()
-            stalled = FoxgloveViewer(url, read=False)
-            stalled_time = loop_time(out, 'stalled')
-            stalled.close()
-    report(f'EM run streaming its mean throw, throw_viz + a viewer reading every topic '
-           f'({received:,} messages received)', watched, 's', 'the same run, no live view',
-           alone, higher_is_better=False)
-    report('  the same, with a viewer that never reads', stalled_time, 's',
-           'the same run, no live view', alone, higher_is_better=False)
+            for kind in times:
+                viewer = None if kind == 'none' else FoxgloveViewer(url, read=kind == 'reading')
+                name = f'{kind}{i}'
+                with NodeProcess('throw_learner', {'output_dir': out, 'run_name': name,
+                                                   'seed': 0, 'publish_mean': True},
+                                 stdout=open(os.devnull, 'w'),
+                                 stderr=open(os.devnull, 'w')) as p:
+                    if p.wait(120) != 0:
+                        raise SystemExit('bench: the learner failed')
+                if viewer is not None:
+                    received += len(viewer.messages)
+                    viewer.close()
+                times[kind].append(json.loads((Path(out) / name / 'result.json').read_text())
+                                   ['wall_time_s'])
+    alone = statistics.median(times['none'])
+    report(f'EM run streaming its mean throw, a viewer reading every topic '
+           f'({received:,} messages received in all)', statistics.median(times['reading']), 's',
+           'the same run, throw_viz up, no viewer', alone, higher_is_better=False)
+    report('  the same, with a viewer that never reads', statistics.median(times['stalled']),
+           's', 'the same run, throw_viz up, no viewer', alone, higher_is_better=False)
 
 
 def bench_recorder(quick):

@@ -43,8 +43,9 @@ class FoxgloveViewer:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
             sock.connect((where.hostname, where.port))
         with websockets.sync.client.connect(url, subprotocols=[self.SUBPROTOCOL], max_size=None,
-                                            sock=sock, max_queue=1,
-                                            close_timeout=1) as self.ws:
+                                            sock=sock, max_queue=1, close_timeout=1,
+                                            # a viewer that stopped reading answers no ping
+                                            ping_interval=None) as self.ws:
             self.connected.set()
             self._loop()
             while not self.closed:  # a viewer that stopped reading stays connected

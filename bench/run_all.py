@@ -224,18 +224,23 @@ def bench_fanout(quick):
     print(f'scaling efficiency at K = 8: {efficiency:.3g}', flush=True)
 
 
+def one_shot_run(out, name, timeout=60, **params) -> dict:
+    """result.json of a one-shot learner process (seed 0) run to its end in out/name."""
+    with NodeProcess('throw_learner', {'output_dir': out, 'run_name': name, 'seed': 0, **params},
+                     stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as p:
+        if p.wait(timeout) != 0:
+            raise SystemExit('bench: the learner failed')
+    return json.loads((Path(out) / name / 'result.json').read_text())
+
+
 def bench_em_run(quick):
     runs = 3 if quick else 7
     loop_times, process_times = [], []
     with tempfile.TemporaryDirectory() as out:
         for i in range(runs):
             t = time.perf_counter()
-            with NodeProcess('throw_learner', {'output_dir': out, 'run_name': f'r{i}', 'seed': 0},
-                             stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as p:
-                if p.wait(60) != 0:
-                    raise SystemExit('bench: the learner failed')
+            result = one_shot_run(out, f'r{i}')
             process_times.append(time.perf_counter() - t)
-            result = json.loads((Path(out) / f'r{i}' / 'result.json').read_text())
             loop_times.append(result['wall_time_s'])
     iterations = result['iterations']
 
@@ -343,18 +348,11 @@ def bench_live_view(quick):
         for i in range(runs):
             for kind in times:
                 viewer = None if kind == 'none' else FoxgloveViewer(url, read=kind == 'reading')
-                name = f'{kind}{i}'
-                with NodeProcess('throw_learner', {'output_dir': out, 'run_name': name,
-                                                   'seed': 0, 'publish_mean': True},
-                                 stdout=open(os.devnull, 'w'),
-                                 stderr=open(os.devnull, 'w')) as p:
-                    if p.wait(120) != 0:
-                        raise SystemExit('bench: the learner failed')
+                result = one_shot_run(out, f'{kind}{i}', timeout=120, publish_mean=True)
                 if viewer is not None:
                     received += len(viewer.messages)
                     viewer.close()
-                times[kind].append(json.loads((Path(out) / name / 'result.json').read_text())
-                                   ['wall_time_s'])
+                times[kind].append(result['wall_time_s'])
     alone = statistics.median(times['none'])
     report(f'EM run streaming its mean throw, a viewer reading every topic '
            f'({received:,} messages received in all)', statistics.median(times['reading']), 's',

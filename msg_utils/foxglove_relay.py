@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import threading
 
-from msg_utils.schemas import UnknownType, message_definition
+from msg_utils.schemas import message_definition
 
 # What the SDK's logger says when it starts dropping for a viewer.
 _DROP_LOGGER = 'foxglove.websocket.connected_client.send_lossy'
@@ -130,5 +130,3 @@ class FoxgloveRelay:
         logging.getLogger(_DROP_LOGGER).removeHandler(self.drops)
         self.server.stop()
 
-
-__all__ = ['FoxgloveRelay', 'RelayError', 'UnknownType']

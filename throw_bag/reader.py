@@ -86,14 +86,12 @@ class Bag:
         if summary is None or summary.statistics is None:
             raise BagError(f'{self.mcap_path}: ' + UNFINISHED.format(path=self.path))
         self.statistics = summary.statistics
-        schemas = summary.schemas
-        self.channels = {cid: Channel(cid, ch.topic, schemas[ch.schema_id].name
-                                      if ch.schema_id in schemas else '', dict(ch.metadata),
-                                      schemas[ch.schema_id].encoding if ch.schema_id in schemas
-                                      else '',
-                                      bytes(schemas[ch.schema_id].data) if ch.schema_id in schemas
-                                      else b'')
-                         for cid, ch in summary.channels.items()}
+        self.channels = {}
+        for cid, ch in summary.channels.items():
+            schema = summary.schemas.get(ch.schema_id)
+            self.channels[cid] = Channel(cid, ch.topic, schema.name if schema else '',
+                                         dict(ch.metadata), schema.encoding if schema else '',
+                                         bytes(schema.data) if schema else b'')
         if self.metadata:
             self.custom.update({str(k): str(v) for k, v in
                                 (self.metadata.get('custom_data') or {}).items()})

@@ -323,7 +323,7 @@ def play_to_foxglove(bag: Bag, schedule, args) -> int:
     try:
         channels = {c.topic: relay.advertise(c.topic, c.type, c.schema or None,
                                              c.schema_encoding or 'ros2msg')
-                    for _k, c, _d in schedule}
+                    for c in {c.topic: c for _k, c, _d in schedule}.values()}
         print(json.dumps({'serving': relay.url}), flush=True)
         # The app subscribes to what its panels show, not to every channel: one
         # subscription means a viewer is there.

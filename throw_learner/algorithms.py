@@ -440,6 +440,16 @@ def safe_cholesky(cov):
         return vecs * np.sqrt(np.maximum(vals, floor))
 
 
+def cma_seeding(seed: int) -> dict:
+    """cma options for a run of `seed`: quiet, and seeded with a generator of its own.
+
+    cma draws from numpy's global generator, seeded by 'seed'; a generator of its own,
+    seeded alike, gives the same numbers and keeps two runs in one process (a grid
+    worker, a learner serving goals, a benchmark worker) from drawing each other's.
+    """
+    return {'seed': seed + 1, 'randn': np.random.RandomState(seed + 1).randn, 'verbose': -9}
+
+
 class CMAES(EpisodicSearch):
     """CMA-ES from the `cma` package behind the same ask/tell (it minimises -R)."""
 
@@ -455,11 +465,7 @@ class CMAES(EpisodicSearch):
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma, {
-            # cma draws from numpy's global generator, seeded by 'seed'; a generator of
-            # its own, seeded alike, gives the same numbers and keeps two runs in one
-            # process (a grid worker, a learner serving goals) from drawing each other's.
-            'popsize': self.num_samples, 'seed': self.seed + 1, 'verbose': -9,
-            'randn': np.random.RandomState(self.seed + 1).randn,
+            **cma_seeding(self.seed), 'popsize': self.num_samples,
             'maxiter': 10 ** 9, 'tolfun': 0, 'tolx': 0, 'tolfunhist': 0, 'tolflatfitness': 10 ** 9,
             'tolstagnation': 10 ** 9, 'tolconditioncov': 1e300})
         self._asked = None
@@ -636,7 +642,12 @@ class DecoupledMORE(MORE):
                          ridge=ridge, sigma=sigma, **kw)
         self._given = dict(dim=dim, epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov,
                            entropy_loss=entropy_loss, pool=pool, ridge=ridge, sigma=sigma)
-        self.epsilon_mean, self.epsilon_cov = float(epsilon_mean), float(epsilon_cov)
+        self.epsilon_mean = float(epsilon_mean)
+
+    @property
+    def epsilon_cov(self) -> float:
+        """The covariance's KL bound: MORE's epsilon, which its dual reads."""
+        return self.epsilon
 
     def step(self, quad, lin):
         """(mean, covariance) of the new Gaussian in the old one's N(0, I) coordinates."""

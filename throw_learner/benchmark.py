@@ -22,9 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from throw_learner.algorithms import MAX_SEED, hyperparameters, make_algorithm
+from throw_learner.algorithms import MAX_SEED, cma_seeding, make_algorithm, run
 from throw_learner.art import R_STAR, TARGETS, Trace, average_runtime, ecdf, format_art
-from throw_learner.grid_config import ConfigError, read_yaml
+from msg_utils.params import plain_name_problem
+from throw_learner.experiments import writable_folder
+from throw_learner.grid_config import (ConfigError, finite_number, read_yaml, refuse_unknown_keys,
+                                       text_value)
 
 # Baselines: outside optimisers run through the same evaluator and budget.
 BASELINES = ('pycma', 'lq_cma')
@@ -60,10 +63,7 @@ def load_art(path) -> ArtConfig:
     raw = read_yaml(path)
     if not isinstance(raw, dict):
         raise ConfigError(f'{path}: the config must be a mapping')
-    unknown = sorted(set(raw) - TOP_KEYS)
-    if unknown:
-        raise ConfigError(f'{path}: unknown key(s) {", ".join(unknown)} '
-                          f'(allowed: {", ".join(sorted(TOP_KEYS))})')
+    refuse_unknown_keys(str(path), raw, TOP_KEYS)
 
     def integer(key, low, high, default=None):
         value = raw.get(key, default)
@@ -71,15 +71,14 @@ def load_art(path) -> ArtConfig:
             raise ConfigError(f'{path}: {key} must be an integer in [{low}, {high}], got {value!r}')
         return value
 
-    name = raw.get('name')
-    if not isinstance(name, str) or not name or '/' in name or name in ('.', '..'):
-        raise ConfigError(f'{path}: name must be a plain folder name, got {name!r}')
+    name = text_value(str(path), raw.get('name'), 'name')
+    problem = plain_name_problem(name)
+    if problem:
+        raise ConfigError(f'{path}: `name` {problem}')
     trials = integer('trials', 1, 10_000)
     seed = integer('seed', 0, MAX_SEED - trials + 1)
     budget = integer('budget', 2, 10_000_000)
-    r_star = raw.get('r_star', R_STAR)
-    if isinstance(r_star, bool) or not isinstance(r_star, (int, float)) or not math.isfinite(r_star):
-        raise ConfigError(f'{path}: r_star must be a finite number, got {r_star!r}')
+    r_star = finite_number(str(path), raw.get('r_star', R_STAR), 'r_star')
     targets = raw.get('targets', list(TARGETS))
     if not isinstance(targets, list) or not targets or not all(
             isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 for t in targets):
@@ -92,9 +91,7 @@ def load_art(path) -> ArtConfig:
         where = f'{path}: configurations.{key}'
         if not isinstance(c, dict):
             raise ConfigError(f'{where} must be a mapping')
-        bad = sorted(set(c) - ENTRY_KEYS)
-        if bad:
-            raise ConfigError(f'{where}: unknown key(s) {", ".join(bad)}')
+        refuse_unknown_keys(where, c, ENTRY_KEYS)
         algorithm, params = c.get('algorithm'), c.get('params', {})
         if not isinstance(params, dict):
             raise ConfigError(f'{where}.params must be a mapping')
@@ -111,71 +108,74 @@ def load_art(path) -> ArtConfig:
                 make_algorithm(algorithm, num_samples=num_samples, **params)
             except (TypeError, ValueError) as exc:
                 raise ConfigError(f'{where}: {exc}') from None
-        entries.append(Entry(key, str(c.get('label', key)), algorithm, dict(params), num_samples))
-    return ArtConfig(name, trials, seed, budget, float(r_star),
+        entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
+                             dict(params), num_samples))
+    return ArtConfig(name, trials, seed, budget, r_star,
                      tuple(float(t) for t in targets), tuple(entries))
+
+
+class RecordingEvaluator:
+    """The model's BatchEvaluator, keeping each batch's size and best return: a trace."""
+
+    def __init__(self):
+        from throw_sim.model import BatchEvaluator
+
+        self.model = BatchEvaluator()
+        self.sizes, self.best = [], []
+
+    def evaluate(self, thetas):
+        rewards, ball = self.model.evaluate(np.atleast_2d(thetas))
+        self.sizes.append(len(rewards))
+        self.best.append(float(np.max(rewards)))
+        return rewards, ball
+
+    @property
+    def spent(self) -> int:
+        return sum(self.sizes)
+
+    def trace(self) -> Trace:
+        return Trace.of_batches(self.sizes, self.best)
 
 
 def trial(entry: Entry, seed: int, budget: int) -> Trace:
     """One trial of entry from θ0 = 0: its best return so far after each batch."""
-    from throw_sim.model import BatchEvaluator
-
-    evaluator = BatchEvaluator()
-    sizes, best = [], []
-
-    def evaluate(thetas):
-        rewards = evaluator.evaluate(np.atleast_2d(thetas))[0]
-        sizes.append(len(rewards))
-        best.append(float(np.max(rewards)))
-        return rewards
-
+    evaluator = RecordingEvaluator()
     if entry.algorithm == 'pycma':
-        pycma_default(evaluate, seed, budget, entry.params.get('sigma', 100.0))
+        pycma_default(evaluator, seed, budget, entry.params.get('sigma', 100.0))
     elif entry.algorithm == 'lq_cma':
-        lq_cma(evaluate, seed, budget, entry.params.get('sigma', 100.0))
+        lq_cma(evaluator, seed, budget, entry.params.get('sigma', 100.0))
     else:
         algo = make_algorithm(entry.algorithm, seed=seed, num_samples=entry.num_samples,
                               max_iterations=10 ** 9, tolerance=0.0, **entry.params)
-        while sum(sizes) < budget and not algo.stop():
-            thetas = algo.ask()
-            algo.tell(thetas, evaluate(thetas))
-    return Trace.of_batches(sizes, best)
+        run(algo, evaluator, should_stop=lambda: evaluator.spent >= budget)
+    return evaluator.trace()
 
 
 def cma_options(seed: int, budget: int) -> dict:
-    # cma's own generator (as throw_learner.algorithms.CMAES does): trials in one
-    # worker process must not draw from numpy's global one in turn.
-    return {'seed': seed + 1, 'randn': np.random.RandomState(seed + 1).randn, 'verbose': -9,
-            'maxfevals': budget, 'tolflatfitness': 10 ** 9}
+    return {**cma_seeding(seed), 'maxfevals': budget, 'tolflatfitness': 10 ** 9}
 
 
-def pycma_default(evaluate, seed: int, budget: int, sigma: float) -> None:
+def pycma_default(evaluator, seed: int, budget: int, sigma: float) -> None:
     """pycma's CMA-ES as it comes (its default population), minimising -R."""
     import cma
 
     es = cma.CMAEvolutionStrategy(np.zeros(10), sigma, cma_options(seed, budget))
-    spent = 0
-    while spent < budget and not es.stop():
-        xs = es.ask()
-        xs = xs[:budget - spent]
-        rewards = evaluate(np.array(xs))
-        spent += len(rewards)
+    while evaluator.spent < budget and not es.stop():
+        xs = es.ask()[:budget - evaluator.spent]
+        rewards = evaluator.evaluate(np.array(xs))[0]
         if len(xs) == es.popsize:
             es.tell(xs, list(-np.where(np.isfinite(rewards), rewards, -1e300)))
 
 
-def lq_cma(evaluate, seed: int, budget: int, sigma: float) -> None:
+def lq_cma(evaluator, seed: int, budget: int, sigma: float) -> None:
     """cma.fmin_lq_surr2 (lq-CMA-ES: CMA-ES with a linear-quadratic surrogate), one
     evaluation per call of the objective."""
     import cma
 
-    spent = [0]
-
     def cost(x):
-        if spent[0] >= budget:
+        if evaluator.spent >= budget:
             return math.inf  # never happens before maxfevals stops it; a guard
-        spent[0] += 1
-        r = float(evaluate(np.asarray(x))[0])
+        r = float(evaluator.evaluate(np.asarray(x))[0][0])
         return -r if math.isfinite(r) else 1e300
 
     cma.fmin_lq_surr2(cost, np.zeros(10), sigma, cma_options(seed, budget))
@@ -275,11 +275,10 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f'throw_benchmark: {exc}', file=sys.stderr)
         return 2
-    out = Path(args.out) / config.name
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f'throw_benchmark: cannot write {out}: {exc}', file=sys.stderr)
+        out = writable_folder(Path(args.out) / config.name)
+    except ConfigError as exc:
+        print(f'throw_benchmark: {exc}', file=sys.stderr)
         return 2
     traces = run_all(config, args.jobs)
     report = write_report(config, traces, out)

@@ -113,20 +113,20 @@ FIGURE_KEYS = {'title', 'configurations'}
 CHECK_KEYS = {'label', 'stat', 'configuration', 'increasing', 'best', 'min', 'max'}
 
 
-def _unknown(where: str, raw: dict, allowed: set) -> None:
+def refuse_unknown_keys(where: str, raw: dict, allowed: set) -> None:
     unknown = set(map(str, raw)) - allowed
     if unknown:
         raise ConfigError(f'{where}: unknown key(s) {", ".join(sorted(unknown))} '
                           f'(allowed: {", ".join(sorted(allowed))})')
 
 
-def _number(where: str, value, what: str) -> float:
+def finite_number(where: str, value, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ConfigError(f'{where}: `{what}` must be a finite number, got {value!r}')
     return float(value)
 
 
-def _text(where: str, value, what: str) -> str:
+def text_value(where: str, value, what: str) -> str:
     if not isinstance(value, str):
         raise ConfigError(f'{where}: `{what}` must be a string, got {type(value).__name__}')
     return value
@@ -152,7 +152,7 @@ def load_grid(path) -> Grid:
     raw = read_yaml(path)
     if not isinstance(raw, dict):
         raise ConfigError(f'{path}: expected a mapping at the top level')
-    _unknown(str(path), raw, TOP_KEYS)
+    refuse_unknown_keys(str(path), raw, TOP_KEYS)
 
     def need(key, kind, low=None, default=None, high=None):
         value = raw.get(key, default)
@@ -179,7 +179,7 @@ def load_grid(path) -> Grid:
         where = f'{path}: configuration {key!r}'
         if not isinstance(c, dict):
             raise ConfigError(f'{where}: expected a mapping')
-        _unknown(where, c, CONFIG_KEYS)
+        refuse_unknown_keys(where, c, CONFIG_KEYS)
         algorithm = c.get('algorithm')
         if not isinstance(algorithm, str) or algorithm not in ALGORITHMS:
             raise ConfigError(f'{where}: algorithm {algorithm!r} is not one of '
@@ -191,7 +191,7 @@ def load_grid(path) -> Grid:
         if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or \
                 not tolerance >= 0 or not math.isfinite(tolerance):
             raise ConfigError(f'{where}: `tolerance` must be a number >= 0, got {tolerance!r}')
-        cfg = Configuration(key=str(key), label=_text(where, c.get('label', str(key)), 'label'),
+        cfg = Configuration(key=str(key), label=text_value(where, c.get('label', str(key)), 'label'),
                             algorithm=algorithm, params=dict(params), tolerance=float(tolerance))
         for seed in sorted({grid.seed, grid.seed + grid.trials - 1}):
             try:
@@ -219,7 +219,7 @@ def load_figures(path, figures, grid: Grid) -> dict:
         where = f'{path}: figure {fig!r}'
         if not isinstance(spec, dict):
             raise ConfigError(f'{where}: expected a mapping with `configurations`')
-        _unknown(where, spec, FIGURE_KEYS)
+        refuse_unknown_keys(where, spec, FIGURE_KEYS)
         problem = plain_name_problem(str(fig))
         if problem:
             raise ConfigError(f'{where}: a figure name is a file name and {problem}')
@@ -232,7 +232,7 @@ def load_figures(path, figures, grid: Grid) -> dict:
         missing = [k for k in keys if k not in grid.configurations]
         if missing:
             raise ConfigError(f'{where}: names unknown configuration(s) {", ".join(missing)}')
-        out[str(fig)] = {'title': _text(where, spec.get('title', str(fig)), 'title'),
+        out[str(fig)] = {'title': text_value(where, spec.get('title', str(fig)), 'title'),
                          'configurations': keys}
     return out
 
@@ -245,7 +245,7 @@ def load_checks(path, checks, grid: Grid) -> list[Check]:
         where = f'{path}: check {i + 1}'
         if not isinstance(c, dict):
             raise ConfigError(f'{where}: expected a mapping')
-        _unknown(where, c, CHECK_KEYS)
+        refuse_unknown_keys(where, c, CHECK_KEYS)
         stat = c.get('stat')
         if stat not in CHECK_STATS:
             raise ConfigError(f'{where}: `stat` must be one of {", ".join(CHECK_STATS)}, '
@@ -264,9 +264,9 @@ def load_checks(path, checks, grid: Grid) -> list[Check]:
                               f'{", ".join(map(str, missing))}')
         if 'best' in kinds and c['best'] is not True:
             raise ConfigError(f'{where}: `best` must be true')
-        low = None if c.get('min') is None else _number(where, c['min'], 'min')
-        high = None if c.get('max') is None else _number(where, c['max'], 'max')
-        out.append(Check(label=_text(where, c.get('label', stat), 'label'), stat=stat,
+        low = None if c.get('min') is None else finite_number(where, c['min'], 'min')
+        high = None if c.get('max') is None else finite_number(where, c['max'], 'max')
+        out.append(Check(label=text_value(where, c.get('label', stat), 'label'), stat=stat,
                          configuration=c.get('configuration') or '',
                          increasing=tuple(c.get('increasing') or ()), best='best' in kinds,
                          low=low, high=high))

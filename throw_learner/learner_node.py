@@ -53,6 +53,7 @@ class Job:
     run_name: str
     settings: dict = field(default_factory=dict)
     resumed: dict | None = None  # the checkpoint's meta when continuing
+    run_dir: Path | None = None  # the folder it continues (checked once, when the job is made)
 
 
 @dataclass
@@ -71,7 +72,7 @@ def job_from(values: dict, output_dir: str) -> Job:
     if values['resume']:
         run_dir = resume_folder(output_dir, values['resume'])
         algo, meta = checkpoint.load(run_dir)
-        return Job(algo, values['resume'], resumed=meta)
+        return Job(algo, values['resume'], resumed=meta, run_dir=run_dir)
     algo = algorithm_from(values, NUM_PARAMS)
     return Job(algo, values['run_name'] or default_run_name(algo.name, algo.seed), values)
 
@@ -174,8 +175,7 @@ class ThrowLearnerNode(Node):
                            f'{service} serves now (it differs in '
                            f'{", ".join(differ) or "having one"})')
         try:
-            run_dir = resume_folder(v['output_dir'], job.run_name) if job.resumed else \
-                new_run_dir(v['output_dir'], job.run_name)
+            run_dir = job.run_dir or new_run_dir(v['output_dir'], job.run_name)
         except (OSError, ValueError) as exc:
             return Outcome('failed', f'cannot make the run folder: {exc}')
         resumed_at = earlier.get('resumed_at', []) + ([len(algo.history)] if job.resumed else [])

@@ -15,9 +15,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from msg_utils.follow import TopicFollower
-from msg_utils.foxglove_relay import FoxgloveRelay, RelayError, UnknownType
+from msg_utils.foxglove_relay import FoxgloveRelay, RelayError
 from msg_utils.node_main import EXIT_OK, run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
+from msg_utils.schemas import UnknownType
 from throw_bag.topics import SYSTEM_TOPICS
 
 NODE = 'throw_viz'

@@ -193,3 +193,19 @@ def test_bad_real_time_factor_and_num_params_are_refused(start_node, value):
     assert proc.wait(timeout=20) == 2 and 'real_time_factor' in output_of(proc)
     proc = start_node('throw_sim', {'num_params': 5})
     assert proc.wait(timeout=20) == 2 and 'num_params' in output_of(proc)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_a_throw_streams_is_a_clean_exit(start_node, ros_client, sig):
+    import time
+
+    # 3 throws at real time (1 s each): the stream is still going when the signal comes
+    sim = start_node('throw_sim', {'real_time_factor': 1.0})
+    assert ros_client.wait_for_service(15.0), output_of(sim)
+    future = ros_client.client.call_async(request(np.zeros((3, 10)), publish=True))
+    spin_until(ros_client, lambda: False, timeout=1.0)
+    assert not future.done()
+    start = time.monotonic()
+    assert sim.end(sig, timeout=10) == 0, output_of(sim)
+    assert time.monotonic() - start < 5 and 'Traceback' not in output_of(sim), output_of(sim)
+    ros_client.client.remove_pending_request(future)

@@ -54,7 +54,10 @@ class ThrowSimNode(Node):
         # Streaming a throw takes milliseconds, a real-time rollout its model time: a
         # rollout thread does both, so that other requests are answered meanwhile.
         self._rollouts = queue.Queue()
-        threading.Thread(target=self._rollout_worker, name='rollouts', daemon=True).start()
+        self._stopping = threading.Event()
+        self._worker = threading.Thread(target=self._rollout_worker, name='rollouts',
+                                        daemon=True)
+        self._worker.start()
         self._set_introspection(self._values['introspection'])
         self._next_stamp_ns = 0
         self.get_logger().info(
@@ -130,17 +133,30 @@ class ThrowSimNode(Node):
         """Perform queued rollouts in order, one request after the other, as one robot
         would: each takes steps * dt / real_time_factor of wall time (none at 0), and
         a published one streams its steps at that pace."""
-        while True:
-            thetas, publish, rate, done = self._rollouts.get()
+        while not self._stopping.is_set():
+            job = self._rollouts.get()
+            if job is None:
+                return
+            thetas, publish, rate, done = job
             try:
                 for theta in thetas:
+                    if self._stopping.is_set():
+                        break
                     step_s = self.cfg.dt / rate if rate > 0 else 0.0
                     if publish:
                         self.publish_rollout(theta, step_s)
                     elif step_s:
-                        time.sleep(self.cfg.steps * step_s)
+                        self._stopping.wait(self.cfg.steps * step_s)
             finally:
                 done.set_result(True)
+
+    def destroy_node(self):
+        # Stop the rollout thread before the publishers go: a stream still running for a
+        # requester that died (its request outlives it) would publish on destroyed handles.
+        self._stopping.set()
+        self._rollouts.put(None)
+        self._worker.join(timeout=5.0)
+        return super().destroy_node()
 
     def publish_rollout(self, theta, step_s: float = 0.0) -> None:
         """Stream one throw, one message per model step, stamped in model time.
@@ -155,6 +171,8 @@ class ThrowSimNode(Node):
                                                           cfg.target)
         start = time.monotonic()
         for k, (js, pose, marker) in enumerate(zip(joints, poses, markers)):
+            if self._stopping.is_set():
+                return
             self.joint_pub.publish(js)
             self.ball_pub.publish(pose)
             self.marker_pub.publish(marker)

@@ -55,6 +55,48 @@ def test_a_forgotten_server_frees_its_chunks():
     assert fan.forget('dead') == [0] and fan.next_for('dead', 0.1) == 0
 
 
+class DropsFirstAnswers:
+    """A service client whose server never answers its first `dropped` requests (Fast
+    DDS drops a response whose reader it has not matched yet), and an executor for it."""
+
+    class Pending:
+        def __init__(self, answer):
+            self.answer = answer
+
+        def done(self):
+            return self.answer is not None
+
+        def result(self):
+            return self.answer
+
+    def __init__(self, dropped):
+        self.dropped, self.sent, self.removed = dropped, [], []
+
+    def call_async(self, request):
+        self.sent.append(self.Pending(None if len(self.sent) < self.dropped else request))
+        return self.sent[-1]
+
+    def remove_pending_request(self, future):
+        self.removed.append(future)
+
+    def spin_once(self, timeout_sec):
+        time.sleep(timeout_sec)
+
+
+@pytest.mark.parametrize('dropped, answered', [(0, True), (2, True), (50, False)])
+def test_a_probe_is_sent_again_until_an_answer_comes_back(dropped, answered):
+    from throw_learner.ros_evaluator import RosEvaluator
+
+    evaluator = RosEvaluator.__new__(RosEvaluator)
+    client = evaluator.executor = DropsFirstAnswers(dropped)
+    evaluator.interrupted = lambda: False
+    assert evaluator.answers(client, timeout=2.0) is answered
+    # one request every 0.5 s, until the answer or the timeout
+    assert len(client.sent) == (dropped + 1 if answered else 4)
+    # the requests left unanswered are given up, so their late answers go nowhere
+    assert client.removed == [f for f in client.sent if not f.done()]
+
+
 def assert_same_as_in_process(proc, run_dir, iterations) -> dict:
     """The learner ended well and its run is the in-process run of the same seed, bit for bit."""
     assert proc.wait(timeout=120) == 0, output_of(proc)

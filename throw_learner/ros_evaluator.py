@@ -69,7 +69,15 @@ class RosEvaluator:
         self.client = node.create_client(EvaluatePolicy, service_name, qos_profile=qos.SERVICE)
 
     def wait_for_service(self, timeout: float) -> bool:
-        return self.wait_until(self.client.service_is_ready, timeout)
+        """True once the service is discovered and has answered a probe."""
+        deadline = time.monotonic() + timeout
+        return self.wait_until(self.client.service_is_ready, timeout) and \
+            self.answers(self.client, max(0.0, deadline - time.monotonic()))
+
+    def answers(self, client, timeout: float) -> bool:
+        """Whether the server of `client` gets answers back to us: an empty request, which
+        the simulator refuses at once (and that refusal is the answer we wait for)."""
+        return self.ask(client, EvaluatePolicy.Request(), timeout) is not None
 
     def wait_until(self, condition, timeout: float) -> bool:
         """Spin until condition() holds (True) or timeout passes (False)."""
@@ -97,6 +105,35 @@ class RosEvaluator:
             self.executor.spin_once(timeout_sec=min(remaining, 0.5))
         return future.result()
 
+    def ask(self, client, request, timeout: float, every: float = 0.5):
+        """For a cheap request that may be answered twice (a probe, a parameter read): send
+        it again every `every` s until one answer comes; None after timeout.
+
+        The first requests to a server just discovered can go unanswered for good: Fast
+        DDS drops a response when the server has not yet matched this client's response
+        reader within the writer's max_blocking_time (100 ms), which a loaded machine
+        exceeds. Once one answer has come back, that reader is matched for good.
+        """
+        deadline = time.monotonic() + timeout
+        futures = []
+        try:
+            while True:
+                futures.append(client.call_async(request))
+                resend = min(deadline, time.monotonic() + every)
+                while time.monotonic() < resend:
+                    for future in futures:
+                        if future.done():
+                            return future.result()
+                    if self.interrupted():
+                        raise Interrupted()
+                    self.executor.spin_once(timeout_sec=min(0.05, every))
+                if time.monotonic() >= deadline:
+                    return None
+        finally:
+            for future in futures:
+                if not future.done():
+                    client.remove_pending_request(future)
+
     def evaluate(self, thetas, publish: bool = False):
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         response = self.call(self.client, request_of(thetas, publish), self.service_name)
@@ -110,10 +147,11 @@ class RosEvaluator:
         try:
             if not self.wait_until(client.service_is_ready, timeout):
                 return None
-            response = self.call(client, GetParameters.Request(names=list(names)), server)
+            response = self.ask(client, GetParameters.Request(names=list(names)),
+                                self.call_timeout)
+            if response is None:
+                return None
             return dict(zip(names, (parameter_value_to_python(v) for v in response.values)))
-        except EvaluationError:
-            return None
         finally:
             self.node.destroy_client(client)
 
@@ -218,6 +256,8 @@ class FanOutEvaluator(RosEvaluator):
     def usable(self, service: str) -> bool:
         """Vet a server once (its model against the first server's), then remember."""
         if service not in self.verdicts:
+            if not self.answers(self.clients[service], 2.0):
+                return False  # its answers do not reach us yet: ask again later
             values = self.server_parameters(SERVER_MODEL, service=service)
             if values is None:
                 return False  # not answering parameter requests yet: ask again later

@@ -112,7 +112,8 @@ class ThrowSimNode(Node):
         except BadRequest as exc:
             response.success = False
             response.message = str(exc)
-            self.get_logger().warning(f'refused an evaluate request: {exc}')
+            if len(request.thetas):  # an empty one is a client's probe (RosEvaluator.answers)
+                self.get_logger().warning(f'refused an evaluate request: {exc}')
             return response
         rewards, ball_final = self.evaluator.evaluate(thetas)
         response.success = True

@@ -140,7 +140,10 @@ def test_service_events_hold_the_thetas_and_rewards_the_learner_saw(recorded):
     events = rosbags_messages(bag_dir, '/throw_sim/evaluate/_service_event')
     responses = [e for e in events if e.info.event_type == 2]  # RESPONSE_SENT
     requests = [e for e in events if e.info.event_type == 1]   # REQUEST_RECEIVED
-    assert len(requests) == len(responses) == 2 * ITERATIONS + 1
+    # the learner's probe first (empty, refused), then per iteration the batch and the
+    # mean's published throw, then the final mean's
+    assert len(requests) == len(responses) == 1 + 2 * ITERATIONS + 1
+    assert len(requests[0].request[0].thetas) == 0 and not responses[0].response[0].success
     learning = [(q.request[0], r.response[0]) for q, r in zip(requests, responses)
                 if len(q.request[0].thetas) == 25 * 10]
     assert len(learning) == ITERATIONS

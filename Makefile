@@ -24,7 +24,7 @@ test: build
 
 experiments: build
 	$(RUN) python -m throw_learner.experiments config/hw4.yaml $(ARGS)
-	$(RUN) python -m throw_learner.benchmark config/art.yaml
+	$(RUN) python -m throw_learner.experiments config/art.yaml
 
 bench: build
 	$(RUN) python -m bench.run_all $(ARGS)

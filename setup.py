@@ -28,7 +28,6 @@ setup(
             'throw_viz = throw_viz.entry:throw_viz',
             'throw_replay = throw_bag.replay:main',
             'throw_experiments = throw_learner.experiments:main',
-            'throw_benchmark = throw_learner.benchmark:main',
         ],
     },
 )

@@ -1,6 +1,7 @@
 # Runtimes to a target (COCO's aRT and ECDF): every learner and two pycma baselines, through
 # the same in-process evaluator, from θ0 = 0, for the same budget.
-# make experiments  ->  results/experiments/art/{art.md, art.csv, art_ecdf.png, traces.json}
+# throw_experiments config/art.yaml (make experiments runs it)
+#   ->  results/experiments/art/{summary.md, summary.csv, ecdf.png, traces.json}
 #
 # Reported on seeds 0-14. Every hyperparameter of dmore was picked on seeds 100-114 (set
 # seed: 100 to see them); nothing here was tuned on seeds 0-14.

@@ -68,7 +68,8 @@ configurations:
 
 
 def test_a_small_benchmark_is_deterministic_and_writes_its_tables(tmp_path):
-    from throw_learner.benchmark import load_art, main, run_all
+    from throw_learner.benchmark import load_art, run_all
+    from throw_learner.experiments import main
 
     config = load_art(write(tmp_path, SMALL))
     once, again = run_all(config, jobs=1), run_all(config, jobs=2)
@@ -78,10 +79,10 @@ def test_a_small_benchmark_is_deterministic_and_writes_its_tables(tmp_path):
         assert all(t.spent >= 60 - (10 if key != 'lq' else 0) for t in traces), key
     assert once['lq'][0].evaluations[:3] == (1, 2, 3)  # one evaluation per call
     assert main([str(write(tmp_path, SMALL)), '--out', str(tmp_path / 'out'), '--jobs', '1']) == 0
-    table = (tmp_path / 'out' / 'small' / 'art.md').read_text()
+    table = (tmp_path / 'out' / 'small' / 'summary.md').read_text()
     assert '| dmore |' in table and 'Iterations' in table
-    assert (tmp_path / 'out' / 'small' / 'art_ecdf.png').stat().st_size > 1000
-    rows = (tmp_path / 'out' / 'small' / 'art.csv').read_text().splitlines()
+    assert (tmp_path / 'out' / 'small' / 'ecdf.png').stat().st_size > 1000
+    rows = (tmp_path / 'out' / 'small' / 'summary.csv').read_text().splitlines()
     assert rows[0].startswith('configuration,target,successes') and len(rows) == 1 + 3 * 5
 
 
@@ -96,9 +97,22 @@ def test_a_small_benchmark_is_deterministic_and_writes_its_tables(tmp_path):
     (SMALL + 'targets: [0]\n', 'targets must be a list of positive regrets'),
 ])
 def test_bad_benchmark_configs_are_refused_by_name(tmp_path, capsys, text, says):
-    from throw_learner.benchmark import main
+    from throw_learner.experiments import main
 
     assert main([str(write(tmp_path, text)), '--out', str(tmp_path / 'out')]) == 2
     err = capsys.readouterr().err
     assert says in err and err.count('\n') == 1, err
     assert not (tmp_path / 'out').exists()
+
+
+def test_grid_only_options_are_refused_for_a_benchmark_and_trials_apply(tmp_path, capsys):
+    from throw_learner.experiments import main
+
+    config = str(write(tmp_path, SMALL))
+    for extra in (['--backend', 'ros'], ['--sweep', '3'], ['--max-iterations', '5']):
+        assert main([config, '--out', str(tmp_path / 'out'), *extra]) == 2
+        err = capsys.readouterr().err
+        assert 'is a benchmark config' in err and extra[0] in err and err.count('\n') == 1
+    assert not (tmp_path / 'out').exists()
+    assert main([config, '--out', str(tmp_path / 'out'), '--jobs', '1', '--trials', '1']) == 0
+    assert '(seeds 3–3)' in (tmp_path / 'out' / 'small' / 'summary.md').read_text()

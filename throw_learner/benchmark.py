@@ -1,21 +1,19 @@
-"""`throw_benchmark config/art.yaml`: the learners' runtimes to a target, as COCO reports
-them (aRT with success counts, and an ECDF over targets), with pycma's default
-CMA-ES and lq-CMA-ES as baselines through the same evaluator and budget.
+"""A benchmark config (`throw_experiments config/art.yaml`): the learners' runtimes to a
+target, as COCO reports them (aRT with success counts, and an ECDF over targets), with
+pycma's default CMA-ES and lq-CMA-ES as baselines through the same evaluator and budget.
 
 Every trial starts at θ0 = 0 and spends `budget` evaluations (no stopping rule);
 its trace is the best return so far after each batch. Output, in
-<out>/<name>/: art.md and art.csv (aRT per configuration and target, in
-evaluations and in iterations), art_ecdf.png, and traces.json.
+<out>/<name>/: summary.md and summary.csv (aRT per configuration and target, in
+evaluations and in iterations), ecdf.png, and traces.json.
 """
 from __future__ import annotations
 
 import throw_learner.single_thread_blas  # noqa: F401  (before numpy: trials run in processes)
 
-import argparse
 import csv
 import json
 import math
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +23,6 @@ import numpy as np
 from throw_learner.algorithms import MAX_SEED, cma_seeding, make_algorithm, run
 from throw_learner.art import R_STAR, TARGETS, Trace, average_runtime, ecdf, format_art
 from msg_utils.params import plain_name_problem
-from throw_learner.experiments import writable_folder
 from throw_learner.grid_config import (ConfigError, finite_number, read_yaml, refuse_unknown_keys,
                                        text_value)
 
@@ -54,11 +51,17 @@ class ArtConfig:
 
 
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations'}
+
+
+def is_benchmark(raw) -> bool:
+    """A benchmark config has a budget of evaluations; a grid config has none."""
+    return isinstance(raw, dict) and 'budget' in raw
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
 
 
-def load_art(path) -> ArtConfig:
-    """The strict config (ConfigError naming the place of the first problem)."""
+def load_art(path, trials: int | None = None) -> ArtConfig:
+    """The strict config (ConfigError naming the place of the first problem); `trials`
+    overrides the config's."""
     path = Path(path)
     raw = read_yaml(path)
     if not isinstance(raw, dict):
@@ -75,6 +78,8 @@ def load_art(path) -> ArtConfig:
     problem = plain_name_problem(name)
     if problem:
         raise ConfigError(f'{path}: `name` {problem}')
+    if trials is not None:
+        raw = {**raw, 'trials': trials}
     trials = integer('trials', 1, 10_000)
     seed = integer('seed', 0, MAX_SEED - trials + 1)
     budget = integer('budget', 2, 10_000_000)
@@ -217,8 +222,8 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_batches, r.successes, r.trials)
                                                for r in rows) + ' |'
               for k, rows in table.items()]
-    (out_dir / 'art.md').write_text('\n'.join(lines) + '\n')
-    with open(out_dir / 'art.csv', 'w', newline='') as f:
+    (out_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
+    with open(out_dir / 'summary.csv', 'w', newline='') as f:
         w = csv.writer(f)
         w.writerow(['configuration', 'target', 'successes', 'trials', 'art_evaluations',
                     'art_iterations'])
@@ -227,12 +232,12 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
                 w.writerow([key, r.target, r.successes, r.trials,
                             '' if math.isinf(r.art_evaluations) else f'{r.art_evaluations:.1f}',
                             '' if math.isinf(r.art_batches) else f'{r.art_batches:.2f}'])
-    ecdf_figure(config, table, labels, out_dir / 'art_ecdf.png')
+    ecdf_figure(config, table, labels, out_dir / 'ecdf.png')
     (out_dir / 'traces.json').write_text(json.dumps(
         {k: [{'evaluations': list(t.evaluations),
               'best': [b if math.isfinite(b) else None for b in t.best]} for t in ts]
          for k, ts in traces.items()}) + '\n')
-    return out_dir / 'art.md'
+    return out_dir / 'summary.md'
 
 
 def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> None:
@@ -256,36 +261,3 @@ def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> Non
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-
-
-def main(argv=None) -> int:
-    import os
-
-    parser = argparse.ArgumentParser(prog='throw_benchmark', description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('config')
-    parser.add_argument('--out', default='results/experiments', help='output folder')
-    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1)
-    args = parser.parse_args(argv)
-    if args.jobs < 1:
-        print('throw_benchmark: --jobs must be at least 1', file=sys.stderr)
-        return 2
-    try:
-        config = load_art(args.config)
-    except ConfigError as exc:
-        print(f'throw_benchmark: {exc}', file=sys.stderr)
-        return 2
-    try:
-        out = writable_folder(Path(args.out) / config.name)
-    except ConfigError as exc:
-        print(f'throw_benchmark: {exc}', file=sys.stderr)
-        return 2
-    traces = run_all(config, args.jobs)
-    report = write_report(config, traces, out)
-    print(report.read_text(), end='')
-    print(f'written: {report}, {out / "art.csv"}, {out / "art_ecdf.png"}')
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -1,12 +1,16 @@
-"""`throw_experiments`: the homework's grid of algorithms x trials, its figures and tables.
+"""`throw_experiments`: the homework's grid of algorithms x trials, its figures and tables;
+or, for a benchmark config, every learner's runtimes to a target (aRT, as COCO counts them).
 
     throw_experiments config/hw4.yaml                 # in-process, all cores
     throw_experiments config/hw4.yaml --backend ros   # through a running throw_sim
     throw_experiments config/hw4.yaml --sweep 100     # every configuration on 100 seeds
+    throw_experiments config/art.yaml                 # aRT and its ECDF, with pycma baselines
 
-Writes results/experiments/<name>/: one PNG and CSV per figure, summary.md and
-summary.csv, the 5-panel throw of each configuration's best final policy, and
-runs.json with every trial's numbers. The config format is in grid_config.
+Writes results/experiments/<name>/. For a grid: one PNG and CSV per figure, summary.md
+and summary.csv, the 5-panel throw of each configuration's best final policy, and
+runs.json with every trial's numbers (the format is in grid_config). For a benchmark
+(a config with a `budget`; format in benchmark): summary.md and summary.csv with aRT
+per configuration and target, in evaluations and in iterations, ecdf.png, traces.json.
 """
 from __future__ import annotations
 
@@ -19,8 +23,10 @@ import time  # noqa: E402
 from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from throw_learner import benchmark  # noqa: E402
 from throw_learner.algorithms import run  # noqa: E402
-from throw_learner.grid_config import ConfigError, Grid, check_seeds, load_grid  # noqa: E402
+from throw_learner.grid_config import (ConfigError, Grid, check_seeds, load_grid,  # noqa: E402
+                                       read_yaml)
 from throw_learner.grid_report import write_outputs  # noqa: E402
 from throw_learner.results import status_of  # noqa: E402
 from throw_sim.interface import NAMES as SIM_NAMES, EVALUATE  # noqa: E402
@@ -160,6 +166,8 @@ def main(argv=None) -> int:
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     args = p.parse_args(argv)
     try:
+        if benchmark.is_benchmark(read_yaml(Path(args.config))):
+            return run_benchmark(args)
         grid = load_grid(args.config)
         if args.trials is not None or args.sweep is not None:
             grid.trials = args.sweep if args.sweep is not None else args.trials
@@ -192,6 +200,26 @@ def main(argv=None) -> int:
         return 2
     print(text)
     print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s (grid {wall:.1f} s)')
+    return 0
+
+
+def run_benchmark(args) -> int:
+    """main() for a benchmark config: in-process only, the budget its stopping rule."""
+    refused = [flag for flag, given in (('--backend ros', args.backend == 'ros'),
+                                        ('--sweep', args.sweep is not None),
+                                        ('--max-iterations', args.max_iterations is not None))
+               if given]
+    if refused:
+        raise ConfigError(f'{args.config} is a benchmark config (it has a budget): '
+                          f'{", ".join(refused)} do not apply to it')
+    if args.jobs < 1:
+        raise ConfigError('jobs must be >= 1')
+    config = benchmark.load_art(args.config, trials=args.trials)
+    out = writable_folder(Path(args.out) / config.name)
+    start = time.perf_counter()
+    report = benchmark.write_report(config, benchmark.run_all(config, args.jobs), out)
+    print(report.read_text(), end='')
+    print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s')
     return 0
 
 

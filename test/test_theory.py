@@ -247,3 +247,58 @@ def test_dmore_update_moves_the_mean_within_epsilon_mean():
     for old_mean, old_cov in updates_on_a_quadratic(algo, 13):
         d = algo.mean - old_mean
         assert 0.5 * d @ np.linalg.solve(old_cov, d) <= 0.7 * (1 + 1e-6)
+
+
+def test_dmore_weighted_fit_solves_its_normal_equations_and_tends_to_mores():
+    from throw_learner.algorithms import DecoupledMORE, fit_quadratic, quadratic_features
+
+    rng = np.random.default_rng(14)
+    d = 4
+    z = rng.normal(size=(60, d)) * rng.uniform(0.5, 3.0, size=(60, 1))
+    quad, lin = random_model(rng, d=d)
+    exact = np.einsum('ni,ij,nj->n', z, quad, z) + z @ lin + 0.3
+    w = DecoupledMORE(dim=d, fit_width=0.7).fit_weights(z)
+    assert w.mean() == pytest.approx(1.0) and np.all(np.diff(w[np.argsort((z ** 2).sum(1))]) <= 0)
+    # an exact quadratic is recovered whatever the weights
+    got = fit_quadratic(z, exact, 0.0, w)
+    np.testing.assert_allclose(got[0], quad, atol=1e-8)
+    np.testing.assert_allclose(got[1], lin, atol=1e-8)
+    # otherwise the weighted residual is orthogonal to every feature (the normal equations)
+    y = exact + np.sin(z).sum(1)
+    a, b, c = fit_quadratic(z, y, 0.0, w)
+    residual = y - (np.einsum('ni,ij,nj->n', z, a, z) + z @ b + c)
+    phi = quadratic_features(z)
+    assert np.abs(phi.T @ (w * residual)).max() < 1e-8 * np.abs(phi.T @ (w * y)).max()
+    # a very wide kernel is MORE's unweighted fit
+    wide = DecoupledMORE(dim=d, fit_width=1e6).fit_weights(z)
+    for mine, mores in zip(fit_quadratic(z, y, 1e-6, wide), fit_quadratic(z, y, 1e-6)):
+        np.testing.assert_allclose(mine, mores, rtol=1e-6, atol=1e-9)
+
+
+def test_dmore_weighted_fit_is_better_where_the_next_gaussian_samples():
+    """A pool of six Gaussians drifting towards the current one, N(0, I), on a return with
+    a quartic term: the weighted model's error under N(0, I) is the smaller."""
+    from throw_learner.algorithms import DecoupledMORE, fit_quadratic
+
+    rng = np.random.default_rng(15)
+    d = 10
+
+    def f(z):
+        return -(z ** 2).sum(1) + 0.05 * (z[:, 0] + z[:, 1]) ** 4 - 0.5 * z[:, 2] ** 3
+
+    def error(coef, z):
+        a, b, c = coef
+        return np.mean((f(z) - (np.einsum('ni,ij,nj->n', z, a, z) + z @ b + c)) ** 2)
+
+    algo = DecoupledMORE(dim=d)
+    wins = 0
+    for _ in range(10):
+        drift = rng.normal(size=d)
+        drift *= 2.0 / np.linalg.norm(drift)
+        pool = np.vstack([rng.normal(size=(25, d)) * 1.15 ** k + k * drift for k in range(6)])
+        y = f(pool)
+        test = rng.normal(size=(4000, d))
+        weighted = error(fit_quadratic(pool, y, 1e-6, algo.fit_weights(pool)), test)
+        plain = error(fit_quadratic(pool, y, 1e-6), test)
+        wins += weighted < plain
+    assert wins >= 9

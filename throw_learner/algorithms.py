@@ -497,13 +497,15 @@ def quadratic_features(z):
     return np.hstack([z[:, rows] * z[:, cols], z, np.ones((len(z), 1))])
 
 
-def fit_quadratic(z, y, ridge):
-    """R(z) ~ z^T A z + a^T z + c by ridge least squares; returns (A symmetric, a, c)."""
+def fit_quadratic(z, y, ridge, weights=None):
+    """R(z) ~ z^T A z + a^T z + c by ridge least squares, each sample's squared error
+    counted `weights` times (once if None); returns (A symmetric, a, c)."""
     d = z.shape[1]
     phi = quadratic_features(z)
+    weighted = phi if weights is None else phi * weights[:, None]
     penalty = ridge * np.eye(phi.shape[1])
     penalty[-1, -1] = 0.0  # the constant is not shrunk
-    coef = np.linalg.solve(phi.T @ phi + penalty, phi.T @ y)
+    coef = np.linalg.solve(weighted.T @ phi + penalty, weighted.T @ y)
     rows, cols = np.triu_indices(d)
     upper = np.zeros((d, d))
     upper[rows, cols] = coef[:rows.size]
@@ -524,16 +526,19 @@ class MORE(EpisodicSearch):
 
     name = 'more'
     DEFAULT_SIGMA = 100.0
+    DEFAULT_POOL = 4
     STATE = EpisodicSearch.STATE + ('_samples', '_returns')
 
-    def __init__(self, dim=10, epsilon=0.5, entropy_loss=0.5, pool=4, ridge=1e-6,
+    def __init__(self, dim=10, epsilon=0.5, entropy_loss=0.5, pool=0, ridge=1e-6,
                  sigma=0.0, **kw):
         given = dict(dim=dim, epsilon=epsilon, entropy_loss=entropy_loss, pool=pool,
                      ridge=ridge, sigma=sigma)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         require_positive(epsilon=epsilon, entropy_loss=entropy_loss)
-        if pool < 1:
-            raise ValueError(f'pool must be at least 1 iteration, got {pool}')
+        if isinstance(pool, bool) or not isinstance(pool, int) or pool < 0:
+            raise ValueError(f'pool must be a whole number of iterations >= 1 (0: the '
+                             f'default, {self.DEFAULT_POOL}), got {pool!r}')
+        pool = pool or self.DEFAULT_POOL
         if not ridge >= 0:
             raise ValueError(f'ridge must be >= 0, got {ridge}')
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
@@ -551,11 +556,16 @@ class MORE(EpisodicSearch):
             return
         chol = safe_cholesky(self.cov)
         z = np.linalg.solve(chol, (x - self.mean).T).T
-        quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge)
+        quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge,
+                                     self.fit_weights(z))
         mean_z, cov_z = self.step(quad, lin)
         self.mean = self.mean + chol @ mean_z
         self.cov = chol @ cov_z @ chol.T
         self.cov = 0.5 * (self.cov + self.cov.T)
+
+    def fit_weights(self, z):
+        """Each pooled sample's weight in the model's fit (None: all alike)."""
+        return None
 
     def step(self, quad, lin):
         """(mean, covariance) of the new Gaussian in the old one's N(0, I) coordinates."""
@@ -624,7 +634,8 @@ class DecoupledMORE(MORE):
     (the decoupled update of Hüttenrauch & Neumann, JMLR 25, 2024; docs/theory.md).
 
     The same quadratic model R(z) ~ z^T A z + a^T z of the recent samples, in the
-    coordinates where the search distribution is N(0, I). Then
+    coordinates where the search distribution is N(0, I), but fitted with each sample
+    weighted by how near it lies (fit_weights). Then
       mean: m = (eta_m I - 2A)^-1 a, the best mean with 1/2 |m|^2 <= epsilon_mean
             (a one-dimensional root in the eigenbasis of A);
       cov:  S = (eta + omega) (eta I - 2A)^-1, the best covariance with
@@ -634,20 +645,30 @@ class DecoupledMORE(MORE):
     """
 
     name = 'dmore'
+    DEFAULT_POOL = 6
 
-    def __init__(self, dim=10, epsilon_mean=1.0, epsilon_cov=0.2, entropy_loss=0.5, pool=4,
-                 ridge=1e-6, sigma=0.0, **kw):
-        require_positive(epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov)
+    def __init__(self, dim=10, epsilon_mean=1.0, epsilon_cov=0.2, entropy_loss=0.5, pool=0,
+                 fit_width=1.0, ridge=1e-6, sigma=0.0, **kw):
+        require_positive(epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov, fit_width=fit_width)
         super().__init__(dim=dim, epsilon=epsilon_cov, entropy_loss=entropy_loss, pool=pool,
                          ridge=ridge, sigma=sigma, **kw)
         self._given = dict(dim=dim, epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov,
-                           entropy_loss=entropy_loss, pool=pool, ridge=ridge, sigma=sigma)
-        self.epsilon_mean = float(epsilon_mean)
+                           entropy_loss=entropy_loss, pool=pool, fit_width=fit_width,
+                           ridge=ridge, sigma=sigma)
+        self.epsilon_mean, self.fit_width = float(epsilon_mean), float(fit_width)
 
     @property
     def epsilon_cov(self) -> float:
         """The covariance's KL bound: MORE's epsilon, which its dual reads."""
         return self.epsilon
+
+    def fit_weights(self, z):
+        """exp(-|z|^2 / (2 fit_width^2 d)), scaled to a mean of 1: the current Gaussian's
+        density flattened to a radius of fit_width * sqrt(d), so that the pooled samples
+        of earlier, farther Gaussians count less in the model of where the next one
+        samples (docs/theory.md, 6b)."""
+        w = np.exp(-0.5 * np.einsum('ij,ij->i', z, z) / (self.fit_width ** 2 * self.dim))
+        return w / w.mean()
 
     def step(self, quad, lin):
         """(mean, covariance) of the new Gaussian in the old one's N(0, I) coordinates."""

@@ -51,8 +51,10 @@ HYPERPARAMS = (
     ParamSpec('epsilon_cov', 0.2, 'dmore: KL bound of the covariance\'s step.', 1e-12, 1e6),
     ParamSpec('entropy_loss', 0.5, 'more, dmore: largest entropy decrease per update (nats).',
               1e-12, 1e6),
-    ParamSpec('pool', 4, 'more, dmore: iterations of samples the quadratic model is fitted '
-              'to.', 1, 1000),
+    ParamSpec('pool', 0, 'more, dmore: iterations of samples the quadratic model is fitted '
+              'to; 0 picks the algorithm default (more: 4, dmore: 6).', 0, 1000),
+    ParamSpec('fit_width', 1.0, 'dmore: radius of the model fit\'s sample weights, in units '
+              'of sqrt(dim) standard deviations of the search distribution.', 1e-6, 1e6),
     ParamSpec('ridge', 1e-6, 'more, dmore: ridge penalty of the quadratic fit.', 0.0, 1e6),
 )
 

@@ -13,6 +13,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 
 from support import assert_throw_is_the_oracles, demo, em_reference, finish, output_of
+from msg_utils import qos
 from msg_utils.schemas import message_definition
 from throw_viz.client import FoxgloveViewer
 
@@ -86,8 +87,33 @@ def test_a_viewer_sees_every_topic_and_the_oracles_throw_live(start_node, tmp_pa
     node.destroy_node()
 
 
+def overflow(viz, rclpy_context, viewer, timeout=30.0):
+    """Publish large joint states until throw_viz reports that `viewer` does not keep up.
+
+    On loopback the server's send buffer autotunes to megabytes, so whether one run's
+    throws alone fill it, and then the SDK's outbox, depends on the connection's
+    history; enough bytes make the outbox of a viewer that never reads overflow."""
+    from sensor_msgs.msg import JointState
+
+    node = rclpy_context.create_node('flood')
+    pub = node.create_publisher(JointState, '/joint_states', qos.ROLLOUT_STREAM)
+    big = JointState(position=[0.0] * 10_000)  # 80 kB
+    host, port = viewer.ws.local_address[:2]
+    report = f'viewer {host}:{port} does not keep up'
+    deadline = time.monotonic() + timeout
+    try:
+        while report not in output_of(viz) and time.monotonic() < deadline:
+            for _ in range(50):
+                pub.publish(big)
+            time.sleep(0.2)
+    finally:
+        node.destroy_node()
+    return report in output_of(viz)
+
+
 def test_a_viewer_that_never_reads_neither_stops_the_run_nor_other_viewers(start_node,
-                                                                          tmp_path):
+                                                                          tmp_path,
+                                                                          rclpy_context):
     from sensor_msgs.msg import JointState
 
     start_node('throw_sim')
@@ -107,11 +133,11 @@ def test_a_viewer_that_never_reads_neither_stops_the_run_nor_other_viewers(start
     assert_throw_is_the_oracles(np.array(result['final_mean']),
                                 decoded(reader, '/joint_states', JointState)[-STEPS:],
                                 decoded(reader, '/ball_pose', PoseStamped)[-STEPS:])
-    assert stalled.wait_until(lambda: 'does not keep up' in output_of(viz), 20), output_of(viz)
+    reader.close()
+    assert overflow(viz, rclpy_context, stalled), output_of(viz)
     assert len(stalled.messages) == 0
     assert viz.proc.poll() is None and 'Traceback' not in output_of(viz)
     stalled.close()
-    reader.close()
     assert viz.end() == 0
 
 

@@ -37,7 +37,7 @@ class FoxgloveViewer:
         import websockets.sync.client
 
         sock = None
-        if not self.read:  # a small receive window: the server's outbox fills, not the kernel's
+        if not self.read:  # a small receive window: what the server sends piles up on its side
             where = urlparse(url)
             sock = socket.socket()
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)

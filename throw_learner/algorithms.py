@@ -689,7 +689,6 @@ class DecoupledMORE(MORE):
         return mean_z, 0.5 * (cov_z + cov_z.T)
 
 
-
 ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
                                         MORE, DecoupledMORE)}
 

@@ -42,7 +42,7 @@ class Trace:
         if sizes.shape != best.shape or (sizes <= 0).any():
             raise ValueError('a trace needs one positive batch size per batch best')
         return cls(tuple(int(n) for n in np.cumsum(sizes)),
-                   tuple(float(b) for b in np.maximum.accumulate(best)) if best.size else ())
+                   tuple(float(b) for b in np.maximum.accumulate(best)))
 
     @property
     def spent(self) -> int:

@@ -51,12 +51,12 @@ class ArtConfig:
 
 
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations'}
+ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
 
 
 def is_benchmark(raw) -> bool:
     """A benchmark config has a budget of evaluations; a grid config has none."""
     return isinstance(raw, dict) and 'budget' in raw
-ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
 
 
 def load_art(path, trials: int | None = None) -> ArtConfig:

@@ -1,6 +1,7 @@
 """The simulator's evaluate service behind the same evaluate() as the in-process model."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -91,44 +92,40 @@ class RosEvaluator:
         return True
 
     def call(self, client, request, what: str):
-        """Send request on client and spin until the answer comes, or raise after call_timeout."""
-        future = client.call_async(request)
-        deadline = time.monotonic() + self.call_timeout
-        while not future.done():
-            if self.interrupted():
-                client.remove_pending_request(future)
-                raise Interrupted()
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                client.remove_pending_request(future)
-                raise EvaluationError(f'{what} got no answer within {self.call_timeout} s')
-            self.executor.spin_once(timeout_sec=min(remaining, 0.5))
-        return future.result()
+        """Send request on client once and spin until the answer comes, or raise after
+        call_timeout."""
+        response = self.ask(client, request, self.call_timeout, every=math.inf)
+        if response is None:
+            raise EvaluationError(f'{what} got no answer within {self.call_timeout} s')
+        return response
 
     def ask(self, client, request, timeout: float, every: float = 0.5):
-        """For a cheap request that may be answered twice (a probe, a parameter read): send
-        it again every `every` s until one answer comes; None after timeout.
+        """Send request on client and spin until an answer comes (None after timeout).
+        A request that may be answered twice (a probe, a parameter read) is sent again
+        every `every` s; call() sends once.
 
         The first requests to a server just discovered can go unanswered for good: Fast
         DDS drops a response when the server has not yet matched this client's response
         reader within the writer's max_blocking_time (100 ms), which a loaded machine
         exceeds. Once one answer has come back, that reader is matched for good.
         """
-        deadline = time.monotonic() + timeout
-        futures = []
+        start = time.monotonic()
+        deadline, resend = start + timeout, start + every
+        futures = [client.call_async(request)]
         try:
             while True:
-                futures.append(client.call_async(request))
-                resend = min(deadline, time.monotonic() + every)
-                while time.monotonic() < resend:
-                    for future in futures:
-                        if future.done():
-                            return future.result()
-                    if self.interrupted():
-                        raise Interrupted()
-                    self.executor.spin_once(timeout_sec=min(0.05, every))
-                if time.monotonic() >= deadline:
+                for future in futures:
+                    if future.done():
+                        return future.result()
+                if self.interrupted():
+                    raise Interrupted()
+                now = time.monotonic()
+                if now >= deadline:
                     return None
+                if now >= resend:
+                    futures.append(client.call_async(request))
+                    resend = now + every
+                self.executor.spin_once(timeout_sec=min(deadline, resend, now + 0.5) - now)
         finally:
             for future in futures:
                 if not future.done():

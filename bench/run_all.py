@@ -267,18 +267,13 @@ def action_runs(runs):
     other to one throw_learner serving ~/learn."""
     import rclpy
     from ball_throw_interfaces.action import Learn
-    from rclpy.action import ActionClient
-    from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.interface import LEARN, NAMES as LEARNER
+    from throw_learner.learn_client import LearnClient
 
-    def wait(future, executor, timeout=60):
-        deadline = time.monotonic() + timeout
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise SystemExit('bench: the action server did not answer')
-            executor.spin_once(timeout_sec=0.05)
-        return future.result()
+    def answer(what):
+        if what is None:
+            raise SystemExit('bench: the action server did not answer')
+        return what
 
     loops, goals = [], []
     with tempfile.TemporaryDirectory() as out, \
@@ -286,17 +281,14 @@ def action_runs(runs):
                         stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
         rclpy.init()
         node = rclpy.create_node('bench_action_client')
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        client = ActionClient(node, Learn, LEARNER.resolved_service(LEARN))
+        client = LearnClient(node)
         try:
-            if not client.wait_for_server(timeout_sec=30):
+            if not client.ready(timeout=30):
                 raise SystemExit('bench: the action server did not come up')
             for i in range(runs + 1):  # the first goal pays for imports (figures): not counted
                 t = time.perf_counter()
-                handle = wait(client.send_goal_async(Learn.Goal(seed=0, run_name=f'g{i}')),
-                              executor)
-                result = wait(handle.get_result_async(), executor).result
+                handle = answer(client.send(Learn.Goal(seed=0, run_name=f'g{i}')))
+                result = answer(client.result(handle, timeout=60)).result
                 if result.status not in ('converged', 'max_iterations'):
                     raise SystemExit(f'bench: the goal ended {result.status}: {result.message}')
                 if i:
@@ -304,7 +296,7 @@ def action_runs(runs):
                     loops.append(json.loads((Path(result.run_dir) / 'result.json').read_text())
                                  ['wall_time_s'])
         finally:
-            client.destroy()
+            client.close()
             node.destroy_node()
             rclpy.try_shutdown()
     return statistics.median(loops), statistics.median(goals)

@@ -37,6 +37,24 @@ def output_of(proc) -> str:
     return proc.log.read()
 
 
+def set_parameters(ros_client, node: str, **values) -> list:
+    """The SetParameters results of node (a full name) for these values. An empty
+    request, which changes nothing, is sent first until it is answered, so that the real
+    one, sent once, is not lost to a response path not yet matched (msg_utils.answers)."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    client = ros_client.node.create_client(SetParameters, f'{node}/set_parameters')
+    try:
+        assert client.wait_for_service(timeout_sec=10)
+        assert ros_client.ask(client, SetParameters.Request(), 10.0) is not None
+        return ros_client.call(client, SetParameters.Request(parameters=[
+            Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]),
+            'set_parameters').results
+    finally:
+        ros_client.node.destroy_client(client)
+
+
 def spin_until(evaluator, condition, timeout=10.0):
     """Spin the client's executor until condition() holds; False on timeout."""
     deadline = time.monotonic() + timeout

@@ -28,43 +28,40 @@ def test_the_goal_fields_are_the_parameters_with_their_defaults():
 
 
 class Client:
-    """rclpy's ActionClient on /throw_learner/learn, spun by its own executor."""
+    """The project's LearnClient, keeping each goal's feedback; it probes the server
+    before its first goal, as every client must."""
 
-    def __init__(self, rclpy_context, name='/throw_learner/learn'):
+    def __init__(self, rclpy_context):
         from ball_throw_interfaces.action import Learn
-        from rclpy.action import ActionClient
-        from rclpy.executors import SingleThreadedExecutor
 
-        from msg_utils import qos
+        from throw_learner.learn_client import LearnClient
 
         self.Learn = Learn
         self.node = rclpy_context.create_node(f'action_test_{time.monotonic_ns()}')
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.client = ActionClient(self.node, Learn, name,
-                                   feedback_sub_qos_profile=qos.ACTION_FEEDBACK)
+        self.learn = LearnClient(self.node)
         self.feedback = {}
+        self.probed = False
 
     def close(self):
-        self.client.destroy()
-        self.executor.shutdown()
+        self.learn.close()
         self.node.destroy_node()
 
     def wait(self, future, timeout):
-        deadline = time.monotonic() + timeout
-        while not future.done():
-            assert time.monotonic() < deadline, 'no answer from the action server'
-            self.executor.spin_once(timeout_sec=0.05)
-        return future.result()
+        answer = self.learn.wait(future, timeout)
+        assert answer is not None, 'no answer from the action server'
+        return answer
 
     def send(self, **fields):
         """The goal handle of an accepted goal (every goal is accepted)."""
-        assert self.client.wait_for_server(timeout_sec=15)
+        if not self.probed:
+            assert self.learn.ready(30), 'the action server did not answer its probes'
+            self.probed = True
         key = len(self.feedback)
         self.feedback[key] = []
-        handle = self.wait(self.client.send_goal_async(
+        handle = self.learn.send(
             self.Learn.Goal(**fields),
-            feedback_callback=lambda m: self.feedback[key].append(m.feedback.progress)), 10)
+            feedback_callback=lambda m: self.feedback[key].append(m.feedback.progress))
+        assert handle is not None, 'no answer from the action server'
         assert handle.accepted
         handle.key = key
         return handle
@@ -78,7 +75,7 @@ class Client:
         deadline = time.monotonic() + timeout
         while not condition():
             assert time.monotonic() < deadline
-            self.executor.spin_once(timeout_sec=0.05)
+            self.learn.spin(0.05)
 
 
 @pytest.fixture
@@ -209,8 +206,9 @@ def test_bad_goals_are_aborted_with_the_reason_and_write_nothing(start_node, tmp
     (out / 'empty').mkdir()
     (tmp_path / 'elsewhere').mkdir()
     (out / 'link').symlink_to(tmp_path / 'elsewhere')
-    serve(start_node, tmp_path)
+    server = serve(start_node, tmp_path)
     cases = [
+        (dict(algorithm=''), 'a probe (an empty algorithm): nothing was run'),
         (dict(algorithm='sgd'), "algorithm must be one of"),
         (dict(num_samples=1), 'num_samples must be in [2, 100000]'),
         (dict(seed=-1), 'seed must be in'),
@@ -232,6 +230,7 @@ def test_bad_goals_are_aborted_with_the_reason_and_write_nothing(start_node, tmp
         assert not feedback and result.run_dir == ''
     assert sorted(p.name for p in out.iterdir()) == ['broken', 'empty', 'link']
     assert not list((tmp_path / 'elsewhere').iterdir()) and not (tmp_path.parent / 'x').exists()
+    assert 'probe' not in output_of(server)  # a client's probe is not worth a log line
 
 
 from throw_learner.algorithms import ALGORITHMS  # noqa: E402  every one of them

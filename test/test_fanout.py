@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from support import em_reference, output_of
+from support import em_reference, output_of, set_parameters
 from throw_learner.fanout import FanOut, chunk_rows
 
 
@@ -182,18 +182,10 @@ def test_a_simulator_with_another_target_is_not_used(start_node, tmp_path):
 
 @pytest.mark.ros
 def test_a_model_change_mid_run_takes_that_simulator_out(start_node, ros_client, tmp_path):
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import SetParameters
-
     sims(start_node, 2, real_time_factor=50.0)  # 20 ms a rollout: about 8 s in all
     proc = learn_over(start_node, tmp_path, 2, 'changed', max_iterations=30)
     wait_for_iteration(proc, 3)
-    client = ros_client.node.create_client(SetParameters, '/sim_1/throw_sim/set_parameters')
-    assert client.wait_for_service(timeout_sec=10)
-    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=900.0)
-    reply = ros_client.call(client, SetParameters.Request(
-        parameters=[Parameter(name='kp', value=value)]), 'set')
-    assert reply.results[0].successful
+    assert set_parameters(ros_client, '/sim_1/throw_sim', kp=900.0)[0].successful
     assert_same_as_in_process(proc, tmp_path / 'changed', 30)
     assert 'not using /sim_1/throw_sim/evaluate' in output_of(proc)
 

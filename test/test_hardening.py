@@ -11,14 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from support import demo, finish, output_of, spin_until
+from support import demo, finish, output_of, set_parameters, spin_until
 from throw_system.processes import executable
 
 pytestmark = pytest.mark.ros
@@ -134,14 +131,7 @@ def test_recorder_with_a_full_disk_stops_cleanly_and_says_so(tmp_path, ros_clien
 
 
 def set_param(ros_client, name, text):
-    client = ros_client.node.create_client(SetParameters, '/throw_sim/set_parameters')
-    try:
-        assert client.wait_for_service(timeout_sec=5)
-        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=text)
-        return ros_client.call(client, SetParameters.Request(
-            parameters=[ParameterMsg(name=name, value=value)]), 'set').results[0]
-    finally:
-        ros_client.node.destroy_client(client)
+    return set_parameters(ros_client, '/throw_sim', **{name: text})[0]
 
 
 def test_introspection_none_at_start_and_changed_at_run_time(start_node, ros_client):

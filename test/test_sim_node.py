@@ -3,12 +3,9 @@ import signal
 
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 
 from ball_throw_interfaces.srv import EvaluatePolicy
-from support import assert_throw_is_the_oracles, output_of, spin_until
+from support import assert_throw_is_the_oracles, output_of, set_parameters, spin_until
 from geometry_msgs.msg import PoseStamped
 from msg_utils import qos
 from msg_utils.batch import to_float64_array
@@ -105,31 +102,17 @@ def test_published_rollouts_stream_the_oracles_values(sim, ros_client):
 
 
 def set_params(ros_client, **values):
-    client = ros_client.node.create_client(SetParameters, '/throw_sim/set_parameters')
-    try:
-        assert client.wait_for_service(timeout_sec=5)
-        msgs = []
-        for name, value in values.items():
-            if isinstance(value, list):
-                v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value)
-            elif isinstance(value, int):
-                v = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
-            else:
-                v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-            msgs.append(ParameterMsg(name=name, value=v))
-        return ros_client.call(client, SetParameters.Request(parameters=msgs), 'set_parameters')
-    finally:
-        ros_client.node.destroy_client(client)
+    return set_parameters(ros_client, '/throw_sim', **values)
 
 
 def test_runtime_parameter_changes_are_validated_and_applied(sim, ros_client):
     refused = set_params(ros_client, kp=-5.0, release_step=99, steps=2, target=[1.0])
-    assert [r.successful for r in refused.results] == [False] * 4
-    assert 'release_step' in refused.results[1].reason
+    assert [r.successful for r in refused] == [False] * 4
+    assert 'release_step' in refused[1].reason
     theta = np.random.default_rng(1).normal(0, 300, size=(3, 10))
     assert np.array_equal(ros_client.evaluate(theta)[0], BatchEvaluator().evaluate(theta)[0])
     accepted = set_params(ros_client, target=[1.5, 0.5], kp=900.0)
-    assert all(r.successful for r in accepted.results)
+    assert all(r.successful for r in accepted)
     cfg = ThrowConfig(target=(1.5, 0.5), kp=900.0)
     assert np.array_equal(ros_client.evaluate(theta)[0], BatchEvaluator(cfg).evaluate(theta)[0])
     assert ros_client.model_config() == cfg

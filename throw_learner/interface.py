@@ -14,6 +14,9 @@ PROGRESS = Topic('~/progress', 'ball_throw_interfaces/msg/LearningProgress', qos
 # The action served with serve:=true (so /throw_learner/learn).
 LEARN = '~/learn'
 LEARN_TYPE = 'ball_throw_interfaces/action/Learn'
+# A goal with this algorithm is a client's probe (Learn.action): it ends at once,
+# ABORTED with status rejected, and the server logs it only at debug level.
+PROBE_ALGORITHM = ''
 NAMES = NodeNames(NODE, (PROGRESS,))
 # The node that makes a served goal's evaluate calls, beside the learner: its own
 # single-threaded executor keeps the calls as fast as in the one-shot mode while

@@ -67,6 +67,9 @@ class Outcome:
     run_dir: Path | None = None
 
 
+PROBED = 'a probe (an empty algorithm): nothing was run'
+
+
 def job_from(values: dict, output_dir: str) -> Job:
     """The job a full set of settings asks for (ValueError/CheckpointError if bad)."""
     if values['resume']:
@@ -353,7 +356,9 @@ class ThrowLearnerNode(Node):
         else:
             goal_handle.succeed()
         said = f'goal {goal}: {outcome.status}' + (f': {outcome.message}' if outcome.message else '')
-        if outcome.status in ('failed', 'rejected'):
+        if outcome.message == PROBED:
+            log.debug(said)
+        elif outcome.status in ('failed', 'rejected'):
             log.error(said)
         else:
             log.info(said)
@@ -361,6 +366,8 @@ class ThrowLearnerNode(Node):
 
     def run_goal(self, goal: str, goal_handle) -> Outcome:
         request = goal_handle.request
+        if request.algorithm == names.PROBE_ALGORITHM:
+            return Outcome('rejected', PROBED)
         with self.lock:
             if self.busy:
                 return Outcome('rejected', f'goal {self.busy} is running, and this server runs '

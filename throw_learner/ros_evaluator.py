@@ -1,7 +1,6 @@
 """The simulator's evaluate service behind the same evaluate() as the in-process model."""
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -10,6 +9,7 @@ from rclpy.parameter import parameter_value_to_python
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
+from msg_utils.answers import ONCE, first_answer
 from msg_utils.batch import from_float64_array, to_float64_array
 from msg_utils.params import ParameterError
 from throw_learner.fanout import FanOut, chunk_rows
@@ -94,7 +94,7 @@ class RosEvaluator:
     def call(self, client, request, what: str):
         """Send request on client once and spin until the answer comes, or raise after
         call_timeout."""
-        response = self.ask(client, request, self.call_timeout, every=math.inf)
+        response = self.ask(client, request, self.call_timeout, every=ONCE)
         if response is None:
             raise EvaluationError(f'{what} got no answer within {self.call_timeout} s')
         return response
@@ -102,34 +102,14 @@ class RosEvaluator:
     def ask(self, client, request, timeout: float, every: float = 0.5):
         """Send request on client and spin until an answer comes (None after timeout).
         A request that may be answered twice (a probe, a parameter read) is sent again
-        every `every` s; call() sends once.
+        every `every` s (msg_utils.answers says why); call() sends once."""
+        def poll():
+            if self.interrupted():
+                raise Interrupted()
 
-        The first requests to a server just discovered can go unanswered for good: Fast
-        DDS drops a response when the server has not yet matched this client's response
-        reader within the writer's max_blocking_time (100 ms), which a loaded machine
-        exceeds. Once one answer has come back, that reader is matched for good.
-        """
-        start = time.monotonic()
-        deadline, resend = start + timeout, start + every
-        futures = [client.call_async(request)]
-        try:
-            while True:
-                for future in futures:
-                    if future.done():
-                        return future.result()
-                if self.interrupted():
-                    raise Interrupted()
-                now = time.monotonic()
-                if now >= deadline:
-                    return None
-                if now >= resend:
-                    futures.append(client.call_async(request))
-                    resend = now + every
-                self.executor.spin_once(timeout_sec=min(deadline, resend, now + 0.5) - now)
-        finally:
-            for future in futures:
-                if not future.done():
-                    client.remove_pending_request(future)
+        return first_answer(lambda: client.call_async(request),
+                            lambda seconds: self.executor.spin_once(timeout_sec=seconds),
+                            timeout, every, withdraw=client.remove_pending_request, poll=poll)
 
     def evaluate(self, thetas, publish: bool = False):
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))

@@ -3,8 +3,8 @@
 # throw_experiments config/art.yaml (make experiments runs it)
 #   ->  results/experiments/art/{summary.md, summary.csv, ecdf.png, traces.json}
 #
-# Reported on seeds 0-14. Every hyperparameter of dmore was picked on seeds 100-114 (set
-# seed: 100 to see them); nothing here was tuned on seeds 0-14.
+# Reported on seeds 0-14. Every hyperparameter of dmore and gn was picked on seeds 100-114
+# (set seed: 100 to see them); nothing here was tuned on seeds 0-14.
 name: art
 trials: 15
 seed: 0
@@ -13,6 +13,7 @@ r_star: -1.5979644    # the default model's optimum (issue 11)
 targets: [10, 1, 0.1, 0.01, 0.001]
 
 configurations:
+  gn:       {label: "gn (Gauss-Newton on the landing point, gray-box, defaults)", algorithm: gn}
   dmore:    {label: "dmore (decoupled MORE, defaults)", algorithm: dmore}
   more:     {label: "MORE (defaults)", algorithm: more}
   lq_cma:   {label: "lq-CMA-ES (cma.fmin_lq_surr2, σ0 = 100)", algorithm: lq_cma, params: {sigma: 100.0}}

@@ -155,7 +155,7 @@ def test_every_algorithm_shapes_determinism_stop_rules_and_rebuild(name):
     a, b = (make_algorithm(name, seed=11, max_iterations=5, tolerance=0.0) for _ in range(2))
     thetas = a.ask()
     assert thetas.shape == (25, 10) and np.all(np.isfinite(thetas))
-    a.tell(thetas, ev.evaluate(thetas)[0])
+    a.tell(thetas, *ev.evaluate(thetas))
     assert a.mean.shape == (10,) and a.cov.shape == (10, 10) and a.std.shape == (10,)
     assert run(a, ev) == {'max_iterations': 5} and a.evaluations == 125
     run(b, ev)

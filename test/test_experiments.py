@@ -45,8 +45,10 @@ def test_shipped_configs_load_and_cover_every_algorithm():
     assert grid.trials == 10 and grid.num_samples == 25 and grid.max_iterations == 100
     assert art.trials == 15 and art.budget == 2500 and set(BASELINES) <= {
         e.algorithm for e in art.entries}
-    # the homework's grid has the homework's learners; the aRT benchmark has them all
-    assert {c.algorithm for c in grid.configurations.values()} == set(ALGORITHMS) - {'dmore'}
+    # the homework's grid has the homework's learners (issue 11 added dmore and gn); the
+    # aRT benchmark has them all
+    assert {c.algorithm for c in grid.configurations.values()} == set(ALGORITHMS) - {'dmore',
+                                                                                      'gn'}
     assert set(ALGORITHMS) <= {e.algorithm for e in art.entries}
     assert {'q1_em_lambda', 'q2_pg_no_baseline', 'q3_pg_baseline', 'q4_pg_alpha',
             'q5_learned_sigma', 'all_algorithms'} <= set(grid.figures)

@@ -45,7 +45,7 @@ HYPERPARAMS = (
     ParamSpec('baseline', 'mean', 'pg: reward baseline b.', choices=PolicyGradient.BASELINES),
     ParamSpec('sigma', 0.0, 'Initial (fixed for pg) standard deviation per parameter; '
               '0 picks the algorithm default (em, reps: 1000, so Sigma0 = 1e6 I; pg, pg_sigma: '
-              'sqrt(10), so Sigma = 10 I; npg, cmaes, more, dmore: 100).', 0.0, 1e150),
+              'sqrt(10), so Sigma = 10 I; npg, cmaes, more, dmore, gn: 100).', 0.0, 1e150),
     ParamSpec('alpha_sigma', 0.1, 'pg_sigma: step size of log sigma.', 1e-12, 1e6),
     ParamSpec('sigma_min', 0.05, 'pg_sigma, npg: lower bound on sigma.', 1e-12, 1e9),
     ParamSpec('kl', 0.5, 'npg: KL size of each natural-gradient step.', 1e-12, 1e6),
@@ -54,8 +54,9 @@ HYPERPARAMS = (
     ParamSpec('epsilon_cov', 0.2, 'dmore: KL bound of the covariance\'s step.', 1e-12, 1e6),
     ParamSpec('entropy_loss', 0.5, 'more, dmore: largest entropy decrease per update (nats).',
               1e-12, 1e6),
-    ParamSpec('pool', 0, 'more, dmore: iterations of samples the quadratic model is fitted '
-              'to; 0 picks the algorithm default (more: 4, dmore: 6).', 0, 1000),
+    ParamSpec('pool', 0, 'more, dmore, gn: iterations of samples the quadratic model is '
+              'fitted to (gn: the landing model); 0 picks the algorithm default (more: 4, '
+              'dmore: 6, gn: 4).', 0, 1000),
     ParamSpec('fit_width', 1.0, 'dmore: radius of the model fit\'s sample weights, in units '
               'of sqrt(dim) standard deviations of the search distribution.', 1e-6, 1e6),
     ParamSpec('ridge', 1e-6, 'more, dmore: ridge penalty of the quadratic fit.', 0.0, 1e6),

@@ -126,6 +126,24 @@ def test_bit_identical_over_1_2_and_4_simulators(start_node, tmp_path, k):
     assert len(result['evaluate_services']) == k
 
 
+@pytest.mark.ros
+def test_gn_which_learns_from_the_landing_points_is_bit_identical_over_3_simulators(
+        start_node, tmp_path):
+    """gn models each rollout's landing point as well as its return: the three servers'
+    answers must come back in the order of the batch."""
+    from throw_learner.algorithms import make_algorithm, run
+    from throw_sim.model import BatchEvaluator
+
+    sims(start_node, 3)
+    proc = learn_over(start_node, tmp_path, 3, 'gn3', algorithm='gn', max_iterations=12)
+    assert proc.wait(timeout=120) == 0, output_of(proc)
+    result = json.loads((tmp_path / 'gn3' / 'result.json').read_text())
+    algo = make_algorithm('gn', seed=0, max_iterations=12, tolerance=0.0)
+    run(algo, BatchEvaluator())
+    assert result['mean_returns'] == [h.mean_return for h in algo.history]
+    assert result['final_mean'] == algo.mean.tolist() and algo._pending.size  # it stepped
+
+
 def wait_for_iteration(proc, n, timeout=60):
     deadline = time.monotonic() + timeout
     while f'iteration {n:3d}' not in output_of(proc):

@@ -166,6 +166,8 @@ def main(argv=None) -> int:
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     args = p.parse_args(argv)
     try:
+        if args.jobs < 1:
+            raise ConfigError('jobs must be >= 1')
         if benchmark.is_benchmark(read_yaml(Path(args.config))):
             return run_benchmark(args)
         grid = load_grid(args.config)
@@ -173,8 +175,8 @@ def main(argv=None) -> int:
             grid.trials = args.sweep if args.sweep is not None else args.trials
         if args.max_iterations is not None:
             grid.max_iterations = args.max_iterations
-        if grid.trials < 2 or grid.max_iterations < 1 or args.jobs < 1:
-            raise ConfigError('trials must be >= 2, max-iterations and jobs >= 1')
+        if grid.trials < 2 or grid.max_iterations < 1:
+            raise ConfigError('trials must be >= 2 and max-iterations >= 1')
         if not 0 <= args.service_timeout <= 3600:
             raise ConfigError(f'--service-timeout must be 0 to 3600 seconds, got '
                               f'{args.service_timeout}')
@@ -212,8 +214,6 @@ def run_benchmark(args) -> int:
     if refused:
         raise ConfigError(f'{args.config} is a benchmark config (it has a budget): '
                           f'{", ".join(refused)} do not apply to it')
-    if args.jobs < 1:
-        raise ConfigError('jobs must be >= 1')
     config = benchmark.load_art(args.config, trials=args.trials)
     out = writable_folder(Path(args.out) / config.name)
     start = time.perf_counter()

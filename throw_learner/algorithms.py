@@ -52,6 +52,15 @@ def initial_sigma(sigma, default):
     return float(sigma)
 
 
+def pool_iterations(pool, default: int) -> int:
+    """The iterations of samples a model is fitted to: `pool`, or the algorithm's
+    default for 0."""
+    if isinstance(pool, bool) or not isinstance(pool, int) or pool < 0:
+        raise ValueError(f'pool must be a whole number of iterations >= 1 (0: the '
+                         f'default, {default}), got {pool!r}')
+    return pool or default
+
+
 def exponential_weights(rewards: np.ndarray, log_weights) -> np.ndarray:
     """Normalised weights exp(log_weights(R)) of the finite returns; a non-finite return
     gets none, and a batch with no finite return is weighted uniformly."""
@@ -145,7 +154,7 @@ class EpisodicSearch:
             mean_return=mean_return, min_return=float(np.min(rewards)),
             max_return=float(np.max(rewards))))
         with np.errstate(over='ignore', invalid='ignore'):
-            self._update(thetas, rewards)
+            self._update(thetas, rewards, landings)
         first = self.history[0].mean_return
         if not math.isfinite(mean_return):
             self.diverged_reason = f'the average return is {mean_return} (overflow)'
@@ -156,7 +165,8 @@ class EpisodicSearch:
         elif not (np.all(np.isfinite(self.mean)) and np.all(np.isfinite(self.cov))):
             self.diverged_reason = 'the search distribution overflowed to inf/nan'
 
-    def _update(self, thetas: np.ndarray, rewards: np.ndarray) -> None:
+    def _update(self, thetas: np.ndarray, rewards: np.ndarray, landings) -> None:
+        """Move the search distribution; landings as tell() got them (None if not)."""
         raise NotImplementedError
 
     def stop(self) -> dict:
@@ -235,7 +245,7 @@ class EM(EpisodicSearch):
 
         return exponential_weights(rewards, log_weights)
 
-    def _update(self, thetas, rewards):
+    def _update(self, thetas, rewards, landings):
         self.mean, cov = weighted_gaussian_fit(thetas, self.weights(rewards))
         self.cov = cov + self.reg * np.eye(self.dim)
 
@@ -269,7 +279,7 @@ class PolicyGradient(EpisodicSearch):
         scores = np.linalg.solve(self.cov, (thetas - self.mean).T).T
         return (scores * (rewards - b)[:, None]).mean(axis=0)
 
-    def _update(self, thetas, rewards):
+    def _update(self, thetas, rewards, landings):
         self.mean = self.mean + self.alpha * self.gradient(thetas, rewards)
 
 
@@ -332,7 +342,7 @@ class LearnedSigmaPG(DiagonalGaussianSearch):
         g_mean, g_sigma = self.scores(thetas)
         return (g_mean * adv).mean(axis=0), (g_sigma * adv).mean(axis=0)
 
-    def _update(self, thetas, rewards):
+    def _update(self, thetas, rewards, landings):
         g_mean, g_sigma = self.gradient(thetas, rewards)
         spread = float(np.std(rewards)) or 1.0
         self.mean = self.mean + self.alpha * g_mean
@@ -372,7 +382,7 @@ class NaturalPG(DiagonalGaussianSearch):
             return np.zeros_like(g)
         return math.sqrt(2.0 * self.kl / quad) * g_nat
 
-    def _update(self, thetas, rewards):
+    def _update(self, thetas, rewards, landings):
         step = self.natural_step(thetas, rewards)
         self.mean = self.mean + step[:self.dim]
         self.set_sigma(self.sigma + step[self.dim:])
@@ -423,7 +433,7 @@ class REPS(EpisodicSearch):
 
         return exponential_weights(rewards, log_weights)
 
-    def _update(self, thetas, rewards):
+    def _update(self, thetas, rewards, landings):
         mean, cov = weighted_gaussian_fit(thetas, self.weights(rewards))
         cov = 0.5 * (cov + cov.T)
         jitter = 1e-10 * max(np.trace(cov) / self.dim, 1e-12)
@@ -476,7 +486,7 @@ class CMAES(EpisodicSearch):
         self._asked = self.es.ask()
         return np.array(self._asked)
 
-    def _update(self, thetas, rewards):
+    def _update(self, thetas, rewards, landings):
         # cma needs finite values: an overflowed return ranks below every finite one
         finite = np.isfinite(rewards)
         worst_cost = -np.min(rewards[finite]) if finite.any() else 0.0
@@ -491,6 +501,11 @@ class CMAES(EpisodicSearch):
         import cma
 
         return {'cma': cma.__version__}
+
+
+def quadratic_size(d: int) -> int:
+    """The number of quadratic_features of a point in d dimensions."""
+    return (d + 1) * (d + 2) // 2
 
 
 def quadratic_features(z):
@@ -539,10 +554,7 @@ class MORE(EpisodicSearch):
                      ridge=ridge, sigma=sigma)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         require_positive(epsilon=epsilon, entropy_loss=entropy_loss)
-        if isinstance(pool, bool) or not isinstance(pool, int) or pool < 0:
-            raise ValueError(f'pool must be a whole number of iterations >= 1 (0: the '
-                             f'default, {self.DEFAULT_POOL}), got {pool!r}')
-        pool = pool or self.DEFAULT_POOL
+        pool = pool_iterations(pool, self.DEFAULT_POOL)
         if not ridge >= 0:
             raise ValueError(f'ridge must be >= 0, got {ridge}')
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
@@ -550,7 +562,7 @@ class MORE(EpisodicSearch):
         self.pool, self.ridge = int(pool), float(ridge)
         self._samples, self._returns = [], []
 
-    def _update(self, thetas, rewards):
+    def _update(self, thetas, rewards, landings):
         finite = np.isfinite(rewards)
         self._samples.append(thetas[finite])
         self._returns.append(rewards[finite])
@@ -694,7 +706,7 @@ class DecoupledMORE(MORE):
 
 
 class LandingGaussNewton(EpisodicSearch):
-    """Gauss-Newton on the ball's landing point: a gray-box learner (docs/theory.md, 7).
+    """Gauss-Newton on the ball's landing point: a gray-box learner (docs/theory.md, 6c).
 
     Besides each rollout's return it uses the ball's final position b, which the
     simulator reports with it (a camera would on a robot), and the form of the return,
@@ -727,11 +739,9 @@ class LandingGaussNewton(EpisodicSearch):
     def __init__(self, dim=10, pool=0, sigma=0.0, **kw):
         given = dict(dim=dim, pool=pool, sigma=sigma)
         self.sigma0 = initial_sigma(sigma, self.DEFAULT_SIGMA)
-        if isinstance(pool, bool) or not isinstance(pool, int) or pool < 0:
-            raise ValueError(f'pool must be a whole number of iterations >= 1 (0: the '
-                             f'default, {self.DEFAULT_POOL}), got {pool!r}')
+        pool = pool_iterations(pool, self.DEFAULT_POOL)
         super().__init__(np.zeros(dim), self.sigma0 ** 2 * np.eye(dim), given=given, **kw)
-        self.pool = int(pool or self.DEFAULT_POOL)
+        self.pool = pool
         self.radius = self.sigma0 * math.sqrt(dim)
         self._samples, self._returns = np.zeros((0, dim)), np.zeros(0)
         self._landings = np.zeros((0, 0))
@@ -739,11 +749,10 @@ class LandingGaussNewton(EpisodicSearch):
         # (return at the mean, predicted gain, step length, the mean before it) of the
         # step taken last, until the next batch's first row has judged it
         self._pending = np.zeros(0)
-        self._batch_landings = None
 
     # The reward model's terms: a full quadratic in theta, |b|^2 and b.
     def reward_terms(self) -> int:
-        return (self.dim + 1) * (self.dim + 2) // 2 + 1 + self._landings.shape[1]
+        return quadratic_size(self.dim) + 1 + self._landings.shape[1]
 
     def ask(self):
         thetas = super().ask()
@@ -765,11 +774,9 @@ class LandingGaussNewton(EpisodicSearch):
             raise ValueError('gn: the first row of thetas must be the mean, as ask() returns it')
         if not len(self._landings):
             self._landings = np.zeros((0, landings.shape[1]))
-        self._batch_landings = landings
-        super().tell(thetas, rewards)
+        super().tell(thetas, rewards, landings)
 
-    def _update(self, thetas, rewards):
-        landings, self._batch_landings = self._batch_landings, None
+    def _update(self, thetas, rewards, landings):
         finite = np.isfinite(rewards) & np.isfinite(landings).all(axis=1)
         self._samples = np.vstack([self._samples, thetas[finite]])
         self._returns = np.concatenate([self._returns, rewards[finite]])
@@ -813,7 +820,7 @@ class LandingGaussNewton(EpisodicSearch):
         z = (x - centre) / scale
         terms = np.hstack([quadratic_features(z), np.einsum('ij,ij->i', b, b)[:, None], b])
         coef = np.linalg.lstsq(terms, r, rcond=None)[0]
-        k = terms.shape[1] - 1 - b.shape[1]
+        k = quadratic_size(self.dim)
         quad, lin, _ = quadratic_of(coef[:k] / np.r_[np.full(k - self.dim - 1, scale ** 2),
                                                        np.full(self.dim, scale), 1.0], self.dim)
         return quad, 2.0 * quad @ (self.mean - centre) + lin, coef[k], coef[k + 1:]
@@ -826,7 +833,7 @@ class LandingGaussNewton(EpisodicSearch):
         near, outcome = self._samples[-recent:] - self.mean, self._landings[-recent:]
         width = max(float(np.sqrt(np.mean(near ** 2))), 1e-300)
         w = near / width
-        if recent >= 1.2 * quadratic_features(w[:1]).shape[1]:
+        if recent >= 1.2 * quadratic_size(self.dim):
             coef = np.linalg.lstsq(quadratic_features(w), outcome, rcond=None)[0]
             parts = [quadratic_of(c, self.dim) for c in coef.T]
             return (np.array([p[0] for p in parts]) / width ** 2,

@@ -46,10 +46,13 @@ class Client:
         self.learn.close()
         self.node.destroy_node()
 
-    def wait(self, future, timeout):
-        answer = self.learn.wait(future, timeout)
+    @staticmethod
+    def answered(answer):
         assert answer is not None, 'no answer from the action server'
         return answer
+
+    def wait(self, future, timeout):
+        return self.answered(self.learn.wait(future, timeout))
 
     def send(self, **fields):
         """The goal handle of an accepted goal (every goal is accepted)."""
@@ -58,18 +61,20 @@ class Client:
             self.probed = True
         key = len(self.feedback)
         self.feedback[key] = []
-        handle = self.learn.send(
+        handle = self.answered(self.learn.send(
             self.Learn.Goal(**fields),
-            feedback_callback=lambda m: self.feedback[key].append(m.feedback.progress))
-        assert handle is not None, 'no answer from the action server'
+            feedback_callback=lambda m: self.feedback[key].append(m.feedback.progress)))
         assert handle.accepted
         handle.key = key
         return handle
 
     def result(self, handle, timeout=60):
         """(final GoalStatus, Result, the feedback progress messages)."""
-        answer = self.wait(handle.get_result_async(), timeout)
+        answer = self.answered(self.learn.result(handle, timeout))
         return answer.status, answer.result, self.feedback[handle.key]
+
+    def cancel(self, handle):
+        return self.answered(self.learn.cancel(handle))
 
     def spin_until(self, condition, timeout=30):
         deadline = time.monotonic() + timeout
@@ -155,7 +160,7 @@ def test_cancel_a_second_goal_and_resume_through_goals(start_node, tmp_path, cli
     assert 'is running' in second.message and 'one goal at a time' in second.message
     assert not feedback and second.run_dir == '' and not (tmp_path / 'out' / 'other').exists()
 
-    client.wait(first.cancel_goal_async(), 10)
+    client.cancel(first)
     status, result, feedback = client.result(first)
     assert status == GoalStatus.STATUS_CANCELED
     assert (result.status, result.message) == ('interrupted', 'cancelled by the client')

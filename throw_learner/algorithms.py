@@ -1,7 +1,8 @@
 """Episodic policy-search algorithms as ask/tell objects, in the style of pycma.
 
-``ask()`` returns the parameter vectors to try, ``tell(thetas, rewards)`` updates
-the search distribution from their returns, and ``stop()`` returns a dict of the
+``ask()`` returns the parameter vectors to try, ``tell(thetas, rewards, landings)``
+updates the search distribution from their returns (gn also from the landing points,
+which the others ignore), and ``stop()`` returns a dict of the
 termination criteria that hold (empty while the run should go on). None of them
 knows how the returns were computed, so the same object runs in-process, in an
 experiment grid, or behind the ROS learner node.

@@ -4,14 +4,15 @@ PYTHON ?= python3
 VENV := .venv
 RUN := source ./env.sh &&
 
-SOURCES := $(shell find msg_utils throw_sim throw_learner throw_bag throw_viz throw_system ball_throw_interfaces config launch resource \
+SOURCES := $(shell find msg_utils throw_sim throw_learner throw_experiments throw_bag throw_viz throw_system \
+             ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
 .PHONY: demo test bench setup build clean help example-bag experiments
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
-	@echo "make test    set up, build, run the test suite"
+	@echo "make test    set up, build, lint (ruff), run the test suite"
 	@echo "make bench   set up, build, run the benchmarks"
 	@echo "make experiments  the homework-4 grid (ARGS='--sweep 100', '--backend ros'), then the aRT benchmark"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
@@ -20,11 +21,12 @@ demo: build
 	$(RUN) python -m throw_system.demo $(ARGS)
 
 test: build
+	$(RUN) ruff check .
 	$(RUN) python -m pytest $(PYTEST_ARGS)
 
 experiments: build
-	$(RUN) python -m throw_learner.experiments config/hw4.yaml $(ARGS)
-	$(RUN) python -m throw_learner.experiments config/art.yaml
+	$(RUN) python -m throw_experiments config/hw4.yaml $(ARGS)
+	$(RUN) python -m throw_experiments config/art.yaml
 
 bench: build
 	$(RUN) python -m bench.run_all $(ARGS)

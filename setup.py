@@ -7,7 +7,8 @@ package_name = 'ball_throw'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['msg_utils', 'throw_sim', 'throw_learner', 'throw_bag', 'throw_viz', 'throw_system'],
+    packages=['msg_utils', 'throw_sim', 'throw_learner', 'throw_learner.algorithms',
+              'throw_experiments', 'throw_bag', 'throw_viz', 'throw_system'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -22,12 +23,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'throw_sim = throw_sim.entry:throw_sim',
-            'throw_learner = throw_learner.entry:throw_learner',
-            'throw_record = throw_bag.entry:throw_record',
-            'throw_viz = throw_viz.entry:throw_viz',
+            'throw_sim = throw_sim:main',
+            'throw_learner = throw_learner:main',
+            'throw_record = throw_bag:main',
+            'throw_viz = throw_viz:main',
             'throw_replay = throw_bag.replay:main',
-            'throw_experiments = throw_learner.experiments:main',
+            'throw_experiments = throw_experiments.cli:main',
         ],
     },
 )

@@ -5,7 +5,7 @@ The simulator runs in its own process; this process is the client.
 """
 from __future__ import annotations
 
-import throw_learner.single_thread_blas  # noqa: F401  (before numpy: the grid runs in processes)
+import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: the grid runs in processes)
 
 import argparse
 import json
@@ -21,8 +21,8 @@ import numpy as np
 from throw_learner.algorithms import make_algorithm, run
 from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
-from throw_system.processes import NodeProcess
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
+from throw_system.processes import NodeProcess
 
 ROWS = []
 
@@ -64,18 +64,18 @@ def ros_client():
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.ros_evaluator import RosEvaluator
+    from throw_learner.clients import EvaluateClient, Spinner
 
     rclpy.init()
     node = rclpy.create_node('bench_client')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    return rclpy, node, RosEvaluator(node, executor, SIM.resolved_service(EVALUATE), call_timeout=10.0)
+    return rclpy, node, EvaluateClient(node, Spinner(executor), SIM.resolved_service(EVALUATE),
+                                       call_timeout=10.0)
 
 
 def bench_service(quick):
     from ball_throw_interfaces.srv import EvaluatePolicy
-
     from msg_utils.batch import to_float64_array
 
     rclpy, node, evaluator = ros_client()
@@ -89,15 +89,17 @@ def bench_service(quick):
         rtt = median_time(lambda: evaluator.evaluate(batch), n) * 1e3
         # before the spin_until_future_complete calls below: they move the node into
         # rclpy's global executor, and the evaluator's own would no longer see answers
-        from throw_learner.ros_evaluator import FanOutEvaluator
+        from throw_learner.fanout_evaluator import FanOutEvaluator
 
-        fan_out = FanOutEvaluator(node, evaluator.executor, [evaluator.service_name], 10.0)
-        assert fan_out.wait_for_service(10.0)
+        fan_out = FanOutEvaluator(node, evaluator.spinner.executor, [evaluator.service], 10.0)
+        fan_out.start(10.0)
+        if not fan_out.usable():
+            raise SystemExit('bench: the fan-out evaluator found no simulator')
         em_times = {'fan': [], 'one': []}
         for _ in range(2 if quick else 5):
             for key, ev in (('fan', fan_out), ('one', evaluator)):
                 em_times[key].append(median_time(
-                    lambda: run(make_algorithm('em', seed=0, tolerance=0.0), ev), 1))
+                    lambda ev=ev: run(make_algorithm('em', seed=0, tolerance=0.0), ev), 1))
         big = np.random.default_rng(5).normal(0, 300, size=(10_000, NUM_PARAMS))
         evaluator.evaluate(big)
         through_ros = 10_000 / median_time(lambda: evaluator.evaluate(big), 5 if quick else 20)
@@ -138,7 +140,7 @@ def bench_request_during_stream(quick):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.ros_evaluator import RosEvaluator
+    from throw_learner.clients import EvaluateClient, Spinner
 
     rclpy.init()
     clients = []
@@ -146,7 +148,8 @@ def bench_request_during_stream(quick):
         node = rclpy.create_node(name)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        clients.append(RosEvaluator(node, executor, SIM.resolved_service(EVALUATE), 60.0))
+        clients.append(EvaluateClient(node, Spinner(executor), SIM.resolved_service(EVALUATE),
+                                      60.0))
     requester, streamer = clients
     try:
         if not (requester.wait_for_service(20.0) and streamer.wait_for_service(20.0)):
@@ -182,7 +185,7 @@ def bench_fanout(quick):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.ros_evaluator import FanOutEvaluator
+    from throw_learner.fanout_evaluator import FanOutEvaluator
 
     rows, repeats = 400, 2 if quick else 3
     batch = np.random.default_rng(4).normal(0, 300, size=(rows, NUM_PARAMS))
@@ -201,14 +204,13 @@ def bench_fanout(quick):
                 evaluator = FanOutEvaluator(
                     node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
                     call_timeout=30.0)
-                if not (evaluator.wait_until(lambda: len(evaluator.candidates()) == k, 30.0)
-                        and evaluator.wait_until(
-                            lambda: evaluator.settle() and len(evaluator.ready()) == k, 30.0)):
+                evaluator.start(30.0)
+                if len(evaluator.usable()) != k:
                     raise SystemExit('bench: the simulators did not come up')
                 evaluator.evaluate(batch[:8 * k])
-                throughput[k] = rows / median_time(lambda: evaluator.evaluate(batch), repeats)
-                for client in evaluator.clients.values():
-                    node.destroy_client(client)
+                throughput[k] = rows / median_time(lambda ev=evaluator: ev.evaluate(batch),
+                                                   repeats)
+                evaluator.close()
             finally:
                 for sim in sims:
                     sim.end()
@@ -266,8 +268,8 @@ def action_runs(runs):
     """Median (learning loop, goal to result) of EM goals, seed 0, sent one after the
     other to one throw_learner serving ~/learn."""
     import rclpy
-    from ball_throw_interfaces.action import Learn
 
+    from ball_throw_interfaces.action import Learn
     from throw_learner.learn_client import LearnClient
 
     def answer(what):
@@ -416,7 +418,8 @@ def bench_recorder(quick):
 
 def bench_experiments(quick):
     """The homework grid in-process on all cores, against the same grid on one worker."""
-    from throw_learner.experiments import load_grid, run_grid
+    from throw_experiments.grid import run_grid
+    from throw_experiments.grid_config import load_grid
 
     grid = load_grid(Path(__file__).resolve().parent.parent / 'config' / 'hw4.yaml')
     jobs = os.cpu_count() or 1

@@ -5,12 +5,12 @@ on the PyPI platform (throw_system/demo.py; keep the two in step).
 
 Every learner parameter is a launch argument, with the learner's own default.
 """
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, RegisterEventHandler, Shutdown
 from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from launch import LaunchDescription
 from throw_bag.record_node import NODE as RECORDER
 from throw_learner.interface import PARAMS
 

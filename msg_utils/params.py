@@ -139,3 +139,25 @@ def declare_all(node, specs, read_only: bool = False) -> dict:
         raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}; '
                              f'{node.get_name()} takes: {", ".join(s.name for s in specs)}')
     return values
+
+
+def help_text(prog: str, doc: str, specs) -> str:
+    """A node's --help: usage, what it does (its docstring's first paragraph) and every
+    parameter with its type, default, range and description."""
+    import textwrap
+
+    summary = ' '.join(doc.strip().split('\n\n')[0].split())
+    lines = [f'usage: {prog} [--ros-args -p NAME:=VALUE ...]', '',
+             textwrap.fill(summary, 100), '', 'parameters (-p NAME:=VALUE):']
+    for spec in specs:
+        kind = _TYPE_NAMES.get(type(spec.default), type(spec.default).__name__)
+        facts = [kind.replace('an ', '').replace('a ', ''), f'default {spec.default!r}']
+        if spec.low is not None:
+            whole = isinstance(spec.default, int)
+            facts.append(f'{int(spec.low)} to {int(spec.high)}' if whole else
+                         f'{spec.low:g} to {spec.high:g}')
+        if spec.read_only:
+            facts.append('read only')
+        text = f'{spec.name} ({", ".join(facts)}): {spec.descriptor(False).description}'
+        lines.append(textwrap.fill(text, 100, initial_indent='  ', subsequent_indent='      '))
+    return '\n'.join(lines)

@@ -4,8 +4,8 @@ The domain is reserved with domain_coordinator (a bound port per domain id), so
 parallel test runs on one machine never see each other's nodes, nor a user's.
 """
 import contextlib
-import subprocess
 import os
+import subprocess
 
 import pytest
 
@@ -58,15 +58,16 @@ def start_node(tmp_path):
 
 @pytest.fixture
 def ros_client(rclpy_context):
-    """A client-side node and executor in the test process, and a RosEvaluator on it."""
+    """A client-side node and executor in the test process, and an EvaluateClient of the
+    root simulator on it."""
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.ros_evaluator import RosEvaluator
+    from throw_learner.clients import EvaluateClient, Spinner
 
     node = rclpy_context.create_node(f'test_client_{os.getpid()}')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    evaluator = RosEvaluator(node, executor, SIM_EVALUATE, call_timeout=10.0)
+    evaluator = EvaluateClient(node, Spinner(executor), SIM_EVALUATE, call_timeout=10.0)
     yield evaluator
     executor.shutdown()
     node.destroy_node()

@@ -1,7 +1,6 @@
 """Helpers the tests share (a plain module: pytest's pythonpath puts test/ on sys.path)."""
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -44,25 +43,19 @@ def set_parameters(ros_client, node: str, **values) -> list:
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
 
+    from msg_utils.answers import ONCE
+
     client = ros_client.node.create_client(SetParameters, f'{node}/set_parameters')
     try:
         assert client.wait_for_service(timeout_sec=10)
-        assert ros_client.ask(client, SetParameters.Request(), 10.0) is not None
-        return ros_client.call(client, SetParameters.Request(parameters=[
+        assert ros_client.spinner.ask(client, SetParameters.Request(), 10.0) is not None
+        answer = ros_client.spinner.ask(client, SetParameters.Request(parameters=[
             Parameter(name, value=value).to_parameter_msg() for name, value in values.items()]),
-            'set_parameters').results
+            10.0, every=ONCE)
+        assert answer is not None, f'{node} did not answer set_parameters'
+        return answer.results
     finally:
         ros_client.node.destroy_client(client)
-
-
-def spin_until(evaluator, condition, timeout=10.0):
-    """Spin the client's executor until condition() holds; False on timeout."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        evaluator.executor.spin_once(timeout_sec=0.05)
-    return True
 
 
 def assert_throw_is_the_oracles(theta, joint_states, ball_poses):
@@ -106,3 +99,107 @@ def em_reference(max_iterations):
     run(algo, BatchEvaluator())
     return [h.mean_return for h in algo.history], algo.mean.tolist()
 
+
+def random_batch(seed=0, n=25, dim=10, scale=30.0):
+    """(thetas, rewards) of a made-up batch: normal parameters, negative returns."""
+    rng = np.random.default_rng(seed)
+    return rng.normal(0, scale, size=(n, dim)), -rng.uniform(1, 1e3, size=n)
+
+
+def fixed_batch(seed=0, n=25, dim=10):
+    """Another made-up batch, of wider spread and returns."""
+    rng = np.random.default_rng(seed)
+    return rng.normal(0, 50, size=(n, dim)), -rng.uniform(10, 1e4, size=n)
+
+
+def write_config(tmp_path, data, name='grid.yaml'):
+    """A config file of data (a mapping, dumped as YAML, or the text itself)."""
+    import yaml
+
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, allow_unicode=True) if not isinstance(data, str) else data)
+    return path
+
+
+# Two throws of the spec's test vectors (the third and second rows).
+THETAS = np.array([[0, -200, -900, -1400, -2700, 0, -150, -750, -1050, -2050],
+                   np.arange(10, 101, 10)], dtype=float)
+
+
+def write_throws(directory, thetas=THETAS, start_ns=10**18, compression='none'):
+    """A bag of the throws of thetas, written the way the recorder writes: CDR bytes of
+    the simulator's own messages, each topic with its system QoS."""
+    from rclpy.serialization import serialize_message
+
+    from msg_utils import qos
+    from throw_bag.topics import MARKERS, SYSTEM_TOPICS
+    from throw_bag.writer import BagWriter
+    from throw_sim.messages import rollout_messages
+    from throw_sim.model import ThrowConfig
+
+    cfg = ThrowConfig()
+    bag = BagWriter(directory, compression=compression, custom_data={'ball_throw.run_name': 'x'})
+    records = {name: bag.add_topic(name, SYSTEM_TOPICS[name].type,
+                                   [qos.to_dict(SYSTEM_TOPICS[name].qos)])
+               for name in ('/joint_states', '/ball_pose', MARKERS)}
+    t = start_ns
+    for theta in thetas:
+        stamps, joints, poses, markers = rollout_messages(simulate(theta), t, cfg.dt, cfg.target)
+        for stamp, *messages in zip(stamps, joints, poses, markers):
+            for name, msg in zip(('/joint_states', '/ball_pose', MARKERS), messages):
+                bag.write(records[name], serialize_message(msg), stamp, stamp)
+        t = stamps[-1] + 10**7
+    return bag.close()
+
+
+def replay(*args):
+    """throw_replay ARGS, run in this process."""
+    from throw_bag.replay import main as replay_main
+
+    return call_main(replay_main, *args)
+
+
+# A small grid of four configurations, for the experiments' tests.
+TINY = {
+    'name': 'tiny', 'trials': 3, 'seed': 4, 'num_samples': 25, 'max_iterations': 6,
+    'configurations': {
+        'em': {'label': 'EM', 'algorithm': 'em', 'params': {'lam': 7.0}, 'tolerance': 1e-3},
+        'pg_none': {'algorithm': 'pg', 'params': {'alpha': 0.1, 'baseline': 'none'}},
+        'more': {'algorithm': 'more', 'params': {'epsilon': 0.5}},
+        'cmaes': {'algorithm': 'cmaes'},
+    },
+    'figures': {'f': {'title': 'tiny', 'configurations': ['em', 'pg_none', 'more']}},
+}
+
+
+def answer(ros_client, request, timeout=10.0):
+    """The simulator's answer to an EvaluatePolicy request, sent once."""
+    from msg_utils.answers import ONCE
+
+    response = ros_client.spinner.ask(ros_client.client, request, timeout, every=ONCE)
+    assert response is not None, f'{ros_client.service} did not answer within {timeout} s'
+    return response
+
+
+def served_model(ros_client, node='/throw_sim'):
+    """(the ThrowConfig, num_params) that a simulator node's parameters say it serves."""
+    from throw_learner.clients import ParameterClient
+    from throw_sim.interface import MODEL_PARAMS, config_from
+
+    values = ParameterClient(ros_client.node, ros_client.spinner, node).read(
+        (*MODEL_PARAMS, 'num_params'), 10.0)
+    assert values is not None, f'{node} did not answer a parameter request'
+    return config_from(values), values['num_params']
+
+
+# A small benchmark config: one learner and both baselines, two trials.
+SMALL_BENCHMARK = '''
+name: small
+trials: 2
+seed: 3
+budget: 60
+configurations:
+  dmore: {algorithm: dmore, num_samples: 10}
+  pycma: {algorithm: pycma, params: {sigma: 100.0}}
+  lq: {algorithm: lq_cma}
+'''

@@ -1,16 +1,15 @@
-"""The structure: top-level packages import one way, and each name has one home."""
+"""The structure: top-level packages import one way, floor by floor, with no circle."""
 import ast
-import inspect
 from pathlib import Path
 
 import pytest
 
-from throw_learner import interface as learner
-from throw_learner.algorithms import ALGORITHMS, COMMON, hyperparameters
-
 ROOT = Path(__file__).resolve().parent.parent
-# The README's order: each package may import only those before it.
-ORDER = ('msg_utils', 'throw_sim', 'throw_learner', 'throw_bag', 'throw_viz', 'throw_system')
+# The README's layout: each package may import only packages on floors below its own
+# (throw_experiments and throw_bag share a floor and import neither each other;
+# bench, the benchmarks, is on top).
+FLOORS = {'msg_utils': 0, 'throw_sim': 1, 'throw_learner': 2, 'throw_experiments': 3,
+          'throw_bag': 3, 'throw_viz': 4, 'throw_system': 5, 'bench': 6}
 
 
 def imported_packages(path: Path):
@@ -23,14 +22,13 @@ def imported_packages(path: Path):
             yield node.lineno, node.module.split('.')[0]
 
 
-@pytest.mark.parametrize('package', ORDER)
+@pytest.mark.parametrize('package', FLOORS)
 def test_packages_import_only_those_below_them(package):
-    rank = ORDER.index(package)
-    upward = [f'{path.relative_to(ROOT)}:{line} imports {name}'
-              for path in sorted((ROOT / package).glob('*.py'))
-              for line, name in imported_packages(path)
-              if name in ORDER and ORDER.index(name) > rank]
-    assert upward == []
+    wrong = [f'{path.relative_to(ROOT)}:{line} imports {name}'
+             for path in sorted((ROOT / package).rglob('*.py'))
+             for line, name in imported_packages(path)
+             if name in FLOORS and name != package and FLOORS[name] >= FLOORS[package]]
+    assert wrong == []
 
 
 def test_the_layout_check_would_see_an_upward_import(tmp_path):
@@ -39,29 +37,31 @@ def test_the_layout_check_would_see_an_upward_import(tmp_path):
     assert list(imported_packages(bad)) == [(2, 'throw_bag')]
 
 
-def test_matplotlib_backend_is_chosen_in_one_place():
-    uses = [str(p.relative_to(ROOT)) for package in ORDER for p in (ROOT / package).glob('*.py')
-            if 'matplotlib.use(' in p.read_text()]
-    assert uses == ['throw_sim/render.py']
+def test_every_package_of_the_code_is_on_a_floor():
+    packages = {p.parent.name for p in ROOT.glob('*/__init__.py')}
+    assert packages == set(FLOORS)
 
 
-def test_every_hyperparameter_has_one_spelling_in_node_and_constructors():
-    node = {spec.name for spec in learner.HYPERPARAMS}
-    taken = {name for algo in ALGORITHMS for name in hyperparameters(algo)}
-    assert node == taken
-    run = {spec.name for spec in learner.RUN_PARAMS} - {'algorithm'}
-    assert run == set(COMMON) - {'dim'}
+def test_no_package_holds_more_than_two_fifths_of_the_code_and_no_file_600_lines():
+    lines = {p: sum(len(f.read_text().splitlines()) for f in (ROOT / p).rglob('*.py'))
+             for p in FLOORS}
+    assert max(lines.values()) <= 0.4 * sum(lines.values()), lines
+    long = [str(f.relative_to(ROOT)) for p in FLOORS for f in (ROOT / p).rglob('*.py')
+            if len(f.read_text().splitlines()) > 600]
+    assert long == []
 
 
-def test_node_defaults_are_the_constructors_where_only_one_algorithm_takes_them():
-    for spec in learner.HYPERPARAMS:
-        owners = [a for a in ALGORITHMS if spec.name in hyperparameters(a)]
-        if len(owners) == 1:
-            default = inspect.signature(ALGORITHMS[owners[0]].__init__).parameters[spec.name].default
-            assert spec.default == default, spec.name
+def test_figures_are_drawn_headless_whatever_the_display(tmp_path):
+    """The one matplotlib set-up (throw_sim.render.pyplot) picks a backend that needs no
+    screen, so a figure is written with DISPLAY pointing nowhere."""
+    import os
+    import subprocess
+    import sys
 
-
-def test_launch_file_takes_its_defaults_from_the_learner_table():
-    text = (ROOT / 'launch' / 'demo.launch.py').read_text()
-    assert 'from throw_learner.interface import PARAMS' in text
-    assert "'lam'" not in text and "'7.0'" not in text
+    code = ('from throw_sim.render import pyplot; plt = pyplot(); import matplotlib; '
+            'fig, ax = plt.subplots(); fig.savefig("f.png"); print(matplotlib.get_backend())')
+    env = {k: v for k, v in os.environ.items() if k != 'MPLBACKEND'}
+    done = subprocess.run([sys.executable, '-c', code], cwd=tmp_path, env={**env, 'DISPLAY': ':99'},
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip().lower() == 'agg', done.stderr
+    assert (tmp_path / 'f.png').read_bytes()[:4] == b'\x89PNG'

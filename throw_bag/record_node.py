@@ -18,9 +18,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from msg_utils import qos
+from msg_utils.follow import TopicFollower
 from msg_utils.node_main import EXIT_FAILED, EXIT_OK, run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
-from msg_utils.follow import TopicFollower
 from msg_utils.schemas import UnknownType
 from throw_bag.topics import SYSTEM_TOPICS
 from throw_bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter

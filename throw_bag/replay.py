@@ -22,7 +22,6 @@ from msg_utils import qos
 from throw_bag.reader import Bag, BagError, find_mcap, readable_prefix
 from throw_bag.topics import MARKERS, PROGRESS, THROW_TOPICS
 
-
 # ---------------------------------------------------------------- info
 
 def progress_rows(bag: Bag):
@@ -225,7 +224,7 @@ def play_schedule(bag: Bag, topics=None):
         elif next_key is not None:
             keys[i] = next_key
     prev_key = prev_log = None
-    for i, (log_time, _c, _d, stamp) in enumerate(entries):
+    for i, (log_time, _c, _d, _stamp) in enumerate(entries):
         if keys[i] is None:  # after the last throw (or no throws at all)
             keys[i] = log_time if prev_key is None else prev_key + (log_time - prev_log)
         if prev_key is not None and keys[i] < prev_key:

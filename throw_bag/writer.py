@@ -3,7 +3,7 @@
 A bag is a directory `<name>/` with `metadata.yaml` (version 9) and `<name>_0.mcap`:
 profile `ros2`, one `ros2msg` schema per type (with its dependencies), one `cdr`
 channel per topic whose metadata holds the offered QoS profiles and the type hash,
-chunked, with message indexes and a summary. See shared/notes/mcap-rosbag2.md.
+chunked, with message indexes and a summary (docs/bags.md has the conventions).
 """
 from __future__ import annotations
 

@@ -1,1 +1,7 @@
-"""Policy-search algorithms, the learner node and the experiments."""
+"""Policy search: the ask/tell algorithms (no ROS), and the learner node with its two
+front ends, its clients and its run folders."""
+from msg_utils.entry import node_entry
+
+# The console script (setup.py): the signal flag first, then throw_learner.learner_node's
+# heavy imports.
+main = node_entry('throw_learner.learner_node')

@@ -59,13 +59,15 @@ class FanOut:
             return self.first_deadline
         return max(0.05, 4.0 * statistics.median(self.seconds_per_row) * chunk.rows)
 
-    def next_for(self, server, now: float) -> int | None:
-        """The index of the chunk `server` should evaluate next, or None."""
+    def next_for(self, server, now: float, most: int | None = None) -> int | None:
+        """The index of the chunk `server` should evaluate next, or None; `most`: the
+        largest chunk it takes."""
         for i, c in enumerate(self.chunks):
-            if c.answer is None and not c.sent:
+            if c.answer is None and not c.sent and (most is None or c.rows <= most):
                 return i
         overdue = [(min(c.sent.values()), i) for i, c in enumerate(self.chunks)
-                   if c.answer is None and server not in c.sent
+                   if c.answer is None and server not in c.sent and c.sent
+                   and (most is None or c.rows <= most)
                    and now - max(c.sent.values()) > self.deadline(c)]
         return min(overdue)[1] if overdue else None
 

@@ -1,12 +1,18 @@
 """What other nodes and tools may know of the learner: its names and its parameter
-table (one home: launch files, the demo and the tests read their defaults here)."""
+table (one home: launch files, the demo, the docs and the tests read them here).
+
+The run settings and hyperparameters take their defaults from the algorithms'
+constructors, and the description of a hyperparameter whose 0 stands for each
+algorithm's own default lists those defaults from the algorithms' DEFAULT_<NAME>
+constants: nothing here retypes a default.
+"""
 from __future__ import annotations
 
 from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParamSpec
 from throw_learner.algorithms import (ALGORITHMS, COMMON, MAX_SEED, PolicyGradient,
-                                      hyperparameters, make_algorithm)
+                                      constructor_default, hyperparameters, make_algorithm, owners)
 from throw_sim import interface as sim
 
 NODE = 'throw_learner'
@@ -22,44 +28,63 @@ NAMES = NodeNames(NODE, (PROGRESS,))
 # single-threaded executor keeps the calls as fast as in the one-shot mode while
 # the learner's own executor serves the action.
 ROLLOUT_CLIENT = f'{NODE}_rollouts'
+DEFAULT_ALGORITHM = 'em'
+
+
+def _common(name: str, description: str, low, high) -> ParamSpec:
+    """A setting every algorithm takes, with the default they share."""
+    return ParamSpec(name, constructor_default(DEFAULT_ALGORITHM, name), description, low, high)
+
+
+def _hyper(name: str, description: str, low=None, high=None, choices=()) -> ParamSpec:
+    """A hyperparameter's node parameter: the default that every algorithm taking it
+    has in its constructor, and a description naming those algorithms and, where 0
+    stands for each one's own default, what it stands for."""
+    takers = owners(name)
+    shared = {repr(constructor_default(a, name)) for a in takers}
+    if len(shared) != 1:
+        raise AssertionError(f'{name} has defaults {shared} in {takers}: make it 0 in every '
+                             'constructor and give each algorithm a DEFAULT_' + name.upper())
+    default = constructor_default(takers[0], name)
+    text = f'{", ".join(takers)}: {description}'
+    stands_for = {a: ALGORITHMS[a].default_of(name) for a in takers}
+    if default == 0 and None not in stands_for.values():
+        text += ' 0 picks the algorithm\'s default (' + ', '.join(
+            f'{a} {value:g}' for a, value in stands_for.items()) + ').'
+    return ParamSpec(name, default, text, low, high, choices)
+
 
 # Settings every algorithm shares (algorithms.COMMON, less dim, which is the model's).
 RUN_PARAMS = (
-    ParamSpec('algorithm', 'em', 'Policy-search algorithm.', choices=tuple(sorted(ALGORITHMS))),
-    ParamSpec('num_samples', 25, 'Rollouts N per iteration.', 2, 100_000),
-    ParamSpec('max_iterations', 100, 'Iteration budget.', 1, 1_000_000),
-    ParamSpec('tolerance', 1e-3, 'Stop when |R̄_k - R̄_(k-1)| falls below this (0: never).',
-              0.0, 1e12),
-    ParamSpec('seed', 0, 'Seed of the sampling generator; the same seed gives the same run.',
-              0, MAX_SEED),
+    ParamSpec('algorithm', DEFAULT_ALGORITHM, 'Policy-search algorithm.',
+              choices=tuple(sorted(ALGORITHMS))),
+    _common('num_samples', 'Rollouts N per iteration.', 2, 100_000),
+    _common('max_iterations', 'Iteration budget.', 1, 1_000_000),
+    _common('tolerance', 'Stop when |R̄_k - R̄_(k-1)| falls below this (0: never).', 0.0, 1e12),
+    _common('seed', 'Seed of the sampling generator; the same seed gives the same run.',
+            0, MAX_SEED),
 )
 
 # The algorithms' own hyperparameters, spelt as their constructors spell them; each
-# is passed to the algorithms that take it (test_interfaces checks the two agree).
+# is passed to the algorithms that take it.
 HYPERPARAMS = (
-    ParamSpec('lam', 7.0, 'em: the temperature scale λ, beta = lam / (max R - min R).',
-              1e-9, 1e6),
-    ParamSpec('reg', 1.0, 'em: the regulariser added to the covariance (the spec\'s +I).',
-              0.0, 1e12),
-    ParamSpec('alpha', 0.1, 'pg, pg_sigma: learning rate of the mean.', 1e-12, 1e6),
-    ParamSpec('baseline', 'mean', 'pg: reward baseline b.', choices=PolicyGradient.BASELINES),
-    ParamSpec('sigma', 0.0, 'Initial (fixed for pg) standard deviation per parameter; '
-              '0 picks the algorithm default (em, reps: 1000, so Sigma0 = 1e6 I; pg, pg_sigma: '
-              'sqrt(10), so Sigma = 10 I; npg, cmaes, more, dmore, gn: 100).', 0.0, 1e150),
-    ParamSpec('alpha_sigma', 0.1, 'pg_sigma: step size of log sigma.', 1e-12, 1e6),
-    ParamSpec('sigma_min', 0.05, 'pg_sigma, npg: lower bound on sigma.', 1e-12, 1e9),
-    ParamSpec('kl', 0.5, 'npg: KL size of each natural-gradient step.', 1e-12, 1e6),
-    ParamSpec('epsilon', 0.5, 'reps, more: KL bound of each update.', 1e-12, 1e6),
-    ParamSpec('epsilon_mean', 1.0, 'dmore: KL bound of the mean\'s step.', 1e-12, 1e6),
-    ParamSpec('epsilon_cov', 0.2, 'dmore: KL bound of the covariance\'s step.', 1e-12, 1e6),
-    ParamSpec('entropy_loss', 0.5, 'more, dmore: largest entropy decrease per update (nats).',
-              1e-12, 1e6),
-    ParamSpec('pool', 0, 'more, dmore, gn: iterations of samples the quadratic model is '
-              'fitted to (gn: the landing model); 0 picks the algorithm default (more: 4, '
-              'dmore: 6, gn: 4).', 0, 1000),
-    ParamSpec('fit_width', 1.0, 'dmore: radius of the model fit\'s sample weights, in units '
-              'of sqrt(dim) standard deviations of the search distribution.', 1e-6, 1e6),
-    ParamSpec('ridge', 1e-6, 'more, dmore: ridge penalty of the quadratic fit.', 0.0, 1e6),
+    _hyper('lam', 'the temperature scale λ, beta = lam / (max R - min R).', 1e-9, 1e6),
+    _hyper('reg', 'the regulariser added to the covariance (the spec\'s +I).', 0.0, 1e12),
+    _hyper('alpha', 'learning rate of the mean.', 0.0, 1e6),
+    _hyper('baseline', 'reward baseline b.', choices=PolicyGradient.BASELINES),
+    _hyper('sigma', 'initial (fixed for pg) standard deviation per parameter.', 0.0, 1e150),
+    _hyper('alpha_sigma', 'step size of log sigma.', 1e-12, 1e6),
+    _hyper('sigma_min', 'lower bound on sigma.', 1e-12, 1e9),
+    _hyper('kl', 'KL size of each natural-gradient step.', 1e-12, 1e6),
+    _hyper('epsilon', 'KL bound of each update.', 1e-12, 1e6),
+    _hyper('epsilon_mean', 'KL bound of the mean\'s step.', 1e-12, 1e6),
+    _hyper('epsilon_cov', 'KL bound of the covariance\'s step.', 1e-12, 1e6),
+    _hyper('entropy_loss', 'largest entropy decrease per update (nats).', 1e-12, 1e6),
+    _hyper('pool', 'iterations of samples the quadratic model is fitted to (gn: the '
+           'landing model).', 0, 1000),
+    _hyper('fit_width', 'radius of the model fit\'s sample weights, in units of sqrt(dim) '
+           'standard deviations of the search distribution.', 1e-6, 1e6),
+    _hyper('ridge', 'ridge penalty of the quadratic fit.', 0.0, 1e6),
 )
 
 NODE_PARAMS = (

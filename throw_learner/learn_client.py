@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import time
 
-from ball_throw_interfaces.action import Learn
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 
+from ball_throw_interfaces.action import Learn
 from msg_utils import qos
 from msg_utils.answers import ONCE, first_answer
 from throw_learner.interface import LEARN, NAMES, PROBE_ALGORITHM

@@ -13,7 +13,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-
 JOINT_NAMES = ('shoulder', 'elbow')
 WORLD_FRAME = 'world'
 MARKER_NS = 'throw'

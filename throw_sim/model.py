@@ -1,4 +1,4 @@
-"""The throwing model of ``shared/spec/throwing-task.md``, with no ROS in it.
+"""The throwing model of docs/task.md, with no ROS in it.
 
 Two implementations live here:
 
@@ -22,6 +22,9 @@ import numpy as np
 NUM_JOINTS = 2
 NUM_BASIS = 5
 NUM_PARAMS = NUM_JOINTS * NUM_BASIS
+# The best return of the default model (the spec: about -1.598), found by a long MORE
+# run polished with BFGS and Nelder-Mead on the exact evaluator.
+OPTIMUM = -1.5979644
 
 
 @dataclass(frozen=True)

@@ -11,21 +11,21 @@ import sys
 import threading
 import time
 
-from ball_throw_interfaces.srv import EvaluatePolicy
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.task import Future
 from rclpy.service_introspection import ServiceIntrospectionState
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
 from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, declare_all, problems
-from throw_sim import interface as names
+from throw_sim import interface
 from throw_sim.interface import MODEL_PARAMS, PARAMS, config_from, model_fingerprint
 from throw_sim.messages import rollout_messages
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig, simulate
@@ -37,18 +37,18 @@ INTROSPECTION_STATES = {'none': ServiceIntrospectionState.OFF,
 
 class ThrowSimNode(Node):
     def __init__(self, **kwargs):
-        super().__init__(names.NODE, **kwargs)
+        super().__init__(interface.NODE, **kwargs)
         self._values = declare_all(self, PARAMS)
         self._set_model(config_from(self._values))
         self.add_on_set_parameters_callback(self._check_parameters)
-        self.joint_pub = self.create_publisher(JointState, names.JOINT_STATES.name,
-                                               names.JOINT_STATES.qos)
-        self.ball_pub = self.create_publisher(PoseStamped, names.BALL_POSE.name,
-                                              names.BALL_POSE.qos)
-        self.marker_pub = self.create_publisher(MarkerArray, names.MARKERS.name,
-                                                names.MARKERS.qos)
+        self.joint_pub = self.create_publisher(JointState, interface.JOINT_STATES.name,
+                                               interface.JOINT_STATES.qos)
+        self.ball_pub = self.create_publisher(PoseStamped, interface.BALL_POSE.name,
+                                              interface.BALL_POSE.qos)
+        self.marker_pub = self.create_publisher(MarkerArray, interface.MARKERS.name,
+                                                interface.MARKERS.qos)
         # Reentrant: a request awaiting its stream must not keep the next one out.
-        self.service = self.create_service(EvaluatePolicy, names.EVALUATE, self._on_evaluate,
+        self.service = self.create_service(EvaluatePolicy, interface.EVALUATE, self._on_evaluate,
                                            qos_profile=qos.SERVICE,
                                            callback_group=ReentrantCallbackGroup())
         # Streaming a throw takes milliseconds, a real-time rollout its model time: a
@@ -61,7 +61,7 @@ class ThrowSimNode(Node):
         self._set_introspection(self._values['introspection'])
         self._next_stamp_ns = 0
         self.get_logger().info(
-            f'serving {self.resolve_service_name(names.EVALUATE)}: {NUM_PARAMS} parameters per '
+            f'serving {self.resolve_service_name(interface.EVALUATE)}: {NUM_PARAMS} parameters per '
             f'vector, target {self.cfg.target}, {self.cfg.steps} steps of {self.cfg.dt} s')
 
     def _set_model(self, cfg: ThrowConfig) -> None:
@@ -70,7 +70,7 @@ class ThrowSimNode(Node):
         self.fingerprint = model_fingerprint(cfg)
 
     def _set_introspection(self, value: str) -> None:
-        self.service.configure_introspection(self.get_clock(), names.SERVICE_EVENTS.qos,
+        self.service.configure_introspection(self.get_clock(), interface.SERVICE_EVENTS.qos,
                                              INTROSPECTION_STATES[value])
 
     def _check_parameters(self, params) -> SetParametersResult:
@@ -112,7 +112,7 @@ class ThrowSimNode(Node):
         except BadRequest as exc:
             response.success = False
             response.message = str(exc)
-            if len(request.thetas):  # an empty one is a client's probe (RosEvaluator.answers)
+            if len(request.thetas):  # an empty one is a client's probe (EvaluateClient.probe)
                 self.get_logger().warning(f'refused an evaluate request: {exc}')
             return response
         rewards, ball_final = self.evaluator.evaluate(thetas)
@@ -183,7 +183,7 @@ class ThrowSimNode(Node):
 
 
 def main(args=None, flag=None):
-    return run_node(names.NODE, ThrowSimNode, args=args, flag=flag)
+    return run_node(interface.NODE, ThrowSimNode, args=args, flag=flag)
 
 
 if __name__ == '__main__':

@@ -20,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from msg_utils.node_main import EXIT_BAD_PARAMETERS, EXIT_FAILED, EXIT_OK
 from msg_utils.params import defaults, parse_override, plain_name_problem
 from throw_bag.record_node import NODE as RECORDER
 from throw_bag.topics import SYSTEM_TOPICS
@@ -33,7 +34,6 @@ from throw_system.processes import MissingExecutable, NodeProcess
 from throw_viz.viz_node import NODE as VIZ
 from throw_viz.viz_node import PORT as VIZ_PORT
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
 class DemoError(RuntimeError):
@@ -190,7 +190,7 @@ def main(argv=None) -> int:
         return run(args, overrides, name, children, interrupted)
     except DemoError as exc:
         print(f'demo: {exc}', file=sys.stderr)
-        return EXIT_USAGE if not children else EXIT_FAILED
+        return EXIT_BAD_PARAMETERS if not children else EXIT_FAILED
     except MissingExecutable as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return EXIT_FAILED

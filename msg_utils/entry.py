@@ -1,0 +1,33 @@
+"""The console entry point of every node: the signal flag first, then the heavy imports.
+
+`throw_sim --help` (or -h) prints the node's usage and parameter table and exits 0
+without starting anything.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+
+from msg_utils.signals import SignalFlag
+
+
+def wants_help(args: list[str]) -> bool:
+    """-h or --help among a node's own arguments (those after --ros-args are ROS's)."""
+    own = args[:args.index('--ros-args')] if '--ros-args' in args else args
+    return bool({'-h', '--help'} & set(own))
+
+
+def node_entry(module: str):
+    """The console-script function of the node whose main(flag=...) lives in `module`,
+    which also holds its PARAMS table and, as its docstring, what it does."""
+    def main() -> int:
+        flag = SignalFlag().install()
+        node = importlib.import_module(module)
+        if wants_help(sys.argv[1:]):
+            from msg_utils.params import help_text
+
+            print(help_text(sys.argv[0].rsplit('/', 1)[-1], node.__doc__ or '', node.PARAMS))
+            return 0
+        return node.main(flag=flag)
+
+    return main

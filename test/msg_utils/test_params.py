@@ -1,0 +1,55 @@
+"""Parameter tables (msg_utils/params.py)."""
+from msg_utils.params import ParamSpec, parse_override, plain_name_problem
+
+
+def test_param_spec_checks_types_ranges_choices_and_plain_names():
+    spec = ParamSpec('n', 3, 'x', 1, 10)
+    assert spec.check(5) == '' and 'in [1, 10]' in spec.check(11)
+    assert 'an integer' in spec.check('five') and 'a number' in ParamSpec('f', 1.0, '').check('a')
+    assert ParamSpec('f', 1.0, '', 0.0, 2.0).check(1) == ''
+    choice = ParamSpec('mode', 'contents', '', choices=('none', 'contents'))
+    assert 'booleans' in choice.check(parse_override('off'))
+    assert plain_name_problem('run1') == ''
+    for bad in ('..', '.', 'a/b', '../x', ' x', 'a\\b', ''):
+        assert plain_name_problem(bad), bad
+
+
+def test_overrides_are_read_as_rcl_reads_them():
+    assert parse_override('1e-3') == 0.001 and isinstance(parse_override('3'), int)
+    assert parse_override("['/a', '/b']") == ['/a', '/b'] and parse_override('true') is True
+    assert parse_override('') is None and parse_override('a: [b') == 'a: [b'
+
+
+def test_help_lists_every_parameter_with_its_type_default_and_range():
+    from msg_utils.params import help_text
+
+    specs = (ParamSpec('count', 3, 'How many.', 1, 1_000_000),
+             ParamSpec('rate', 0.5, 'How fast.', 0.0, 2.0, read_only=True),
+             ParamSpec('mode', 'a', 'Which.', choices=('a', 'b')))
+    text = help_text('node', 'A node.\n\nMore.', specs)
+    assert text.startswith('usage: node [--ros-args -p NAME:=VALUE ...]\n\nA node.\n')
+    assert 'More.' not in text
+    assert '  count (integer, default 3, 1 to 1000000): How many.' in text
+    assert '  rate (number, default 0.5, 0 to 2, read only): How fast.' in text
+    assert '  mode (string, default ' in text and 'One of: a, b.' in text
+
+
+def test_a_node_refuses_a_parameter_it_does_not_declare_and_a_bad_value(rclpy_context):
+    import pytest
+    from rclpy.parameter import Parameter
+
+    from msg_utils.params import ParameterError, declare_all
+
+    specs = (ParamSpec('count', 3, 'How many.', 1, 10),)
+    for overrides, says in (([Parameter('cuont', value=4)], 'unknown parameter(s) cuont'),
+                            ([Parameter('count', value=40)], 'parameter count')):
+        node = rclpy_context.create_node('params_test', parameter_overrides=overrides)
+        try:
+            with pytest.raises(ParameterError, match=r'.*') as err:
+                declare_all(node, specs)
+            assert says in str(err.value)
+        finally:
+            node.destroy_node()
+    node = rclpy_context.create_node('params_test')
+    assert declare_all(node, specs) == {'count': 3}
+    node.destroy_node()

@@ -1,0 +1,90 @@
+"""throw_replay (throw_bag/replay.py) on bags written in-process and on the shipped example."""
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.rosbag2 import Reader
+
+from throw_bag.reader import Bag
+from throw_bag.replay import play_schedule, throws_of
+from throw_bag.topics import MARKERS
+from throw_sim.messages import starts_a_throw
+from throw_sim.model import simulate
+from support import ROOT, THETAS, replay, write_throws
+
+
+def test_throws_are_found_by_their_first_marker_and_play_at_model_time(tmp_path):
+    bag = Bag(write_throws(tmp_path / 'b'))
+    throws = throws_of(bag, [])
+    assert len(throws) == 2 and [len(t.ball) for t in throws] == [100, 100]
+    assert throws[0].dt == pytest.approx(0.01)
+    np.testing.assert_array_equal(throws[1].arrays()[2], simulate(THETAS[1]).ball)
+    starts = [starts_a_throw(m) for _t, m in bag.decoded(MARKERS)]
+    assert starts.count(True) == 2 and starts[0] and starts[100]
+    schedule = play_schedule(bag)
+    keys = [k for k, _c, _d in schedule]
+    assert keys == sorted(keys) and len(schedule) == 600
+    assert (keys[-1] - keys[0]) / 1e9 == pytest.approx(2.0 - 0.01 + 0.0, abs=0.02)
+
+
+@pytest.mark.parametrize('args, words', [
+    (['render', '--stride', '-1'], '--stride must be a whole number >= 1'),
+    (['render', '--stride', '0'], '--stride must be a whole number >= 1'),
+    (['play', '--rate', 'inf'], '--rate must be a positive finite number'),
+    (['play', '--rate', 'nan'], '--rate must be a positive finite number'),
+    (['play', '--rate', '0'], '--rate must be a positive finite number'),
+])
+def test_bad_replay_options_are_one_line(tmp_path, args, words):
+    path = write_throws(tmp_path / 'b')
+    done = replay(args[0], str(path), *args[1:])
+    assert done.returncode == 1 and done.stderr.count('\n') == 1, done.stderr
+    assert words in done.stderr and 'Infinity' not in done.stdout
+
+
+def test_render_from_a_written_bag(tmp_path):
+    path = write_throws(tmp_path / 'b')
+    done = replay('render', str(path), '--all', '--stride', '50', '--out', str(tmp_path / 'r'))
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / 'r' / 'throw_all.gif').read_bytes()[:6] == b'GIF89a'
+
+
+EXAMPLE = ROOT / 'bags' / 'example'
+
+
+def test_example_bag_is_small_and_complete():
+    assert sum(p.stat().st_size for p in EXAMPLE.iterdir()) <= 1024 * 1024
+    meta = yaml.safe_load((EXAMPLE / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    expected = {t['topic_metadata']['name']: t['message_count']
+                for t in meta['topics_with_message_count']}
+    for path in (EXAMPLE, EXAMPLE / 'example_0.mcap'):
+        with Reader(path) as reader:
+            seen = {}
+            for conn, _t, _raw in reader.messages():
+                seen[conn.topic] = seen.get(conn.topic, 0) + 1
+        assert seen == expected
+    iterations = expected['/throw_learner/progress']
+    assert expected['/throw_sim/markers'] == 100 * iterations > 0
+
+
+def test_replay_info_on_the_example():
+    done = subprocess.run([sys.executable, '-m', 'throw_bag.replay', 'info', str(EXAMPLE)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert re.search(r'^\s+20\s+-[\d.e+]+\s+-[\d.e+]+\s+500\s+em', done.stdout, re.M)
+
+
+def test_foxglove_layout_shows_topics_the_bag_has():
+    layout = json.loads((ROOT / 'config' / 'foxglove_layout.json').read_text())
+    with Reader(EXAMPLE) as reader:
+        topics = {c.topic for c in reader.connections}
+    panels = layout['configById']
+    assert set(panels['3D!throw']['topics']) <= topics
+    for panel in ('Plot!progress', 'Plot!joints'):
+        for path in panels[panel]['paths']:
+            assert path['value'].split('.')[0] in topics
+    leaves = json.dumps(layout['layout'])
+    assert all(name in leaves for name in panels)

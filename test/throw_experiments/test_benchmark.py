@@ -1,0 +1,43 @@
+"""Benchmark configs (throw_experiments/benchmark.py): a small benchmark and bad configs."""
+import pytest
+from support import SMALL_BENCHMARK, write_config
+
+
+def test_a_small_benchmark_is_deterministic_and_writes_its_tables(tmp_path):
+    from throw_experiments.benchmark import load_art, run_all
+    from throw_experiments.cli import main
+
+    config = load_art(write_config(tmp_path, SMALL_BENCHMARK))
+    once, again = run_all(config, jobs=1), run_all(config, jobs=2)
+    assert once == again
+    for key, traces in once.items():
+        assert len(traces) == 2 and all(t.spent <= 60 for t in traces), key
+        assert all(t.spent >= 60 - (10 if key != 'lq' else 0) for t in traces), key
+    assert once['lq'][0].evaluations[:3] == (1, 2, 3)  # one evaluation per call
+    config = str(write_config(tmp_path, SMALL_BENCHMARK))
+    assert main([config, '--out', str(tmp_path / 'out'), '--jobs', '1']) == 0
+    table = (tmp_path / 'out' / 'small' / 'summary.md').read_text()
+    assert '| dmore |' in table and 'Iterations' in table
+    assert (tmp_path / 'out' / 'small' / 'ecdf.png').stat().st_size > 1000
+    rows = (tmp_path / 'out' / 'small' / 'summary.csv').read_text().splitlines()
+    assert rows[0].startswith('configuration,target,successes') and len(rows) == 1 + 3 * 5
+
+
+@pytest.mark.parametrize('text, says', [
+    (SMALL_BENCHMARK + 'extra: 1\n', 'unknown key(s) extra'),
+    (SMALL_BENCHMARK.replace('num_samples: 10', 'num_samples: 10, lam: 3'), 'unknown key(s) lam'),
+    (SMALL_BENCHMARK.replace('num_samples: 10', 'num_samples: 10, params: {lam: 3}'),
+     'dmore takes no parameter(s) lam'),
+    (SMALL_BENCHMARK.replace('{sigma: 100.0}', '{popsize: 4}'), 'pycma takes only sigma'),
+    (SMALL_BENCHMARK.replace('budget: 60', 'budget: 1'),
+     '`budget` must be an integer in [2, 10000000], got 1'),
+    (SMALL_BENCHMARK.replace('name: small', 'name: ../x'), 'plain folder name'),
+    (SMALL_BENCHMARK + 'targets: [0]\n', 'targets must be a list of positive regrets'),
+])
+def test_bad_benchmark_configs_are_refused_by_name(tmp_path, capsys, text, says):
+    from throw_experiments.cli import main
+
+    assert main([str(write_config(tmp_path, text)), '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count('\n') == 1, err
+    assert not (tmp_path / 'out').exists()

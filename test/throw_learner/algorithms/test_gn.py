@@ -1,0 +1,135 @@
+"""gn (throw_learner/algorithms/gn.py) against docs/theory.md 6c."""
+import numpy as np
+import pytest
+
+from throw_sim.model import OPTIMUM
+from throw_learner.algorithms.quadratic import fit_quadratic
+
+
+def effort_and_landing(thetas):
+    """(sum of u^2, landing point) of each row, from the model's return and landing."""
+    from throw_sim.model import BatchEvaluator, ThrowConfig
+
+    cfg = ThrowConfig()
+    rewards, landing = BatchEvaluator(cfg).evaluate(thetas)
+    miss = ((np.asarray(cfg.target) - landing) ** 2).sum(1)
+    return -(rewards + cfg.target_weight * miss) / cfg.control_weight, landing
+
+
+def test_the_effort_is_exactly_a_quadratic_of_theta():
+    """The closed loop is linear, so u is affine in theta: a quadratic fitted to 80 random
+    policies predicts the effort of 20 others to rounding."""
+    rng = np.random.default_rng(3)
+    fit, fresh = rng.normal(0, 500, size=(80, 10)), rng.normal(0, 500, size=(20, 10))
+    effort, _ = effort_and_landing(fit)
+    quad, lin, const = fit_quadratic(fit / 500, effort, ridge=0.0)
+    predicted = np.einsum('ni,ij,nj->n', fresh / 500, quad, fresh / 500) + fresh / 500 @ lin \
+        + const
+    np.testing.assert_allclose(predicted, effort_and_landing(fresh)[0], rtol=1e-7)
+    # the landing point is not a quadratic of theta: the same fit misses it by far more
+    _, landing = effort_and_landing(fit)
+    q2, l2, c2 = fit_quadratic(fit / 500, landing[:, 0], ridge=0.0)
+    guess = np.einsum('ni,ij,nj->n', fresh / 500, q2, fresh / 500) + fresh / 500 @ l2 + c2
+    assert np.max(np.abs(guess - effort_and_landing(fresh)[1][:, 0])) > 1e-3
+
+
+def test_gn_reward_model_recovers_the_returns_constants():
+    """R = -w_u E - w_x |t - b|^2 with E quadratic: alpha = -w_x and beta = 2 w_x t,
+    which gn is never told."""
+    from throw_learner.algorithms import LandingGaussNewton
+    from throw_sim.model import BatchEvaluator, ThrowConfig
+
+    cfg = ThrowConfig()
+    algo, thetas = LandingGaussNewton(), np.random.default_rng(2).normal(0, 100, size=(80, 10))
+    algo._samples, algo._returns, algo._landings = thetas, *BatchEvaluator().evaluate(thetas)
+    _, _, alpha, beta = algo.reward_model()
+    assert alpha == pytest.approx(-cfg.target_weight, rel=1e-6)
+    np.testing.assert_allclose(beta / (-2.0 * alpha), cfg.target, rtol=1e-6)
+
+
+def test_gn_landing_model_is_second_order_near_the_mean():
+    """Four batches of 25 draws of spread 20 around the spec's third test vector: the
+    quadratic landing model predicts fresh draws far better than its linear part alone,
+    and a model from one batch (too few for a quadratic) is linear."""
+    from throw_learner.algorithms import LandingGaussNewton
+
+    rng = np.random.default_rng(4)
+    centre = np.array([0, -200, -900, -1400, -2700, 0, -150, -750, -1050, -2050], float)
+    algo = LandingGaussNewton()
+    algo.mean = centre
+    draws = centre + 20 * rng.normal(size=(100, 10))
+    algo._samples, algo._landings = draws, effort_and_landing(draws)[1]
+    algo._batch_sizes = np.array([25, 25, 25, 25])
+    curv, jac, at = algo.landing_model()
+    steps = 20 * rng.normal(size=(50, 10))
+    landing = effort_and_landing(centre + steps)[1]
+    linear = at + steps @ jac.T
+    quadratic = linear + np.einsum('ni,kij,nj->nk', steps, curv, steps)
+    assert np.abs(quadratic - landing).max() < 0.05 * np.abs(linear - landing).max()
+    algo.pool = 1
+    assert not np.any(algo.landing_model()[0])
+
+
+def test_gn_steps_stay_within_the_radius_from_the_best_mean_so_far():
+    """Every step is at most the trust radius long, and starts from the best mean so far:
+    a step that lost return was taken back."""
+    from throw_learner.algorithms import LandingGaussNewton
+    from throw_sim.model import BatchEvaluator
+
+    algo, ev = LandingGaussNewton(seed=5, max_iterations=30, tolerance=0.0), BatchEvaluator()
+    starts, taken_back = [], 0
+    while not algo.stop():
+        thetas = algo.ask()
+        rewards, landing = ev.evaluate(thetas)
+        algo.tell(thetas, rewards, landing)
+        if algo._pending.size:
+            start, length = algo._pending[3:], algo._pending[2]
+            assert np.linalg.norm(algo.mean - start) == pytest.approx(length, rel=1e-12)
+            assert length <= algo.radius * (1 + 1e-12)
+            assert algo._pending[0] == ev.evaluate(start[None])[0][0]
+            taken_back += bool(starts) and not np.array_equal(start, thetas[0])
+            starts.append(algo._pending[0])
+    assert starts == sorted(starts) and len(starts) == 28 and taken_back >= 1
+    assert starts[-1] > OPTIMUM - 1e-3  # this seed gets there within 30 iterations
+
+
+def test_gn_best_step_is_the_trust_region_solution_of_a_quadratic():
+    """On a concave quadratic model the step is the exact trust-region step: the root
+    eta of |(eta I - 2A)^-1 g| = radius in A's eigenbasis."""
+    from throw_learner.algorithms import LandingGaussNewton
+    from throw_learner.algorithms.more import eta_for_bound
+
+    rng = np.random.default_rng(8)
+    b = rng.normal(size=(10, 10))
+    quad, grad = -(b @ b.T) / 2 - 0.1 * np.eye(10), rng.normal(size=10) * 50
+
+    def model(step):
+        return step @ quad @ step + grad @ step, 2 * quad @ step + grad
+
+    algo = LandingGaussNewton()
+    for radius in (0.05, 1.0, 1e3):
+        algo.radius = radius
+        step, gain = algo.best_step(model)
+        lam, vecs = np.linalg.eigh(2 * quad)
+        g_e = vecs.T @ grad
+        eta = eta_for_bound(lambda e, g_e=g_e, lam=lam: 0.5 * float(((g_e / (e - lam)) ** 2).sum()),
+                            0.5 * radius ** 2, 0.0)
+        exact = vecs @ (g_e / (eta - lam))
+        np.testing.assert_allclose(step, exact, rtol=1e-5, atol=1e-8 * radius)
+        assert gain == pytest.approx(model(exact)[0], rel=1e-8)
+        assert np.linalg.norm(step) <= radius * (1 + 1e-12)
+
+
+def test_gn_needs_the_landing_points_and_the_mean_first():
+    from throw_learner.algorithms import LandingGaussNewton
+
+    algo = LandingGaussNewton()
+    thetas = algo.ask()
+    assert np.array_equal(thetas[0], algo.mean)
+    with pytest.raises(ValueError, match='landing point of each rollout'):
+        algo.tell(thetas, np.zeros(25))
+    with pytest.raises(ValueError, match='one landing point per return'):
+        algo.tell(thetas, np.zeros(25), np.zeros((24, 2)))
+    with pytest.raises(ValueError, match='first row of thetas must be the mean'):
+        algo.tell(thetas[::-1], np.zeros(25), np.zeros((25, 2)))
+    assert algo.evaluations == 0 and not algo.history

@@ -1,0 +1,40 @@
+"""The registry, the one factory and run() (throw_learner/algorithms/__init__.py), over every
+algorithm."""
+import json
+
+import numpy as np
+import pytest
+
+from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
+from throw_sim.model import BatchEvaluator
+
+
+@pytest.mark.parametrize('kwargs', [
+    dict(name='xx'), dict(name='em', lam=0.0), dict(name='pg', baseline='median'),
+    dict(name='pg', alpha=-1.0), dict(name='em', num_samples=1), dict(name='em', max_iterations=0),
+    dict(name='em', tolerance=-1.0),
+])
+def test_bad_hyperparameters_are_refused(kwargs):
+    with pytest.raises(ValueError):
+        make_algorithm(kwargs.pop('name'), **kwargs)
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+def test_every_algorithm_shapes_determinism_stop_rules_and_rebuild(name):
+    ev = BatchEvaluator()
+    a, b = (make_algorithm(name, seed=11, max_iterations=5, tolerance=0.0) for _ in range(2))
+    thetas = a.ask()
+    assert thetas.shape == (25, 10) and np.all(np.isfinite(thetas))
+    a.tell(thetas, *ev.evaluate(thetas))
+    assert a.mean.shape == (10,) and a.cov.shape == (10, 10) and a.std.shape == (10,)
+    assert run(a, ev) == {'max_iterations': 5} and a.evaluations == 125
+    run(b, ev)
+    assert [h.mean_return for h in a.history] == [h.mean_return for h in b.history]
+    assert np.array_equal(a.mean, b.mean)
+    # result.json's parameters rebuild the same algorithm
+    again = make_algorithm(name, seed=11, **json.loads(json.dumps(a.params())))
+    run(again, ev)
+    assert [h.mean_return for h in again.history] == [h.mean_return for h in a.history]
+    assert again.params() == a.params()
+    with pytest.raises(ValueError, match=f'{name} takes no parameter.s. bogus .it takes'):
+        make_algorithm(name, bogus=1.0)

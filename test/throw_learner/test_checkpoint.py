@@ -1,0 +1,142 @@
+"""Checkpoints: a run resumed from any iteration is the run that never stopped, and
+a checkpoint that is missing, truncated, corrupt or foreign is refused by name."""
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+from throw_learner import checkpoint
+from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
+from throw_learner.checkpoint import CheckpointError
+from throw_sim.model import BatchEvaluator, ThrowConfig
+
+ITERATIONS = 7
+
+
+def trace(algo):
+    return [(h.iteration, h.evaluations, h.mean_return, h.min_return, h.max_return)
+            for h in algo.history], algo.mean.copy(), algo.cov.copy()
+
+
+def assert_same_run(a, b):
+    (ha, ma, ca), (hb, mb, cb) = trace(a), trace(b)
+    assert ha == hb
+    np.testing.assert_array_equal(ma, mb)
+    np.testing.assert_array_equal(ca, cb)
+    assert a.stop() == b.stop() and a.evaluations == b.evaluations
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+def test_resume_at_every_iteration_is_bit_identical(name, tmp_path):
+    evaluator = BatchEvaluator(ThrowConfig())
+    settings = dict(seed=5, num_samples=6, max_iterations=ITERATIONS, tolerance=0.0)
+    whole = make_algorithm(name, **settings)
+    run(whole, evaluator)
+    assert len(whole.history) == ITERATIONS
+    for stop_after in range(1, ITERATIONS):
+        part = make_algorithm(name, **settings)
+        run(part, evaluator, should_stop=lambda part=part, n=stop_after: len(part.history) >= n)
+        checkpoint.save(tmp_path, part, {'model': 'm'})
+        del part
+        resumed, meta = checkpoint.load(tmp_path)
+        assert meta['iteration'] == stop_after and meta['run'] == {'model': 'm'}
+        run(resumed, evaluator)
+        assert_same_run(resumed, whole)
+
+
+def test_the_file_is_replaced_whole(tmp_path):
+    algo = make_algorithm('em', num_samples=4)
+    run(algo, BatchEvaluator(ThrowConfig()), should_stop=lambda: len(algo.history) >= 2)
+    checkpoint.save(tmp_path, algo)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [checkpoint.FILE]
+
+
+def saved(tmp_path, name='cmaes'):
+    algo = make_algorithm(name, num_samples=4)
+    run(algo, BatchEvaluator(ThrowConfig()), should_stop=lambda: len(algo.history) >= 2)
+    return checkpoint.save(tmp_path, algo)
+
+
+def rewrite(path, **members):
+    with np.load(path) as npz:
+        content = {k: npz[k] for k in npz.files}
+    content.update(members)
+    with open(path, 'wb') as f:
+        np.savez(f, **content)
+
+
+def meta_bytes(meta):
+    return np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+
+
+class Evil:
+    def __reduce__(self):
+        import os
+        return (os.system, ('true',))
+
+
+def corrupt_cases():
+    def truncate(path):
+        path.write_bytes(path.read_bytes()[:len(path.read_bytes()) // 2])
+
+    def flip(path):
+        data = bytearray(path.read_bytes())
+        data[len(data) // 3] ^= 0xFF
+        path.write_bytes(bytes(data))
+
+    def foreign_format(path):
+        meta = checkpoint.read_meta(path.parent)
+        rewrite(path, meta=meta_bytes({**meta, 'format': 'somebody.else/3'}))
+
+    def unknown_algorithm(path):
+        meta = checkpoint.read_meta(path.parent)
+        rewrite(path, meta=meta_bytes({**meta, 'algorithm': 'sgd'}))
+
+    def bad_params(path):
+        meta = checkpoint.read_meta(path.parent)
+        rewrite(path, meta=meta_bytes({**meta, 'params': {**meta['params'], 'lam': 1}}))
+
+    def other_library(path):
+        meta = checkpoint.read_meta(path.parent)
+        rewrite(path, meta=meta_bytes({**meta, 'libraries': {'cma': '0.0.1'}}))
+
+    def code_in_the_pickle(path):
+        rewrite(path, **{'o:es': np.frombuffer(pickle.dumps(Evil()), dtype=np.uint8)})
+
+    def not_a_zip(path):
+        path.write_bytes(b'hello')
+
+    def missing_member(path):
+        with np.load(path) as npz:
+            content = {k: npz[k] for k in npz.files if k != 'a:cov'}
+        with open(path, 'wb') as f:
+            np.savez(f, **content)
+
+    def header_mismatch(path):
+        meta = checkpoint.read_meta(path.parent)
+        rewrite(path, meta=meta_bytes({**meta, 'iteration': 9}))
+
+    return [(truncate, 'truncated or corrupt'), (flip, 'truncated or corrupt'),
+            (foreign_format, 'not a ball_throw checkpoint'),
+            (unknown_algorithm, "unknown algorithm 'sgd'"),
+            (bad_params, 'do not build an algorithm'),
+            (other_library, 'was written with'),
+            (code_in_the_pickle, 'refers to posix.system'),
+            (not_a_zip, 'truncated or corrupt'),
+            (missing_member, 'lacks cov'),
+            (header_mismatch, 'header says 9')]
+
+
+@pytest.mark.parametrize('damage, says', corrupt_cases(), ids=lambda x: getattr(x, '__name__', ''))
+def test_a_bad_checkpoint_is_refused_with_one_line(tmp_path, damage, says):
+    path = saved(tmp_path)
+    damage(path)
+    with pytest.raises(CheckpointError) as info:
+        checkpoint.load(tmp_path)
+    assert says in str(info.value) and '\n' not in str(info.value)
+
+
+def test_a_folder_without_a_checkpoint_is_refused(tmp_path):
+    with pytest.raises(CheckpointError, match='has no checkpoint'):
+        checkpoint.load(tmp_path)

@@ -1,0 +1,60 @@
+"""The learner's parameter table (throw_learner/interface.py): one spelling and one
+default per setting, the algorithms' own, for the node and for a Learn goal alike."""
+import numpy as np
+import pytest
+
+from msg_utils.params import defaults
+from throw_learner import interface as learner
+from throw_learner.algorithms import (ALGORITHMS, COMMON, constructor_default, hyperparameters,
+                                      make_algorithm, owners, run)
+from throw_sim.model import NUM_PARAMS, BatchEvaluator
+
+
+def test_every_hyperparameter_has_one_spelling_in_node_and_constructors():
+    node = {spec.name for spec in learner.HYPERPARAMS}
+    taken = {name for algo in ALGORITHMS for name in hyperparameters(algo)}
+    assert node == taken
+    assert {spec.name for spec in learner.RUN_PARAMS} - {'algorithm'} == set(COMMON) - {'dim'}
+
+
+@pytest.mark.parametrize('spec', learner.RUN_PARAMS[1:] + learner.HYPERPARAMS,
+                         ids=lambda s: s.name)
+def test_every_default_is_the_constructors_of_every_algorithm_that_takes_it(spec):
+    for name in owners(spec.name) or ALGORITHMS:
+        assert constructor_default(name, spec.name) == spec.default, name
+
+
+def test_a_shared_name_whose_defaults_differ_is_0_and_the_description_says_what_0_is():
+    alpha = next(s for s in learner.HYPERPARAMS if s.name == 'alpha')
+    assert alpha.default == 0.0 and alpha.check(0.0) == ''
+    assert '(pg 0.1, pg_sigma 0.4)' in alpha.description
+    assert make_algorithm('pg').alpha == 0.1 and make_algorithm('pg_sigma').alpha == 0.4
+    sigma = next(s for s in learner.HYPERPARAMS if s.name == 'sigma')
+    assert all(f'{a} {ALGORITHMS[a].DEFAULT_SIGMA:g}' in sigma.description for a in ALGORITHMS)
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+def test_the_node_given_only_algorithm_and_seed_runs_what_make_algorithm_runs(name):
+    """What the node does with its declared values (all defaults but these two), against
+    the factory with nothing but the name and the seed: the same settings, the same run."""
+    values = {**defaults(learner.PARAMS), 'algorithm': name, 'seed': 3}
+    from_node = learner.algorithm_from(values, NUM_PARAMS)
+    from_factory = make_algorithm(name, seed=3)
+    assert from_node.params() == from_factory.params()
+    for algo in (from_node, from_factory):
+        algo.max_iterations = 4
+        run(algo, BatchEvaluator())
+    assert [h.mean_return for h in from_node.history] == \
+        [h.mean_return for h in from_factory.history]
+    np.testing.assert_array_equal(from_node.mean, from_factory.mean)
+
+
+def test_the_goal_fields_are_the_parameters_with_their_defaults():
+    from ball_throw_interfaces.action import Learn
+
+    goal = Learn.Goal()
+    assert sorted(goal.get_fields_and_field_types()) == sorted(p.name for p in learner.GOAL_PARAMS)
+    for spec in learner.GOAL_PARAMS:
+        assert getattr(goal, spec.name) == spec.default, spec.name
+        assert spec.check(getattr(goal, spec.name)) == '', spec.name
+    assert {p.name for p in learner.GOAL_PARAMS} <= {p.name for p in learner.PARAMS}

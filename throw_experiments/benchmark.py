@@ -1,0 +1,250 @@
+"""A benchmark config (`throw_experiments config/art.yaml`): the learners' runtimes to a
+target, as COCO reports them (aRT with success counts, and an ECDF over targets), with
+pycma's default CMA-ES and lq-CMA-ES as baselines through the same evaluator and budget.
+
+Every trial starts at θ0 = 0 and spends `budget` evaluations (no stopping rule);
+its trace is the best return so far after each batch. Output, in
+<out>/<name>/: summary.md and summary.csv (aRT per configuration and target, in
+evaluations and in iterations), ecdf.png, and traces.json.
+"""
+from __future__ import annotations
+
+import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: trials run in processes)
+
+import csv
+import json
+import math
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from throw_experiments.art import R_STAR, TARGETS, Trace, average_runtime, ecdf, format_art
+from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
+                                           refuse_unknown_keys, setting, text_value)
+from throw_learner.algorithms import MAX_SEED, cma_seeding, make_algorithm, run
+from throw_sim.model import NUM_PARAMS
+
+# Baselines: outside optimisers run through the same evaluator and budget.
+BASELINES = ('pycma', 'lq_cma')
+
+
+@dataclass(frozen=True)
+class Entry:
+    key: str
+    label: str
+    algorithm: str
+    params: dict
+    num_samples: int
+
+
+@dataclass(frozen=True)
+class ArtConfig:
+    name: str
+    trials: int
+    seed: int
+    budget: int
+    r_star: float
+    targets: tuple[float, ...]
+    entries: tuple[Entry, ...]
+
+
+TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations'}
+ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
+
+
+def is_benchmark(raw) -> bool:
+    """A benchmark config has a budget of evaluations; a grid config has none."""
+    return isinstance(raw, dict) and 'budget' in raw
+
+
+def load_art(path, trials: int | None = None) -> ArtConfig:
+    """The strict config (ConfigError naming the place of the first problem); `trials`
+    overrides the config's."""
+    path = Path(path)
+    raw = read_mapping(path)
+    where = str(path)
+    refuse_unknown_keys(where, raw, TOP_KEYS)
+    name = folder_name(where, raw.get('name'))
+    if trials is not None:
+        raw = {**raw, 'trials': trials}
+    trials = setting(where, raw, 'trials', 1, 10_000)
+    seed = setting(where, raw, 'seed', 0, MAX_SEED - trials + 1)
+    budget = setting(where, raw, 'budget', 2, 10_000_000)
+    r_star = finite_number(where, raw.get('r_star', R_STAR), 'r_star')
+    targets = raw.get('targets', list(TARGETS))
+    if not isinstance(targets, list) or not targets or not all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 for t in targets):
+        raise ConfigError(f'{path}: targets must be a list of positive regrets, got {targets!r}')
+    configurations = raw.get('configurations')
+    if not isinstance(configurations, dict) or not configurations:
+        raise ConfigError(f'{path}: configurations must be a non-empty mapping')
+    entries = []
+    for key, c in configurations.items():
+        where = f'{path}: configurations.{key}'
+        if not isinstance(c, dict):
+            raise ConfigError(f'{where} must be a mapping')
+        refuse_unknown_keys(where, c, ENTRY_KEYS)
+        algorithm, params = c.get('algorithm'), c.get('params', {})
+        if not isinstance(params, dict):
+            raise ConfigError(f'{where}.params must be a mapping')
+        num_samples = setting(where, c, 'num_samples', 2, 100_000, 25)
+        if algorithm in BASELINES:
+            bad = sorted(set(params) - {'sigma'})
+            if bad:
+                raise ConfigError(f'{where}.params: {algorithm} takes only sigma, not '
+                                  f'{", ".join(bad)}')
+        else:
+            try:
+                make_algorithm(algorithm, num_samples=num_samples, **params)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f'{where}: {exc}') from None
+        entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
+                             dict(params), num_samples))
+    return ArtConfig(name, trials, seed, budget, r_star,
+                     tuple(float(t) for t in targets), tuple(entries))
+
+
+class RecordingEvaluator:
+    """The model's BatchEvaluator, keeping each batch's size and best return: a trace."""
+
+    def __init__(self):
+        from throw_sim.model import BatchEvaluator
+
+        self.model = BatchEvaluator()
+        self.sizes, self.best = [], []
+
+    def evaluate(self, thetas):
+        rewards, ball = self.model.evaluate(np.atleast_2d(thetas))
+        self.sizes.append(len(rewards))
+        self.best.append(float(np.max(rewards)))
+        return rewards, ball
+
+    @property
+    def spent(self) -> int:
+        return sum(self.sizes)
+
+    def trace(self) -> Trace:
+        return Trace.of_batches(self.sizes, self.best)
+
+
+def trial(entry: Entry, seed: int, budget: int) -> Trace:
+    """One trial of entry from θ0 = 0: its best return so far after each batch."""
+    evaluator = RecordingEvaluator()
+    if entry.algorithm == 'pycma':
+        pycma_default(evaluator, seed, budget, entry.params.get('sigma', 100.0))
+    elif entry.algorithm == 'lq_cma':
+        lq_cma(evaluator, seed, budget, entry.params.get('sigma', 100.0))
+    else:
+        algo = make_algorithm(entry.algorithm, seed=seed, num_samples=entry.num_samples,
+                              max_iterations=10 ** 9, tolerance=0.0, **entry.params)
+        run(algo, evaluator, should_stop=lambda: evaluator.spent >= budget)
+    return evaluator.trace()
+
+
+def cma_options(seed: int, budget: int) -> dict:
+    return {**cma_seeding(seed), 'maxfevals': budget, 'tolflatfitness': 10 ** 9}
+
+
+def pycma_default(evaluator, seed: int, budget: int, sigma: float) -> None:
+    """pycma's CMA-ES as it comes (its default population), minimising -R."""
+    import cma
+
+    es = cma.CMAEvolutionStrategy(np.zeros(NUM_PARAMS), sigma, cma_options(seed, budget))
+    while evaluator.spent < budget and not es.stop():
+        xs = es.ask()[:budget - evaluator.spent]
+        rewards = evaluator.evaluate(np.array(xs))[0]
+        if len(xs) == es.popsize:
+            es.tell(xs, list(-np.where(np.isfinite(rewards), rewards, -1e300)))
+
+
+def lq_cma(evaluator, seed: int, budget: int, sigma: float) -> None:
+    """cma.fmin_lq_surr2 (lq-CMA-ES: CMA-ES with a linear-quadratic surrogate), one
+    evaluation per call of the objective."""
+    import cma
+
+    def cost(x):
+        if evaluator.spent >= budget:
+            return math.inf  # never happens before maxfevals stops it; a guard
+        r = float(evaluator.evaluate(np.asarray(x))[0][0])
+        return -r if math.isfinite(r) else 1e300
+
+    cma.fmin_lq_surr2(cost, np.zeros(NUM_PARAMS), sigma, cma_options(seed, budget))
+
+
+def run_all(config: ArtConfig, jobs: int = 1) -> dict[str, list[Trace]]:
+    work = [(e, config.seed + i, config.budget) for e in config.entries
+            for i in range(config.trials)]
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            traces = list(pool.map(_trial_args, work, chunksize=1))
+    else:
+        traces = [trial(*w) for w in work]
+    out = {}
+    for (entry, _seed, _budget), trace in zip(work, traces):
+        out.setdefault(entry.key, []).append(trace)
+    return out
+
+
+def _trial_args(args):
+    return trial(*args)
+
+
+def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    labels = {e.key: e.label for e in config.entries}
+    table = {key: [average_runtime(traces[key], t, config.r_star) for t in config.targets]
+             for key in traces}
+    head = ' | '.join(f'Δ ≤ {t:g}' for t in config.targets)
+    lines = [f'# aRT, {config.trials} trials (seeds {config.seed}–{config.seed + config.trials - 1}), '
+             f'budget {config.budget} evaluations, θ0 = 0, R* = {config.r_star}',
+             '', 'Evaluations (success count):', '',
+             f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
+    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_evaluations, r.successes,
+                                                          r.trials) for r in rows) + ' |'
+              for k, rows in table.items()]
+    lines += ['', 'Iterations (batches of num_samples; one evaluation each for lq-CMA-ES):', '',
+              f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
+    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_batches, r.successes, r.trials)
+                                               for r in rows) + ' |'
+              for k, rows in table.items()]
+    (out_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
+    with open(out_dir / 'summary.csv', 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['configuration', 'target', 'successes', 'trials', 'art_evaluations',
+                    'art_iterations'])
+        for key, rows in table.items():
+            for r in rows:
+                w.writerow([key, r.target, r.successes, r.trials,
+                            '' if math.isinf(r.art_evaluations) else f'{r.art_evaluations:.1f}',
+                            '' if math.isinf(r.art_batches) else f'{r.art_batches:.2f}'])
+    ecdf_figure(config, table, labels, out_dir / 'ecdf.png')
+    (out_dir / 'traces.json').write_text(json.dumps(
+        {k: [{'evaluations': list(t.evaluations),
+              'best': [b if math.isfinite(b) else None for b in t.best]} for t in ts]
+         for k, ts in traces.items()}) + '\n')
+    return out_dir / 'summary.md'
+
+
+def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> None:
+    """COCO's runtime ECDF: fraction of (trial, target) pairs reached, evaluations on a
+    log axis, one line per configuration."""
+    from throw_sim.render import pyplot
+
+    plt = pyplot()
+    budgets = np.unique(np.geomspace(1, config.budget, 400).round())
+    fig, ax = plt.subplots(figsize=(7.0, 4.4))
+    for key, rows in table.items():
+        ax.step(budgets, ecdf(rows, budgets), where='post', label=labels[key])
+    ax.set_xscale('log')
+    ax.set_ylim(0, 1)
+    ax.set_xlabel('evaluations')
+    ax.set_ylabel('fraction of (trial, target) pairs reached')
+    ax.set_title(f'runtime ECDF, targets Δ ∈ {{{", ".join(f"{t:g}" for t in config.targets)}}}, '
+                 f'{config.trials} trials', fontsize=9)
+    ax.grid(alpha=0.3, which='both')
+    ax.legend(fontsize=7, loc='upper left')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

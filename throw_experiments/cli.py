@@ -1,0 +1,126 @@
+"""`throw_experiments`: the homework's grid of algorithms x trials, its figures and tables;
+or, for a benchmark config, every learner's runtimes to a target (aRT, as COCO counts them).
+
+    throw_experiments config/hw4.yaml                 # in-process, all cores
+    throw_experiments config/hw4.yaml --backend ros   # through a running throw_sim
+    throw_experiments config/hw4.yaml --sweep 100     # every configuration on 100 seeds
+    throw_experiments config/art.yaml                 # aRT and its ECDF, with pycma baselines
+
+Writes results/experiments/<name>/. For a grid: one PNG and CSV per figure, summary.md
+and summary.csv, the 5-panel throw of each configuration's best final policy, and
+runs.json with every trial's numbers (the format is in grid_config). For a benchmark
+(a config with a `budget`; format in benchmark): summary.md and summary.csv with aRT
+per configuration and target, in evaluations and in iterations, ecdf.png, traces.json.
+"""
+from __future__ import annotations
+
+import throw_experiments.single_thread_blas  # noqa: F401  (before numpy)
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from throw_experiments import benchmark
+from throw_experiments.config_file import ConfigError, read_yaml
+from throw_experiments.grid import run_grid
+from throw_experiments.grid_config import check_seeds, load_grid
+from throw_experiments.grid_report import write_outputs
+from throw_experiments.ros_backend import RosBackend
+from throw_sim.interface import EVALUATE
+from throw_sim.interface import NAMES as SIM_NAMES
+from throw_sim.model import ThrowConfig
+
+
+def writable_folder(path: Path) -> Path:
+    """path, created and written to once, so a bad --out fails before the grid runs."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / '.write-test'
+        probe.write_text('')
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f'--out: cannot write into {path} ({exc.strerror or exc})') from None
+    return path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog='throw_experiments', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('config', help='grid config (YAML), e.g. config/hw4.yaml')
+    p.add_argument('--backend', choices=('in-process', 'ros'), default='in-process')
+    p.add_argument('--service', default=SIM_NAMES.resolved_service(EVALUATE),
+                   help='ros backend: the service')
+    p.add_argument('--service-timeout', type=float, default=15.0, metavar='SECONDS',
+                   help='ros backend: how long to wait for the service (default 15)')
+    p.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
+                   help='in-process worker processes (default: all cores)')
+    p.add_argument('--out', default='results/experiments', help='parent folder of the output')
+    p.add_argument('--sweep', type=int, metavar='SEEDS',
+                   help='run every configuration on this many seeds (no figures) to show '
+                        'that nothing crashes')
+    p.add_argument('--trials', type=int, help='override the config\'s trials')
+    p.add_argument('--max-iterations', type=int, help='override the config\'s max_iterations')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    args = p.parse_args(argv)
+    try:
+        if args.jobs < 1:
+            raise ConfigError('jobs must be >= 1')
+        if benchmark.is_benchmark(read_yaml(Path(args.config))):
+            return run_benchmark(args)
+        grid = load_grid(args.config)
+        if args.trials is not None or args.sweep is not None:
+            grid.trials = args.sweep if args.sweep is not None else args.trials
+        if args.max_iterations is not None:
+            grid.max_iterations = args.max_iterations
+        if grid.trials < 2 or grid.max_iterations < 1:
+            raise ConfigError('trials must be >= 2 and max-iterations >= 1')
+        if not 0 <= args.service_timeout <= 3600:
+            raise ConfigError(f'--service-timeout must be 0 to 3600 seconds, got '
+                              f'{args.service_timeout}')
+        check_seeds(args.config, grid)
+        name = grid.name + (f'_sweep{grid.trials}' if args.sweep else '') + \
+            ('_ros' if args.backend == 'ros' else '')
+        out = writable_folder(Path(args.out) / name)
+        start = time.perf_counter()
+        if args.backend == 'ros':
+            with RosBackend(args.service, args.service_timeout) as evaluator:
+                model = evaluator.model_config() or ThrowConfig()
+                results = run_grid(grid, evaluator=evaluator, progress=not args.quiet,
+                                   backend='ros')
+        else:
+            model = ThrowConfig()
+            results = run_grid(grid, jobs=args.jobs, progress=not args.quiet)
+        wall = time.perf_counter() - start
+        text = write_outputs(grid, results, out, args.backend, wall, figures=not args.sweep,
+                             title_extra=f' — seeds sweep over {grid.trials} seeds'
+                             if args.sweep else '', model=model)
+    except ConfigError as exc:
+        print(f'throw_experiments: {exc}', file=sys.stderr)
+        return 2
+    print(text)
+    print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s (grid {wall:.1f} s)')
+    return 0
+
+
+def run_benchmark(args) -> int:
+    """main() for a benchmark config: in-process only, the budget its stopping rule."""
+    refused = [flag for flag, given in (('--backend ros', args.backend == 'ros'),
+                                        ('--sweep', args.sweep is not None),
+                                        ('--max-iterations', args.max_iterations is not None))
+               if given]
+    if refused:
+        raise ConfigError(f'{args.config} is a benchmark config (it has a budget): '
+                          f'{", ".join(refused)} do not apply to it')
+    config = benchmark.load_art(args.config, trials=args.trials)
+    out = writable_folder(Path(args.out) / config.name)
+    start = time.perf_counter()
+    report = benchmark.write_report(config, benchmark.run_all(config, args.jobs), out)
+    print(report.read_text(), end='')
+    print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

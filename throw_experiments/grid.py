@@ -1,0 +1,72 @@
+"""Running a grid's trials: each trial one algorithm from θ0 = 0 with its seed, in-process
+on worker processes or one after the other through a ROS evaluator."""
+from __future__ import annotations
+
+import functools
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from throw_experiments.grid_config import Grid
+from throw_learner.algorithms import run
+from throw_learner.results import status_of
+from throw_sim.model import BatchEvaluator
+
+
+@functools.cache
+def in_process_evaluator() -> BatchEvaluator:
+    """One evaluator per process: building it runs the oracle's recursions once."""
+    return BatchEvaluator()
+
+
+def run_trial(grid: Grid, key: str, trial: int, evaluator=None) -> dict:
+    """One trial; an exception is recorded, not raised, so a sweep can count crashes."""
+    cfg = grid.configurations[key]
+    seed = grid.seed + trial
+    evaluator = evaluator or in_process_evaluator()
+    start = time.perf_counter()
+    algo = grid.build(cfg, seed)
+    try:
+        stop = run(algo, evaluator)
+        error = ''
+    except Exception as exc:  # noqa: BLE001 - a crash is a result of the sweep
+        stop, error = {}, f'{type(exc).__name__}: {exc}'
+    returns = [h.mean_return for h in algo.history]
+    return {'configuration': key, 'trial': trial, 'seed': seed, 'returns': returns,
+            'status': 'crashed' if error else status_of(stop),
+            'error': error, 'iterations': len(returns), 'evaluations': algo.evaluations,
+            'final_mean': algo.mean.tolist(), 'wall_time_s': time.perf_counter() - start}
+
+
+def _run_task(args):
+    grid, key, trial = args
+    return run_trial(grid, key, trial)
+
+
+def run_grid(grid: Grid, jobs: int = 1, evaluator=None, progress=True,
+             backend: str = 'in-process') -> list[dict]:
+    """Every trial of the grid, in order: through `evaluator` one after the other if
+    given (the ROS backend), else in-process on `jobs` worker processes."""
+    from tqdm import tqdm
+
+    tasks = [(grid, key, t) for key in grid.configurations for t in range(grid.trials)]
+    bar = tqdm(total=len(tasks), desc=f'{grid.name} ({backend})', unit='run',
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    results = []
+    try:
+        if evaluator is not None:
+            for task in tasks:
+                results.append(run_trial(*task, evaluator=evaluator))
+                bar.update()
+        elif jobs > 1:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                for result in pool.map(_run_task, tasks, chunksize=1):
+                    results.append(result)
+                    bar.update()
+        else:
+            for task in tasks:
+                results.append(_run_task(task))
+                bar.update()
+    finally:
+        bar.close()
+    return results

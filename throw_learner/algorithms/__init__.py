@@ -1,0 +1,82 @@
+"""Episodic policy-search algorithms as ask/tell objects, in the style of pycma, by
+family (docs/theory.md): weighted maximum likelihood (em, reps), policy gradients (pg,
+pg_sigma, npg), CMA-ES (cmaes), model-based relative entropy search (more, dmore) and
+Gauss-Newton on the landing point (gn). This module holds the registry, the one
+factory and the loop that drives any of them; base.py says what they share.
+"""
+from __future__ import annotations
+
+from throw_learner.algorithms.base import MAX_SEED, EpisodicSearch, IterationRecord, safe_cholesky
+from throw_learner.algorithms.cmaes import CMAES, cma_seeding
+from throw_learner.algorithms.gn import LandingGaussNewton
+from throw_learner.algorithms.gradients import LearnedSigmaPG, NaturalPG, PolicyGradient
+from throw_learner.algorithms.more import MORE, DecoupledMORE
+from throw_learner.algorithms.weighted_ml import EM, REPS
+
+__all__ = ['ALGORITHMS', 'CMAES', 'COMMON', 'EM', 'MAX_SEED', 'MORE', 'REPS', 'DecoupledMORE',
+           'EpisodicSearch', 'IterationRecord', 'LandingGaussNewton', 'LearnedSigmaPG', 'NaturalPG',
+           'PolicyGradient', 'cma_seeding', 'constructor_default', 'hyperparameters',
+           'make_algorithm', 'owners', 'run', 'safe_cholesky']
+
+ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
+                                        MORE, DecoupledMORE, LandingGaussNewton)}
+
+
+COMMON = ('dim', 'num_samples', 'max_iterations', 'tolerance', 'seed')
+
+
+def hyperparameters(name: str) -> tuple[str, ...]:
+    """The names of an algorithm's own hyperparameters (what its constructor takes
+    besides COMMON), in the constructor's order."""
+    import inspect
+
+    if name not in ALGORITHMS:
+        raise ValueError(f'unknown algorithm {name!r}; choose one of {", ".join(sorted(ALGORITHMS))}')
+    signature = inspect.signature(ALGORITHMS[name].__init__).parameters
+    return tuple(p for p in signature if p not in ('self', 'kw') and p not in COMMON)
+
+
+def make_algorithm(name: str, **params) -> EpisodicSearch:
+    """The one factory: build algorithm `name` from COMMON settings and its own
+    hyperparameters. A hyperparameter it does not take is refused, naming the ones
+    it does (a misspelling must not silently run with the default)."""
+    accepted = hyperparameters(name)
+    unknown = sorted(set(params) - set(accepted) - set(COMMON))
+    if unknown:
+        raise ValueError(f'{name} takes no parameter(s) {", ".join(unknown)} '
+                         f'(it takes: {", ".join(accepted)})')
+    return ALGORITHMS[name](**params)
+
+
+def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=None) -> dict:
+    """Drive an ask/tell algorithm until it stops, and return its stop() dict.
+
+    evaluator.evaluate(thetas) -> (rewards, ball_final) is the model's BatchEvaluator
+    in-process or a FanOutEvaluator over the simulators' service: the same seed gives
+    the same run through either. on_iteration(algorithm) is called after every tell;
+    should_stop() true ends the run early (between iterations).
+    """
+    while not algorithm.stop() and not (should_stop and should_stop()):
+        thetas = algorithm.ask()
+        rewards, ball_final = evaluator.evaluate(thetas)
+        algorithm.tell(thetas, rewards, ball_final)
+        if on_iteration is not None:
+            on_iteration(algorithm)
+    return algorithm.stop()
+
+
+def constructor_default(name: str, hyperparameter: str):
+    """The default of an argument of algorithm `name`'s constructor (COMMON included)."""
+    import inspect
+
+    for cls in ALGORITHMS[name].__mro__:
+        found = inspect.signature(cls.__init__).parameters.get(hyperparameter)
+        if found is not None and found.default is not inspect.Parameter.empty:
+            return found.default
+    raise KeyError(f'{name} takes no {hyperparameter}')
+
+
+def owners(hyperparameter: str) -> tuple[str, ...]:
+    """The algorithms that take a hyperparameter, in registry order."""
+    return tuple(name for name in ALGORITHMS if hyperparameter in hyperparameters(name))
+

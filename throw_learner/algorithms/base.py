@@ -1,0 +1,226 @@
+"""What every algorithm shares: the ask/tell base with its Gaussian search
+distribution, iteration log and stopping rules, and the checks of the settings
+every algorithm takes.
+
+``ask()`` returns the parameter vectors to try, ``tell(thetas, rewards, landings)``
+updates the search distribution from their returns (the landing points are used
+only by the learners that model them), and ``stop()`` returns a dict of the
+termination criteria that hold (empty while the run should go on). None of them
+knows how the returns were computed, so the same object runs in-process, in an
+experiment grid, or behind the ROS learner node.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+# Seeds go to numpy's generators and to cma, whose own seeding takes 32 bits (cma
+# gets seed + 1); the ROS parameter is an int64, so the range is set here.
+MAX_SEED = 2 ** 31 - 1
+
+
+@dataclass
+class IterationRecord:
+    iteration: int
+    evaluations: int
+    mean_return: float
+    min_return: float
+    max_return: float
+
+
+def require_positive(**values) -> None:
+    for name, value in values.items():
+        if not value > 0:
+            raise ValueError(f'{name} must be positive, got {value}')
+
+
+def initial_sigma(sigma, default):
+    """The initial standard deviation: `sigma`, or the algorithm's default for 0.
+
+    sigma^2 must be a normal positive float: a sigma of 1e-200 squares to 0, and a
+    zero covariance has no Cholesky factor and no inverse.
+    """
+    if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not sigma >= 0:
+        raise ValueError(f'sigma must be a number >= 0 (0: the default), got {sigma!r}')
+    if sigma == 0:
+        return default
+    if not math.sqrt(sys.float_info.min) <= float(sigma) <= math.sqrt(sys.float_info.max):
+        raise ValueError(f'sigma must be 0 (the default) or between {math.sqrt(sys.float_info.min):.3g} '
+                         f'and {math.sqrt(sys.float_info.max):.3g}, so that sigma^2 is a normal '
+                         f'float; got {sigma!r}')
+    return float(sigma)
+
+
+def pool_iterations(pool, default: int) -> int:
+    """The iterations of samples a model is fitted to: `pool`, or the algorithm's
+    default for 0."""
+    if isinstance(pool, bool) or not isinstance(pool, int) or pool < 0:
+        raise ValueError(f'pool must be a whole number of iterations >= 1 (0: the '
+                         f'default, {default}), got {pool!r}')
+    return pool or default
+
+
+def or_default(name: str, value, default: float) -> float:
+    """A positive hyperparameter that several algorithms take with different defaults:
+    0 in every constructor, where it stands for the algorithm's own DEFAULT_<NAME>."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise ValueError(f'{name} must be a positive number (0: the default, {default:g}), '
+                         f'got {value!r}')
+    return float(value or default)
+
+
+class EpisodicSearch:
+    """What every algorithm shares: a Gaussian search distribution, the iteration
+    log, and the stopping rules (iteration budget, |R̄_k - R̄_{k-1}| < tolerance,
+    divergence)."""
+
+    name = 'base'
+
+    # What a run changes as it goes, besides the generator and the history: a
+    # checkpoint holds these, so that a resumed run is the run that never stopped.
+    STATE = ('mean', 'cov', 'evaluations', 'diverged_reason')
+
+    # A run whose average return falls this many times below its first
+    # iteration's is reported as diverged (PG without a baseline gets there in
+    # about five iterations, on its way to overflowing float64).
+    DIVERGENCE_FACTOR = 1e6
+
+    def __init__(self, mean, cov, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
+                 *, given: dict):
+        """`given` holds the subclass's own constructor arguments as passed, so that
+        params() can hand them back (one spelling: the constructor's)."""
+        self.mean = np.array(mean, dtype=float)
+        self.cov = np.array(cov, dtype=float)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) \
+                or not 0 <= seed <= MAX_SEED:
+            raise ValueError(f'seed must be an integer in [0, {MAX_SEED}], got {seed!r}')
+        if num_samples < 2:
+            raise ValueError(f'num_samples must be at least 2, got {num_samples}')
+        if max_iterations < 1:
+            raise ValueError(f'max_iterations must be at least 1, got {max_iterations}')
+        if not tolerance >= 0:
+            raise ValueError(f'tolerance must be >= 0, got {tolerance}')
+        self.num_samples = int(num_samples)
+        self.max_iterations = int(max_iterations)
+        self.tolerance = float(tolerance)
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(seed)
+        self.history: list[IterationRecord] = []
+        self.evaluations = 0
+        self.diverged_reason = ''
+        self._given = dict(given)
+
+
+    @classmethod
+    def default_of(cls, name: str):
+        """What 0 stands for in this algorithm's hyperparameter `name` (its DEFAULT_<NAME>
+        constant, the one home of that default), or None where 0 is a value like any other."""
+        return getattr(cls, f'DEFAULT_{name.upper()}', None)
+
+    @property
+    def dim(self) -> int:
+        return self.mean.size
+
+    @property
+    def std(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.cov))
+
+    def ask(self) -> np.ndarray:
+        """num_samples parameter vectors drawn from N(mean, cov), shape (N, dim).
+
+        Through a Cholesky factor that survives a numerically singular cov; where the
+        factor exists this is bit for bit numpy's multivariate_normal(method='cholesky').
+        """
+        return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
+            safe_cholesky(self.cov).T
+
+    def tell(self, thetas, rewards, landings=None) -> None:
+        """landings, each rollout's final ball position, are used only by the learners
+        that model them (gn)."""
+        thetas = np.asarray(thetas, dtype=float)
+        rewards = np.asarray(rewards, dtype=float)
+        if thetas.shape != (rewards.size, self.dim):
+            raise ValueError(f'tell() needs thetas of shape ({rewards.size}, {self.dim}), '
+                             f'got {thetas.shape}')
+        self.evaluations += rewards.size
+        with np.errstate(over='ignore', invalid='ignore'):
+            mean_return = float(np.mean(rewards))
+        self.history.append(IterationRecord(
+            iteration=len(self.history) + 1, evaluations=self.evaluations,
+            mean_return=mean_return, min_return=float(np.min(rewards)),
+            max_return=float(np.max(rewards))))
+        with np.errstate(over='ignore', invalid='ignore'):
+            self._update(thetas, rewards, landings)
+        first = self.history[0].mean_return
+        if not math.isfinite(mean_return):
+            self.diverged_reason = f'the average return is {mean_return} (overflow)'
+        elif first < 0 and mean_return < self.DIVERGENCE_FACTOR * first:
+            self.diverged_reason = (f'the average return fell to {mean_return:.3g}, over '
+                                    f'{self.DIVERGENCE_FACTOR:.0e} times below the first '
+                                    f"iteration's {first:.3g}")
+        elif not (np.all(np.isfinite(self.mean)) and np.all(np.isfinite(self.cov))):
+            self.diverged_reason = 'the search distribution overflowed to inf/nan'
+
+    def _update(self, thetas: np.ndarray, rewards: np.ndarray, landings) -> None:
+        """Move the search distribution; landings as tell() got them (None if not)."""
+        raise NotImplementedError
+
+    def stop(self) -> dict:
+        out = {}
+        if self.diverged_reason:
+            out['diverged'] = self.diverged_reason
+        if len(self.history) >= self.max_iterations:
+            out['max_iterations'] = self.max_iterations
+        if len(self.history) >= 2 and self.tolerance > 0:
+            change = abs(self.history[-1].mean_return - self.history[-2].mean_return)
+            if change < self.tolerance:
+                out['tolerance'] = self.tolerance
+        return out
+
+    @property
+    def converged(self) -> bool:
+        return 'tolerance' in self.stop() and not self.diverged_reason
+
+    def params(self) -> dict:
+        """Every constructor argument but the seed, as given (sigma 0 = the default):
+        make_algorithm(name, seed=seed, **params()) builds the same algorithm."""
+        return {**self._given, 'num_samples': self.num_samples,
+                'max_iterations': self.max_iterations, 'tolerance': self.tolerance}
+
+    def provenance(self) -> dict:
+        """Versions of outside libraries the run depends on, for result files."""
+        return {}
+
+    def state(self) -> dict:
+        """Everything the rest of the run depends on, beyond the constructor's arguments:
+        the STATE attributes, the generator's state and the iteration log."""
+        out = {name: getattr(self, name) for name in self.STATE}
+        out['rng'] = self.rng.bit_generator.state
+        out['history'] = np.array([[h.iteration, h.evaluations, h.mean_return, h.min_return,
+                                    h.max_return] for h in self.history]).reshape(-1, 5)
+        return out
+
+    def restore(self, state: dict) -> None:
+        """Go on from state(), taken from an algorithm built with the same arguments."""
+        missing = sorted(set(self.STATE) - set(state))
+        if missing:
+            raise ValueError(f'the state of {self.name} lacks {", ".join(missing)}')
+        for name in self.STATE:
+            setattr(self, name, state[name])
+        self.rng.bit_generator.state = state['rng']
+        self.history = [IterationRecord(int(row[0]), int(row[1]), *map(float, row[2:]))
+                        for row in np.asarray(state['history'], dtype=float)]
+
+
+def safe_cholesky(cov):
+    """Cholesky factor of cov, or of its nearest PD matrix (clipped eigenvalues) if it
+    is numerically semi-definite."""
+    try:
+        return np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+        floor = max(vals.max(), 1e-300) * 1e-12
+        return vecs * np.sqrt(np.maximum(vals, floor))

@@ -1,0 +1,185 @@
+"""Gauss-Newton on the ball's landing point (docs/theory.md 6c): a gray-box learner
+that models the landing point and the return's form, not only the return."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from throw_learner.algorithms.base import EpisodicSearch, initial_sigma, pool_iterations
+from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
+from throw_sim.model import NUM_PARAMS
+
+
+class LandingGaussNewton(EpisodicSearch):
+    """Gauss-Newton on the ball's landing point: a gray-box learner (docs/theory.md, 6c).
+
+    Besides each rollout's return it uses the ball's final position b, which the
+    simulator reports with it (a camera would on a robot), and the form of the return,
+    R = -E(theta) - w |t - b|^2 with an effort E that is quadratic in theta (the
+    closed loop is linear), but none of the return's constants. Each iteration
+      reward model:  R ~ q(theta) + alpha |b|^2 + beta^T b, fitted to every sample so
+                     far (exact on this model once it has as many samples as terms);
+      landing model: b ~ a quadratic in theta, fitted to the last `pool` iterations;
+      step:          the mean that maximises the two models together within the trust
+                     radius of the current one.
+    A batch is the mean itself and num_samples - 1 draws around it, so the mean's own
+    return judges the last step (the trust-region ratio test): a step that lost return
+    is taken back and the radius halved, one that gained as the model said, out to the
+    radius, triples it. The draws' spread follows the step's length.
+    """
+
+    name = 'gn'
+    DEFAULT_SIGMA = 100.0
+    DEFAULT_POOL = 4
+    SHRINK, GROW = 0.5, 3.0
+    SPREAD_OF_STEP = 0.1  # the next draws' spread, as a fraction of the step
+    MIN_SPREAD = 1e-3
+    MIN_RADIUS = 1e-9
+    # a ratio of actual to predicted gain below this shrinks the radius; above GOOD_RATIO
+    # (with the step out at the radius) grows it
+    POOR_RATIO, GOOD_RATIO = 0.25, 0.75
+    STATE = EpisodicSearch.STATE + ('radius', '_samples', '_returns', '_landings',
+                                    '_batch_sizes', '_pending')
+
+    def __init__(self, dim=NUM_PARAMS, pool=0, sigma=0.0, **kw):
+        given = dict(dim=dim, pool=pool, sigma=sigma)
+        self.sigma0 = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        pool = pool_iterations(pool, self.DEFAULT_POOL)
+        super().__init__(np.zeros(dim), self.sigma0 ** 2 * np.eye(dim), given=given, **kw)
+        self.pool = pool
+        self.radius = self.sigma0 * math.sqrt(dim)
+        self._samples, self._returns = np.zeros((0, dim)), np.zeros(0)
+        self._landings = np.zeros((0, 0))
+        self._batch_sizes = np.zeros(0, dtype=int)
+        # (return at the mean, predicted gain, step length, the mean before it) of the
+        # step taken last, until the next batch's first row has judged it
+        self._pending = np.zeros(0)
+
+    # The reward model's terms: a full quadratic in theta, |b|^2 and b.
+    def reward_terms(self) -> int:
+        return quadratic_size(self.dim) + 1 + self._landings.shape[1]
+
+    def ask(self):
+        thetas = super().ask()
+        thetas[0] = self.mean
+        return thetas
+
+    def tell(self, thetas, rewards, landings=None) -> None:
+        """landings: each rollout's landing point, shape (N, k); the first row of
+        thetas must be the mean, as ask() returns it."""
+        if landings is None:
+            raise ValueError('gn needs the landing point of each rollout: '
+                             'tell(thetas, rewards, landings)')
+        thetas, landings = np.asarray(thetas, dtype=float), np.asarray(landings, dtype=float)
+        if landings.ndim != 2 or len(landings) != np.size(rewards) \
+                or (len(self._landings) and landings.shape[1] != self._landings.shape[1]):
+            raise ValueError(f'tell() needs one landing point per return, got an array of '
+                             f'shape {landings.shape} for {np.size(rewards)} returns')
+        if len(thetas) == 0 or not np.array_equal(thetas[0], self.mean):
+            raise ValueError('gn: the first row of thetas must be the mean, as ask() returns it')
+        if not len(self._landings):
+            self._landings = np.zeros((0, landings.shape[1]))
+        super().tell(thetas, rewards, landings)
+
+    def _update(self, thetas, rewards, landings):
+        finite = np.isfinite(rewards) & np.isfinite(landings).all(axis=1)
+        self._samples = np.vstack([self._samples, thetas[finite]])
+        self._returns = np.concatenate([self._returns, rewards[finite]])
+        self._landings = np.vstack([self._landings, landings[finite]])
+        self._batch_sizes = np.append(self._batch_sizes, int(finite.sum()))
+        at_mean = float(rewards[0]) if finite[0] else -math.inf
+        if self._pending.size:
+            at_mean = self.judge_last_step(at_mean)
+        if len(self._returns) < self.reward_terms() + 5:
+            self._pending = np.zeros(0)  # too few samples for a model: draw again here
+            return
+        model = self.model()
+        step, gain = self.best_step(model)
+        length = float(np.linalg.norm(step))
+        self._pending = np.concatenate([[at_mean, gain, length], self.mean])
+        self.mean = self.mean + step
+        spread = max(self.MIN_SPREAD, min(self.sigma0, self.SPREAD_OF_STEP * length))
+        self.cov = spread ** 2 * np.eye(self.dim)
+
+    def judge_last_step(self, at_mean: float) -> float:
+        """Update the radius from the last step's actual and predicted gain, taking the
+        step back if it lost return; the return at the mean kept."""
+        before, gain, length = self._pending[:3]
+        ratio = (at_mean - before) / gain if gain > 0 and math.isfinite(at_mean) else -math.inf
+        if not ratio > 0:
+            self.mean = self._pending[3:].copy()
+            at_mean = float(before)
+            self.radius = self.SHRINK * min(self.radius, length)
+        elif ratio < self.POOR_RATIO:
+            self.radius = self.SHRINK * length
+        elif ratio > self.GOOD_RATIO and length >= 0.99 * self.radius:
+            self.radius = self.GROW * self.radius
+        self.radius = max(self.radius, self.MIN_RADIUS)
+        return at_mean
+
+    def reward_model(self):
+        """(A, a, alpha, beta) of R ~ s^T A s + a^T s + alpha |b|^2 + beta^T b + const, with
+        s the step from the mean, by least squares over every sample so far."""
+        x, r, b = self._samples, self._returns, self._landings
+        centre, scale = x.mean(axis=0), max(float(x.std()), 1e-300)
+        z = (x - centre) / scale
+        terms = np.hstack([quadratic_features(z), np.einsum('ij,ij->i', b, b)[:, None], b])
+        coef = np.linalg.lstsq(terms, r, rcond=None)[0]
+        k = quadratic_size(self.dim)
+        quad, lin, _ = quadratic_of(coef[:k] / np.r_[np.full(k - self.dim - 1, scale ** 2),
+                                                       np.full(self.dim, scale), 1.0], self.dim)
+        return quad, 2.0 * quad @ (self.mean - centre) + lin, coef[k], coef[k + 1:]
+
+    def landing_model(self):
+        """(C, J, b0) of b ~ (s^T C_i s)_i + J s + b0, s the step from the mean, by least
+        squares over the last `pool` iterations' samples: a quadratic once they are 1.2
+        times its terms, linear before."""
+        recent = int(self._batch_sizes[-self.pool:].sum())
+        near, outcome = self._samples[-recent:] - self.mean, self._landings[-recent:]
+        width = max(float(np.sqrt(np.mean(near ** 2))), 1e-300)
+        w = near / width
+        if recent >= 1.2 * quadratic_size(self.dim):
+            coef = np.linalg.lstsq(quadratic_features(w), outcome, rcond=None)[0]
+            parts = [quadratic_of(c, self.dim) for c in coef.T]
+            return (np.array([p[0] for p in parts]) / width ** 2,
+                    np.array([p[1] for p in parts]) / width, np.array([p[2] for p in parts]))
+        coef = np.linalg.lstsq(np.hstack([w, np.ones((recent, 1))]), outcome, rcond=None)[0]
+        return np.zeros((outcome.shape[1], self.dim, self.dim)), coef[:-1].T / width, coef[-1]
+
+    def model(self):
+        """The model return of a step s from the mean, and its gradient: the reward model
+        with the landing model in place of b."""
+        quad, grad_q, alpha, beta = self.reward_model()
+        curv, jac, at = self.landing_model()
+
+        def value_and_gradient(step):
+            landing = np.einsum('i,kij,j->k', step, curv, step) + jac @ step + at
+            d_landing = 2.0 * np.einsum('kij,j->ki', curv, step) + jac
+            value = step @ quad @ step + grad_q @ step + alpha * landing @ landing \
+                + beta @ landing
+            gradient = 2.0 * quad @ step + grad_q + d_landing.T @ (2.0 * alpha * landing + beta)
+            return value, gradient
+
+        return value_and_gradient
+
+    def best_step(self, model):
+        """(step, predicted gain): the model's best step of length <= radius (SLSQP on the
+        step in units of the radius); no step if the model promises no gain."""
+        from scipy.optimize import minimize
+
+        base = model(np.zeros(self.dim))[0]
+
+        def loss(x):
+            value, gradient = model(self.radius * x)
+            return base - value, -self.radius * gradient
+
+        best = minimize(loss, np.zeros(self.dim), jac=True, method='SLSQP',
+                        constraints=[{'type': 'ineq', 'fun': lambda x: 1.0 - x @ x,
+                                      'jac': lambda x: -2.0 * x}],
+                        options={'ftol': 1e-14, 'maxiter': 200})
+        x = best.x / max(1.0, float(np.linalg.norm(best.x)))
+        gain = -loss(x)[0]
+        if not (np.all(np.isfinite(x)) and gain > 0):
+            return np.zeros(self.dim), 0.0
+        return self.radius * x, float(gain)

@@ -1,0 +1,187 @@
+"""Model-based relative entropy search (docs/theory.md 6 and 6b): a quadratic model of
+the return, and the Gaussian that is best under it within KL and entropy bounds;
+MORE updates mean and covariance together, dmore under separate bounds.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from throw_learner.algorithms.base import (EpisodicSearch, initial_sigma, pool_iterations,
+                                           require_positive, safe_cholesky)
+from throw_learner.algorithms.quadratic import fit_quadratic
+from throw_sim.model import NUM_PARAMS
+
+
+class MORE(EpisodicSearch):
+    """Model-based relative entropy stochastic search (Abdolmaleki et al., 2015).
+
+    Each iteration fits a quadratic model of the return to the recent samples, in
+    the coordinates where the current search distribution is N(0, I), and moves to
+    the Gaussian that maximises the model's expected return subject to
+    KL(new || old) <= epsilon and an entropy loss of at most `entropy_loss` nats.
+    Both bounds enter through the dual variables eta and omega, found with scipy;
+    the new Gaussian is then in closed form.
+    """
+
+    name = 'more'
+    DEFAULT_SIGMA = 100.0
+    DEFAULT_POOL = 4
+    STATE = EpisodicSearch.STATE + ('_samples', '_returns')
+
+    def __init__(self, dim=NUM_PARAMS, epsilon=0.5, entropy_loss=0.5, pool=0, ridge=1e-6,
+                 sigma=0.0, **kw):
+        given = dict(dim=dim, epsilon=epsilon, entropy_loss=entropy_loss, pool=pool,
+                     ridge=ridge, sigma=sigma)
+        sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        require_positive(epsilon=epsilon, entropy_loss=entropy_loss)
+        pool = pool_iterations(pool, self.DEFAULT_POOL)
+        if not ridge >= 0:
+            raise ValueError(f'ridge must be >= 0, got {ridge}')
+        super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
+        self.epsilon, self.entropy_loss = float(epsilon), float(entropy_loss)
+        self.pool, self.ridge = int(pool), float(ridge)
+        self._samples, self._returns = [], []
+
+    def _update(self, thetas, rewards, landings):
+        finite = np.isfinite(rewards)
+        self._samples.append(thetas[finite])
+        self._returns.append(rewards[finite])
+        del self._samples[:-self.pool], self._returns[:-self.pool]
+        x, r = np.vstack(self._samples), np.concatenate(self._returns)
+        if len(r) < 2 or not np.std(r) > 0:
+            return
+        chol = safe_cholesky(self.cov)
+        z = np.linalg.solve(chol, (x - self.mean).T).T
+        quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge,
+                                     self.fit_weights(z))
+        mean_z, cov_z = self.step(quad, lin)
+        self.mean = self.mean + chol @ mean_z
+        self.cov = chol @ cov_z @ chol.T
+        self.cov = 0.5 * (self.cov + self.cov.T)
+
+    def fit_weights(self, z):
+        """Each pooled sample's weight in the model's fit (None: all alike)."""
+        return None
+
+    def step(self, quad, lin):
+        """(mean, covariance) of the new Gaussian in the old one's N(0, I) coordinates."""
+        eta, omega = self.dual(quad, lin)
+        precision = (eta * np.eye(self.dim) - 2.0 * quad) / (eta + omega)
+        cov_z = np.linalg.inv(precision)
+        cov_z = 0.5 * (cov_z + cov_z.T)
+        return cov_z @ lin / (eta + omega), cov_z
+
+    def dual(self, quad, lin):
+        """(eta, omega) minimising MORE's dual for an old distribution N(0, I)."""
+        from scipy.optimize import minimize
+
+        d = self.dim
+        # In the eigenbasis of the model's quadratic term every matrix below is
+        # diagonal, so the dual costs O(d) to evaluate.
+        lam, vecs = np.linalg.eigh(quad)
+        lin2 = (vecs.T @ lin) ** 2
+        eta_min = max(0.0, 2.0 * float(lam.max())) + 1e-6
+        beta = 0.5 * d * math.log(2 * math.pi * math.e) - self.entropy_loss
+        log2pi = math.log(2 * math.pi)
+
+        def g(x):
+            """The dual and its gradient in x = (log(eta - eta_min), log omega)."""
+            eta, omega = eta_min + math.exp(x[0]), math.exp(x[1])
+            m = eta - 2.0 * lam  # eigenvalues of eta I - 2 A, all > 0 by eta_min
+            logdet_new = d * (log2pi + math.log(eta + omega)) - np.log(m).sum()
+            value = (eta * self.epsilon - omega * beta
+                     + 0.5 * (float((lin2 / m).sum()) - eta * d * log2pi
+                              + (eta + omega) * logdet_new))
+            d_eta = self.epsilon + 0.5 * (-float((lin2 / m ** 2).sum()) - d * log2pi + logdet_new
+                                          + (eta + omega) * (d / (eta + omega)
+                                                             - float((1.0 / m).sum())))
+            d_omega = -beta + 0.5 * (logdet_new + d)
+            return value, np.array([d_eta * (eta - eta_min), d_omega * omega])
+
+        best = minimize(g, np.array([0.0, -3.0]), jac=True, method='L-BFGS-B',
+                        bounds=[(-30.0, 30.0), (-30.0, 30.0)])
+        return eta_min + math.exp(best.x[0]), math.exp(best.x[1])
+
+
+
+def eta_for_bound(kl_of, bound: float, eta_min: float) -> float:
+    """The eta > eta_min at which the decreasing function kl_of(eta) equals bound
+    (eta_min itself, or 0 when eta_min is 0, if kl_of is already within it there)."""
+    from scipy.optimize import brentq
+
+    floor = eta_min + 1e-12 * max(1.0, eta_min) if eta_min > 0 else 0.0
+    if floor == 0.0:
+        with np.errstate(divide='ignore', invalid='ignore'):
+            at_zero = kl_of(0.0)
+        if np.isfinite(at_zero) and at_zero <= bound:
+            return 0.0
+        floor = 1e-300
+    if kl_of(floor) <= bound:
+        return floor
+    hi = max(1.0, 2.0 * eta_min)
+    while kl_of(hi) > bound:
+        hi *= 4.0
+    return math.exp(brentq(lambda log_eta: math.log(kl_of(math.exp(log_eta))) - math.log(bound),
+                           math.log(floor), math.log(hi), xtol=1e-12))
+
+
+class DecoupledMORE(MORE):
+    """MORE with the mean and the covariance updated under separate KL bounds
+    (the decoupled update of Hüttenrauch & Neumann, JMLR 25, 2024; docs/theory.md).
+
+    The same quadratic model R(z) ~ z^T A z + a^T z of the recent samples, in the
+    coordinates where the search distribution is N(0, I), but fitted with each sample
+    weighted by how near it lies (fit_weights). Then
+      mean: m = (eta_m I - 2A)^-1 a, the best mean with 1/2 |m|^2 <= epsilon_mean
+            (a one-dimensional root in the eigenbasis of A);
+      cov:  S = (eta + omega) (eta I - 2A)^-1, the best covariance with
+            KL(N(0, S) || N(0, I)) <= epsilon_cov and an entropy loss of at most
+            entropy_loss (MORE's dual without its linear term).
+    The mean's step no longer spends the covariance's KL budget.
+    """
+
+    name = 'dmore'
+    DEFAULT_POOL = 6
+
+    def __init__(self, dim=NUM_PARAMS, epsilon_mean=1.0, epsilon_cov=0.2, entropy_loss=0.5, pool=0,
+                 fit_width=1.0, ridge=1e-6, sigma=0.0, **kw):
+        require_positive(epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov, fit_width=fit_width)
+        super().__init__(dim=dim, epsilon=epsilon_cov, entropy_loss=entropy_loss, pool=pool,
+                         ridge=ridge, sigma=sigma, **kw)
+        self._given = dict(dim=dim, epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov,
+                           entropy_loss=entropy_loss, pool=pool, fit_width=fit_width,
+                           ridge=ridge, sigma=sigma)
+        self.epsilon_mean, self.fit_width = float(epsilon_mean), float(fit_width)
+
+    @property
+    def epsilon_cov(self) -> float:
+        """The covariance's KL bound: MORE's epsilon, which its dual reads."""
+        return self.epsilon
+
+    def fit_weights(self, z):
+        """exp(-|z|^2 / (2 fit_width^2 d)), scaled to a mean of 1: the current Gaussian's
+        density flattened to a radius of fit_width * sqrt(d), so that the pooled samples
+        of earlier, farther Gaussians count less in the model of where the next one
+        samples (docs/theory.md, 6b)."""
+        w = np.exp(-0.5 * np.einsum('ij,ij->i', z, z) / (self.fit_width ** 2 * self.dim))
+        return w / w.mean()
+
+    def step(self, quad, lin):
+        """(mean, covariance) of the new Gaussian in the old one's N(0, I) coordinates."""
+        lam, vecs = np.linalg.eigh(quad)
+        lin_e = vecs.T @ lin
+        eta_min = max(0.0, 2.0 * float(lam.max()))
+
+        def mean_kl(eta):
+            return 0.5 * float(((lin_e / (eta - 2.0 * lam)) ** 2).sum())
+
+        eta_m = eta_for_bound(mean_kl, self.epsilon_mean, eta_min)
+        mean_z = vecs @ (lin_e / (eta_m - 2.0 * lam))
+        # MORE's dual with no linear term is the covariance problem alone: KL <=
+        # epsilon_cov (self.epsilon) and an entropy loss of at most entropy_loss. Without
+        # the entropy bound the covariance collapsed within 60 iterations (tuning seeds).
+        eta_s, omega = self.dual(quad, np.zeros_like(lin))
+        cov_z = (vecs * ((eta_s + omega) / (eta_s - 2.0 * lam))) @ vecs.T
+        return mean_z, 0.5 * (cov_z + cov_z.T)

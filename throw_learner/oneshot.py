@@ -1,0 +1,52 @@
+"""The learner's one-shot front end: one run from the node's parameters, then exit.
+
+Exit codes (msg_utils.node_main): 0 when the run ended (converged, budget used,
+diverged, or stopped by a signal), 1 when it failed (the simulators), 2 for bad
+parameters, which the node refuses before this starts.
+"""
+from __future__ import annotations
+
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+
+from msg_utils.node_main import EXIT_FAILED, EXIT_OK
+from throw_learner.clients import Interrupted
+from throw_learner.run import Job
+
+
+class OneShot:
+    """Runs `job` on the node: its evaluate calls spun by this thread's own executor."""
+
+    def __init__(self, node, job: Job):
+        self.node = node
+        self.job = job
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(node)
+
+    def work(self, flag) -> int:
+        """Run the job and return the process exit code. flag is raised on SIGINT/SIGTERM:
+        the run then ends at the next safe point and its results are still written."""
+        node, log = self.node, self.node.get_logger()
+        evaluator = node.evaluator_on(node, self.executor, flag.raised)
+        try:
+            outcome = node.learning_run(self.job, evaluator, should_stop=flag.raised).go()
+        except Interrupted:
+            return EXIT_OK
+        finally:
+            evaluator.close()
+        if outcome.record is None:
+            log.error(outcome.message)
+            return EXIT_FAILED
+        # hand the last progress messages over before exiting
+        node.progress_pub.wait_for_all_acked(Duration(seconds=5))
+        record, algo = outcome.record, outcome.algo
+        if outcome.status == 'failed':
+            log.error(f'{outcome.message}; partial results in {outcome.run_dir}')
+            return EXIT_FAILED
+        if algo.diverged_reason:
+            log.warning(f'diverged: {algo.diverged_reason}')
+        log.info(f'{record["status"]} after {record["iterations"]} iterations, '
+                 f'{record["evaluations"]} evaluations in {record["wall_time_s"]:.3f} s; final '
+                 f'average return {record["final_mean_return"]}; results in {outcome.run_dir}')
+        print(f'final average return: {record["final_mean_return"]}', flush=True)
+        return EXIT_OK

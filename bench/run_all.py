@@ -25,6 +25,7 @@ from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
 from throw_system.processes import NodeProcess
 
 ROWS = []
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def report(figure, value, unit, baseline, baseline_value, target=None, higher_is_better=True):
@@ -235,6 +236,30 @@ def one_shot_run(out, name, timeout=60, **params) -> dict:
     return json.loads((Path(out) / name / 'result.json').read_text())
 
 
+def bench_silent_server(quick):
+    """EM (seed 0, 100 iterations) fanned out over throw_sim and a server that is up but
+    never answers, against the same run over throw_sim alone; the two take turns.
+    Needs a throw_sim in /sim_0."""
+    silent = NodeProcess('silent', program=[sys.executable, str(ROOT / 'test' /
+                                                                'misbehaving_server.py'), 'hang'],
+                         stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
+    times = {'silent': [], 'healthy': []}
+    good = SIM.resolved_service(EVALUATE, '/sim_0')
+    try:
+        with tempfile.TemporaryDirectory() as out:
+            for i in range(3 if quick else 5):
+                for key, services in (('healthy', [good]), ('silent', [good, '/bad/evaluate'])):
+                    result = one_shot_run(out, f'{key}{i}', evaluate_services=services,
+                                          tolerance=0.0, call_timeout=5.0)
+                    times[key].append(result['wall_time_s'])
+    finally:
+        silent.end()
+    report('EM run (100 iterations) over throw_sim beside a server that never answers '
+           '(learning loop)', statistics.median(times['silent']), 's',
+           'the same run over throw_sim alone', statistics.median(times['healthy']),
+           higher_is_better=False)
+
+
 def bench_em_run(quick):
     runs = 3 if quick else 7
     loop_times, process_times = [], []
@@ -421,7 +446,7 @@ def bench_experiments(quick):
     from throw_experiments.grid import run_grid
     from throw_experiments.grid_config import load_grid
 
-    grid = load_grid(Path(__file__).resolve().parent.parent / 'config' / 'hw4.yaml')
+    grid = load_grid(ROOT / 'config' / 'hw4.yaml')
     jobs = os.cpu_count() or 1
     parallel = median_time(lambda: run_grid(grid, jobs=jobs, progress=False), 1 if quick else 3)
     serial = median_time(lambda: run_grid(grid, jobs=1, progress=False), 1)
@@ -444,6 +469,9 @@ def main(argv=None):
     with NodeProcess('throw_sim', {'max_publish_batch': 100}, stdout=open(os.devnull, 'w'),
                      stderr=open(os.devnull, 'w')):
         bench_request_during_stream(args.quick)
+    with NodeProcess('throw_sim', extra_args=['-r', '__ns:=/sim_0'], stdout=open(os.devnull, 'w'),
+                     stderr=open(os.devnull, 'w')):
+        bench_silent_server(args.quick)
     bench_fanout(args.quick)
     print('\n| figure | value | baseline | baseline value | ratio | target |')
     print('|---|---|---|---|---|---|')

@@ -69,10 +69,18 @@ class ParamSpec:
         return ''
 
 
+# The longest plain name, in bytes: a file name is at most 255, and a run's name also
+# names its bag's file (<name>_0.mcap) and may get a numbered variant (<name>-2).
+MAX_NAME_BYTES = 200
+
+
 def plain_name_problem(name: str) -> str:
     """Why name is not a plain folder name (one path component, no escape), or ''."""
     if not name.strip():
         return 'must be a plain folder name, got an empty one'
+    if len(name.encode()) > MAX_NAME_BYTES:
+        return (f'must be at most {MAX_NAME_BYTES} bytes long (a file name can be 255, and the '
+                f'bag and numbered variants add to it), got {len(name.encode())}')
     if name in ('.', '..') or any(c in name for c in '/\\\0') or name != name.strip():
         return f'must be a plain folder name (no /, \\, NUL, . or .., no outer spaces), got {name!r}'
     return ''

@@ -23,11 +23,15 @@ import numpy as np
 from throw_experiments.art import R_STAR, TARGETS, Trace, average_runtime, ecdf, format_art
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, text_value)
+from throw_experiments.grid import worker_count
 from throw_learner.algorithms import MAX_SEED, cma_seeding, make_algorithm, run
+from throw_learner.algorithms.base import initial_sigma
 from throw_sim.model import NUM_PARAMS
 
-# Baselines: outside optimisers run through the same evaluator and budget.
+# Baselines: outside optimisers run through the same evaluator and budget, with their
+# initial step size (sigma, 0 for this default) their one setting.
 BASELINES = ('pycma', 'lq_cma')
+BASELINE_SIGMA = 100.0
 
 
 @dataclass(frozen=True)
@@ -95,6 +99,13 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
             if bad:
                 raise ConfigError(f'{where}.params: {algorithm} takes only sigma, not '
                                   f'{", ".join(bad)}')
+            if 'num_samples' in c:
+                raise ConfigError(f'{where}: {algorithm} takes no num_samples (pycma sets its '
+                                  'own population, lq_cma evaluates one point at a time)')
+            try:
+                params = {'sigma': initial_sigma(params.get('sigma', 0.0), BASELINE_SIGMA)}
+            except ValueError as exc:
+                raise ConfigError(f'{where}.params: {exc}') from None
         else:
             try:
                 make_algorithm(algorithm, num_samples=num_samples, **params)
@@ -133,9 +144,9 @@ def trial(entry: Entry, seed: int, budget: int) -> Trace:
     """One trial of entry from θ0 = 0: its best return so far after each batch."""
     evaluator = RecordingEvaluator()
     if entry.algorithm == 'pycma':
-        pycma_default(evaluator, seed, budget, entry.params.get('sigma', 100.0))
+        pycma_default(evaluator, seed, budget, entry.params['sigma'])
     elif entry.algorithm == 'lq_cma':
-        lq_cma(evaluator, seed, budget, entry.params.get('sigma', 100.0))
+        lq_cma(evaluator, seed, budget, entry.params['sigma'])
     else:
         algo = make_algorithm(entry.algorithm, seed=seed, num_samples=entry.num_samples,
                               max_iterations=10 ** 9, tolerance=0.0, **entry.params)
@@ -176,8 +187,8 @@ def lq_cma(evaluator, seed: int, budget: int, sigma: float) -> None:
 def run_all(config: ArtConfig, jobs: int = 1) -> dict[str, list[Trace]]:
     work = [(e, config.seed + i, config.budget) for e in config.entries
             for i in range(config.trials)]
-    if jobs > 1:
-        with ProcessPoolExecutor(jobs) as pool:
+    if worker_count(jobs, len(work)) > 1:
+        with ProcessPoolExecutor(worker_count(jobs, len(work))) as pool:
             traces = list(pool.map(_trial_args, work, chunksize=1))
     else:
         traces = [trial(*w) for w in work]

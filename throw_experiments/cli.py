@@ -24,7 +24,7 @@ from pathlib import Path
 
 from throw_experiments import benchmark
 from throw_experiments.config_file import ConfigError, read_yaml
-from throw_experiments.grid import run_grid
+from throw_experiments.grid import run_grid, worker_count
 from throw_experiments.grid_config import check_seeds, load_grid
 from throw_experiments.grid_report import write_outputs
 from throw_experiments.ros_backend import RosBackend
@@ -43,6 +43,19 @@ def writable_folder(path: Path) -> Path:
     except OSError as exc:
         raise ConfigError(f'--out: cannot write into {path} ({exc.strerror or exc})') from None
     return path
+
+
+# A --jobs past this is a typo, not a machine.
+MAX_JOBS = 1024
+
+
+def workers_for(jobs: int, tasks: int) -> int:
+    """The worker processes to use, with a note when that is fewer than --jobs asks."""
+    workers = worker_count(jobs, tasks)
+    if workers < jobs:
+        print(f'throw_experiments: --jobs {jobs}: running {workers} worker process(es) for '
+              f'{tasks} trial(s) on {os.cpu_count() or 1} core(s)', file=sys.stderr)
+    return workers
 
 
 def main(argv=None) -> int:
@@ -65,8 +78,8 @@ def main(argv=None) -> int:
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     args = p.parse_args(argv)
     try:
-        if args.jobs < 1:
-            raise ConfigError('jobs must be >= 1')
+        if not 1 <= args.jobs <= MAX_JOBS:
+            raise ConfigError(f'--jobs must be 1 to {MAX_JOBS}, got {args.jobs}')
         if benchmark.is_benchmark(read_yaml(Path(args.config))):
             return run_benchmark(args)
         grid = load_grid(args.config)
@@ -91,7 +104,8 @@ def main(argv=None) -> int:
                                    backend='ros')
         else:
             model = ThrowConfig()
-            results = run_grid(grid, jobs=args.jobs, progress=not args.quiet)
+            jobs = workers_for(args.jobs, len(grid.configurations) * grid.trials)
+            results = run_grid(grid, jobs=jobs, progress=not args.quiet)
         wall = time.perf_counter() - start
         text = write_outputs(grid, results, out, args.backend, wall, figures=not args.sweep,
                              title_extra=f' — seeds sweep over {grid.trials} seeds'
@@ -116,7 +130,8 @@ def run_benchmark(args) -> int:
     config = benchmark.load_art(args.config, trials=args.trials)
     out = writable_folder(Path(args.out) / config.name)
     start = time.perf_counter()
-    report = benchmark.write_report(config, benchmark.run_all(config, args.jobs), out)
+    jobs = workers_for(args.jobs, len(config.entries) * config.trials)
+    report = benchmark.write_report(config, benchmark.run_all(config, jobs), out)
     print(report.read_text(), end='')
     print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s')
     return 0

@@ -3,6 +3,7 @@ on worker processes or one after the other through a ROS evaluator."""
 from __future__ import annotations
 
 import functools
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -11,6 +12,17 @@ from throw_experiments.grid_config import Grid
 from throw_learner.algorithms import run
 from throw_learner.results import status_of
 from throw_sim.model import BatchEvaluator
+
+
+# Worker processes per core at the most: the trials are CPU-bound, so more only cost
+# memory (a worker is a Python with numpy, scipy and cma loaded).
+WORKERS_PER_CORE = 4
+
+
+def worker_count(jobs: int, tasks: int) -> int:
+    """The worker processes for `tasks` trials asked to run on `jobs`: never more than
+    the trials, nor than WORKERS_PER_CORE per core."""
+    return max(1, min(jobs, tasks, WORKERS_PER_CORE * (os.cpu_count() or 1)))
 
 
 @functools.cache
@@ -58,8 +70,8 @@ def run_grid(grid: Grid, jobs: int = 1, evaluator=None, progress=True,
             for task in tasks:
                 results.append(run_trial(*task, evaluator=evaluator))
                 bar.update()
-        elif jobs > 1:
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
+        elif worker_count(jobs, len(tasks)) > 1:
+            with ProcessPoolExecutor(max_workers=worker_count(jobs, len(tasks))) as pool:
                 for result in pool.map(_run_task, tasks, chunksize=1):
                     results.append(result)
                     bar.update()

@@ -145,7 +145,7 @@ class LearnServer:
                               run_dir=str(outcome.run_dir or ''))
         if outcome.algo is not None:
             algo, record = outcome.algo, outcome.record
-            result.mean = to_float64_array(algo.mean)
+            result.mean = to_float64_array(algo.final_policy)
             result.std = to_float64_array(algo.std)
             result.iterations = len(algo.history)
             result.evaluations = algo.evaluations

@@ -1,8 +1,9 @@
 """A run's checkpoint: everything needed to go on after the learner stopped or died.
 
 One file, `checkpoint.npz` in the run folder, replaced after every iteration by
-write, flush and rename, so that a learner killed at any moment leaves the
-previous iteration's checkpoint or this one, never half of one. (There is no
+writing a new file beside it and renaming it over (results.replace_file), so that
+a learner killed at any moment leaves the previous iteration's checkpoint or this
+one, never half of one. (There is no
 fsync: it would double an EM iteration's time, and it guards against the machine
 losing power, not against the learner's death.) It is a
 numpy zip (each member CRC-checked, so truncation and corruption are caught) of:
@@ -19,14 +20,15 @@ from __future__ import annotations
 import inspect
 import io
 import json
-import os
+import math
 import pickle
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from throw_learner.algorithms import ALGORITHMS, EpisodicSearch, make_algorithm
+from throw_learner.algorithms import ALGORITHMS, MAX_DIM, EpisodicSearch, make_algorithm
+from throw_learner.results import replace_file
 
 FILE = 'checkpoint.npz'
 FORMAT = 'ball_throw.checkpoint/1'
@@ -59,11 +61,7 @@ def save(run_dir, algo: EpisodicSearch, run: dict | None = None) -> Path:
     content = io.BytesIO()
     np.savez(content, **arrays)  # zip members written in place cost a file many seeks
     path = Path(run_dir) / FILE
-    part = path.with_name(f'.{FILE}.part')
-    with open(part, 'wb') as f:
-        f.write(content.getbuffer())
-        f.flush()
-    os.replace(part, path)
+    replace_file(path, lambda f: f.write(content.getbuffer()))
     return path
 
 
@@ -73,9 +71,14 @@ def read_meta(run_dir) -> dict:
 
 
 def load(run_dir) -> tuple[EpisodicSearch, dict]:
-    """(the algorithm as it was at the checkpoint, meta) of run_dir's checkpoint."""
+    """(the algorithm as it was at the checkpoint, meta) of run_dir's checkpoint. Every
+    stored setting and every member is checked for its type, range and shape before
+    anything is built from it (CheckpointError naming the first problem)."""
     path = Path(run_dir) / FILE
     meta, members = _open(path)
+    problem = settings_problem(meta['params']) or run_problem(meta['run'])
+    if problem:
+        raise CheckpointError(f'{path}: {problem}')
     try:
         algo = make_algorithm(meta['algorithm'], seed=meta['seed'], **meta['params'])
     except (TypeError, ValueError) as exc:
@@ -83,22 +86,168 @@ def load(run_dir) -> tuple[EpisodicSearch, dict]:
     if meta['libraries'] != algo.provenance():
         raise CheckpointError(f'{path} was written with {meta["libraries"]}, this learner has '
                               f'{algo.provenance()}: its state cannot be read back the same')
-    state = dict(meta['values'])
     try:
-        for name in meta['lists']:
-            state[name] = [members[f'l:{name}:{i}'] for i in range(int(meta['lists'][name]))]
-        for name in meta['objects']:
-            state[name] = _SafeUnpickler(io.BytesIO(members[f'o:{name}'].tobytes())).load()
-        for key, value in members.items():
-            if key.startswith('a:'):
-                state[key[2:]] = value
-        algo.restore(state)
+        state = _state(meta, members, algo)
+        problem = state_problem(state, algo, meta['iteration']) or algo.state_problem(state)
     except (KeyError, ValueError, TypeError, pickle.UnpicklingError, EOFError) as exc:
         raise CheckpointError(f'{path} does not hold a {meta["algorithm"]} state: {exc}') from None
-    if len(algo.history) != meta['iteration']:
-        raise CheckpointError(f'{path}: its history has {len(algo.history)} iterations, its '
-                              f'header says {meta["iteration"]}')
+    if problem:
+        raise CheckpointError(f'{path} does not hold a {meta["algorithm"]} state: {problem}')
+    algo.restore(state)
     return algo, meta
+
+
+def _state(meta: dict, members: dict, algo: EpisodicSearch) -> dict:
+    """The algorithm's state() as stored: scalars in the meta, arrays and lists of arrays
+    as members, objects (cma's) through the safe unpickler."""
+    state = dict(meta['values'])
+    for name, count in meta['lists'].items():
+        if not _whole(count) or not 0 <= count <= len(members):
+            raise ValueError(f'list {name} has a length of {count!r}')
+        state[name] = [members[f'l:{name}:{i}'] for i in range(count)]
+    for name in meta['objects']:
+        state[name] = _SafeUnpickler(io.BytesIO(members[f'o:{name}'].tobytes())).load()
+    for key, value in members.items():
+        if key.startswith('a:'):
+            state[key[2:]] = value
+    return state
+
+
+# ---- the schema: what each stored setting, run fact and state entry may be
+
+def _whole(x) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
+
+
+def _floats(a, ndim: int) -> bool:
+    return isinstance(a, np.ndarray) and a.dtype.kind == 'f' and a.ndim == ndim
+
+
+def settings_problem(params: dict) -> str:
+    """Why a checkpoint's algorithm settings cannot be used ('' if they can): each within
+    the learner's own bounds for it (the node's parameter table), dim within MAX_DIM."""
+    from throw_learner.interface import GOAL_PARAMS
+
+    specs = {spec.name: spec for spec in GOAL_PARAMS}
+    for name, value in params.items():
+        if name == 'dim':
+            if not _whole(value) or not 1 <= value <= MAX_DIM:
+                return f'its setting dim must be an integer in [1, {MAX_DIM}], got {value!r}'
+        elif name in specs and specs[name].check(value):
+            return f'its setting {specs[name].check(value)}'
+    return ''
+
+
+def run_problem(run: dict) -> str:
+    """Why the run facts a checkpoint keeps cannot be used ('' if they can)."""
+    wall = run.get('wall_time_s', 0.0)
+    if isinstance(wall, bool) or not isinstance(wall, (int, float)) or not 0 <= wall < math.inf:
+        return f'its run time wall_time_s must be a number >= 0, got {wall!r}'
+    resumed_at = run.get('resumed_at', [])
+    if not isinstance(resumed_at, list) or not all(_whole(i) and i >= 0 for i in resumed_at):
+        return f'its resumed_at must be a list of iterations, got {resumed_at!r}'
+    bags = run.get('bags', [])
+    if not isinstance(bags, list) or not all(isinstance(b, str) for b in bags):
+        return f'its bags must be a list of bag paths, got {bags!r}'
+    if not isinstance(run.get('model'), (dict, type(None))):
+        return f'its model must be a mapping or null, got {run.get("model")!r}'
+    return ''
+
+
+def _kind_problem(kind: str, value, dim: int) -> str:
+    """Why a state entry is not of its kind (the algorithm's STATE says which)."""
+    if kind in ('vector', 'spreads'):
+        ok = _floats(value, 1) and value.shape == (dim,) and np.isfinite(value).all()
+        if ok and kind == 'spreads':
+            ok = bool((value > 0).all())
+    elif kind == 'matrix':  # a covariance: symmetric, positive semi-definite
+        ok = _floats(value, 2) and value.shape == (dim, dim) and np.isfinite(value).all() \
+            and np.allclose(value, value.T, rtol=1e-8, atol=0.0)
+        if ok:
+            eigen = np.linalg.eigvalsh(value)
+            ok = bool(eigen[-1] > 0 and eigen[0] >= -1e-8 * eigen[-1])
+    elif kind == 'count':
+        ok = _whole(value) and value >= 0
+    elif kind == 'text':
+        ok = isinstance(value, str)
+    elif kind == 'number':
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    elif kind == 'rows':
+        ok = _floats(value, 2) and value.shape[1] == dim and np.isfinite(value).all()
+    elif kind == 'values':
+        ok = _floats(value, 1) and np.isfinite(value).all()
+    elif kind == 'pending':
+        ok = _floats(value, 1) and value.size in (0, dim + 3)
+    elif kind == 'table':
+        ok = _floats(value, 2) and np.isfinite(value).all()
+    elif kind == 'counts':
+        ok = isinstance(value, np.ndarray) and value.dtype.kind in 'iu' and value.ndim == 1 \
+            and bool((value >= 0).all())
+    elif kind in ('row_list', 'value_list'):
+        part = 'rows' if kind == 'row_list' else 'values'
+        ok = isinstance(value, list) and not any(_kind_problem(part, v, dim) for v in value)
+    elif kind == 'cma':
+        import cma
+
+        ok = isinstance(value, cma.CMAEvolutionStrategy)
+    else:
+        raise ValueError(f'no such kind of state: {kind}')
+    if ok:
+        return ''
+    if isinstance(value, np.ndarray):
+        shown = f'an array of {value.dtype} and shape {value.shape}'
+    elif isinstance(value, list):
+        shown = f'a list of {len(value)} ' + ', '.join(sorted({type(v).__name__ for v in value}))
+    else:
+        shown = ' '.join(repr(value).split())[:60]
+    return f'must be {KIND_TEXT[kind].format(dim=dim)}, got {shown}'
+
+
+KIND_TEXT = {'vector': 'a finite float vector of length {dim}',
+             'spreads': 'a vector of {dim} positive floats',
+             'matrix': 'a symmetric positive semi-definite {dim} x {dim} matrix',
+             'count': 'a whole number >= 0',
+             'text': 'a string', 'number': 'a number', 'rows': 'finite float rows of length {dim}',
+             'values': 'a finite float vector', 'pending': 'a float vector of length 0 or {dim} + 3',
+             'table': 'a finite float table', 'counts': 'a vector of whole numbers >= 0',
+             'row_list': 'a list of finite float rows of length {dim}',
+             'value_list': 'a list of finite float vectors', 'cma': "cma's CMAEvolutionStrategy"}
+
+# numpy's PCG64 state: a 128-bit state and increment, and one buffered 32-bit draw.
+_BITS128 = 2 ** 128
+
+
+def _generator_problem(rng) -> str:
+    try:
+        inner = rng['state']
+        ok = (rng['bit_generator'] == 'PCG64' and set(rng) == {'bit_generator', 'state',
+                                                                 'has_uint32', 'uinteger'}
+              and set(inner) == {'state', 'inc'}
+              and all(_whole(inner[k]) and 0 <= inner[k] < _BITS128 for k in ('state', 'inc'))
+              and rng['has_uint32'] in (0, 1) and _whole(rng['has_uint32'])
+              and _whole(rng['uinteger']) and 0 <= rng['uinteger'] < 2 ** 32)
+    except (KeyError, TypeError):
+        ok = False
+    return '' if ok else 'its generator state is not a PCG64 state'
+
+
+def state_problem(state: dict, algo: EpisodicSearch, iterations) -> str:
+    """Why a stored state is not the algorithm's ('' if it is): every STATE entry of its
+    kind, the generator's state and the iteration log."""
+    for name, kind in algo.STATE.items():
+        if name not in state:
+            return f'it lacks {name}'
+        problem = _kind_problem(kind, state[name], algo.dim)
+        if problem:
+            return f'{name} {problem}'
+    history = state.get('history')
+    if not _floats(history, 2) or history.shape[1] != 5 or len(history) != iterations or \
+            not np.isfinite(history[:, :2]).all() or (history[:, :2] < 0).any():
+        return f'its history must be {iterations} rows of 5 numbers (iteration, evaluations, ' \
+               'returns), as its header says'
+    if state.get('diverged_reason') == '' and not (np.isfinite(state['mean']).all()):
+        return 'its mean is not finite, and the run did not diverge'
+    return _generator_problem(state.get('rng'))
 
 
 def _open(path: Path) -> tuple[dict, dict]:
@@ -121,7 +270,10 @@ def _open(path: Path) -> tuple[dict, dict]:
                               f'(format {found!r})')
     shape = {'algorithm': str, 'seed': int, 'params': dict, 'iteration': int, 'libraries': dict,
              'run': dict, 'values': dict, 'lists': dict, 'objects': list}
-    wrong = [k for k, kind in shape.items() if not isinstance(meta.get(k), kind)]
+    wrong = [k for k, kind in shape.items() if not isinstance(meta.get(k), kind)
+             or isinstance(meta.get(k), bool)]
+    if not wrong and (meta['iteration'] < 0 or not all(isinstance(o, str) for o in meta['objects'])):
+        wrong = ['iteration' if meta['iteration'] < 0 else 'objects']
     if wrong:
         raise CheckpointError(f'{path}: its header lacks or misspells {", ".join(wrong)}')
     if meta['algorithm'] not in ALGORITHMS:

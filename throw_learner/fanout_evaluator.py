@@ -144,6 +144,7 @@ class FanOutEvaluator:
                 self.log.debug(f'{name}: {found}; trying again in {pause:g} s')
                 continue
             self.backoff.succeeded(name)
+            server.why = ''
             server.parameters.close()
             server.parameters = None
             values = ParameterClient.values(READ, server.asked, found)
@@ -176,20 +177,20 @@ class FanOutEvaluator:
         return withdraw
 
     def start(self, timeout: float) -> dict[str, str]:
-        """Vet every server for up to timeout s: until each listed one has answered
-        (discovery alone: until one has). The first listed server that answered sets
-        the run's model; the others are judged against it. Returns {server: why} of the
+        """Vet the servers for up to timeout s: until one has answered and each other
+        listed one has answered too or, being up, has failed a vetting attempt (it joins
+        the run later if it passes one). The first listed server that answered sets the
+        run's model; the others are judged against it. Returns {server: why} of the
         listed servers the run starts without ('' for those it uses)."""
         self._held = {}
 
-        def answered():
+        def settled():
             self.vet(time.monotonic())
-            if self.listed:
-                return all(name in self._held for name in self.listed)
-            return bool(self._held)
+            return bool(self._held) and all(name in self._held or self.servers[name].why
+                                            for name in self.listed)
 
         try:
-            self.spinner.wait_until(answered, timeout)
+            self.spinner.wait_until(settled, timeout)
         finally:
             held, self._held = self._held, None
         for name in [n for n in self.servers if n in held]:
@@ -205,7 +206,7 @@ class FanOutEvaluator:
         server = self.servers[name]
         if server.why:
             return server.why
-        return 'not on the graph' if not server.client.is_up() else 'not vetted yet'
+        return 'not on the graph' if not server.client.is_up() else 'still being vetted'
 
     def is_up(self) -> bool:
         """Some server is on the graph (discovery included)."""

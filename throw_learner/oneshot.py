@@ -41,7 +41,8 @@ class OneShot:
         node.progress_pub.wait_for_all_acked(Duration(seconds=5))
         record, algo = outcome.record, outcome.algo
         if outcome.status == 'failed':
-            log.error(f'{outcome.message}; partial results in {outcome.run_dir}')
+            log.error(f'{outcome.message}; kept in {outcome.run_dir}: '
+                      f'{", ".join(outcome.kept) or "nothing"}')
             return EXIT_FAILED
         if algo.diverged_reason:
             log.warning(f'diverged: {algo.diverged_reason}')

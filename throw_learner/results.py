@@ -1,9 +1,20 @@
-"""A learning run's folder: result.json, the learning curve and the 5-panel throw."""
+"""A learning run's folder: result.json, the learning curve and the 5-panel throw, written
+by one learner at a time.
+
+A learner holds its run folder with an exclusive lock on a file in it (flock, which
+the kernel releases when the process ends, SIGKILL included), so a second learner
+(a resume of the same folder, a second server) is refused at once. Every file is
+written beside its final name and renamed over it: a reader never sees half a file,
+and a link planted at a file's name is replaced, never written through.
+"""
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import math
 import os
+import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -18,6 +29,66 @@ from throw_sim.render import five_panel_figure, pyplot
 RESULT_FILE = 'result.json'
 CURVE_FILE = 'learning_curve.png'
 THROW_FILE = 'throw.png'
+LOCK_FILE = '.writer.lock'
+# New files get the permissions open() would give them (mkstemp's are the owner's only).
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
+class FolderTaken(ValueError):
+    """Another learner holds the run folder."""
+
+
+class WriteError(OSError):
+    """Some files of a run folder could not be written; `kept` names those that were."""
+
+    def __init__(self, text: str, kept: list[str]):
+        super().__init__(text)
+        self.kept = kept
+
+
+class RunFolder:
+    """A run folder that this process alone writes, for as long as it holds it."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        try:
+            fd = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise FolderTaken(f'cannot lock the run folder {self.path}: {exc.strerror}') from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors='replace').strip() or 'unknown'
+            os.close(fd)
+            raise FolderTaken(f'{self.path} is being written by another learner (pid {holder}); '
+                              'one learner writes a run folder at a time') from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f'{os.getpid()}\n'.encode(), 0)
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # and with it the lock
+            self.fd = None
+
+    def is_empty(self) -> bool:
+        return all(p.name == LOCK_FILE for p in self.path.iterdir())
+
+
+def replace_file(path: Path, write) -> None:
+    """write(file) into a new file beside path, then rename it over path; on failure the
+    new file is removed and path is as it was."""
+    fd, part = tempfile.mkstemp(dir=path.parent, prefix=f'.{path.name}.', suffix='.part')
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
+        with os.fdopen(fd, 'wb') as f:
+            write(f)
+        os.replace(part, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(part)
+        raise
 
 
 def json_number(x):
@@ -33,11 +104,42 @@ def json_array(a):
     return [json_array(v) for v in a]
 
 
-def new_run_dir(output_dir, run_name: str) -> Path:
-    """A new folder output_dir/run_name, with a numeric suffix if that name is taken.
+def take_folder(path: Path) -> RunFolder | None:
+    """path as a new run folder, held; None if it is taken. A folder is taken when it
+    holds anything, or another learner holds it; an empty one nobody holds is not (the
+    demo makes its run's folder before the learner starts)."""
+    try:
+        path.mkdir()
+    except FileExistsError:
+        if path.is_symlink() or not path.is_dir():
+            return None
+    try:
+        folder = RunFolder(path)
+    except FolderTaken:
+        return None
+    if not folder.is_empty():
+        folder.release()
+        return None
+    return folder
 
-    The name is one plain path component, so nothing lands outside output_dir;
-    mkdir is the test of "taken", so two runs racing for a name both get a folder.
+
+def discard_if_empty(path: Path) -> None:
+    """Remove a run folder that holds nothing and that nobody holds (a reserved folder
+    whose run never started)."""
+    folder = take_folder(path) if path.is_dir() else None
+    if folder is not None:
+        with contextlib.suppress(OSError):
+            (path / LOCK_FILE).unlink()
+            path.rmdir()
+        folder.release()
+
+
+def new_run_dir(output_dir, run_name: str) -> tuple[RunFolder, str]:
+    """(a new run folder output_dir/run_name, held; '' or why it has another name).
+
+    The name is one plain path component, so nothing lands outside output_dir. A name
+    that is taken gets a numeric suffix. mkdir and the lock are the tests of "taken",
+    so two runs racing for a name never share a folder.
     """
     problem = plain_name_problem(run_name)
     if problem:
@@ -45,13 +147,16 @@ def new_run_dir(output_dir, run_name: str) -> Path:
     parent = Path(output_dir)
     parent.mkdir(parents=True, exist_ok=True)
     for n in range(1, 10_000):
-        path = parent / (run_name if n == 1 else f'{run_name}-{n}')
-        try:
-            path.mkdir()
-            return path
-        except FileExistsError:
-            continue
+        path = parent / numbered(run_name, n)
+        folder = take_folder(path)
+        if folder is not None:
+            return folder, '' if n == 1 else f'{parent / run_name} is taken, so this run writes {path}'
     raise FileExistsError(f'{parent / run_name}: every numbered variant is taken')
+
+
+def numbered(run_name: str, n: int) -> str:
+    """The n-th name a run of run_name may take: run_name, then run_name-2, -3, ..."""
+    return run_name if n == 1 else f'{run_name}-{n}'
 
 
 def default_run_name(algorithm: str, seed: int) -> str:
@@ -87,7 +192,7 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | No
         'min_returns': [json_number(h.min_return) for h in algo.history],
         'max_returns': [json_number(h.max_return) for h in algo.history],
         'final_mean_return': json_number(algo.history[-1].mean_return) if algo.history else None,
-        'final_mean': json_array(algo.mean),
+        'final_mean': json_array(algo.final_policy),
         'final_cov': json_array(algo.cov),
         'final_std': json_array(algo.std),
         'final_policy_return': json_number(final_policy_return),
@@ -119,21 +224,32 @@ def learning_curve_figure(mean_returns, path, title: str = '') -> None:
                 transform=ax.transAxes, fontsize=8, color='tab:red')
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=90, format='png')
+    finally:
+        plt.close(fig)
 
 
-def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig | None) -> Path:
-    """Write the files of a run into run_dir and return the result.json path: the throw
-    figure only where the server has a throw model."""
+def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig | None) -> list[str]:
+    """Write the files of a run into run_dir, result.json first, and return their names:
+    the throw figure only where the server has a throw model. WriteError says which
+    file could not be written and which were."""
     label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
-    learning_curve_figure(record['mean_returns'], run_dir / CURVE_FILE, label)
     theta = np.asarray(mean_policy, dtype=float)
+    files = [(RESULT_FILE, lambda f: f.write((json.dumps(record, indent=2) + '\n').encode())),
+             (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label))]
     if model is not None and np.all(np.isfinite(theta)):
-        rollout = simulate(theta, model)
-        five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target,
-                          run_dir / THROW_FILE,
-                          f'final mean policy: R = {rollout.reward:.4g}  ({label})')
-    path = run_dir / RESULT_FILE
-    path.write_text(json.dumps(record, indent=2) + '\n')
-    return path
+        def throw(f):
+            rollout = simulate(theta, model)
+            five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target, f,
+                              f'final policy: R = {rollout.reward:.4g}  ({label})')
+        files.append((THROW_FILE, throw))
+    written = []
+    for name, write in files:
+        try:
+            replace_file(run_dir / name, write)
+        except OSError as exc:
+            raise WriteError(f'cannot write {name} into {run_dir}: {exc.strerror or exc}',
+                             written) from None
+        written.append(name)
+    return written

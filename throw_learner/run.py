@@ -23,7 +23,8 @@ from throw_learner import checkpoint
 from throw_learner.algorithms import EpisodicSearch, run
 from throw_learner.clients import EvaluationError, Interrupted
 from throw_learner.interface import algorithm_from
-from throw_learner.results import default_run_name, new_run_dir, result_record, write_run
+from throw_learner.results import (RunFolder, WriteError, default_run_name, new_run_dir,
+                                   result_record, write_run)
 from throw_sim.model import NUM_PARAMS
 
 # The message of a probe goal's outcome (Learn.action): nothing was run.
@@ -42,7 +43,11 @@ class Job:
     run_name: str
     settings: dict = field(default_factory=dict)
     resumed: dict | None = None  # the checkpoint's meta when continuing
-    run_dir: Path | None = None  # the folder it continues (checked once, when the job is made)
+    folder: RunFolder | None = None  # the folder it continues, held from when the job is made
+
+    def release(self) -> None:
+        if self.folder is not None:
+            self.folder.release()
 
 
 @dataclass
@@ -54,14 +59,17 @@ class Outcome:
     algo: EpisodicSearch | None = None
     record: dict | None = None
     run_dir: Path | None = None
+    kept: tuple[str, ...] = ()  # the files of the run folder written at its end
 
 
 def job_from(values: dict, output_dir: str) -> Job:
-    """The job a full set of settings asks for (ValueError/CheckpointError if bad)."""
+    """The job a full set of settings asks for (ValueError/CheckpointError if bad; a
+    folder another learner holds is FolderTaken, a ValueError). A resumed folder is
+    held from here on: release() the job if it is not run."""
     if values['resume']:
-        run_dir = resume_folder(output_dir, values['resume'])
-        algo, meta = checkpoint.load(run_dir)
-        return Job(algo, values['resume'], resumed=meta, run_dir=run_dir)
+        path = resume_folder(output_dir, values['resume'])
+        algo, meta = checkpoint.load(path)  # first: a refused resume writes nothing
+        return Job(algo, values['resume'], resumed=meta, folder=RunFolder(path))
     algo = algorithm_from(values, NUM_PARAMS)
     return Job(algo, values['run_name'] or default_run_name(algo.name, algo.seed), values)
 
@@ -133,6 +141,13 @@ class LearningRun:
         return ''
 
     def go(self) -> Outcome:
+        """Run the job and write its run folder; the folder is let go at the end."""
+        try:
+            return self._go()
+        finally:
+            self.job.release()
+
+    def _go(self) -> Outcome:
         v, log, evaluator, job = self.settings, self.log, self.evaluator, self.job
         failure = self.wait_for_simulators()
         if failure:
@@ -163,11 +178,17 @@ class LearningRun:
             return Outcome('failed', f'{job.run_name} was run against another model than '
                            f'{self.services()} serves now (it differs in '
                            f'{", ".join(differ) or "having one"})')
-        try:
-            run_dir = job.run_dir or new_run_dir(v['output_dir'], job.run_name)
-        except (OSError, ValueError) as exc:
-            return Outcome('failed', f'cannot make the run folder: {exc}')
+        renamed = ''
+        if job.folder is None:
+            try:
+                job.folder, renamed = new_run_dir(v['output_dir'], job.run_name)
+            except (OSError, ValueError) as exc:
+                return Outcome('failed', f'cannot make the run folder: {exc}')
+            if renamed:
+                log.warning(renamed)
+        run_dir = job.folder.path
         resumed_at = earlier.get('resumed_at', []) + ([len(algo.history)] if job.resumed else [])
+        bags = earlier.get('bags', []) + ([v['bag']] if v['bag'] else [])
         if job.resumed:
             log.info(f'resuming {run_dir} after iteration {len(algo.history)}')
         log.info(f'{algo.name} {algo.params()} seed {algo.seed}')
@@ -177,6 +198,7 @@ class LearningRun:
         def on_iteration(algo):
             # The checkpoint first: a learner killed from here on loses nothing done.
             checkpoint.save(run_dir, algo, {'model': model_facts, 'resumed_at': resumed_at,
+                                            'bags': bags,
                                             'wall_time_s': before + time.perf_counter() - start})
             h = algo.history[-1]
             log.info(f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
@@ -204,23 +226,29 @@ class LearningRun:
             interrupted = self.stopped_by()
         wall = before + time.perf_counter() - start
         final_return = self.final_policy_return(algo, interrupted or failure)
+        extra = {'evaluate_services': evaluator.listed, 'bag': bags[0] if bags else None,
+                 'bags': bags, 'resumed_at': resumed_at, 'run_dir': str(run_dir)}
+        if renamed:
+            extra['renamed'] = renamed
         record = result_record(algo, backend='ros', model=model, wall_time=wall,
                                final_policy_return=final_return,
-                               interrupted=interrupted or failure,
-                               extra={'evaluate_services': evaluator.listed,
-                                      'bag': v['bag'] or None, 'resumed_at': resumed_at})
+                               interrupted=interrupted or failure, extra=extra)
         try:
-            write_run(run_dir, record, algo.mean, model)
-        except OSError as exc:
-            failure = failure or f'cannot write the results into {run_dir}: {exc}'
+            kept = write_run(run_dir, record, algo.final_policy, model)
+        except WriteError as exc:
+            kept = exc.kept
+            failure = failure or str(exc)
+        kept = tuple(f for f in (checkpoint.FILE, *kept) if (run_dir / f).is_file())
         if failure:
-            return Outcome('failed', failure, algo, record, run_dir)
-        return Outcome(record['status'], interrupted or algo.diverged_reason, algo, record, run_dir)
+            return Outcome('failed', failure, algo, record, run_dir, kept)
+        return Outcome(record['status'], interrupted or algo.diverged_reason, algo, record,
+                       run_dir, kept)
 
     def final_policy_return(self, algo, broken: str) -> float:
-        if broken or not np.all(np.isfinite(algo.mean)):
+        policy = algo.final_policy
+        if broken or not np.all(np.isfinite(policy)):
             return math.nan
         try:
-            return float(self.evaluator.evaluate(algo.mean)[0][0])
+            return float(self.evaluator.evaluate(policy)[0][0])
         except (EvaluationError, Interrupted):
             return math.nan

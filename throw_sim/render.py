@@ -49,5 +49,7 @@ def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, tar
     if suptitle:
         fig.suptitle(suptitle)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=90, format='png')
+    finally:
+        plt.close(fig)

@@ -26,7 +26,8 @@ from throw_bag.record_node import NODE as RECORDER
 from throw_bag.topics import SYSTEM_TOPICS
 from throw_learner.interface import PARAMS as LEARNER_PARAMS
 from throw_learner.interface import algorithm_from
-from throw_learner.results import RESULT_FILE, default_run_name
+from throw_learner.results import (RESULT_FILE, default_run_name, discard_if_empty, numbered,
+                                   take_folder)
 from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS
@@ -121,6 +122,28 @@ def claim_domain() -> tuple[int, object]:
                     if wanted else 'every ROS domain 0..100 has a ball_throw demo running')
 
 
+def reserve_run(args, name: str) -> str:
+    """The run's name: `name`, or its first numbered variant whose results folder and bag
+    are both free. The (empty) results folder is made here, so the learner writes that
+    folder, and the recorder's bag and its cross-link name it."""
+    try:
+        Path(args.results).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DemoError(f'cannot make --results {args.results}: {exc.strerror}') from None
+    for n in range(1, 10_000):
+        candidate = numbered(name, n)
+        if not args.no_record and (Path(args.bags) / candidate).exists():
+            continue
+        folder = take_folder(Path(args.results) / candidate)
+        if folder is not None:
+            folder.release()
+            if n > 1:
+                print(f'demo: {name} is taken in {args.results} or {args.bags}: this run is '
+                      f'{candidate}', flush=True)
+            return candidate
+    raise DemoError(f'{args.results}/{name}: every numbered variant is taken')
+
+
 def wait_for_subscriber(proc: NodeProcess, node_name: str, interrupted: list, topics,
                         timeout: float = 20.0, hint: str = '') -> None:
     """Return once node node_name (the recorder, the live view) subscribes to every
@@ -187,16 +210,19 @@ def main(argv=None) -> int:
         # changes from anyone who can reach the domain.
         if not args.network:
             os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        return run(args, overrides, name, children, interrupted)
+        name = reserve_run(args, name)
+        try:
+            return run(args, overrides, name, children, interrupted)
+        finally:
+            for child in children:
+                child.end(signal.SIGINT)
+            discard_if_empty(Path(args.results) / name)  # the learner never wrote it
     except DemoError as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return EXIT_BAD_PARAMETERS if not children else EXIT_FAILED
     except MissingExecutable as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return EXIT_FAILED
-    finally:
-        for child in children:
-            child.end(signal.SIGINT)
 
 
 def run(args, overrides: dict, name: str, children: list, interrupted: list) -> int:

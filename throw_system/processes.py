@@ -63,9 +63,11 @@ class NodeProcess:
     """One node in its own process; a context manager that always stops it."""
 
     def __init__(self, name: str, params: dict | None = None, extra_args=None, env=None,
-                 stdout=None, stderr=None):
+                 stdout=None, stderr=None, program: list[str] | None = None):
+        """program: the command of a node that is not one of the package's executables
+        (a user's own server), instead of the installed executable `name`."""
         self.name = name
-        self.cmd = [executable(name)] + ros_args(params, extra_args)
+        self.cmd = (program or [executable(name)]) + ros_args(params, extra_args)
         self.proc = subprocess.Popen(self.cmd, env=env, stdout=stdout, stderr=stderr,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
                                      preexec_fn=_ignore_sigint)

@@ -98,17 +98,17 @@ def in_process(name, **settings):
     from msg_utils.params import defaults
     from throw_learner.algorithms import run
     from throw_learner.interface import algorithm_from
-    from throw_sim.model import BatchEvaluator
+    from throw_sim.model import NUM_PARAMS, BatchEvaluator
 
-    algo = algorithm_from({**defaults(PARAMS), 'algorithm': name, **settings}, 10)
+    algo = algorithm_from({**defaults(PARAMS), 'algorithm': name, **settings}, NUM_PARAMS)
     run(algo, BatchEvaluator())
-    return algo, float(BatchEvaluator().evaluate(algo.mean)[0][0])
+    return algo, float(BatchEvaluator().evaluate(algo.final_policy)[0][0])
 
 
 def assert_is_the_run(result_json: dict, algo, final_return):
     assert result_json['mean_returns'] == [h.mean_return for h in algo.history]
     assert result_json['max_returns'] == [h.max_return for h in algo.history]
-    assert result_json['final_mean'] == algo.mean.tolist()
+    assert result_json['final_mean'] == algo.final_policy.tolist()
     assert result_json['final_cov'] == algo.cov.tolist()
     assert result_json['evaluations'] == algo.evaluations
     assert result_json['final_policy_return'] == final_return

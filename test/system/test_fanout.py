@@ -52,7 +52,8 @@ def test_gn_which_learns_from_the_landing_points_is_bit_identical_over_3_simulat
     algo = make_algorithm('gn', seed=0, max_iterations=12, tolerance=0.0)
     run(algo, BatchEvaluator())
     assert result['mean_returns'] == [h.mean_return for h in algo.history]
-    assert result['final_mean'] == algo.mean.tolist() and algo._pending.size  # it stepped
+    # its last step was not judged, so the result is the mean before it
+    assert result['final_mean'] == algo.final_policy.tolist() and algo._pending.size
 
 
 def wait_for_iteration(proc, n, timeout=60):

@@ -64,7 +64,7 @@ def test_demo_whose_learner_is_killed_exits_1_and_names_no_missing_folder(tmp_pa
 
 
 def test_demo_whose_recorder_cannot_start_fails_at_once(tmp_path):
-    (tmp_path / 'bags' / 'taken').mkdir(parents=True)
+    (tmp_path / 'bags').write_text('a file where the bags folder should be')
     start = time.monotonic()
     code, out, err = finish(demo(tmp_path, '-p', 'run_name:=taken'), timeout=60)
     assert code == 1 and 'throw_record exited (exit 2)' in err, out + err

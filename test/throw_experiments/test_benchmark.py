@@ -33,6 +33,13 @@ def test_a_small_benchmark_is_deterministic_and_writes_its_tables(tmp_path):
      '`budget` must be an integer in [2, 10000000], got 1'),
     (SMALL_BENCHMARK.replace('name: small', 'name: ../x'), 'plain folder name'),
     (SMALL_BENCHMARK + 'targets: [0]\n', 'targets must be a list of positive regrets'),
+    # a baseline's sigma is checked as a learner's is, and it takes no num_samples
+    (SMALL_BENCHMARK.replace('{sigma: 100.0}', '{sigma: abc}'), 'sigma must be a number >= 0'),
+    (SMALL_BENCHMARK.replace('{sigma: 100.0}', '{sigma: .nan}'), 'sigma must be a number >= 0'),
+    (SMALL_BENCHMARK.replace('{sigma: 100.0}', '{sigma: -1.0}'), 'sigma must be a number >= 0'),
+    (SMALL_BENCHMARK.replace('{sigma: 100.0}', '{sigma: 1.0e-200}'), 'so that sigma^2 is a normal'),
+    (SMALL_BENCHMARK.replace('lq: {algorithm: lq_cma}', 'lq: {algorithm: lq_cma, num_samples: 5}'),
+     'lq_cma takes no num_samples'),
 ])
 def test_bad_benchmark_configs_are_refused_by_name(tmp_path, capsys, text, says):
     from throw_experiments.cli import main
@@ -41,3 +48,13 @@ def test_bad_benchmark_configs_are_refused_by_name(tmp_path, capsys, text, says)
     err = capsys.readouterr().err
     assert says in err and err.count('\n') == 1, err
     assert not (tmp_path / 'out').exists()
+
+
+def test_a_baselines_sigma_of_0_is_its_default(tmp_path):
+    from throw_experiments.benchmark import BASELINE_SIGMA, load_art
+
+    config = load_art(write_config(tmp_path, SMALL_BENCHMARK.replace('{sigma: 100.0}', '{sigma: 0}'),
+                                   'art.yaml'))
+    pycma = next(e for e in config.entries if e.algorithm == 'pycma')
+    lq = next(e for e in config.entries if e.algorithm == 'lq_cma')
+    assert pycma.params == lq.params == {'sigma': BASELINE_SIGMA}

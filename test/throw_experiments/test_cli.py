@@ -2,6 +2,7 @@
 sweep, bad input."""
 import csv
 import json
+import os
 import subprocess
 import sys
 
@@ -94,3 +95,18 @@ def test_grid_only_options_are_refused_for_a_benchmark_and_trials_apply(tmp_path
     assert not (tmp_path / 'out').exists()
     assert main([config, '--out', str(tmp_path / 'out'), '--jobs', '1', '--trials', '1']) == 0
     assert '(seeds 3–3)' in (tmp_path / 'out' / 'small' / 'summary.md').read_text()
+
+
+def test_jobs_are_capped_by_the_trials_and_an_absurd_number_is_refused(tmp_path, capsys):
+    from throw_experiments.cli import main
+    from throw_experiments.grid import WORKERS_PER_CORE, worker_count
+
+    assert worker_count(100, 2) == 2 and worker_count(1, 50) == 1
+    assert worker_count(10 ** 6, 10 ** 6) == WORKERS_PER_CORE * (os.cpu_count() or 1)
+    data = {**TINY, 'trials': 2, 'max_iterations': 2}
+    assert main([str(write_config(tmp_path, data)), '--out', str(tmp_path / 'o'), '--jobs', '100',
+                 '--quiet']) == 0
+    assert f'--jobs 100: running {worker_count(100, 8)} worker process(es) for 8 trial(s)' in \
+        capsys.readouterr().err
+    assert main([str(write_config(tmp_path, data)), '--jobs', '10000']) == 2
+    assert '--jobs must be 1 to 1024, got 10000' in capsys.readouterr().err

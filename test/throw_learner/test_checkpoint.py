@@ -37,10 +37,10 @@ def test_resume_at_every_iteration_is_bit_identical(name, tmp_path):
     for stop_after in range(1, ITERATIONS):
         part = make_algorithm(name, **settings)
         run(part, evaluator, should_stop=lambda part=part, n=stop_after: len(part.history) >= n)
-        checkpoint.save(tmp_path, part, {'model': 'm'})
+        checkpoint.save(tmp_path, part, {'model': {'kp': 1.0}})
         del part
         resumed, meta = checkpoint.load(tmp_path)
-        assert meta['iteration'] == stop_after and meta['run'] == {'model': 'm'}
+        assert meta['iteration'] == stop_after and meta['run'] == {'model': {'kp': 1.0}}
         run(resumed, evaluator)
         assert_same_run(resumed, whole)
 
@@ -125,7 +125,7 @@ def corrupt_cases():
             (code_in_the_pickle, 'refers to posix.system'),
             (not_a_zip, 'truncated or corrupt'),
             (missing_member, 'lacks cov'),
-            (header_mismatch, 'header says 9')]
+            (header_mismatch, 'rows of 5 numbers (iteration, evaluations, returns), as its header says')]
 
 
 @pytest.mark.parametrize('damage, says', corrupt_cases(), ids=lambda x: getattr(x, '__name__', ''))
@@ -140,3 +140,102 @@ def test_a_bad_checkpoint_is_refused_with_one_line(tmp_path, damage, says):
 def test_a_folder_without_a_checkpoint_is_refused(tmp_path):
     with pytest.raises(CheckpointError, match='has no checkpoint'):
         checkpoint.load(tmp_path)
+
+
+# ---- every member and every stored setting of a real checkpoint, edited
+
+SCALARS = ['abc', None, -1, 2 ** 70, 1e308, float('nan'), float('inf'), True, [], {}, [1, 'a']]
+
+
+def arrays_like(value):
+    """Edits of an array member: of strings, of another shape, empty, NaN, negative, ints."""
+    value = np.asarray(value)
+    yield np.array(['x'] * max(1, value.size))
+    yield np.zeros(value.shape + (2,))
+    yield np.zeros((0,) + value.shape[1:])
+    yield np.append(value.ravel(), 1.0)
+    yield np.full(value.shape, np.nan)
+    yield -np.abs(value.astype(float)) - 1
+    yield np.ones(value.shape, dtype=np.int64)
+
+
+def edited_meta(meta):
+    """(where, meta with one entry replaced or removed), for every entry at every level
+    (the settings, the run's facts, the scalar state and the generator's state
+    included)."""
+    def walk(node, path):
+        for key in list(node):
+            yield path + (key,)
+            if isinstance(node[key], dict):
+                yield from walk(node[key], path + (key,))
+
+    for path in walk(meta, ()):
+        if path == ('format',):
+            continue
+        for value in SCALARS + ['remove']:
+            edited = json.loads(json.dumps(meta))
+            parent = edited
+            for key in path[:-1]:
+                parent = parent[key]
+            if value == 'remove':
+                del parent[path[-1]]
+            else:
+                parent[path[-1]] = value
+            yield '.'.join(map(str, path)) + f' = {value!r}', edited
+
+
+def resumes_or_is_refused(path, evaluator, where):
+    """A checkpoint is either refused with one line, or runs a further iteration and
+    makes a sound result record."""
+    from throw_learner.results import result_record
+
+    try:
+        algo, _meta = checkpoint.load(path.parent)
+    except CheckpointError as exc:
+        assert '\n' not in str(exc), where
+        return 'refused'
+    try:
+        algo.max_iterations = len(algo.history) + 1
+        run(algo, evaluator)
+        record = result_record(algo, backend='test', model=None, wall_time=0.0,
+                               final_policy_return=0.0)
+        assert isinstance(record['evaluations'], int)
+        json.dumps(record)
+    except Exception as exc:
+        raise AssertionError(f'{where} was accepted and then failed: {exc!r}') from exc
+    return 'resumed'
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+def test_every_edit_of_every_member_and_setting_is_refused_or_harmless(tmp_path, name):
+    evaluator = BatchEvaluator(ThrowConfig())
+    algo = make_algorithm(name, num_samples=6, seed=1, tolerance=0.0)
+    run(algo, evaluator, should_stop=lambda: len(algo.history) >= 3)
+    path = checkpoint.save(tmp_path, algo, {'model': {'kp': 1.0}, 'resumed_at': [2],
+                                            'bags': ['b'], 'wall_time_s': 1.5})
+    original = path.read_bytes()
+    with np.load(path) as npz:
+        members = {k: npz[k] for k in npz.files}
+    meta = checkpoint.read_meta(tmp_path)
+    outcomes = {}
+    for key, value in members.items():
+        if key == 'meta':
+            continue
+        for edit in arrays_like(value):
+            path.write_bytes(original)
+            rewrite(path, **{key: edit})
+            where = f'{key} <- {edit.dtype}{edit.shape}'
+            outcomes[where] = resumes_or_is_refused(path, evaluator, where)
+    for where, edited in edited_meta(meta):
+        path.write_bytes(original)
+        rewrite(path, meta=meta_bytes(edited))
+        outcomes[where] = resumes_or_is_refused(path, evaluator, where)
+    refused = [k for k, v in outcomes.items() if v == 'refused']
+    # the edits that gave tracebacks before the schema are refused (every other edit
+    # above was refused or ran)
+    for must in ('a:mean <- <U1(10,)', 'a:cov <- <U1(100,)', 'run.wall_time_s = None',
+                 "run.wall_time_s = 'abc'", "values.evaluations = 'abc'",
+                 'values.rng.state.inc = -1', 'params.num_samples = 1e+308',
+                 'params.dim = 1180591620717411303424'):
+        assert must in refused, must
+    assert len(outcomes) > 100

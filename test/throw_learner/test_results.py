@@ -1,9 +1,131 @@
-"""A run folder's record (throw_learner/results.py)."""
-import numpy as np
+"""A run folder (throw_learner/results.py): its record, one writer at a time, files
+written by replace."""
+import json
+import os
+import signal
+import subprocess
+import sys
 
-from throw_learner.results import json_number
+import numpy as np
+import pytest
+
+from throw_learner.results import (LOCK_FILE, FolderTaken, RunFolder, json_number, new_run_dir,
+                                   replace_file, take_folder)
 
 
 def test_json_number():
     assert json_number(-np.inf) is None and json_number(np.nan) is None
     assert json_number(np.float64(-2.5)) == -2.5
+
+
+def holder(path):
+    """Another process that holds the run folder until it is killed."""
+    code = ('import sys, time; from throw_learner.results import RunFolder; '
+            'f = RunFolder(sys.argv[1]); print("held", flush=True); time.sleep(600)')
+    proc = subprocess.Popen([sys.executable, '-c', code, str(path)], stdout=subprocess.PIPE,
+                            text=True)
+    assert proc.stdout.readline().strip() == 'held'
+    return proc
+
+
+def test_a_folder_held_by_another_process_is_refused_naming_it_until_that_process_dies(
+        tmp_path):
+    proc = holder(tmp_path)
+    try:
+        with pytest.raises(FolderTaken) as err:
+            RunFolder(tmp_path)
+        assert str(tmp_path) in str(err.value) and f'pid {proc.pid}' in str(err.value)
+    finally:
+        proc.send_signal(signal.SIGKILL)  # a lock dies with its process, SIGKILL included
+        proc.wait()
+    RunFolder(tmp_path).release()
+
+
+def test_a_taken_name_gets_the_next_free_variant_and_says_so(tmp_path):
+    first, why = new_run_dir(tmp_path, 'dup')
+    assert first.path == tmp_path / 'dup' and why == ''
+    (first.path / 'result.json').write_text('{}')
+    first.release()
+    second, why = new_run_dir(tmp_path, 'dup')
+    assert second.path == tmp_path / 'dup-2' and why == f'{tmp_path}/dup is taken, so this ' \
+        f'run writes {tmp_path}/dup-2'
+    # held, even though empty: a third run does not share it
+    third, _ = new_run_dir(tmp_path, 'dup')
+    assert third.path == tmp_path / 'dup-3'
+
+
+def test_an_empty_folder_nobody_holds_is_free_so_a_demo_can_make_its_runs_folder_first(
+        tmp_path):
+    reserved = take_folder(tmp_path / 'demo_run')
+    reserved.release()
+    assert (tmp_path / 'demo_run' / LOCK_FILE).exists()
+    folder, why = new_run_dir(tmp_path, 'demo_run')
+    assert folder.path == tmp_path / 'demo_run' and why == ''
+    (tmp_path / 'link').symlink_to(tmp_path / 'demo_run')
+    assert take_folder(tmp_path / 'link') is None  # never through a link
+
+
+def test_a_file_is_replaced_whole_never_written_through_a_link(tmp_path):
+    outside = tmp_path / 'outside.json'
+    outside.write_text('theirs')
+    run = tmp_path / 'run'
+    run.mkdir()
+    (run / 'result.json').symlink_to(outside)
+    replace_file(run / 'result.json', lambda f: f.write(b'ours'))
+    assert outside.read_text() == 'theirs' and not (run / 'result.json').is_symlink()
+    assert (run / 'result.json').read_text() == 'ours'
+    assert oct((run / 'result.json').stat().st_mode & 0o777) == oct(0o666 & ~current_umask())
+
+    def fails(f):
+        f.write(b'half')
+        raise OSError(28, 'No space left on device')
+
+    with pytest.raises(OSError):
+        replace_file(run / 'result.json', fails)
+    assert (run / 'result.json').read_text() == 'ours' and sorted(os.listdir(run)) == \
+        ['result.json']  # no .part left
+
+
+def current_umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+FULL_DISK = '''
+import json, resource, signal, sys
+from pathlib import Path
+from throw_learner.results import WriteError, result_record, write_run
+from throw_learner.algorithms import make_algorithm, run
+from throw_sim.model import BatchEvaluator, ThrowConfig
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (30 * 1024, 30 * 1024))
+algo = make_algorithm('em', max_iterations=3)
+run(algo, BatchEvaluator())
+record = result_record(algo, backend='test', model=ThrowConfig(), wall_time=0.0,
+                       final_policy_return=0.0)
+try:
+    write_run(Path(sys.argv[1]), record, algo.final_policy, ThrowConfig())
+except WriteError as exc:
+    print(json.dumps({'error': str(exc), 'kept': exc.kept}))
+'''
+
+
+def test_a_full_disk_leaves_no_part_file_nor_empty_figure_and_says_what_was_kept(tmp_path):
+    """A file-size limit makes every write of a file past 30 KB fail, as a full disk would:
+    the throw figure (about 40 KB) cannot be written, the result and the curve can."""
+    done = subprocess.run([sys.executable, '-c', FULL_DISK, str(tmp_path)], capture_output=True,
+                          text=True, timeout=60)
+    report = json.loads(done.stdout)
+    assert report['kept'] == ['result.json', 'learning_curve.png'], report
+    assert 'cannot write throw.png into' in report['error']
+    assert sorted(os.listdir(tmp_path)) == ['learning_curve.png', 'result.json']
+    assert json.loads((tmp_path / 'result.json').read_text())['iterations'] == 3
+
+
+def test_the_holders_pid_is_in_the_lock_file(tmp_path):
+    folder = RunFolder(tmp_path)
+    try:
+        assert (tmp_path / LOCK_FILE).read_text() == f'{os.getpid()}\n'
+    finally:
+        folder.release()

@@ -6,14 +6,16 @@ factory and the loop that drives any of them; base.py says what they share.
 """
 from __future__ import annotations
 
-from throw_learner.algorithms.base import MAX_SEED, EpisodicSearch, IterationRecord, safe_cholesky
+from throw_learner.algorithms.base import (MAX_DIM, MAX_SEED, EpisodicSearch, IterationRecord,
+                                           safe_cholesky)
 from throw_learner.algorithms.cmaes import CMAES, cma_seeding
 from throw_learner.algorithms.gn import LandingGaussNewton
 from throw_learner.algorithms.gradients import LearnedSigmaPG, NaturalPG, PolicyGradient
 from throw_learner.algorithms.more import MORE, DecoupledMORE
 from throw_learner.algorithms.weighted_ml import EM, REPS
 
-__all__ = ['ALGORITHMS', 'CMAES', 'COMMON', 'EM', 'MAX_SEED', 'MORE', 'REPS', 'DecoupledMORE',
+__all__ = ['ALGORITHMS', 'CMAES', 'COMMON', 'EM', 'MAX_DIM', 'MAX_SEED', 'MORE', 'REPS',
+           'DecoupledMORE',
            'EpisodicSearch', 'IterationRecord', 'LandingGaussNewton', 'LearnedSigmaPG', 'NaturalPG',
            'PolicyGradient', 'cma_seeding', 'constructor_default', 'hyperparameters',
            'make_algorithm', 'owners', 'run', 'safe_cholesky']
@@ -45,6 +47,9 @@ def make_algorithm(name: str, **params) -> EpisodicSearch:
     if unknown:
         raise ValueError(f'{name} takes no parameter(s) {", ".join(unknown)} '
                          f'(it takes: {", ".join(accepted)})')
+    dim = params.get('dim', constructor_default(name, 'dim'))
+    if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= MAX_DIM:
+        raise ValueError(f'dim must be an integer in [1, {MAX_DIM}], got {dim!r}')
     return ALGORITHMS[name](**params)
 
 

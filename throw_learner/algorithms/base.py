@@ -20,6 +20,9 @@ import numpy as np
 # Seeds go to numpy's generators and to cma, whose own seeding takes 32 bits (cma
 # gets seed + 1); the ROS parameter is an int64, so the range is set here.
 MAX_SEED = 2 ** 31 - 1
+# The longest parameter vector a learner takes: its covariance is dim x dim, and the
+# quadratic models of more, dmore and gn have (dim + 1)(dim + 2)/2 terms.
+MAX_DIM = 1000
 
 
 @dataclass
@@ -79,9 +82,11 @@ class EpisodicSearch:
 
     name = 'base'
 
-    # What a run changes as it goes, besides the generator and the history: a
-    # checkpoint holds these, so that a resumed run is the run that never stopped.
-    STATE = ('mean', 'cov', 'evaluations', 'diverged_reason')
+    # What a run changes as it goes, besides the generator and the history, and the
+    # kind of each: a checkpoint holds these and checks each kind when it reads them
+    # back (throw_learner/checkpoint.py), so that a resumed run is the run that never
+    # stopped.
+    STATE = {'mean': 'vector', 'cov': 'matrix', 'evaluations': 'count', 'diverged_reason': 'text'}
 
     # A run whose average return falls this many times below its first
     # iteration's is reported as diverged (PG without a baseline gets there in
@@ -123,6 +128,12 @@ class EpisodicSearch:
     @property
     def dim(self) -> int:
         return self.mean.size
+
+    @property
+    def final_policy(self) -> np.ndarray:
+        """The policy a run reports as its result: one the run has judged by its returns.
+        The search distribution's mean, for a learner that moves it only on evidence."""
+        return self.mean
 
     @property
     def std(self) -> np.ndarray:
@@ -202,6 +213,15 @@ class EpisodicSearch:
         out['history'] = np.array([[h.iteration, h.evaluations, h.mean_return, h.min_return,
                                     h.max_return] for h in self.history]).reshape(-1, 5)
         return out
+
+    def state_problem(self, state: dict) -> str:
+        """What is inconsistent in a state() read back, each entry already of its kind
+        ('' if nothing): what the entries say of each other."""
+        history = np.asarray(state['history'])
+        done = int(history[-1, 1]) if len(history) else 0
+        if state['evaluations'] != done:
+            return f'evaluations is {state["evaluations"]}, its history says {done}'
+        return ''
 
     def restore(self, state: dict) -> None:
         """Go on from state(), taken from an algorithm built with the same arguments."""

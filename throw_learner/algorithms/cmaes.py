@@ -24,7 +24,7 @@ class CMAES(EpisodicSearch):
     name = 'cmaes'
     DEFAULT_SIGMA = 100.0
     # The cma object carries its own generator (randn) and its whole adaptation.
-    STATE = EpisodicSearch.STATE + ('es',)
+    STATE = {**EpisodicSearch.STATE, 'es': 'cma'}
 
     def __init__(self, dim=NUM_PARAMS, sigma=0.0, **kw):
         import cma

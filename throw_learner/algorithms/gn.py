@@ -39,8 +39,8 @@ class LandingGaussNewton(EpisodicSearch):
     # a ratio of actual to predicted gain below this shrinks the radius; above GOOD_RATIO
     # (with the step out at the radius) grows it
     POOR_RATIO, GOOD_RATIO = 0.25, 0.75
-    STATE = EpisodicSearch.STATE + ('radius', '_samples', '_returns', '_landings',
-                                    '_batch_sizes', '_pending')
+    STATE = {**EpisodicSearch.STATE, 'radius': 'number', '_samples': 'rows', '_returns': 'values',
+             '_landings': 'table', '_batch_sizes': 'counts', '_pending': 'pending'}
 
     def __init__(self, dim=NUM_PARAMS, pool=0, sigma=0.0, **kw):
         given = dict(dim=dim, pool=pool, sigma=sigma)
@@ -56,9 +56,25 @@ class LandingGaussNewton(EpisodicSearch):
         # step taken last, until the next batch's first row has judged it
         self._pending = np.zeros(0)
 
+    @property
+    def final_policy(self) -> np.ndarray:
+        """The last mean the runs judged: the step taken after the last batch is the
+        model's proposal, never evaluated, and can be far worse where the model is off."""
+        return self._pending[3:].copy() if self._pending.size else self.mean
+
     # The reward model's terms: a full quadratic in theta, |b|^2 and b.
     def reward_terms(self) -> int:
         return quadratic_size(self.dim) + 1 + self._landings.shape[1]
+
+    def state_problem(self, state):
+        rows = len(state['_samples'])
+        if not (len(state['_returns']) == len(state['_landings']) == rows
+                == int(np.sum(state['_batch_sizes']))
+                and len(state['_batch_sizes']) == len(state['history'])):
+            return 'its sample pool does not hold one return and landing per sample, batch by batch'
+        if not state['radius'] > 0:
+            return f'its trust radius must be positive, got {state["radius"]}'
+        return super().state_problem(state)
 
     def ask(self):
         thetas = super().ask()

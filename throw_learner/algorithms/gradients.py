@@ -51,7 +51,7 @@ class PolicyGradient(EpisodicSearch):
 class DiagonalGaussianSearch(EpisodicSearch):
     """A search distribution N(mean, diag(sigma^2)) whose sigma is learned, with a floor."""
 
-    STATE = EpisodicSearch.STATE + ('sigma',)
+    STATE = {**EpisodicSearch.STATE, 'sigma': 'spreads'}
 
     DEFAULT_SIGMA = 1.0
 

@@ -28,7 +28,7 @@ class MORE(EpisodicSearch):
     name = 'more'
     DEFAULT_SIGMA = 100.0
     DEFAULT_POOL = 4
-    STATE = EpisodicSearch.STATE + ('_samples', '_returns')
+    STATE = {**EpisodicSearch.STATE, '_samples': 'row_list', '_returns': 'value_list'}
 
     def __init__(self, dim=NUM_PARAMS, epsilon=0.5, entropy_loss=0.5, pool=0, ridge=1e-6,
                  sigma=0.0, **kw):
@@ -43,6 +43,13 @@ class MORE(EpisodicSearch):
         self.epsilon, self.entropy_loss = float(epsilon), float(entropy_loss)
         self.pool, self.ridge = int(pool), float(ridge)
         self._samples, self._returns = [], []
+
+    def state_problem(self, state):
+        pairs = list(zip(state['_samples'], state['_returns']))
+        if len(state['_samples']) != len(state['_returns']) or len(pairs) > self.pool or \
+                any(len(x) != len(r) for x, r in pairs):
+            return f'its sample pool ({len(pairs)} iterations) does not hold one return per sample'
+        return super().state_problem(state)
 
     def _update(self, thetas, rewards, landings):
         finite = np.isfinite(rewards)

@@ -92,7 +92,7 @@ class REPS(EpisodicSearch):
 
     name = 'reps'
     DEFAULT_SIGMA = 1000.0
-    STATE = EpisodicSearch.STATE + ('eta',)
+    STATE = {**EpisodicSearch.STATE, 'eta': 'number'}
 
     def __init__(self, dim=NUM_PARAMS, epsilon=0.5, sigma=0.0, **kw):
         given = dict(dim=dim, epsilon=epsilon, sigma=sigma)

@@ -133,3 +133,35 @@ def test_gn_needs_the_landing_points_and_the_mean_first():
     with pytest.raises(ValueError, match='first row of thetas must be the mean'):
         algo.tell(thetas[::-1], np.zeros(25), np.zeros((25, 2)))
     assert algo.evaluations == 0 and not algo.history
+
+
+class Recording:
+    """The model's evaluator, keeping the first row of each batch and its return."""
+
+    def __init__(self, cfg):
+        from throw_sim.model import BatchEvaluator
+
+        self.model, self.judged = BatchEvaluator(cfg), []
+
+    def evaluate(self, thetas):
+        rewards, ball = self.model.evaluate(np.atleast_2d(thetas))
+        self.judged.append((np.array(thetas[0]), float(rewards[0])))
+        return rewards, ball
+
+
+@pytest.mark.parametrize('changes', [{'target': (50.0, -20.0)}, {'release_step': 10}])
+def test_the_final_policy_is_the_last_mean_the_run_judged_not_an_untested_step(changes):
+    from throw_learner.algorithms import LandingGaussNewton, run
+    from throw_sim.model import ThrowConfig
+
+    cfg = ThrowConfig(**changes)
+    untested = 0
+    for seed in range(4):
+        algo = LandingGaussNewton(seed=seed, max_iterations=40, tolerance=0.0)
+        evaluator = Recording(cfg)
+        run(algo, evaluator)
+        judged = [r for theta, r in evaluator.judged if np.array_equal(theta, algo.final_policy)]
+        assert judged, seed  # it was evaluated, as a batch's mean
+        assert judged[-1] == evaluator.model.evaluate(algo.final_policy[None])[0][0]
+        untested += not np.array_equal(algo.mean, algo.final_policy)
+    assert untested  # the last step is the model's proposal, and the result is not it

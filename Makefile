@@ -8,13 +8,15 @@ SOURCES := $(shell find msg_utils throw_sim throw_learner throw_experiments thro
              ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
-.PHONY: demo test bench setup build clean help example-bag experiments
+.PHONY: demo test bench setup build clean help example-bag experiments docs
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
 	@echo "make test    set up, build, lint (ruff), run the test suite"
 	@echo "make bench   set up, build, run the benchmarks"
-	@echo "make experiments  the homework-4 grid (ARGS='--sweep 100', '--backend ros'), then the aRT benchmark"
+	@echo "make experiments  the homework grid (config/hw4.yaml, ARGS='--sweep 100' or '--backend ros'),"
+	@echo "             then the aRT benchmark (config/art.yaml): about 50 s in all on 2 cores"
+	@echo "make docs    docs/nodes.md from the nodes' tables; the README's pictures from bags/example"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
 demo: build
@@ -48,10 +50,17 @@ install/.built: $(VENV)/.installed $(SOURCES)
 	  --cmake-args -DPython3_EXECUTABLE=$(CURDIR)/$(VENV)/bin/python -DBUILD_TESTING=OFF
 	touch $@
 
-# The small example bag shipped in bags/example (regenerate after changing what is recorded).
+# The small example bag shipped in bags/example: gn, to the optimum (regenerate after
+# changing what is recorded; then make docs).
 example-bag: build
 	rm -rf bags/example results/example
-	$(RUN) python -m throw_system.demo --compression zstd -p run_name:=example -p max_iterations:=20
+	$(RUN) python -m throw_system.demo --compression zstd -p run_name:=example -p algorithm:=gn \
+	  -p max_iterations:=30
+
+# docs/nodes.md from the nodes' tables, and the README's pictures from the example bag.
+docs: build
+	$(RUN) python -m throw_system.reference docs/nodes.md
+	$(RUN) python -m throw_system.pictures bags/example docs/images
 
 clean:
 	rm -rf build install log

@@ -118,8 +118,12 @@ class FoxgloveRelay:
 
     def watched(self) -> bool:
         """True once some viewer subscribes to some channel."""
+        return self.watchers() > 0
+
+    def watchers(self) -> int:
+        """How many viewers subscribe to some channel now."""
         with self.lock:
-            return any(self.viewers.values())
+            return sum(1 for topics in self.viewers.values() if topics)
 
     def dropped_reports(self) -> dict:
         """{viewer address: times the SDK reported its outbox full and dropped for it}."""

@@ -163,6 +163,10 @@ def animate(throws, path: Path, stride: int) -> None:
     first = throws[0]
     elbow, hand, ball = first.arrays()
     moving = list(draw_arm(ax, elbow[0], hand[0], ball[0], first.target))
+    ax.set_xlabel('x (m)')
+    ax.set_ylabel('y (m)')
+    ax.legend(loc='lower right', fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.94))  # room for the frame's title, drawn later
     moving.append(ax.plot([], [], ':', color='tab:red', lw=1)[0])
     moving.append(ax.text(0.5, 1.02, '', transform=ax.transAxes, ha='center', va='bottom'))
     for artist in moving:

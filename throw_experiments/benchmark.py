@@ -240,22 +240,31 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
 
 def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> None:
     """COCO's runtime ECDF: fraction of (trial, target) pairs reached, evaluations on a
-    log axis, one line per configuration."""
+    log axis from the decade of the first pair reached, one line per configuration, each
+    its own colour and, past ten, its own dash; the legend beside the plot."""
     from throw_sim.render import pyplot
 
     plt = pyplot()
     budgets = np.unique(np.geomspace(1, config.budget, 400).round())
-    fig, ax = plt.subplots(figsize=(7.0, 4.4))
-    for key, rows in table.items():
-        ax.step(budgets, ecdf(rows, budgets), where='post', label=labels[key])
+    fig, ax = plt.subplots(figsize=(9.0, 4.4))
+    colours = plt.get_cmap('tab20').colors
+    first = config.budget
+    for i, (key, rows) in enumerate(table.items()):
+        fractions = ecdf(rows, budgets)
+        if (fractions > 0).any():
+            first = min(first, budgets[np.argmax(fractions > 0)])
+        ax.step(budgets, fractions, where='post', label=labels[key],
+                color=colours[(2 * i) % 20 if i < 10 else (2 * i + 1) % 20],
+                ls='-' if i < 10 else '--', lw=1.6)
     ax.set_xscale('log')
+    ax.set_xlim(10 ** math.floor(math.log10(max(1, first))), config.budget)
     ax.set_ylim(0, 1)
-    ax.set_xlabel('evaluations')
+    ax.set_xlabel('evaluations (rollouts)')
     ax.set_ylabel('fraction of (trial, target) pairs reached')
     ax.set_title(f'runtime ECDF, targets Δ ∈ {{{", ".join(f"{t:g}" for t in config.targets)}}}, '
                  f'{config.trials} trials', fontsize=9)
     ax.grid(alpha=0.3, which='both')
-    ax.legend(fontsize=7, loc='upper left')
+    ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -10,12 +10,16 @@ from pathlib import Path
 import numpy as np
 
 from throw_experiments.grid_stats import check_results, curves, fmt, mean_and_band, summary_rows
-from throw_learner.results import json_array, json_number
+from throw_learner.results import json_array, json_number, optimum_of
 from throw_sim.model import ThrowConfig, simulate
 from throw_sim.render import five_panel_figure, pyplot
 
 
-def figure(grid, results, name, spec, out: Path):
+def figure(grid, results, name, spec, out: Path, optimum: float | None = None):
+    """One figure of the grid: each configuration's mean curve and band; a line at the
+    model's best return where it is known."""
+    from matplotlib.ticker import MaxNLocator
+
     plt = pyplot()
     it = np.arange(1, grid.max_iterations + 1)
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
@@ -48,10 +52,14 @@ def figure(grid, results, name, spec, out: Path):
                            'thin: single trials')
         header += [f'{key}_mean', f'{key}_ci95_low', f'{key}_ci95_high', f'{key}_trials']
         columns += [mean, mean - half, mean + half, n]
+    if optimum is not None:
+        ax.axhline(-optimum, color='k', ls='--', lw=0.8,
+                   label=f'best reachable, −R* = {-optimum:.4g}')
     ax.set_yscale('log')
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel('iteration')
     ax.set_ylabel('−R̄ (average return of the iteration, negated)')
-    ax.set_title(f'{spec["title"]}: mean of {grid.trials} trials, 95% CI (Student t)')
+    ax.set_title(f'{spec["title"]}\nmean of {grid.trials} trials, 95% CI (Student t)', fontsize=10)
     ax.grid(alpha=0.3, which='both')
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -129,7 +137,7 @@ def write_outputs(grid, results, out: Path, backend, wall, figures=True, title_e
     (out / 'runs.json').write_text(runs_json(results))
     if figures:
         for name, spec in grid.figures.items():
-            figure(grid, results, name, spec, out)
+            figure(grid, results, name, spec, out, optimum_of(model))
         best_throws(grid, results, out, model)
     return write_summary(grid, results, summary_rows(grid, results), out, backend, wall,
                          title_extra)

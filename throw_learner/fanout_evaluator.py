@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from msg_utils import qos
+from msg_utils.answers import ONCE, first_answer
 from throw_learner.clients import (EvaluateClient, EvaluationError, ParameterClient, Spinner,
                                    contract_problem, server_node, unpack)
 from throw_learner.fanout import FanOut, chunk_rows
@@ -255,13 +256,19 @@ class FanOutEvaluator:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if publish:
             return self.publish(thetas)
+        started = time.monotonic()
+        alone = self.alone(len(thetas))
+        if alone is not None:
+            answer = self.evaluate_alone(alone, thetas)
+            if answer is not None:
+                return answer
         usable = self.usable()
         most = min((self.vetting.max_batch(n) or len(thetas) for n in usable), default=len(thetas))
         fan = FanOut(len(thetas), min(most, chunk_rows(len(thetas), len(usable))),
                      self.seconds_per_row, first_deadline=self.call_timeout)
         self._batches += 1
         batch = self._batches
-        last_answer = time.monotonic()
+        last_answer = started
         while True:
             self.spinner.poll()
             now = time.monotonic()
@@ -288,6 +295,29 @@ class FanOutEvaluator:
                         fan.sent(index, name, now)
             self.spinner.spin(0.05)
 
+    def alone(self, rows: int) -> Server | None:
+        """The server of a run that has no other (listed or to be found), when it is
+        usable, free and takes the whole batch: its batches skip the scheduler, whose
+        bookkeeping costs a call about a fifth more."""
+        if self.discover or len(self.servers) != 1:
+            return None
+        server = next(iter(self.servers.values()))
+        most = self.vetting.max_batch(server.name)
+        usable = server.out is None and self.vetting.usable(server.name)
+        return server if usable and (most is None or rows <= most) else None
+
+    def evaluate_alone(self, server: Server, thetas):
+        """The batch in one request, waited for as a single client waits; None when it is
+        not answered within call_timeout or its answer does not count (the scheduler's
+        loop then takes over, with the same rules)."""
+        response = first_answer(lambda: server.client.send(thetas), self.spinner.spin,
+                                self.call_timeout, ONCE, withdraw=server.client.withdraw,
+                                poll=self.spinner.poll)
+        if response is None:
+            self.vetting.forget(server.name)  # vet it again: it may have restarted
+            return None
+        return self.take(server, response, len(thetas))
+
     def receive(self, server: Server, fan: FanOut, batch: int, now: float) -> bool:
         """Take in the server's answer if it has come (True when it counts for this
         batch), or give its request up after call_timeout."""
@@ -302,24 +332,28 @@ class FanOutEvaluator:
         server.out = None
         if out.batch != batch:
             return False  # an answer to an earlier batch, which others completed
-        if not self.vetting.usable(server.name):
+        answer = self.take(server, out.future.result(), fan.chunks[out.chunk].rows)
+        if answer is None:
             fan.forget(server.name)
-            return False  # taken out while its request was out
-        response = out.future.result()
-        chunk = fan.chunks[out.chunk]
+            return False
+        return fan.answered(out.chunk, server.name, now, *answer)
+
+    def take(self, server: Server, response, rows: int):
+        """(rewards, ball_final) of an answer that counts; None for one that does not (its
+        server was taken out meanwhile, broke the contract or serves another model).
+        A refusal fails the batch: every server would refuse it."""
+        if not self.vetting.usable(server.name):
+            return None
         if not response.success:
             raise EvaluationError(f'{server.name} refused the request: {response.message}')
-        problem = contract_problem(response, chunk.rows)
+        problem = contract_problem(response, rows)
         if problem:
             self.vetting.exclude(server.name, f'{problem}: its answer was dropped and its '
                                               'rows sent elsewhere')
-            fan.forget(server.name)
-            return False
+            return None
         if not self.same_model(server.name, response.message):
-            fan.forget(server.name)
-            return False
-        rewards, ball = unpack(response)
-        return fan.answered(out.chunk, server.name, now, rewards, ball)
+            return None
+        return unpack(response)
 
     def publish(self, thetas):
         """Stream a throw: on one server, the first usable one."""

@@ -23,7 +23,7 @@ import numpy as np
 
 from msg_utils.params import plain_name_problem
 from throw_learner.algorithms import EpisodicSearch
-from throw_sim.model import ThrowConfig, simulate
+from throw_sim.model import OPTIMUM, ThrowConfig, simulate
 from throw_sim.render import five_panel_figure, pyplot
 
 RESULT_FILE = 'result.json'
@@ -207,27 +207,40 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | No
     return record
 
 
-def learning_curve_figure(mean_returns, path, title: str = '') -> None:
-    """-R̄ per iteration on a log axis; non-finite points (overflow) are left out."""
+def learning_curve_figure(mean_returns, path, title: str = '', optimum: float | None = None) -> None:
+    """-R̄ per iteration on a log axis, with the model's best return where it is known;
+    non-finite points (overflow) are left out."""
+    from matplotlib.ticker import MaxNLocator
+
     r = np.asarray([np.nan if v is None else v for v in mean_returns], dtype=float)
     it = np.arange(1, r.size + 1)
     ok = np.isfinite(r) & (r < 0)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    ax.plot(it[ok], -r[ok], '-o', ms=3)
+    ax.plot(it[ok], -r[ok], '-o', ms=3, label='−R̄ of each iteration')
+    if optimum is not None and optimum < 0:
+        ax.axhline(-optimum, color='tab:green', ls='--', lw=1,
+                   label=f'the best reachable, −R* = {-optimum:.4g}')
+        ax.legend(fontsize=8)
     ax.set_yscale('log')
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel('iteration')
-    ax.set_ylabel('-(average return)')
+    ax.set_ylabel('−R̄ (average return, negated)')
     ax.grid(alpha=0.3, which='both')
     if not ok.all():
         ax.text(0.02, 0.02, f'{int((~ok).sum())} iteration(s) not finite (overflow), not drawn',
                 transform=ax.transAxes, fontsize=8, color='tab:red')
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10)
     fig.tight_layout()
     try:
         fig.savefig(path, dpi=90, format='png')
     finally:
         plt.close(fig)
+
+
+def optimum_of(model: ThrowConfig | None) -> float | None:
+    """The best reachable return of a model, where it is known (the default model's)."""
+    return OPTIMUM if model == ThrowConfig() else None
 
 
 def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig | None) -> list[str]:
@@ -237,7 +250,8 @@ def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig | Non
     label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
     theta = np.asarray(mean_policy, dtype=float)
     files = [(RESULT_FILE, lambda f: f.write((json.dumps(record, indent=2) + '\n').encode())),
-             (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label))]
+             (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label,
+                                                         optimum_of(model)))]
     if model is not None and np.all(np.isfinite(theta)):
         def throw(f):
             rollout = simulate(theta, model)

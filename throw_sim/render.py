@@ -24,6 +24,13 @@ def panel_steps(steps: int) -> list[int]:
     return [round((s - 1) * (steps - 1) / (PANEL_STEPS[-1] - 1)) for s in PANEL_STEPS]
 
 
+def release_index(hand: np.ndarray, ball: np.ndarray) -> int | None:
+    """The last step at which the ball is at the hand, before it flies (None: it never
+    leaves)."""
+    away = np.flatnonzero(np.linalg.norm(np.asarray(ball) - np.asarray(hand), axis=1) > 1e-9)
+    return int(away[0]) - 1 if away.size and away[0] > 0 else None
+
+
 def draw_arm(ax, elbow, hand, ball, target, title=''):
     """Draw the arm, the ball and the target; returns their three line artists."""
     arm, = ax.plot([0.0, elbow[0], hand[0]], [0.0, elbow[1], hand[1]], '-o', color='tab:blue',
@@ -40,15 +47,25 @@ def draw_arm(ax, elbow, hand, ball, target, title=''):
 
 def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, target,
                       path, suptitle: str = '') -> None:
-    """Write the 5-panel PNG of one throw from per-step elbow, hand and ball positions."""
+    """Write the 5-panel PNG of one throw from per-step elbow, hand and ball positions:
+    the arm and the ball at five steps, the ball's path so far, and where it left the hand."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(PANEL_STEPS), figsize=(16, 3.8))
+    ball = np.asarray(ball)
+    released = release_index(hand, ball)
+    fig, axes = plt.subplots(1, len(PANEL_STEPS), figsize=(16, 4.4), sharey=True)
     for ax, label, k in zip(axes, PANEL_STEPS, panel_steps(len(ball))):
         draw_arm(ax, elbow[k], hand[k], ball[k], target, f'step {label}')
-    axes[0].legend(loc='lower left', fontsize=8)
+        ax.plot(ball[:k + 1, 0], ball[:k + 1, 1], ':', color='tab:red', lw=1, label='ball path')
+        if released is not None and k >= released:
+            ax.plot(*ball[released], 'o', mfc='none', mec='tab:red', ms=8,
+                    label=f'left the hand (step {released + 1})')
+        ax.set_xlabel('x (m)')
+    axes[0].set_ylabel('y (m)')
+    handles, names = axes[-1].get_legend_handles_labels()
+    fig.legend(handles, names, loc='lower center', ncol=len(names), fontsize=8, frameon=False)
     if suptitle:
         fig.suptitle(suptitle)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     try:
         fig.savefig(path, dpi=90, format='png')
     finally:

@@ -32,8 +32,10 @@ from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess
+from throw_viz.viz_node import NAMES as VIZ_NAMES
 from throw_viz.viz_node import NODE as VIZ
 from throw_viz.viz_node import PORT as VIZ_PORT
+from throw_viz.viz_node import VIEWERS
 
 
 
@@ -59,6 +61,9 @@ def parse_args(argv):
                         help='also start throw_viz, the live view for the Foxglove app')
     parser.add_argument('--live-port', type=int, default=VIZ_PORT, metavar='PORT',
                         help=f'its WebSocket port (default {VIZ_PORT})')
+    parser.add_argument('--wait-for-viewer', action='store_true',
+                        help='with --live: start the run once a viewer has subscribed to '
+                             'something, so that it sees every iteration')
     parser.add_argument('--compression', default='none', choices=('none', 'zstd', 'lz4'),
                         help='MCAP chunk compression of the bag (default none, as rosbag2)')
     args = parser.parse_args(argv)
@@ -66,6 +71,8 @@ def parse_args(argv):
         parser.error(f'--sims must be 1 to 64, got {args.sims}')
     if not 1 <= args.live_port <= 65535:
         parser.error(f'--live-port must be 1 to 65535, got {args.live_port}')
+    if args.wait_for_viewer and not args.live:
+        parser.error('--wait-for-viewer goes with --live')
     for p in args.params:
         if ':=' not in p:
             parser.error(f'parameter {p!r} is not of the form NAME:=VALUE')
@@ -173,6 +180,35 @@ def wait_for_subscriber(proc: NodeProcess, node_name: str, interrupted: list, to
         rclpy.try_shutdown()
 
 
+def wait_for_viewer(proc: NodeProcess, interrupted: list) -> None:
+    """Return once the live view says a viewer subscribes to something; raise if it exits
+    or the demo is interrupted. No time limit: a person is opening the app."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import UInt32
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('demo_viewer_watch')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    seen = []
+    node.create_subscription(UInt32, VIZ_NAMES.resolved_topics().popitem()[0],
+                             lambda msg: seen.append(msg.data), VIEWERS.qos)
+    try:
+        while not (seen and seen[-1] > 0):
+            if interrupted:
+                raise DemoError('interrupted before a viewer came')
+            if proc.proc.poll() is not None:
+                raise DemoError(f'{VIZ} exited ({describe(proc.proc.returncode)}) before a '
+                                'viewer came')
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def describe(code: int) -> str:
     if code < 0:
         try:
@@ -249,6 +285,9 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
         print(f'demo: live view on ws://localhost:{args.live_port}: in the Foxglove app, Open '
               'connection, Foxglove WebSocket, that address; then Import layout '
               'config/foxglove_layout.json', flush=True)
+        if args.wait_for_viewer:
+            print('demo: waiting for a viewer to subscribe (Ctrl-C to stop)', flush=True)
+            wait_for_viewer(viz, interrupted)
     if not args.no_record:
         recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
                                                 'results': f'{args.results}/{name}',

@@ -13,16 +13,23 @@ import time
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from std_msgs.msg import UInt32
 
+from msg_utils import qos
 from msg_utils.follow import TopicFollower
 from msg_utils.foxglove_relay import FoxgloveRelay, RelayError
 from msg_utils.node_main import EXIT_OK, run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
+from msg_utils.names import NodeNames, Topic
 from msg_utils.schemas import UnknownType
 from throw_bag.topics import SYSTEM_TOPICS
 
 NODE = 'throw_viz'
 PORT = 8765  # the Foxglove app's default for a Foxglove WebSocket connection
+# How many viewers subscribe to something, latched: what `make demo --wait-for-viewer`
+# waits on before the run starts.
+VIEWERS = Topic('~/viewers', 'std_msgs/msg/UInt32', qos.reliable(1, latched=True))
+NAMES = NodeNames(NODE, (VIEWERS,))
 
 PARAMS = (
     ParamSpec('host', '127.0.0.1', 'Address to serve on (127.0.0.1: this machine only; '
@@ -60,6 +67,9 @@ class ThrowVizNode(Node):
         self.create_timer(v['discovery_period'], self.topics.discover)
         self.reported = {}
         self.create_timer(v['report_period'], self.report_drops)
+        self.viewers_pub = self.create_publisher(UInt32, VIEWERS.name, VIEWERS.qos)
+        self.viewers = -1
+        self.create_timer(0.1, self.count_viewers)
         self.get_logger().info(f'live view on {self.relay.url}: open it in the Foxglove app '
                                '(Open connection, Foxglove WebSocket)')
 
@@ -80,6 +90,12 @@ class ThrowVizNode(Node):
 
     def not_relaying(self, topic, type_name, why):
         self.get_logger().warning(f'not relaying {topic} ({type_name}): {why}')
+
+    def count_viewers(self) -> None:
+        watchers = self.relay.watchers()
+        if watchers != self.viewers:
+            self.viewers = watchers
+            self.viewers_pub.publish(UInt32(data=watchers))
 
     def report_drops(self) -> None:
         for viewer, times in self.relay.dropped_reports().items():

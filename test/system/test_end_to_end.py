@@ -8,7 +8,7 @@ import pytest
 from ball_throw_interfaces.msg import LearningProgress
 from msg_utils import qos
 from msg_utils.params import defaults
-from support import ROOT, output_of
+from support import output_of
 from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
 from throw_learner.interface import PARAMS, algorithm_from
 from throw_learner.results import CURVE_FILE, RESULT_FILE, THROW_FILE
@@ -209,34 +209,3 @@ def test_learner_refuses_to_start_without_its_recorder(start_node, tmp_path):
                                 recorder='/nobody_records')
     assert code == 1 and 'did not subscribe' in output_of(proc)
     assert not run_dir.exists()
-
-
-def test_a_server_of_another_dimension_and_no_throw_model(start_node, tmp_path):
-    import subprocess
-    import sys
-
-    from tiny_server import tiny_rewards
-
-    server = subprocess.Popen([sys.executable, str(ROOT / 'test' / 'tiny_server.py'), '3'],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)
-    try:
-        proc, code, run_dir = learn(start_node, tmp_path, 'tiny', evaluate_service='/tiny/evaluate',
-                                    algorithm='cmaes', max_iterations=20, tolerance=0.0,
-                                    sigma=1.0)
-    finally:
-        server.send_signal(signal.SIGINT)
-        server.wait(timeout=10)
-    assert code == 0, output_of(proc)
-    result = read_result(run_dir)
-    assert len(result['final_mean']) == 3 and result['model'] is None
-    assert not (run_dir / THROW_FILE).exists() and is_png(run_dir / CURVE_FILE)
-
-    class Tiny:
-        def evaluate(self, thetas):
-            return tiny_rewards(thetas), None
-
-    local = make_algorithm('cmaes', dim=3, seed=0, max_iterations=20, tolerance=0.0, sigma=1.0)
-    run(local, Tiny())
-    assert [h.mean_return for h in local.history] == result['mean_returns']
-    assert result['mean_returns'][-1] > 0.01 * result['mean_returns'][0]

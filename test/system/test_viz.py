@@ -204,15 +204,21 @@ def free_port():
         return sock.getsockname()[1]
 
 
-def test_demo_live_serves_the_run_with_every_topic_the_layout_shows(tmp_path):
+def test_demo_live_waits_for_a_viewer_which_sees_every_iteration_on_the_layouts_topics(
+        tmp_path):
+    from ball_throw_interfaces.msg import LearningProgress
+
     port = free_port()
-    proc = demo(tmp_path, '--live', '--live-port', str(port), '-p', 'max_iterations:=5',
-                '-p', 'tolerance:=0.0')
+    proc = demo(tmp_path, '--live', '--wait-for-viewer', '--live-port', str(port), '-p',
+                'max_iterations:=5', '-p', 'tolerance:=0.0')
     try:
         for line in proc.stdout:
             if line.startswith('demo: live view on'):
+                assert f'ws://localhost:{port}' in line and 'foxglove_layout.json' in line
+            if line.startswith('demo: waiting for a viewer'):
                 break
-        assert f'ws://localhost:{port}' in line and 'foxglove_layout.json' in line
+        time.sleep(3.0)  # nobody is watching yet: nothing runs
+        assert proc.poll() is None and not (tmp_path / 'bags').exists()
         viewer = FoxgloveViewer(f'ws://127.0.0.1:{port}')
         code, out, err = finish(proc, timeout=120)
     finally:
@@ -224,7 +230,9 @@ def test_demo_live_serves_the_run_with_every_topic_the_layout_shows(tmp_path):
         path['value'].split('.')[0] for panel in ('Plot!progress', 'Plot!joints')
         for path in layout[panel]['paths']}
     assert shown <= set(viewer.channels), (shown, set(viewer.channels))
-    assert len(viewer.of('/throw_learner/progress')) == 5
+    iterations = [m.iteration for m in decoded(viewer, '/throw_learner/progress',
+                                                LearningProgress)]
+    assert iterations == [1, 2, 3, 4, 5]
     assert len(viewer.of('/joint_states')) == 5 * STEPS
     viewer.close()
 

@@ -74,7 +74,7 @@ def test_replay_info_on_the_example():
     done = subprocess.run([sys.executable, '-m', 'throw_bag.replay', 'info', str(EXAMPLE)],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
-    assert re.search(r'^\s+20\s+-[\d.e+]+\s+-[\d.e+]+\s+500\s+em', done.stdout, re.M)
+    assert re.search(r'^\s+21\s+-1.5979\d+\s+-1.5979\d+\s+525\s+gn\s+converged', done.stdout, re.M)
 
 
 def test_foxglove_layout_shows_topics_the_bag_has():

@@ -15,6 +15,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
+    package_data={'throw_sim': ['arm.xml']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='ball_throw developers',

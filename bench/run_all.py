@@ -441,6 +441,35 @@ def bench_recorder(quick):
            target=2e4)
 
 
+def bench_mujoco(quick):
+    """The MuJoCo engine's batches (mujoco.rollout, a thread per core) against its own
+    step-by-step Python loop of mj_step on the same model for the same simulated time
+    (the reference it is bit-identical to), and against a bare mujoco.rollout call of the
+    same batch (the floor: no controls to make, no returns to compute)."""
+    from mujoco import rollout
+
+    from throw_sim.engines import engine_for
+    from throw_sim.model import ThrowConfig
+
+    engine = engine_for(ThrowConfig(engine='mujoco'))
+    rng = np.random.default_rng(6)
+    loop_rows = rng.normal(0, 300, (4 if quick else 12, NUM_PARAMS))
+    loop = len(loop_rows) / median_time(lambda: [engine.step_by_step(t) for t in loop_rows],
+                                        3 if quick else 5)
+    for rows in (25, 400):
+        batch = rng.normal(0, 300, (rows, NUM_PARAMS))
+        engine.evaluate(batch)
+        fast = rows / median_time(lambda b=batch: engine.evaluate(b), 3 if quick else 7)
+        control, start = engine.controls(batch), np.tile(engine.initial, (rows, 1))
+        bare = rows / median_time(lambda c=control, s=start: rollout.rollout(
+            engine.model, engine.datas, s, c, control_spec=engine.control_spec),
+            3 if quick else 7)
+        report(f'MuJoCo engine, batch {rows} ({len(engine.datas)} threads)', fast, 'rollouts/s',
+               'a Python loop of mj_step, one rollout at a time', loop, target=3 * loop)
+        report('  the same batch as a bare mujoco.rollout call (the floor)', fast, 'rollouts/s',
+               'bare mujoco.rollout', bare)
+
+
 def bench_experiments(quick):
     """The homework grid in-process on all cores, against the same grid on one worker."""
     from throw_experiments.grid import run_grid
@@ -460,6 +489,7 @@ def main(argv=None):
     parser.add_argument('--quick', action='store_true', help='fewer repeats')
     args = parser.parse_args(argv)
     bench_evaluator(args.quick)
+    bench_mujoco(args.quick)
     bench_experiments(args.quick)
     bench_recorder(args.quick)
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):

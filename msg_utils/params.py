@@ -121,6 +121,12 @@ def defaults(specs) -> dict:
     return {spec.name: spec.default for spec in specs}
 
 
+def given(node) -> set[str]:
+    """The parameters given to a node at start (-p name:=value, a parameter file)."""
+    # rclpy keeps the start-up overrides only in this attribute; there is no public getter.
+    return set(getattr(node, '_parameter_overrides', {}))
+
+
 def declare_all(node, specs, read_only: bool = False) -> dict:
     """Declare every spec on node and return {name: value}, or raise ParameterError.
 
@@ -141,8 +147,7 @@ def declare_all(node, specs, read_only: bool = False) -> dict:
     found = problems(specs, values)
     if found:
         raise ParameterError('; '.join(found))
-    # rclpy keeps the start-up overrides only in this attribute; there is no public getter.
-    unknown = sorted(set(getattr(node, '_parameter_overrides', {})) - set(node._parameters))
+    unknown = sorted(given(node) - set(node._parameters))
     if unknown:
         raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}; '
                              f'{node.get_name()} takes: {", ".join(s.name for s in specs)}')

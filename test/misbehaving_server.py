@@ -12,7 +12,8 @@ from rclpy.task import Future
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
 from msg_utils.node_main import run_node
-from throw_sim.interface import PARAMS, model_fingerprint
+from throw_sim.engines import model_fingerprint
+from throw_sim.interface import PARAMS
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig
 
 MODES = ('hang', 'no-parameters', 'short', 'nan', 'inf', 'short-ball')

@@ -33,9 +33,11 @@ class Trace:
 
     evaluations: tuple[int, ...]
     best: tuple[float, ...]
+    # how far the trial's best throw landed from the target (m), where it is known
+    miss: float | None = None
 
     @classmethod
-    def of_batches(cls, batch_sizes, batch_best) -> 'Trace':
+    def of_batches(cls, batch_sizes, batch_best, miss: float | None = None) -> 'Trace':
         """From each batch's size and its best return (non-finite counts as no progress)."""
         sizes = np.asarray(batch_sizes, dtype=int)
         best = np.asarray([r if r is not None and math.isfinite(r) else -math.inf
@@ -43,7 +45,7 @@ class Trace:
         if sizes.shape != best.shape or (sizes <= 0).any():
             raise ValueError('a trace needs one positive batch size per batch best')
         return cls(tuple(int(n) for n in np.cumsum(sizes)),
-                   tuple(float(b) for b in np.maximum.accumulate(best)))
+                   tuple(float(b) for b in np.maximum.accumulate(best)), miss)
 
     @property
     def spent(self) -> int:

@@ -26,7 +26,7 @@ from throw_experiments.config_file import (ConfigError, finite_number, folder_na
 from throw_experiments.grid import worker_count
 from throw_learner.algorithms import MAX_SEED, cma_seeding, make_algorithm, run
 from throw_learner.algorithms.base import initial_sigma
-from throw_sim.model import NUM_PARAMS
+from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 # Baselines: outside optimisers run through the same evaluator and budget, with their
 # initial step size (sigma, 0 for this default) their one setting.
@@ -41,6 +41,7 @@ class Entry:
     algorithm: str
     params: dict
     num_samples: int
+    start: tuple[float, ...] | None = None  # θ0; None: 0
 
 
 @dataclass(frozen=True)
@@ -52,10 +53,11 @@ class ArtConfig:
     r_star: float
     targets: tuple[float, ...]
     entries: tuple[Entry, ...]
+    engine: str = 'hw4'
 
 
-TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations'}
-ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
+TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations', 'engine'}
+ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples', 'start'}
 
 
 def is_benchmark(raw) -> bool:
@@ -76,6 +78,13 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
     trials = setting(where, raw, 'trials', 1, 10_000)
     seed = setting(where, raw, 'seed', 0, MAX_SEED - trials + 1)
     budget = setting(where, raw, 'budget', 2, 10_000_000)
+    engine = text_value(where, raw.get('engine', 'hw4'), 'engine')
+    if engine not in ENGINES:
+        raise ConfigError(f'{where}: `engine` must be one of {", ".join(ENGINES)}, got {engine!r}')
+    if engine != 'hw4' and 'r_star' not in raw:
+        raise ConfigError(f'{where}: `r_star` must be given for engine {engine}: the default is '
+                          'the homework model\'s best return (docs/experiments.md says how the '
+                          'MuJoCo one was estimated)')
     r_star = finite_number(where, raw.get('r_star', R_STAR), 'r_star')
     targets = raw.get('targets', list(TARGETS))
     if not isinstance(targets, list) or not targets or not all(
@@ -111,25 +120,34 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
                 make_algorithm(algorithm, num_samples=num_samples, **params)
             except (TypeError, ValueError) as exc:
                 raise ConfigError(f'{where}: {exc}') from None
+        start = c.get('start')
+        if start is not None:
+            if not isinstance(start, list) or len(start) != NUM_PARAMS:
+                raise ConfigError(f'{where}.start must be a list of {NUM_PARAMS} numbers')
+            start = tuple(finite_number(where, v, 'start') for v in start)
         entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
-                             dict(params), num_samples))
+                             dict(params), num_samples, start))
     return ArtConfig(name, trials, seed, budget, r_star,
-                     tuple(float(t) for t in targets), tuple(entries))
+                     tuple(float(t) for t in targets), tuple(entries), engine)
 
 
 class RecordingEvaluator:
-    """The model's BatchEvaluator, keeping each batch's size and best return: a trace."""
+    """An engine's evaluate(), keeping each batch's size and best return: a trace."""
 
-    def __init__(self):
-        from throw_sim.model import BatchEvaluator
+    def __init__(self, engine: str = 'hw4', threads: int | None = None):
+        from throw_sim.engines import engine_for
 
-        self.model = BatchEvaluator()
+        self.model = engine_for(ThrowConfig(engine=engine), threads)
         self.sizes, self.best = [], []
+        self.best_ball = None  # where the best throw so far landed
 
     def evaluate(self, thetas):
         rewards, ball = self.model.evaluate(np.atleast_2d(thetas))
         self.sizes.append(len(rewards))
-        self.best.append(float(np.max(rewards)))
+        best = int(np.argmax(rewards))
+        if self.best_ball is None or rewards[best] > max(self.best):
+            self.best_ball = ball[best]
+        self.best.append(float(rewards[best]))
         return rewards, ball
 
     @property
@@ -137,19 +155,25 @@ class RecordingEvaluator:
         return sum(self.sizes)
 
     def trace(self) -> Trace:
-        return Trace.of_batches(self.sizes, self.best)
+        target = np.asarray(self.model.cfg.target)
+        miss = None if self.best_ball is None else float(np.linalg.norm(target - self.best_ball))
+        return Trace.of_batches(self.sizes, self.best, miss)
 
 
-def trial(entry: Entry, seed: int, budget: int) -> Trace:
-    """One trial of entry from θ0 = 0: its best return so far after each batch."""
-    evaluator = RecordingEvaluator()
+def trial(entry: Entry, seed: int, budget: int, engine: str = 'hw4',
+          threads: int | None = None) -> Trace:
+    """One trial of entry from its θ0 (0 unless it says): its best return so far after
+    each batch, on `engine` (its rollouts on `threads` threads; None: one per core)."""
+    evaluator = RecordingEvaluator(engine, threads)
+    start = np.asarray(entry.start if entry.start is not None else np.zeros(NUM_PARAMS))
     if entry.algorithm == 'pycma':
-        pycma_default(evaluator, seed, budget, entry.params['sigma'])
+        pycma_default(evaluator, seed, budget, entry.params['sigma'], start)
     elif entry.algorithm == 'lq_cma':
-        lq_cma(evaluator, seed, budget, entry.params['sigma'])
+        lq_cma(evaluator, seed, budget, entry.params['sigma'], start)
     else:
         algo = make_algorithm(entry.algorithm, seed=seed, num_samples=entry.num_samples,
                               max_iterations=10 ** 9, tolerance=0.0, **entry.params)
+        algo.start_at(start)
         run(algo, evaluator, should_stop=lambda: evaluator.spent >= budget)
     return evaluator.trace()
 
@@ -158,11 +182,11 @@ def cma_options(seed: int, budget: int) -> dict:
     return {**cma_seeding(seed), 'maxfevals': budget, 'tolflatfitness': 10 ** 9}
 
 
-def pycma_default(evaluator, seed: int, budget: int, sigma: float) -> None:
+def pycma_default(evaluator, seed: int, budget: int, sigma: float, start) -> None:
     """pycma's CMA-ES as it comes (its default population), minimising -R."""
     import cma
 
-    es = cma.CMAEvolutionStrategy(np.zeros(NUM_PARAMS), sigma, cma_options(seed, budget))
+    es = cma.CMAEvolutionStrategy(start, sigma, cma_options(seed, budget))
     while evaluator.spent < budget and not es.stop():
         xs = es.ask()[:budget - evaluator.spent]
         rewards = evaluator.evaluate(np.array(xs))[0]
@@ -170,7 +194,7 @@ def pycma_default(evaluator, seed: int, budget: int, sigma: float) -> None:
             es.tell(xs, list(-np.where(np.isfinite(rewards), rewards, -1e300)))
 
 
-def lq_cma(evaluator, seed: int, budget: int, sigma: float) -> None:
+def lq_cma(evaluator, seed: int, budget: int, sigma: float, start) -> None:
     """cma.fmin_lq_surr2 (lq-CMA-ES: CMA-ES with a linear-quadratic surrogate), one
     evaluation per call of the objective."""
     import cma
@@ -181,19 +205,22 @@ def lq_cma(evaluator, seed: int, budget: int, sigma: float) -> None:
         r = float(evaluator.evaluate(np.asarray(x))[0][0])
         return -r if math.isfinite(r) else 1e300
 
-    cma.fmin_lq_surr2(cost, np.zeros(NUM_PARAMS), sigma, cma_options(seed, budget))
+    cma.fmin_lq_surr2(cost, start, sigma, cma_options(seed, budget))
 
 
 def run_all(config: ArtConfig, jobs: int = 1) -> dict[str, list[Trace]]:
-    work = [(e, config.seed + i, config.budget) for e in config.entries
+    workers = worker_count(jobs, config.trials * len(config.entries))
+    # in parallel, each worker rolls out on one thread: the trials share the cores
+    threads = 1 if workers > 1 else None
+    work = [(e, config.seed + i, config.budget, config.engine, threads) for e in config.entries
             for i in range(config.trials)]
-    if worker_count(jobs, len(work)) > 1:
-        with ProcessPoolExecutor(worker_count(jobs, len(work))) as pool:
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
             traces = list(pool.map(_trial_args, work, chunksize=1))
     else:
         traces = [trial(*w) for w in work]
     out = {}
-    for (entry, _seed, _budget), trace in zip(work, traces):
+    for (entry, *_rest), trace in zip(work, traces):
         out.setdefault(entry.key, []).append(trace)
     return out
 
@@ -208,8 +235,11 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     table = {key: [average_runtime(traces[key], t, config.r_star) for t in config.targets]
              for key in traces}
     head = ' | '.join(f'Δ ≤ {t:g}' for t in config.targets)
+    starts = ' (θ0 = 0 unless a configuration names its start)' if any(
+        e.start is not None for e in config.entries) else ', θ0 = 0'
     lines = [f'# aRT, {config.trials} trials (seeds {config.seed}–{config.seed + config.trials - 1}), '
-             f'budget {config.budget} evaluations, θ0 = 0, R* = {config.r_star}',
+             f'budget {config.budget} evaluations{starts}, engine {config.engine}, '
+             f'R* = {config.r_star}',
              '', 'Evaluations (success count):', '',
              f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
     lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_evaluations, r.successes,
@@ -220,6 +250,13 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_batches, r.successes, r.trials)
                                                for r in rows) + ' |'
               for k, rows in table.items()]
+    lines += ['', 'Where each trial\'s best throw landed, within the budget:', '',
+              '| configuration | median miss | trials within 1 cm |', '|---|---|---|']
+    for key, ts in traces.items():
+        misses = [t.miss for t in ts if t.miss is not None and math.isfinite(t.miss)]
+        if misses:
+            lines.append(f'| {labels[key]} | {1000 * float(np.median(misses)):.3g} mm | '
+                         f'{sum(m <= 0.01 for m in misses)}/{len(ts)} |')
     (out_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
     with open(out_dir / 'summary.csv', 'w', newline='') as f:
         w = csv.writer(f)
@@ -233,7 +270,9 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     ecdf_figure(config, table, labels, out_dir / 'ecdf.png')
     (out_dir / 'traces.json').write_text(json.dumps(
         {k: [{'evaluations': list(t.evaluations),
-              'best': [b if math.isfinite(b) else None for b in t.best]} for t in ts]
+              'best': [b if math.isfinite(b) else None for b in t.best],
+              'miss': t.miss if t.miss is not None and math.isfinite(t.miss) else None}
+             for t in ts]
          for k, ts in traces.items()}) + '\n')
     return out_dir / 'summary.md'
 

@@ -103,7 +103,7 @@ def main(argv=None) -> int:
                 results = run_grid(grid, evaluator=evaluator, progress=not args.quiet,
                                    backend='ros')
         else:
-            model = ThrowConfig()
+            model = ThrowConfig(engine=grid.engine)
             jobs = workers_for(args.jobs, len(grid.configurations) * grid.trials)
             results = run_grid(grid, jobs=jobs, progress=not args.quiet)
         wall = time.perf_counter() - start

@@ -11,7 +11,8 @@ from concurrent.futures import ProcessPoolExecutor
 from throw_experiments.grid_config import Grid
 from throw_learner.algorithms import run
 from throw_learner.results import status_of
-from throw_sim.model import BatchEvaluator
+from throw_sim.engines import engine_for
+from throw_sim.model import ThrowConfig
 
 
 # Worker processes per core at the most: the trials are CPU-bound, so more only cost
@@ -26,16 +27,18 @@ def worker_count(jobs: int, tasks: int) -> int:
 
 
 @functools.cache
-def in_process_evaluator() -> BatchEvaluator:
-    """One evaluator per process: building it runs the oracle's recursions once."""
-    return BatchEvaluator()
+def in_process_evaluator(engine: str = 'hw4', threads: int | None = None):
+    """One evaluator per process and engine: building one runs the oracle's recursions
+    (hw4) or loads a model (mujoco) once."""
+    return engine_for(ThrowConfig(engine=engine), threads)
 
 
-def run_trial(grid: Grid, key: str, trial: int, evaluator=None) -> dict:
-    """One trial; an exception is recorded, not raised, so a sweep can count crashes."""
+def run_trial(grid: Grid, key: str, trial: int, evaluator=None, threads: int | None = None) -> dict:
+    """One trial; an exception is recorded, not raised, so a sweep can count crashes.
+    In-process, the grid's engine rolls out on `threads` threads (None: one per core)."""
     cfg = grid.configurations[key]
     seed = grid.seed + trial
-    evaluator = evaluator or in_process_evaluator()
+    evaluator = evaluator or in_process_evaluator(grid.engine, threads)
     start = time.perf_counter()
     algo = grid.build(cfg, seed)
     try:
@@ -51,8 +54,8 @@ def run_trial(grid: Grid, key: str, trial: int, evaluator=None) -> dict:
 
 
 def _run_task(args):
-    grid, key, trial = args
-    return run_trial(grid, key, trial)
+    grid, key, trial, threads = args
+    return run_trial(grid, key, trial, threads=threads)
 
 
 def run_grid(grid: Grid, jobs: int = 1, evaluator=None, progress=True,
@@ -61,17 +64,20 @@ def run_grid(grid: Grid, jobs: int = 1, evaluator=None, progress=True,
     given (the ROS backend), else in-process on `jobs` worker processes."""
     from tqdm import tqdm
 
-    tasks = [(grid, key, t) for key in grid.configurations for t in range(grid.trials)]
+    workers = worker_count(jobs, len(grid.configurations) * grid.trials)
+    # in parallel, each worker rolls out on one thread: the trials share the cores
+    threads = 1 if workers > 1 else None
+    tasks = [(grid, key, t, threads) for key in grid.configurations for t in range(grid.trials)]
     bar = tqdm(total=len(tasks), desc=f'{grid.name} ({backend})', unit='run',
                disable=not progress, file=sys.stderr, dynamic_ncols=True)
     results = []
     try:
         if evaluator is not None:
-            for task in tasks:
-                results.append(run_trial(*task, evaluator=evaluator))
+            for grid_, key, trial, _threads in tasks:
+                results.append(run_trial(grid_, key, trial, evaluator=evaluator))
                 bar.update()
-        elif worker_count(jobs, len(tasks)) > 1:
-            with ProcessPoolExecutor(max_workers=worker_count(jobs, len(tasks))) as pool:
+        elif workers > 1:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
                 for result in pool.map(_run_task, tasks, chunksize=1):
                     results.append(result)
                     bar.update()

@@ -24,7 +24,7 @@ from msg_utils.params import plain_name_problem
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, text_value)
 from throw_learner.algorithms import ALGORITHMS, MAX_SEED, make_algorithm
-from throw_sim.model import NUM_PARAMS
+from throw_sim.model import ENGINES, NUM_PARAMS
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,7 @@ class Grid:
     configurations: dict
     figures: dict = field(default_factory=dict)
     checks: list = field(default_factory=list)
+    engine: str = 'hw4'  # what computes the in-process runs (throw_sim.engines)
 
     def build(self, cfg: Configuration, seed: int, dim: int = NUM_PARAMS):
         return make_algorithm(cfg.algorithm, dim=dim, num_samples=self.num_samples,
@@ -76,7 +77,7 @@ class Grid:
 
 
 TOP_KEYS = {'name', 'trials', 'seed', 'num_samples', 'max_iterations', 'configurations',
-            'figures', 'checks'}
+            'figures', 'checks', 'engine'}
 CONFIG_KEYS = {'label', 'algorithm', 'params', 'tolerance'}
 FIGURE_KEYS = {'title', 'configurations'}
 CHECK_KEYS = {'label', 'stat', 'configuration', 'increasing', 'best', 'min', 'max'}
@@ -93,7 +94,10 @@ def load_grid(path) -> Grid:
                 seed=setting(where, raw, 'seed', 0, MAX_SEED, 0),
                 num_samples=setting(where, raw, 'num_samples', 2, 100_000, 25),
                 max_iterations=setting(where, raw, 'max_iterations', 1, 1_000_000, 100),
-                configurations={})
+                configurations={}, engine=text_value(where, raw.get('engine', 'hw4'), 'engine'))
+    if grid.engine not in ENGINES:
+        raise ConfigError(f'{where}: `engine` must be one of {", ".join(ENGINES)}, '
+                          f'got {grid.engine!r}')
     check_seeds(path, grid)
     configs = raw.get('configurations')
     if not isinstance(configs, dict) or not configs:

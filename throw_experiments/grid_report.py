@@ -11,7 +11,8 @@ import numpy as np
 
 from throw_experiments.grid_stats import check_results, curves, fmt, mean_and_band, summary_rows
 from throw_learner.results import json_array, json_number, optimum_of
-from throw_sim.model import ThrowConfig, simulate
+from throw_sim.engines import engine_for
+from throw_sim.model import ThrowConfig
 from throw_sim.render import five_panel_figure, pyplot
 
 
@@ -110,13 +111,14 @@ def write_summary(grid, results, rows, out: Path, backend, wall, title_extra='')
 
 
 def best_throws(grid, results, out: Path, model: ThrowConfig):
+    engine = engine_for(model)
     for key, cfg in grid.configurations.items():
         runs = [r for r in results if r['configuration'] == key and r['returns']
                 and math.isfinite(r['returns'][-1]) and np.all(np.isfinite(r['final_mean']))]
         if not runs:
             continue
         best = max(runs, key=lambda r: r['returns'][-1])
-        rollout = simulate(np.array(best['final_mean']), model)
+        rollout = engine.rollout(np.array(best['final_mean']))
         five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target,
                           out / f'throw_{key}.png',
                           f'{cfg.label}: best trial (seed {best["seed"]}), final mean policy '

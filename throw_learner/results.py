@@ -23,7 +23,8 @@ import numpy as np
 
 from msg_utils.params import plain_name_problem
 from throw_learner.algorithms import EpisodicSearch
-from throw_sim.model import OPTIMUM, ThrowConfig, simulate
+from throw_sim.engines import engine_for
+from throw_sim.model import OPTIMUM, ThrowConfig
 from throw_sim.render import five_panel_figure, pyplot
 
 RESULT_FILE = 'result.json'
@@ -243,18 +244,31 @@ def optimum_of(model: ThrowConfig | None) -> float | None:
     return OPTIMUM if model == ThrowConfig() else None
 
 
+def engine_or_none(model: ThrowConfig | None):
+    """The engine that draws a run's throw here: None without a throw model, or where
+    its model file is not on this machine (a simulator on another host)."""
+    if model is None:
+        return None
+    try:
+        return engine_for(model, threads=1)
+    except ValueError:
+        return None
+
+
 def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig | None) -> list[str]:
     """Write the files of a run into run_dir, result.json first, and return their names:
-    the throw figure only where the server has a throw model. WriteError says which
+    the throw figure only where the server has a throw model this machine can run.
+    WriteError says which
     file could not be written and which were."""
     label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
     theta = np.asarray(mean_policy, dtype=float)
     files = [(RESULT_FILE, lambda f: f.write((json.dumps(record, indent=2) + '\n').encode())),
              (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label,
                                                          optimum_of(model)))]
-    if model is not None and np.all(np.isfinite(theta)):
+    engine = engine_or_none(model)
+    if engine is not None and np.all(np.isfinite(theta)):
         def throw(f):
-            rollout = simulate(theta, model)
+            rollout = engine.rollout(theta)
             five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target, f,
                               f'final policy: R = {rollout.reward:.4g}  ({label})')
         files.append((THROW_FILE, throw))

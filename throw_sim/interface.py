@@ -5,7 +5,7 @@ from __future__ import annotations
 from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParameterError, ParamSpec
-from throw_sim.model import NUM_PARAMS, ThrowConfig
+from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 NODE = 'throw_sim'
 EVALUATE = '~/evaluate'
@@ -24,9 +24,15 @@ INTROSPECTION = ('none', 'metadata', 'contents')
 _DEFAULT = ThrowConfig()
 
 # The parameters that define the model (a learner compares them across simulators).
-MODEL_PARAMS = ('target', 'release_step', 'kp', 'kd', 'dt', 'steps')
+MODEL_PARAMS = ('engine', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
+                'model_file')
+# Those that only the MuJoCo engine takes: set for another engine, they are refused.
+MUJOCO_ONLY = ('substeps', 'model_file')
 
 PARAMS = (
+    ParamSpec('engine', _DEFAULT.engine, 'What computes the throw: hw4, the homework\'s model, '
+              'exact; or mujoco, the same DMP and PD controller driving a rigid-body arm in '
+              'MuJoCo (read only: set at start).', choices=ENGINES, read_only=True),
     ParamSpec('target', list(_DEFAULT.target), 'Target (x, y) in metres that the ball should hit '
               'at the last step.'),
     ParamSpec('release_step', _DEFAULT.release_step, 'The ball stays in the hand for steps '
@@ -51,15 +57,12 @@ PARAMS = (
               read_only=True),
     ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
               '(each streams one message per model step on every topic).', 1, 100_000),
+    ParamSpec('substeps', _DEFAULT.substeps, 'mujoco: physics steps per model step (the physics '
+              'timestep is dt / substeps).', 1, 1000),
+    ParamSpec('model_file', _DEFAULT.model_file, 'mujoco: the MJCF file of the arm (empty: the '
+              'packaged throw_sim/arm.xml).'),
 )
 assert set(MODEL_PARAMS) <= {spec.name for spec in PARAMS}
-
-
-def model_fingerprint(cfg: ThrowConfig) -> str:
-    """What a successful evaluate answer carries in `message`: the model that computed it."""
-    import hashlib
-
-    return 'model ' + hashlib.sha256(repr(cfg).encode()).hexdigest()[:16]
 
 
 def config_from(values: dict) -> ThrowConfig:
@@ -68,9 +71,12 @@ def config_from(values: dict) -> ThrowConfig:
         target = tuple(float(v) for v in values['target'])
         if len(target) != 2:
             raise ParameterError(f'target must have 2 entries (x, y), got {len(target)}')
+        engine = values.get('engine') or 'hw4'
         cfg = ThrowConfig(target=target, release_step=int(values['release_step']),
                           kp=float(values['kp']), kd=float(values['kd']),
-                          dt=float(values['dt']), steps=int(values['steps']))
+                          dt=float(values['dt']), steps=int(values['steps']), engine=engine,
+                          substeps=int(values.get('substeps') or _DEFAULT.substeps),
+                          model_file=str(values.get('model_file') or ''))
     except (KeyError, TypeError, ValueError) as exc:
         raise ParameterError(f'not a model: {exc}') from None
     problems = cfg.problems()

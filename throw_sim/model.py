@@ -21,10 +21,14 @@ import numpy as np
 
 NUM_JOINTS = 2
 NUM_BASIS = 5
+ENGINES = ('hw4', 'mujoco')
 NUM_PARAMS = NUM_JOINTS * NUM_BASIS
-# The best return of the default model (the spec: about -1.598), found by a long MORE
-# run polished with BFGS and Nelder-Mead on the exact evaluator.
+# The best return of the default model (the spec: about -1.598), and a policy that
+# reaches it: python -m throw_experiments.optimum (gn polished by BFGS and Nelder-Mead on
+# the exact evaluator).
 OPTIMUM = -1.5979644
+BEST_POLICY = (1.404977, -243.3554, -1028.751, -1416.758, -2743.054,
+               1.378229, -167.854, -765.2671, -1060.68, -2065.957)
 
 
 @dataclass(frozen=True)
@@ -49,15 +53,27 @@ class ThrowConfig:
     tau: float = 1.0
     control_weight: float = 1e-4
     target_weight: float = 1e4
+    # Which physics computes the throw (throw_sim.engines): the equations above, exact
+    # ('hw4'), or a rigid-body arm on MuJoCo ('mujoco', with its physics steps per
+    # control step and its model file, '' for the packaged one).
+    engine: str = 'hw4'
+    substeps: int = 10
+    model_file: str = ''
 
     def problems(self) -> list[str]:
         """Human-readable reasons this configuration cannot be simulated (empty if fine)."""
         out = []
         for f in fields(self):
             value = getattr(self, f.name)
+            if isinstance(value, str):
+                continue
             values = value if isinstance(value, tuple) else (value,)
             if not all(math.isfinite(v) for v in values):
                 out.append(f'{f.name} must be finite, got {value!r}')
+        if self.engine not in ENGINES:
+            out.append(f'engine must be one of {", ".join(ENGINES)}, got {self.engine!r}')
+        if not 1 <= self.substeps <= 1000:
+            out.append(f'substeps must be 1 to 1000, got {self.substeps}')
         if self.steps < 3:
             out.append(f'steps must be at least 3, got {self.steps}')
         if not 0 <= self.release_step <= self.steps - 2:

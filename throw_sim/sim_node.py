@@ -1,8 +1,9 @@
 """The simulator node: serves the throwing model's returns over ~/evaluate.
 
-Thin by design: parameters become a ThrowConfig (throw_sim.interface), requests go
-through msg_utils.batch.parse_batch to the BatchEvaluator, and published rollouts
-come from the oracle simulator.
+Thin by design: parameters become a ThrowConfig (throw_sim.interface) and an engine
+(throw_sim.engines: the homework's exact model, or MuJoCo), requests go through
+msg_utils.batch.parse_batch to the engine's batches, and published rollouts are the
+engine's throws.
 """
 from __future__ import annotations
 
@@ -24,11 +25,12 @@ from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
 from msg_utils.node_main import run_node
-from msg_utils.params import ParameterError, declare_all, problems
+from msg_utils.params import ParameterError, declare_all, given, problems
 from throw_sim import interface
-from throw_sim.interface import MODEL_PARAMS, PARAMS, config_from, model_fingerprint
+from throw_sim.engines import engine_for
+from throw_sim.interface import MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from
 from throw_sim.messages import rollout_messages
-from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig, simulate
+from throw_sim.model import NUM_PARAMS, ThrowConfig
 
 INTROSPECTION_STATES = {'none': ServiceIntrospectionState.OFF,
                         'metadata': ServiceIntrospectionState.METADATA,
@@ -39,7 +41,10 @@ class ThrowSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(interface.NODE, **kwargs)
         self._values = declare_all(self, PARAMS)
-        self._set_model(config_from(self._values))
+        try:
+            self._set_model(self.model_of(self._values, given(self)))
+        except ValueError as exc:  # MujocoError included: the model file cannot be used
+            raise ParameterError(str(exc)) from None
         self.add_on_set_parameters_callback(self._check_parameters)
         self.joint_pub = self.create_publisher(JointState, interface.JOINT_STATES.name,
                                                interface.JOINT_STATES.qos)
@@ -61,13 +66,23 @@ class ThrowSimNode(Node):
         self._set_introspection(self._values['introspection'])
         self._next_stamp_ns = 0
         self.get_logger().info(
-            f'serving {self.resolve_service_name(interface.EVALUATE)}: {NUM_PARAMS} parameters per '
-            f'vector, target {self.cfg.target}, {self.cfg.steps} steps of {self.cfg.dt} s')
+            f'serving {self.resolve_service_name(interface.EVALUATE)} on engine {self.cfg.engine}: '
+            f'{NUM_PARAMS} parameters per vector, target {self.cfg.target}, {self.cfg.steps} '
+            f'steps of {self.cfg.dt} s')
+
+    @staticmethod
+    def model_of(values: dict, changed) -> ThrowConfig:
+        """The model of a full set of values; a MuJoCo-only parameter among `changed`
+        (given at start, or set) is refused for another engine, not ignored."""
+        wrong = sorted(set(changed) & set(MUJOCO_ONLY)) if values['engine'] != 'mujoco' else []
+        if wrong:
+            raise ParameterError(f'{", ".join(wrong)} applies only to engine mujoco (this '
+                                 f'simulator runs engine {values["engine"]})')
+        return config_from(values)
 
     def _set_model(self, cfg: ThrowConfig) -> None:
-        self.cfg = cfg
-        self.evaluator = BatchEvaluator(cfg)
-        self.fingerprint = model_fingerprint(cfg)
+        engine = engine_for(cfg)
+        self.cfg, self.evaluator, self.fingerprint = cfg, engine, engine.fingerprint
 
     def _set_introspection(self, value: str) -> None:
         self.service.configure_introspection(self.get_clock(), interface.SERVICE_EVENTS.qos,
@@ -78,17 +93,18 @@ class ThrowSimNode(Node):
         values = dict(self._values)
         for p in params:
             values[p.name] = p.value
+        changed = {p.name for p in params}
         try:
             found = problems(PARAMS, values)
             if found:
                 raise ParameterError('; '.join(found))
-            cfg = config_from(values)
-        except ParameterError as exc:
+            cfg = self.model_of(values, changed)
+            if changed & set(MODEL_PARAMS):
+                self._set_model(cfg)
+        except ValueError as exc:  # ParameterError, MujocoError
             return SetParametersResult(successful=False, reason=str(exc))
-        changed = {p.name for p in params}
         self._values = values
         if changed & set(MODEL_PARAMS):
-            self._set_model(cfg)
             self.get_logger().info(f'model parameters changed: {cfg}')
         if 'introspection' in changed:
             self._set_introspection(values['introspection'])
@@ -165,10 +181,11 @@ class ThrowSimNode(Node):
         Each throw starts after the previous one ended, so stamps only increase
         even when throws are published faster than real time.
         """
-        cfg = self.cfg  # once: a parameter change on the executor thread swaps it whole
+        engine = self.evaluator  # once: a parameter change swaps it whole
+        cfg = engine.cfg
         now_ns = self.get_clock().now().nanoseconds
         start_ns = max(now_ns, self._next_stamp_ns)
-        stamps, joints, poses, markers = rollout_messages(simulate(theta, cfg), start_ns, cfg.dt,
+        stamps, joints, poses, markers = rollout_messages(engine.rollout(theta), start_ns, cfg.dt,
                                                           cfg.target)
         start = time.monotonic()
         for k, (js, pose, marker) in enumerate(zip(joints, poses, markers)):

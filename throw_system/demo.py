@@ -30,7 +30,7 @@ from throw_learner.results import (RESULT_FILE, default_run_name, discard_if_emp
                                    take_folder)
 from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
-from throw_sim.model import NUM_PARAMS
+from throw_sim.model import ENGINES, NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess
 from throw_viz.viz_node import NAMES as VIZ_NAMES
 from throw_viz.viz_node import NODE as VIZ
@@ -54,6 +54,9 @@ def parse_args(argv):
     parser.add_argument('--sims', type=int, default=1, metavar='N',
                         help='simulators to fan each batch out over: one in the root namespace, '
                              'the others in /sim_1 ... (default 1)')
+    parser.add_argument('--engine', choices=ENGINES, default='hw4',
+                        help='what the simulators compute the throw with: hw4, the homework\'s '
+                             'model (default), or mujoco')
     parser.add_argument('--network', action='store_true',
                         help='let nodes on other hosts of the subnet join (default: this host '
                              'only)')
@@ -269,7 +272,8 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     if args.sims > 1:
         shared['evaluate_services'] = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces]
     learner_params = {**shared, **overrides}
-    sims = [NodeProcess('throw_sim', extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
+    sims = [NodeProcess('throw_sim', {'engine': args.engine},
+                        extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
             for ns in namespaces]
     children.extend(sims)
     codes = {}

@@ -1,5 +1,6 @@
-"""The README's pictures, rendered from the example bag: the last iteration's throw as a
-GIF and the run's learning curve, with the model's best return drawn in.
+"""The docs' pictures: from the example bag, the last iteration's throw as a GIF and the
+run's learning curve with the model's best return drawn in; and the same policy thrown
+by both engines, side by side.
 
     python -m throw_system.pictures bags/example docs/images
 """
@@ -11,7 +12,7 @@ from pathlib import Path
 from throw_bag.reader import Bag, BagError
 from throw_bag.replay import animate, progress_rows, throws_of
 from throw_learner.results import learning_curve_figure
-from throw_sim.model import OPTIMUM
+from throw_sim.model import BEST_POLICY, OPTIMUM
 
 
 def render(bag_path: Path, out: Path) -> list[Path]:
@@ -30,13 +31,45 @@ def render(bag_path: Path, out: Path) -> list[Path]:
     return [gif, curve]
 
 
+def engines_figure(theta, path: Path) -> None:
+    """One θ thrown by each engine: the arm at five steps and the ball's path."""
+    import numpy as np
+
+    from throw_sim.engines import engine_for
+    from throw_sim.model import ENGINES, ThrowConfig
+    from throw_sim.render import draw_arm, panel_steps, pyplot
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(ENGINES), figsize=(9.6, 4.6), sharey=True)
+    for ax, name in zip(axes, ENGINES):
+        cfg = ThrowConfig(engine=name)
+        throw = engine_for(cfg).rollout(np.asarray(theta, dtype=float))
+        for shade, k in zip(np.linspace(0.25, 1.0, 5), panel_steps(cfg.steps)):
+            arm, dot, _mark = draw_arm(ax, throw.elbow[k], throw.hand[k], throw.ball[k],
+                                       cfg.target)
+            arm.set_alpha(shade)
+            dot.set_alpha(shade)
+        ax.plot(throw.ball[:, 0], throw.ball[:, 1], ':', color='tab:red', lw=1)
+        miss = np.linalg.norm(np.asarray(cfg.target) - throw.ball[-1])
+        ax.set_title(f'{name}: R = {throw.reward:.4g}, miss {100 * miss:.3g} cm', fontsize=10)
+        ax.set_xlabel('x (m)')
+    axes[0].set_ylabel('y (m)')
+    fig.suptitle('the same θ (the homework model\'s best policy) on both engines; '
+                 'the arm at steps 1, 25, 50, 75, 100', fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 2:
         print('usage: python -m throw_system.pictures BAG OUT_DIR', file=sys.stderr)
         return 2
     try:
-        for path in render(Path(argv[0]), Path(argv[1])):
+        made = render(Path(argv[0]), Path(argv[1]))
+        engines_figure(BEST_POLICY, Path(argv[1]) / 'engines.png')
+        for path in (*made, Path(argv[1]) / 'engines.png'):
             print(f'wrote {path} ({path.stat().st_size // 1024} KB)')
     except BagError as exc:
         print(f'pictures: {exc}', file=sys.stderr)

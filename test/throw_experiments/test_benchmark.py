@@ -58,3 +58,46 @@ def test_a_baselines_sigma_of_0_is_its_default(tmp_path):
     pycma = next(e for e in config.entries if e.algorithm == 'pycma')
     lq = next(e for e in config.entries if e.algorithm == 'lq_cma')
     assert pycma.params == lq.params == {'sigma': BASELINE_SIGMA}
+
+
+def test_a_benchmark_on_the_mujoco_engine_from_a_start_runs_and_reports_its_landings(tmp_path):
+    from throw_experiments.benchmark import load_art, run_all, trial, write_report
+
+    start = [10.0] * 10
+    text = f'''
+name: mj
+engine: mujoco
+r_star: -2.0
+trials: 1
+seed: 0
+budget: 30
+configurations:
+  em: {{algorithm: em, num_samples: 10}}
+  em_from: {{algorithm: em, num_samples: 10, start: {start}}}
+  lq: {{algorithm: lq_cma, start: {start}}}
+'''
+    config = load_art(write_config(tmp_path, text, 'mj.yaml'))
+    assert config.engine == 'mujoco' and config.entries[1].start == tuple(start)
+    traces = run_all(config, jobs=1)
+    # through the MuJoCo engine: the same trial of em again is the same trace, which
+    # the hw4 engine would not give
+    again = trial(config.entries[0], config.seed, config.budget, 'mujoco')
+    assert again == traces['em'][0]
+    assert again.best != trial(config.entries[0], config.seed, config.budget, 'hw4').best
+    assert traces['em_from'][0].best != traces['em'][0].best  # the start is where it began
+    assert traces['lq'][0].spent == 30 and traces['em'][0].miss is not None
+    summary = write_report(config, traces, tmp_path / 'out').read_text()
+    assert 'engine mujoco' in summary and 'trials within 1 cm' in summary
+
+
+@pytest.mark.parametrize('change, says', [
+    ('engine: bullet\nr_star: -2.0\n', '`engine` must be one of hw4, mujoco'),
+    ('engine: mujoco\n', '`r_star` must be given for engine mujoco'),
+])
+def test_an_engine_is_one_there_is_and_needs_its_best_return(tmp_path, change, says):
+    from throw_experiments.benchmark import load_art
+    from throw_experiments.config_file import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        load_art(write_config(tmp_path, SMALL_BENCHMARK + change, 'e.yaml'))
+    assert says in str(err.value)

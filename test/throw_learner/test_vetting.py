@@ -90,8 +90,9 @@ def test_backoff_doubles_up_to_its_longest_pause_and_a_success_resets_it():
 
 
 def model(**changes):
-    values = {'num_params': 10, 'target': [2.0, 1.0], 'release_step': 50, 'kp': 1400.0,
-              'kd': 74.8, 'dt': 0.01, 'steps': 100, 'max_batch': 10_000}
+    values = {'num_params': 10, 'engine': 'hw4', 'target': [2.0, 1.0], 'release_step': 50,
+              'kp': 1400.0, 'kd': 74.8, 'dt': 0.01, 'steps': 100, 'substeps': 10,
+              'model_file': '', 'max_batch': 10_000}
     return {**values, **changes}
 
 
@@ -102,7 +103,8 @@ def test_the_first_server_judged_sets_the_model_and_another_model_is_excluded_by
     assert vetting.judge('/b', model(max_batch=5)) == ''  # not part of the model
     why = vetting.judge('/c', model(target=[1.5, 0.5]))
     assert 'target [1.5, 0.5] (not [2.0, 1.0])' in why and vetting.excluded('/c')
-    assert warned == [f'not using /c: {why}']
+    assert "engine 'mujoco' (not 'hw4')" in vetting.judge('/d', model(engine='mujoco'))
+    assert warned == [f'not using /c: {why}', f'not using /d: {vetting.verdicts["/d"]}']
     assert vetting.reference == {k: model()[k] for k in SERVER_MODEL}
     assert (vetting.max_batch('/a'), vetting.max_batch('/b'), vetting.max_batch('/x')) == \
         (10_000, 5, None)

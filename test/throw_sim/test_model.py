@@ -157,3 +157,15 @@ def test_bad_configs_are_refused_with_a_reason(kwargs, word):
 
 def test_default_config_is_valid():
     assert ThrowConfig().problems() == []
+
+
+def test_the_best_policy_reaches_the_optimum_and_the_transfer_study_starts_from_it():
+    import yaml
+
+    from support import ROOT
+    from throw_sim.model import BEST_POLICY, OPTIMUM
+
+    assert simulate(np.array(BEST_POLICY)).reward == pytest.approx(OPTIMUM, abs=1e-6)
+    config = yaml.safe_load((ROOT / 'config' / 'art_mujoco.yaml').read_text())['configurations']
+    starts = [c['start'] for c in config.values() if 'start' in c]
+    assert starts and all(tuple(s) == BEST_POLICY for s in starts)

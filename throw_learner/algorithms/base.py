@@ -129,6 +129,16 @@ class EpisodicSearch:
     def dim(self) -> int:
         return self.mean.size
 
+    def start_at(self, theta0) -> None:
+        """Search from theta0 instead of 0 (before the first ask: a policy learned
+        elsewhere, to be carried over)."""
+        if self.history:
+            raise ValueError('start_at() is for a run that has not begun')
+        theta0 = np.asarray(theta0, dtype=float)
+        if theta0.shape != self.mean.shape or not np.isfinite(theta0).all():
+            raise ValueError(f'the start must be {self.dim} finite numbers, got {theta0.shape}')
+        self.mean = theta0.copy()
+
     @property
     def final_policy(self) -> np.ndarray:
         """The policy a run reports as its result: one the run has judged by its returns.

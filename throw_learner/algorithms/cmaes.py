@@ -27,16 +27,24 @@ class CMAES(EpisodicSearch):
     STATE = {**EpisodicSearch.STATE, 'es': 'cma'}
 
     def __init__(self, dim=NUM_PARAMS, sigma=0.0, **kw):
-        import cma
-
         given = dict(dim=dim, sigma=sigma)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
-        self.es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma, {
+        self.sigma0 = sigma
+        self.es = self._strategy(np.zeros(dim))
+        self._asked = None
+
+    def _strategy(self, x0):
+        import cma
+
+        return cma.CMAEvolutionStrategy(x0, self.sigma0, {
             **cma_seeding(self.seed), 'popsize': self.num_samples,
             'maxiter': 10 ** 9, 'tolfun': 0, 'tolx': 0, 'tolfunhist': 0, 'tolflatfitness': 10 ** 9,
             'tolstagnation': 10 ** 9, 'tolconditioncov': 1e300})
-        self._asked = None
+
+    def start_at(self, theta0) -> None:
+        super().start_at(theta0)
+        self.es = self._strategy(self.mean.copy())
 
     def ask(self):
         self._asked = self.es.ask()

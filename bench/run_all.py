@@ -9,6 +9,7 @@ import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: the gr
 
 import argparse
 import json
+import math
 import os
 import statistics
 import sys
@@ -75,7 +76,9 @@ def ros_client():
                                        call_timeout=10.0)
 
 
-def bench_service(quick):
+def bench_service(quick) -> float:
+    """Round trips, throughput and the fan-out evaluator against one simulator; returns
+    the round trip of a batch of 25 (ms)."""
     from ball_throw_interfaces.srv import EvaluatePolicy
     from msg_utils.batch import to_float64_array
 
@@ -127,6 +130,7 @@ def bench_service(quick):
         report('EM run (100 iterations) through the fan-out evaluator, one simulator',
                statistics.median(em_times['fan']), 's', 'the single-service client',
                one, target=1.1 * one, higher_is_better=False)
+        return rtt
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -227,6 +231,43 @@ def bench_fanout(quick):
     print(f'scaling efficiency at K = 8: {efficiency:.3g}', flush=True)
 
 
+def loop_seconds(services, rows, iterations, repeats) -> float:
+    """Median seconds per iteration of the learning loop of one-shot EM learners (seed 0,
+    batches of `rows`) over `services`."""
+    times = []
+    with tempfile.TemporaryDirectory() as out:
+        for i in range(repeats):
+            result = one_shot_run(out, f'r{i}', timeout=120, evaluate_services=services,
+                                  num_samples=rows, max_iterations=iterations, tolerance=0.0)
+            times.append(result['wall_time_s'] / result['iterations'])
+    return statistics.median(times)
+
+
+def bench_loop(quick):
+    """The learning loop's time per iteration against its floor, ceil(N/K) rollouts of
+    4 ms each (simulators at real_time_factor 250), for EM over K simulators."""
+    rollout = 1.0 / 250  # the model's 1 s throw at real_time_factor 250
+    repeats = 3 if quick else 5
+    for rows, fleet in ((25, (1, 2, 4, 8)), (100, (32,))):
+        for k in fleet:
+            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
+                                extra_args=['-r', f'__ns:=/loop_{k}_{i}'],
+                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
+                    for i in range(k)]
+            try:
+                services = [SIM.resolved_service(EVALUATE, f'/loop_{k}_{i}') for i in range(k)]
+                seconds = loop_seconds(services, rows, 10 if k == 1 else 30, repeats)
+            finally:
+                for sim in sims:
+                    sim.end()
+            ideal = math.ceil(rows / k) * rollout
+            need = {4: 0.85, 8: 0.8, 32: 0.6}.get(k)
+            report(f'EM iteration, N = {rows} over {k} simulator{"s" if k > 1 else ""}, 4 ms a '
+                   'rollout (learning loop)', seconds * 1e3, 'ms',
+                   'the ideal ceil(N/K) x 4 ms', ideal * 1e3,
+                   target=ideal * 1e3 / need if need else None, higher_is_better=False)
+
+
 def one_shot_run(out, name, timeout=60, **params) -> dict:
     """result.json of a one-shot learner process (seed 0) run to its end in out/name."""
     with NodeProcess('throw_learner', {'output_dir': out, 'run_name': name, 'seed': 0, **params},
@@ -260,7 +301,9 @@ def bench_silent_server(quick):
            higher_is_better=False)
 
 
-def bench_em_run(quick):
+def bench_em_run(quick, rtt_ms):
+    """The one-shot learner's EM run against one fast simulator, against its floor: 100
+    round trips of a batch of 25 (bench_service's, in this run), and in-process."""
     runs = 3 if quick else 7
     loop_times, process_times = [], []
     with tempfile.TemporaryDirectory() as out:
@@ -279,6 +322,9 @@ def bench_em_run(quick):
     report(f'full EM run over ROS ({iterations} iterations, learning loop)',
            one_shot, 's', 'the same run in-process', in_process, target=0.5,
            higher_is_better=False)
+    trips = iterations * rtt_ms / 1e3
+    report('  the same run', one_shot, 's', f'{iterations} round trips of a batch of 25', trips,
+           target=2 * trips, higher_is_better=False)
     ROWS.append(('  (for scale) learner process start to exit, incl. figures',
                  f'{statistics.median(process_times):.3g} s', '', '', '', ''))
     served_loop, served_goal = action_runs(runs)
@@ -493,8 +539,8 @@ def main(argv=None):
     bench_experiments(args.quick)
     bench_recorder(args.quick)
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
-        bench_service(args.quick)
-        bench_em_run(args.quick)
+        rtt = bench_service(args.quick)
+        bench_em_run(args.quick, rtt)
         bench_live_view(args.quick)
     with NodeProcess('throw_sim', {'max_publish_batch': 100}, stdout=open(os.devnull, 'w'),
                      stderr=open(os.devnull, 'w')):
@@ -503,6 +549,7 @@ def main(argv=None):
                      stderr=open(os.devnull, 'w')):
         bench_silent_server(args.quick)
     bench_fanout(args.quick)
+    bench_loop(args.quick)
     print('\n| figure | value | baseline | baseline value | ratio | target |')
     print('|---|---|---|---|---|---|')
     for row in ROWS:

@@ -41,14 +41,21 @@ class CheckpointError(ValueError):
 def save(run_dir, algo: EpisodicSearch, run: dict | None = None) -> Path:
     """Write algo's checkpoint into run_dir (atomically) and return its path. `run`
     is JSON-able context a resume checks against (the model, for one)."""
+    return write(run_dir, snapshot(algo, run))
+
+
+def snapshot(algo: EpisodicSearch, run: dict | None = None) -> dict:
+    """The checkpoint's members of algo as it is now, copied, so that the algorithm may
+    go on at once (its next ask() while the file is written): arrays copied, objects
+    pickled, the meta as JSON."""
     arrays, values, lists, objects = {}, {}, {}, []
     for name, value in algo.state().items():
         if isinstance(value, np.ndarray):
-            arrays[f'a:{name}'] = value
+            arrays[f'a:{name}'] = value.copy()
         elif isinstance(value, list):
             lists[name] = len(value)
             for i, item in enumerate(value):
-                arrays[f'l:{name}:{i}'] = np.asarray(item)
+                arrays[f'l:{name}:{i}'] = np.array(item)
         elif value is None or isinstance(value, (bool, int, float, str, dict)):
             values[name] = value
         else:
@@ -58,8 +65,13 @@ def save(run_dir, algo: EpisodicSearch, run: dict | None = None) -> Path:
             'iteration': len(algo.history), 'libraries': algo.provenance(), 'run': run or {},
             'values': values, 'lists': lists, 'objects': objects}
     arrays['meta'] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    return arrays
+
+
+def write(run_dir, members: dict) -> Path:
+    """Replace run_dir's checkpoint file, whole, with snapshot()'s members."""
     content = io.BytesIO()
-    np.savez(content, **arrays)  # zip members written in place cost a file many seeks
+    np.savez(content, **members)  # zip members written in place cost a file many seeks
     path = Path(run_dir) / FILE
     replace_file(path, lambda f: f.write(content.getbuffer()))
     return path

@@ -14,16 +14,17 @@ reconnect_timeout.
 """
 from __future__ import annotations
 
+import statistics
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from msg_utils import qos
-from msg_utils.answers import ONCE, first_answer
 from throw_learner.clients import (EvaluateClient, EvaluationError, ParameterClient, Spinner,
                                    contract_problem, server_node, unpack)
-from throw_learner.fanout import FanOut, chunk_rows
+from throw_learner.fanout import FanOut, alike, chunk_rows, chunks_for
 from throw_learner.vetting import READ, Backoff, ModelVetting, VettingAttempt
 from throw_sim.interface import config_from
 from throw_sim.model import ThrowConfig
@@ -56,6 +57,10 @@ class Server:
         self.out: Request | None = None
         self.asked: list[str] = []  # the parameters its node declares, of those vetting reads
         self.why = ''  # why its last vetting failed, for the run's start messages
+        self.times = deque(maxlen=5)  # seconds per row of its last answers
+
+    def seconds_per_row(self) -> float | None:
+        return statistics.median(self.times) if self.times else None
 
     def close(self) -> None:
         if self.attempt is not None:
@@ -256,44 +261,16 @@ class FanOutEvaluator:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if publish:
             return self.publish(thetas)
-        started = time.monotonic()
+        return self.submit(thetas).result()
+
+    def submit(self, thetas) -> AloneBatch | ScheduledBatch:
+        """A batch sent out: its result() waits for it (algorithms.run overlaps the
+        writing of a checkpoint with that wait)."""
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         alone = self.alone(len(thetas))
         if alone is not None:
-            answer = self.evaluate_alone(alone, thetas)
-            if answer is not None:
-                return answer
-        usable = self.usable()
-        most = min((self.vetting.max_batch(n) or len(thetas) for n in usable), default=len(thetas))
-        fan = FanOut(len(thetas), min(most, chunk_rows(len(thetas), len(usable))),
-                     self.seconds_per_row, first_deadline=self.call_timeout)
-        self._batches += 1
-        batch = self._batches
-        last_answer = started
-        while True:
-            self.spinner.poll()
-            now = time.monotonic()
-            for server in self.servers.values():
-                if server.out is not None:
-                    if self.receive(server, fan, batch, now):
-                        last_answer = now
-            if fan.done():
-                return fan.result()
-            if now - last_answer > self.call_timeout + self.reconnect_timeout:
-                raise self.nobody_answered()
-            if self.servers and all(self.vetting.excluded(n) for n in self.servers) \
-                    and not self.discover:
-                raise EvaluationError('no usable simulator is left: ' + '; '.join(
-                    f'{n}: {why}' for n, why in self.vetting.verdicts.items()))
-            self.vet(now)
-            for name, server in self.servers.items():
-                if server.out is None and self.vetting.usable(name):
-                    index = fan.next_for(name, now, self.vetting.max_batch(name))
-                    if index is not None:
-                        chunk = fan.chunks[index]
-                        server.out = Request(server.client.send(thetas[chunk.start:chunk.stop]),
-                                             batch, index, now)
-                        fan.sent(index, name, now)
-            self.spinner.spin(0.05)
+            return AloneBatch(self, alone, thetas)
+        return ScheduledBatch(self, thetas)
 
     def alone(self, rows: int) -> Server | None:
         """The server of a run that has no other (listed or to be found), when it is
@@ -306,17 +283,14 @@ class FanOutEvaluator:
         usable = server.out is None and self.vetting.usable(server.name)
         return server if usable and (most is None or rows <= most) else None
 
-    def evaluate_alone(self, server: Server, thetas):
-        """The batch in one request, waited for as a single client waits; None when it is
-        not answered within call_timeout or its answer does not count (the scheduler's
-        loop then takes over, with the same rules)."""
-        response = first_answer(lambda: server.client.send(thetas), self.spinner.spin,
-                                self.call_timeout, ONCE, withdraw=server.client.withdraw,
-                                poll=self.spinner.poll)
-        if response is None:
-            self.vetting.forget(server.name)  # vet it again: it may have restarted
-            return None
-        return self.take(server, response, len(thetas))
+    def chunking(self, rows: int, usable: list[str]) -> tuple[int, int]:
+        """(most rows a chunk, fewest chunks) of a batch: one chunk per server when their
+        speeds so far are alike (a batch then costs one round trip), two per server when
+        they are not, so that a fast one takes more; never more rows than the smallest
+        max_batch."""
+        most = min((self.vetting.max_batch(n) or rows for n in usable), default=rows)
+        same = alike([self.servers[n].seconds_per_row() for n in usable])
+        return min(most, chunk_rows(rows, len(usable), same)), chunks_for(len(usable), same)
 
     def receive(self, server: Server, fan: FanOut, batch: int, now: float) -> bool:
         """Take in the server's answer if it has come (True when it counts for this
@@ -332,10 +306,12 @@ class FanOutEvaluator:
         server.out = None
         if out.batch != batch:
             return False  # an answer to an earlier batch, which others completed
-        answer = self.take(server, out.future.result(), fan.chunks[out.chunk].rows)
+        rows = fan.chunks[out.chunk].rows
+        answer = self.take(server, out.future.result(), rows)
         if answer is None:
             fan.forget(server.name)
             return False
+        server.times.append((now - out.sent) / rows)
         return fan.answered(out.chunk, server.name, now, *answer)
 
     def take(self, server: Server, response, rows: int):
@@ -366,3 +342,83 @@ class FanOutEvaluator:
         return EvaluationError(
             f'no simulator answered for {self.call_timeout + self.reconnect_timeout:g} s '
             f'(call_timeout + reconnect_timeout); tried {", ".join(self.servers)}')
+
+
+class AloneBatch:
+    """A batch in one request to a run's only server, waited for as a single client
+    waits; when it is not answered within call_timeout or its answer does not count,
+    the scheduler takes the batch over, with the same rules."""
+
+    def __init__(self, evaluator: FanOutEvaluator, server: Server, thetas: np.ndarray):
+        self.evaluator, self.server, self.thetas = evaluator, server, thetas
+        self.future = server.client.send(thetas)
+        self.sent = time.monotonic()
+
+    def result(self):
+        ev, server = self.evaluator, self.server
+        try:
+            while not self.future.done():
+                ev.spinner.poll()
+                left = self.sent + ev.call_timeout - time.monotonic()
+                if left <= 0:
+                    server.client.withdraw(self.future)
+                    ev.vetting.forget(server.name)  # vet it again: it may have restarted
+                    return ScheduledBatch(ev, self.thetas).result()
+                ev.spinner.spin(min(left, 0.5))
+        except BaseException:
+            server.client.withdraw(self.future)
+            raise
+        answer = ev.take(server, self.future.result(), len(self.thetas))
+        return answer if answer is not None else ScheduledBatch(ev, self.thetas).result()
+
+
+class ScheduledBatch:
+    """A batch in chunks over every usable server (fanout.FanOut decides who does
+    what); the first chunks are sent when it is made."""
+
+    def __init__(self, evaluator: FanOutEvaluator, thetas: np.ndarray):
+        ev = evaluator
+        self.evaluator, self.thetas = ev, thetas
+        size, count = ev.chunking(len(thetas), ev.usable())
+        self.fan = FanOut(len(thetas), size, ev.seconds_per_row, first_deadline=ev.call_timeout,
+                          count=count)
+        ev._batches += 1
+        self.batch = ev._batches
+        self.last_answer = time.monotonic()
+        self.send(self.last_answer)
+
+    def send(self, now: float) -> None:
+        """A chunk to each usable server that has none out, starting from another server
+        each batch: the first sent are the first answered, and a server's times must not
+        depend on its place in the order (chunking() compares them)."""
+        ev, fan = self.evaluator, self.fan
+        servers = list(ev.servers.items())
+        turn = self.batch % len(servers) if servers else 0
+        for name, server in servers[turn:] + servers[:turn]:
+            if server.out is None and ev.vetting.usable(name):
+                index = fan.next_for(name, now, ev.vetting.max_batch(name))
+                if index is not None:
+                    chunk = fan.chunks[index]
+                    server.out = Request(server.client.send(self.thetas[chunk.start:chunk.stop]),
+                                         self.batch, index, now)
+                    fan.sent(index, name, now)
+
+    def result(self):
+        ev, fan = self.evaluator, self.fan
+        while True:
+            ev.spinner.poll()
+            now = time.monotonic()
+            for server in ev.servers.values():
+                if server.out is not None and ev.receive(server, fan, self.batch, now):
+                    self.last_answer = now
+            if fan.done():
+                return fan.result()
+            if now - self.last_answer > ev.call_timeout + ev.reconnect_timeout:
+                raise ev.nobody_answered()
+            if ev.servers and all(ev.vetting.excluded(n) for n in ev.servers) \
+                    and not ev.discover:
+                raise EvaluationError('no usable simulator is left: ' + '; '.join(
+                    f'{n}: {why}' for n, why in ev.vetting.verdicts.items()))
+            ev.vet(now)
+            self.send(now)
+            ev.spinner.spin(0.05)

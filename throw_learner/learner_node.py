@@ -14,6 +14,7 @@ import sys
 from rclpy.node import Node
 
 from ball_throw_interfaces.msg import LearningProgress
+from msg_utils.fast_log import FastLogger
 from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, declare_all
 from throw_learner import interface
@@ -57,13 +58,12 @@ class ThrowLearnerNode(Node):
                                discover=v['discover_simulators'])
 
     def learning_run(self, job, evaluator, **kw) -> LearningRun:
-        return LearningRun(job, evaluator, self.values, self.get_logger(), self.progress,
-                           self.progress_pub.topic_name, self.recorder_subscribed, **kw)
+        # a line per iteration: rclpy's own logger costs more than a round trip a line
+        return LearningRun(job, evaluator, self.values, FastLogger(self.get_logger()),
+                           self.progress_of, self.progress_pub, self.recorder_subscribed, **kw)
 
-    def progress(self, algo) -> LearningProgress:
-        msg = progress_message(algo, self.get_clock().now().to_msg())
-        self.progress_pub.publish(msg)
-        return msg
+    def progress_of(self, algo) -> LearningProgress:
+        return progress_message(algo, self.get_clock().now().to_msg())
 
     def recorder_subscribed(self) -> bool:
         """True while the node named by `recorder` subscribes to ~/progress."""

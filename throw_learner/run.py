@@ -102,17 +102,18 @@ def progress_message(algo: EpisodicSearch, stamp) -> LearningProgress:
 class LearningRun:
     """A job against the simulators of `evaluator`, as the node's settings say.
 
-    progress(algo) publishes an iteration's progress on progress_topic and returns the
-    message (the action's feedback carries it too); recorder_subscribed() says whether the run's
-    recorder, if it has one, still listens. should_stop() ends the run between
+    progress_of(algo) is the LearningProgress of the algorithm's last iteration, which is
+    published on `publisher` (the action's feedback carries it too); recorder_subscribed()
+    says whether the run's recorder, if it has one, still listens. should_stop() ends the run between
     iterations (and its waits); stopped_by() then says why, for the record.
     """
 
-    def __init__(self, job: Job, evaluator, settings: dict, log, progress, progress_topic: str,
+    def __init__(self, job: Job, evaluator, settings: dict, log, progress_of, publisher,
                  recorder_subscribed=lambda: True, should_stop=lambda: False,
                  stopped_by=lambda: 'stopped by a signal', feedback=None):
         self.job, self.evaluator, self.settings, self.log = job, evaluator, settings, log
-        self.progress, self.progress_topic = progress, progress_topic
+        self.progress_of, self.publisher = progress_of, publisher
+        self.progress_topic = publisher.topic_name
         self.recorder_subscribed = recorder_subscribed
         self.should_stop, self.stopped_by, self.feedback = should_stop, stopped_by, feedback
 
@@ -196,22 +197,32 @@ class LearningRun:
         before = earlier.get('wall_time_s', 0.0)
 
         def on_iteration(algo):
-            # The checkpoint first: a learner killed from here on loses nothing done.
-            checkpoint.save(run_dir, algo, {'model': model_facts, 'resumed_at': resumed_at,
+            # What the checkpoint and the progress say is fixed here, at the tell; they
+            # go out while the next batch is out (algorithms.run), the checkpoint first:
+            # a learner killed from then on loses nothing done.
+            data = checkpoint.snapshot(algo, {'model': model_facts, 'resumed_at': resumed_at,
                                             'bags': bags,
                                             'wall_time_s': before + time.perf_counter() - start})
+            msg = self.progress_of(algo)
             h = algo.history[-1]
-            log.info(f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
-                     f'best {h.max_return:.6g}, evaluations {h.evaluations}')
-            msg = self.progress(algo)
-            if self.feedback is not None:
-                self.feedback(msg)
-            if v['recorder'] and not self.recorder_subscribed():
-                raise RecorderGone(f'the recorder {v["recorder"]} no longer subscribes to '
-                                   f'{self.progress_topic}; stopping, so that the run is not left '
-                                   'half recorded')
-            if v['publish_mean'] and np.all(np.isfinite(algo.mean)):
-                evaluator.evaluate(algo.mean, publish=True)
+
+            def send():
+                checkpoint.write(run_dir, data)
+                log.info(f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
+                         f'best {h.max_return:.6g}, evaluations {h.evaluations}')
+                self.publisher.publish(msg)
+                if self.feedback is not None:
+                    self.feedback(msg)
+                if v['recorder'] and not self.recorder_subscribed():
+                    raise RecorderGone(f'the recorder {v["recorder"]} no longer subscribes to '
+                                       f'{self.progress_topic}; stopping, so that the run is not '
+                                       'left half recorded')
+
+            if not (v['publish_mean'] and np.all(np.isfinite(algo.mean))):
+                return send
+            send()  # a streamed throw is a request of its own: not beside a batch
+            evaluator.evaluate(algo.mean, publish=True)
+            return None
 
         failure, interrupted = '', ''
         try:

@@ -156,14 +156,18 @@ class ThrowSimNode(Node):
                 return
             thetas, publish, rate, done = job
             try:
-                for theta in thetas:
+                start = time.monotonic()
+                for i, theta in enumerate(thetas):
                     if self._stopping.is_set():
                         break
                     step_s = self.cfg.dt / rate if rate > 0 else 0.0
                     if publish:
                         self.publish_rollout(theta, step_s)
                     elif step_s:
-                        self._stopping.wait(self.cfg.steps * step_s)
+                        # to the end of rollout i since the batch began: the wake-ups'
+                        # lateness does not add up over a batch
+                        self._stopping.wait(start + (i + 1) * self.cfg.steps * step_s
+                                            - time.monotonic())
             finally:
                 done.set_result(True)
 

@@ -52,10 +52,11 @@ def test_a_server_that_does_not_answer_costs_the_run_nothing(start_node, tmp_pat
 
 
 @pytest.mark.parametrize('mode, says', [
-    ('short', 'it answered 6 rewards for 7 vectors'),
+    # two servers alike: a chunk of 13 rows each (one chunk per server)
+    ('short', 'it answered 12 rewards for 13 vectors'),
     ('nan', 'it answered a reward of nan'),
     ('inf', 'it answered a reward of inf'),
-    ('short-ball', 'it answered 13 ball_final entries for 7 vectors'),
+    ('short-ball', 'it answered 25 ball_final entries for 13 vectors'),
 ])
 def test_a_server_that_breaks_the_contract_is_dropped_and_its_rows_go_elsewhere(
         start_node, tmp_path, mode, says):

@@ -38,3 +38,49 @@ def test_every_algorithm_shapes_determinism_stop_rules_and_rebuild(name):
     assert again.params() == a.params()
     with pytest.raises(ValueError, match=f'{name} takes no parameter.s. bogus .it takes'):
         make_algorithm(name, bogus=1.0)
+
+
+class Vanished(RuntimeError):
+    pass
+
+
+class Submitting:
+    """An evaluator with submit(): logs when each batch goes out and is waited for."""
+
+    def __init__(self, log, fail_at=None):
+        self.inner, self.log, self.fail_at, self.sent = BatchEvaluator(), log, fail_at, 0
+
+    def submit(self, thetas):
+        self.sent += 1
+        if self.sent == self.fail_at:
+            raise Vanished('the simulators vanished')
+        self.log.append(('sent', self.sent))
+        outer = self
+
+        class Batch:
+            def result(self):
+                outer.log.append(('waited', outer.sent))
+                return outer.inner.evaluate(thetas)
+        return Batch()
+
+
+def test_an_iterations_late_work_is_done_while_the_next_batch_is_out_and_always_done():
+    log = []
+
+    def on_iteration(algo):
+        done = len(algo.history)
+        return lambda: log.append(('late work of iteration', done))
+
+    algo = make_algorithm('em', seed=0, max_iterations=3, tolerance=0.0)
+    run(algo, Submitting(log), on_iteration)
+    assert log == [('sent', 1), ('waited', 1),
+                   ('sent', 2), ('late work of iteration', 1), ('waited', 2),
+                   ('sent', 3), ('late work of iteration', 2), ('waited', 3),
+                   ('late work of iteration', 3)]
+    same = make_algorithm('em', seed=0, max_iterations=3, tolerance=0.0)
+    run(same, BatchEvaluator())
+    assert np.array_equal(same.mean, algo.mean)
+    log.clear()
+    with pytest.raises(Vanished):
+        run(make_algorithm('em', seed=0), Submitting(log, fail_at=2), on_iteration)
+    assert log[-1] == ('late work of iteration', 1)

@@ -1,18 +1,28 @@
 """The fan-out scheduler (throw_learner/fanout.py), with no transport."""
 import numpy as np
 
-from throw_learner.fanout import FanOut, chunk_rows
+from throw_learner.fanout import FanOut, alike, chunk_rows
 
 
 def test_chunks_cover_the_batch_in_order():
     assert chunk_rows(25, 1) == 25 and chunk_rows(25, 2) == 7 and chunk_rows(25, 8) == 2
-    fan = FanOut(25, 7)
-    assert [(c.start, c.stop) for c in fan.chunks] == [(0, 7), (7, 14), (14, 21), (21, 25)]
+    fan = FanOut(25, 7)  # four chunks at most 7 rows long, alike in size
+    assert [(c.start, c.stop) for c in fan.chunks] == [(0, 6), (6, 12), (12, 18), (18, 25)]
+    assert [c.rows for c in FanOut(25, 4).chunks] == [3, 4, 3, 4, 3, 4, 4]
+    assert [c.rows for c in FanOut(100, 4).chunks] == [4] * 25 and FanOut(0, 4).chunks == []
+
+
+def test_alike_servers_get_one_chunk_each_and_unlike_ones_two():
+    assert chunk_rows(25, 4, alike=True) == 7 and chunk_rows(25, 8, alike=True) == 4
+    assert chunk_rows(100, 32, alike=True) == 4 and chunk_rows(25, 1, alike=False) == 25
+    assert alike([]) and alike([None, None]) and alike([1e-3, 1.4e-3, None])
+    assert alike([1e-3, 1.9e-3]) and not alike([1e-3, 2.1e-3]) and not alike([1e-3, None, 3e-3])
+    assert alike([1e-3] * 16 + [1.9e-3] * 16) and not alike([1e-3] * 31 + [2.5e-3])
 
 
 def test_answers_go_back_in_order_whoever_answered_first():
     rewards = -np.arange(10.0)
-    fan = FanOut(10, 3)  # chunks of rows 0-2, 3-5, 6-8, 9
+    fan = FanOut(10, 3)  # chunks of rows 0-1, 2-4, 5-6, 7-9
     order = []
     for server in 'abc':
         order.append(fan.next_for(server, 0.0))
@@ -24,7 +34,7 @@ def test_answers_go_back_in_order_whoever_answered_first():
         assert not fan.done()
     assert fan.next_for('c', 0.02) == 3  # a free server takes the next unsent chunk
     fan.sent(3, 'c', 0.02)
-    fan.answered(3, 'c', 0.03, rewards[9:], np.zeros((1, 2)))
+    fan.answered(3, 'c', 0.03, rewards[7:], np.zeros((3, 2)))
     assert fan.done() and np.array_equal(fan.result()[0], rewards)
 
 

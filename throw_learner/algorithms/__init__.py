@@ -60,13 +60,30 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
     in-process or a FanOutEvaluator over the simulators' service: the same seed gives
     the same run through either. on_iteration(algorithm) is called after every tell;
     should_stop() true ends the run early (between iterations).
+
+    An evaluator with submit(thetas) -> a batch whose result() waits for it lets the
+    run overlap: whatever on_iteration returns, if not None, is called once the next
+    batch is out (or when the run ends), so that work which needs only what was known
+    at the tell (writing a checkpoint, publishing progress) is done while the
+    simulators work. It is always called, also when the batch fails.
     """
-    while not algorithm.stop() and not (should_stop and should_stop()):
-        thetas = algorithm.ask()
-        rewards, ball_final = evaluator.evaluate(thetas)
-        algorithm.tell(thetas, rewards, ball_final)
-        if on_iteration is not None:
-            on_iteration(algorithm)
+    submit = getattr(evaluator, 'submit', None)
+    later = None
+    try:
+        while not algorithm.stop() and not (should_stop and should_stop()):
+            thetas = algorithm.ask()
+            batch = submit(thetas) if submit is not None else None
+            if later is not None:
+                due, later = later, None
+                due()
+            rewards, ball_final = batch.result() if batch is not None \
+                else evaluator.evaluate(thetas)
+            algorithm.tell(thetas, rewards, ball_final)
+            if on_iteration is not None:
+                later = on_iteration(algorithm)
+    finally:
+        if later is not None:
+            later()
     return algorithm.stop()
 
 

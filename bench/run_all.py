@@ -9,7 +9,6 @@ import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: the gr
 
 import argparse
 import json
-import math
 import os
 import statistics
 import sys
@@ -23,33 +22,9 @@ from throw_learner.algorithms import make_algorithm, run
 from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
+from bench.common import ROOT, ROWS, median_time, one_shot_run, report
+from bench.fleet import bench_fanout, bench_fleet, bench_loop
 from throw_system.processes import NodeProcess
-
-ROWS = []
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def report(figure, value, unit, baseline, baseline_value, target=None, higher_is_better=True):
-    ratio = value / baseline_value if baseline_value else float('nan')
-    ok = ''
-    if target is not None:
-        ok = 'meets target' if (value >= target if higher_is_better else value <= target) \
-            else 'MISSES target'
-        ok += f' ({">=" if higher_is_better else "<="} {target:g} {unit})'
-    ROWS.append((figure, f'{value:,.4g} {unit}', baseline, f'{baseline_value:,.4g} {unit}',
-                 f'{ratio:,.3g}x', ok))
-    print(f'{figure}: {value:,.4g} {unit} | {baseline}: {baseline_value:,.4g} {unit} | '
-          f'ratio {ratio:,.3g} | {ok}', flush=True)
-
-
-def median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
 
 def bench_evaluator(quick):
     rng = np.random.default_rng(0)
@@ -182,99 +157,6 @@ def bench_request_during_stream(quick):
         for c in clients:
             c.node.destroy_node()
         rclpy.try_shutdown()
-
-
-def bench_fanout(quick):
-    """Throughput of one learner's evaluator over K simulators whose rollouts take 4 ms
-    each (real_time_factor 250), and the scaling efficiency thr(K) / (K thr(1))."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    from throw_learner.fanout_evaluator import FanOutEvaluator
-
-    rows, repeats = 400, 2 if quick else 3
-    batch = np.random.default_rng(4).normal(0, 300, size=(rows, NUM_PARAMS))
-    rclpy.init()
-    node = rclpy.create_node('bench_fanout')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    throughput = {}
-    try:
-        for k in (1, 2, 4, 8):
-            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
-                                extra_args=['-r', f'__ns:=/bench_{k}_{i}'],
-                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
-                    for i in range(k)]
-            try:
-                evaluator = FanOutEvaluator(
-                    node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
-                    call_timeout=30.0)
-                evaluator.start(30.0)
-                if len(evaluator.usable()) != k:
-                    raise SystemExit('bench: the simulators did not come up')
-                evaluator.evaluate(batch[:8 * k])
-                throughput[k] = rows / median_time(lambda ev=evaluator: ev.evaluate(batch),
-                                                   repeats)
-                evaluator.close()
-            finally:
-                for sim in sims:
-                    sim.end()
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    for k in (2, 4, 8):
-        report(f'fan-out over {k} simulators, 4 ms a rollout, batch {rows}', throughput[k],
-               'rollouts/s', '1 simulator', throughput[1])
-    efficiency = throughput[8] / (8 * throughput[1])
-    ROWS.append(('  scaling efficiency thr(8) / (8 thr(1))', f'{efficiency:.3g}', '', '', '',
-                 'meets target (>= 0.8)' if efficiency >= 0.8 else 'MISSES target (>= 0.8)'))
-    print(f'scaling efficiency at K = 8: {efficiency:.3g}', flush=True)
-
-
-def loop_seconds(services, rows, iterations, repeats) -> float:
-    """Median seconds per iteration of the learning loop of one-shot EM learners (seed 0,
-    batches of `rows`) over `services`."""
-    times = []
-    with tempfile.TemporaryDirectory() as out:
-        for i in range(repeats):
-            result = one_shot_run(out, f'r{i}', timeout=120, evaluate_services=services,
-                                  num_samples=rows, max_iterations=iterations, tolerance=0.0)
-            times.append(result['wall_time_s'] / result['iterations'])
-    return statistics.median(times)
-
-
-def bench_loop(quick):
-    """The learning loop's time per iteration against its floor, ceil(N/K) rollouts of
-    4 ms each (simulators at real_time_factor 250), for EM over K simulators."""
-    rollout = 1.0 / 250  # the model's 1 s throw at real_time_factor 250
-    repeats = 3 if quick else 5
-    for rows, fleet in ((25, (1, 2, 4, 8)), (100, (32,))):
-        for k in fleet:
-            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
-                                extra_args=['-r', f'__ns:=/loop_{k}_{i}'],
-                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
-                    for i in range(k)]
-            try:
-                services = [SIM.resolved_service(EVALUATE, f'/loop_{k}_{i}') for i in range(k)]
-                seconds = loop_seconds(services, rows, 10 if k == 1 else 30, repeats)
-            finally:
-                for sim in sims:
-                    sim.end()
-            ideal = math.ceil(rows / k) * rollout
-            need = {4: 0.85, 8: 0.8, 32: 0.6}.get(k)
-            report(f'EM iteration, N = {rows} over {k} simulator{"s" if k > 1 else ""}, 4 ms a '
-                   'rollout (learning loop)', seconds * 1e3, 'ms',
-                   'the ideal ceil(N/K) x 4 ms', ideal * 1e3,
-                   target=ideal * 1e3 / need if need else None, higher_is_better=False)
-
-
-def one_shot_run(out, name, timeout=60, **params) -> dict:
-    """result.json of a one-shot learner process (seed 0) run to its end in out/name."""
-    with NodeProcess('throw_learner', {'output_dir': out, 'run_name': name, 'seed': 0, **params},
-                     stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as p:
-        if p.wait(timeout) != 0:
-            raise SystemExit('bench: the learner failed')
-    return json.loads((Path(out) / name / 'result.json').read_text())
 
 
 def bench_silent_server(quick):
@@ -550,6 +432,7 @@ def main(argv=None):
         bench_silent_server(args.quick)
     bench_fanout(args.quick)
     bench_loop(args.quick)
+    bench_fleet(args.quick)
     print('\n| figure | value | baseline | baseline value | ratio | target |')
     print('|---|---|---|---|---|---|')
     for row in ROWS:

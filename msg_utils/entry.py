@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib
 import sys
 
+from msg_utils.discovery import see_the_whole_graph
 from msg_utils.signals import SignalFlag
 
 
@@ -17,11 +18,15 @@ def wants_help(args: list[str]) -> bool:
     return bool({'-h', '--help'} & set(own))
 
 
-def node_entry(module: str):
+def node_entry(module: str, reads_graph: bool = False):
     """The console-script function of the node whose main(flag=...) lives in `module`,
-    which also holds its PARAMS table and, as its docstring, what it does."""
+    which also holds its PARAMS table and, as its docstring, what it does. A node that
+    reads_graph (lists services or topics, or looks at who subscribes) is a super
+    client behind a discovery server (msg_utils.discovery)."""
     def main() -> int:
         flag = SignalFlag().install()
+        if reads_graph:
+            see_the_whole_graph()
         node = importlib.import_module(module)
         if wants_help(sys.argv[1:]):
             from msg_utils.params import help_text

@@ -9,7 +9,14 @@ CDR bytes as they came over the wire.
 from __future__ import annotations
 
 from msg_utils import qos
+from msg_utils.names import Topic
 from msg_utils.schemas import message_class
+
+# The topics a follower hears (its subscription matches a publisher), newline-joined and
+# latched. That a follower subscribes, as another participant sees it in the graph, does
+# not mean that the publishers have matched it: under load that takes seconds more, and
+# what is published meanwhile never reaches it. `make demo` waits on this before the run.
+HEARS = Topic('~/hears', 'std_msgs/msg/String', qos.reliable(1, latched=True))
 
 
 class TopicFollower:
@@ -71,6 +78,26 @@ class TopicFollower:
 
         self.subscriptions[topic] = self.node.create_subscription(
             msg_type, topic, on_message, qos.recording(offered), raw=True)
+
+    def heard(self) -> list[str]:
+        """The followed topics whose subscription has matched a publisher."""
+        return sorted(t for t, sub in self.subscriptions.items() if sub.get_publisher_count())
+
+    def report_heard(self, period: float) -> None:
+        """Publish heard() on HEARS whenever it changes, looking every `period` s."""
+        from std_msgs.msg import String
+
+        pub = self.node.create_publisher(String, HEARS.name, HEARS.qos)
+        last = [None]  # so that the first look, hearing nothing, is published too
+
+        def look():
+            now = self.heard()
+            if now != last[0]:
+                last[0] = now
+                pub.publish(String(data='\n'.join(now)))
+
+        look()
+        self.node.create_timer(period, look)
 
     def skip(self, topic: str, type_name: str, why: str) -> None:
         self._skipped.add(topic)

@@ -1,4 +1,5 @@
 """Helpers the tests share (a plain module: pytest's pythonpath puts test/ on sys.path)."""
+import functools
 import subprocess
 import sys
 from pathlib import Path
@@ -58,18 +59,21 @@ def set_parameters(ros_client, node: str, **values) -> list:
         ros_client.node.destroy_client(client)
 
 
-def assert_throw_is_the_oracles(theta, joint_states, ball_poses):
+def assert_throw_is_the_oracles(theta, joint_states, ball_poses, recorded_elsewhere=False):
     """One throw's JointState and PoseStamped messages (any decoder's objects) hold
-    exactly what the oracle simulator computes for theta."""
+    exactly what the oracle simulator computes for theta on this machine; for a throw
+    recorded_elsewhere (the committed example bag), to rounding: numpy's sin, cos and
+    exp take other SIMD paths on other CPUs and differ there in the last bit."""
     ref = simulate(theta)
     assert len(joint_states) == len(ball_poses) == len(ref.time)
     np.testing.assert_array_equal([list(m.name) for m in joint_states],
                                   [['shoulder', 'elbow']] * len(ref.time))
-    np.testing.assert_array_equal([m.position for m in joint_states], ref.q)
-    np.testing.assert_array_equal([m.velocity for m in joint_states], ref.q_dot)
-    np.testing.assert_array_equal([m.effort for m in joint_states], ref.u)
-    np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y] for p in ball_poses],
-                                  ref.ball)
+    same = (functools.partial(np.testing.assert_allclose, rtol=1e-12, atol=1e-12)
+            if recorded_elsewhere else np.testing.assert_array_equal)
+    same([m.position for m in joint_states], ref.q)
+    same([m.velocity for m in joint_states], ref.q_dot)
+    same([m.effort for m in joint_states], ref.u)
+    same([[p.pose.position.x, p.pose.position.y] for p in ball_poses], ref.ball)
     assert all(p.header.frame_id == 'world' for p in ball_poses)
 
 

@@ -4,4 +4,4 @@ from msg_utils.entry import node_entry
 
 # The console script (setup.py): the signal flag first, then throw_bag.record_node's
 # heavy imports.
-main = node_entry('throw_bag.record_node')
+main = node_entry('throw_bag.record_node', reads_graph=True)

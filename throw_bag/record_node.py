@@ -18,7 +18,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from msg_utils import qos
-from msg_utils.follow import TopicFollower
+from msg_utils.follow import HEARS, TopicFollower
+from msg_utils.names import NodeNames
 from msg_utils.node_main import EXIT_FAILED, EXIT_OK, run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
 from msg_utils.schemas import UnknownType
@@ -26,6 +27,7 @@ from throw_bag.topics import SYSTEM_TOPICS
 from throw_bag.writer import COMPRESSION, DEFAULT_CHUNK_SIZE, BagWriter
 
 NODE = 'throw_record'
+NAMES = NodeNames(NODE, (HEARS,))
 
 PARAMS = (
     ParamSpec('topics', list(SYSTEM_TOPICS), 'Topics to record (default: everything ball_throw '
@@ -68,6 +70,7 @@ class ThrowRecordNode(Node):
             if self.topics.wanted is None or name in self.topics.wanted:
                 self.topics.follow(name, topic.type, [topic.qos])
         self.topics.discover()
+        self.topics.report_heard(v['discovery_period'])
 
     def open_channel(self, topic, type_name, offered):
         """The bag channel of topic, made at its first message, and the function that

@@ -4,4 +4,4 @@ from msg_utils.entry import node_entry
 
 # The console script (setup.py): the signal flag first, then throw_learner.learner_node's
 # heavy imports.
-main = node_entry('throw_learner.learner_node')
+main = node_entry('throw_learner.learner_node', reads_graph=True)

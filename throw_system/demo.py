@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from msg_utils.discovery import SERVER_VARIABLE, DiscoveryServer, see_the_whole_graph
+from msg_utils.follow import HEARS
 from msg_utils.node_main import EXIT_BAD_PARAMETERS, EXIT_FAILED, EXIT_OK
 from msg_utils.params import defaults, parse_override, plain_name_problem
 from throw_bag.record_node import NODE as RECORDER
@@ -30,9 +32,9 @@ from throw_learner.results import (RESULT_FILE, default_run_name, discard_if_emp
                                    take_folder)
 from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
+from throw_sim.interface import THROW_TOPICS
 from throw_sim.model import ENGINES, NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess
-from throw_viz.viz_node import NAMES as VIZ_NAMES
 from throw_viz.viz_node import NODE as VIZ
 from throw_viz.viz_node import PORT as VIZ_PORT
 from throw_viz.viz_node import VIEWERS
@@ -60,6 +62,9 @@ def parse_args(argv):
     parser.add_argument('--network', action='store_true',
                         help='let nodes on other hosts of the subnet join (default: this host '
                              'only)')
+    parser.add_argument('--discovery-server', action='store_true',
+                        help='start a Fast DDS discovery server (fastdds discovery) on this host '
+                             'and run every node as its client, as a fleet does')
     parser.add_argument('--live', action='store_true',
                         help='also start throw_viz, the live view for the Foxglove app')
     parser.add_argument('--live-port', type=int, default=VIZ_PORT, metavar='PORT',
@@ -162,7 +167,7 @@ def wait_for_subscriber(proc: NodeProcess, node_name: str, interrupted: list, to
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('demo_watch')
     try:
         deadline = time.monotonic() + timeout
@@ -183,33 +188,58 @@ def wait_for_subscriber(proc: NodeProcess, node_name: str, interrupted: list, to
         rclpy.try_shutdown()
 
 
-def wait_for_viewer(proc: NodeProcess, interrupted: list) -> None:
-    """Return once the live view says a viewer subscribes to something; raise if it exits
-    or the demo is interrupted. No time limit: a person is opening the app."""
+def wait_on(proc: NodeProcess, node_name: str, topic: str, msg_type, qos_profile, until,
+            interrupted: list, waiting_for: str, timeout: float | None = None):
+    """Return the first message on latched `topic` for which until(msg) holds; raise if
+    node_name's process exits, the demo is interrupted, or after timeout (None: no
+    limit, for a person opening an app)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
-    from std_msgs.msg import UInt32
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('demo_viewer_watch')
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('demo_watch')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     seen = []
-    node.create_subscription(UInt32, VIZ_NAMES.resolved_topics().popitem()[0],
-                             lambda msg: seen.append(msg.data), VIEWERS.qos)
+    node.create_subscription(msg_type, topic, seen.append, qos_profile)
+    deadline = None if timeout is None else time.monotonic() + timeout
     try:
-        while not (seen and seen[-1] > 0):
+        while not (seen and until(seen[-1])):
             if interrupted:
-                raise DemoError('interrupted before a viewer came')
+                raise DemoError(f'interrupted while waiting for {waiting_for}')
             if proc.proc.poll() is not None:
-                raise DemoError(f'{VIZ} exited ({describe(proc.proc.returncode)}) before a '
-                                'viewer came')
+                raise DemoError(f'{node_name} exited ({describe(proc.proc.returncode)}) while '
+                                f'the demo waited for {waiting_for}')
+            if deadline is not None and time.monotonic() > deadline:
+                raise DemoError(f'no {waiting_for} within {timeout:.0f} s')
             executor.spin_once(timeout_sec=0.1)
+        return seen[-1]
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def wait_for_viewer(proc: NodeProcess, interrupted: list) -> None:
+    """Return once the live view says a viewer subscribes to something."""
+    from std_msgs.msg import UInt32
+
+    wait_on(proc, VIZ, VIEWERS.resolved(VIZ), UInt32, VIEWERS.qos, lambda m: m.data > 0,
+            interrupted, 'a viewer')
+
+
+def wait_until_heard(proc: NodeProcess, node_name: str, topics, interrupted: list,
+                     timeout: float = 20.0) -> None:
+    """Return once node_name (the recorder, the live view) hears every one of `topics`:
+    its subscriptions match their publishers, so nothing they publish from now on is
+    lost to discovery still under way (msg_utils.follow.HEARS)."""
+    from std_msgs.msg import String
+
+    wanted = set(topics)
+    wait_on(proc, node_name, HEARS.resolved(node_name), String, HEARS.qos,
+            lambda m: wanted <= set(m.data.split('\n')), interrupted,
+            f'{node_name} to hear {", ".join(sorted(wanted))}', timeout)
 
 
 def describe(code: int) -> str:
@@ -219,6 +249,22 @@ def describe(code: int) -> str:
         except ValueError:
             return f'killed by signal {-code}'
     return f'exit {code}'
+
+
+def start_discovery_server() -> DiscoveryServer:
+    """Fast DDS's discovery server on a free port of this host, with every node the demo
+    starts (and the demo's own watchers, which read the graph) as its clients."""
+    try:
+        server = DiscoveryServer()
+    except RuntimeError as exc:
+        raise DemoError(str(exc)) from None
+    if not server.wait_started():
+        server.end()
+        raise DemoError(f'the discovery server on {server.address} exited at once')
+    os.environ[SERVER_VARIABLE] = server.address
+    see_the_whole_graph()
+    print(f'demo: discovery server on {server.address} (ROS_DISCOVERY_SERVER)', flush=True)
+    return server
 
 
 def main(argv=None) -> int:
@@ -236,6 +282,7 @@ def main(argv=None) -> int:
 
     signal.signal(signal.SIGINT, forward)
     signal.signal(signal.SIGTERM, forward)
+    server = None
     try:
         overrides = checked_learner_params(args.params)
         name = overrides.get('run_name') or default_run_name(
@@ -251,10 +298,14 @@ def main(argv=None) -> int:
             os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         name = reserve_run(args, name)
         try:
+            if args.discovery_server:
+                server = start_discovery_server()
             return run(args, overrides, name, children, interrupted)
         finally:
             for child in children:
                 child.end(signal.SIGINT)
+            if server is not None:
+                server.end()
             discard_if_empty(Path(args.results) / name)  # the learner never wrote it
     except DemoError as exc:
         print(f'demo: {exc}', file=sys.stderr)
@@ -280,12 +331,14 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     recorder = None
     topics = [*SYSTEM_TOPICS, *(topic for ns in namespaces[1:]
                                 for topic in SIM.resolved_topics(ns))]
+    streams = {ns: [t.resolved(SIM.node, ns) for t in THROW_TOPICS] for ns in namespaces}
     if args.live:  # first: a port in use fails the demo before there is a bag
         viz = NodeProcess('throw_viz', {'port': args.live_port})
         children.append(viz)
         # it serves before it subscribes: subscribed means a viewer can connect
         wait_for_subscriber(viz, VIZ, interrupted, list(SYSTEM_TOPICS),
                             hint=' (--live-port picks another port)')
+        wait_until_heard(viz, VIZ, streams['/'], interrupted)
         print(f'demo: live view on ws://localhost:{args.live_port}: in the Foxglove app, Open '
               'connection, Foxglove WebSocket, that address; then Import layout '
               'config/foxglove_layout.json', flush=True)
@@ -300,6 +353,8 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
                                                 'all_topics': args.sims > 1})
         children.append(recorder)
         wait_for_subscriber(recorder, RECORDER, interrupted, topics)
+        wait_until_heard(recorder, RECORDER, [t for ns in namespaces for t in streams[ns]],
+                         interrupted)
     learner = NodeProcess('throw_learner', learner_params)
     children.append(learner)
     while learner.proc.poll() is None:

@@ -60,7 +60,8 @@ def nodes_markdown() -> str:
          topics_of(learner.NAMES) + [f'- `{learner.NAMES.resolved_service(learner.LEARN)}` '
                                      f'({learner.LEARN_TYPE}): action, with `serve:=true`']),
         ('throw_record', record_node, record_node.PARAMS,
-         ['- subscribes to `topics` (or every topic), writes the bag']),
+         topics_of(record_node.NAMES)
+         + ['- subscribes to `topics` (or every topic), writes the bag']),
         ('throw_viz', viz_node, viz_node.PARAMS,
          topics_of(viz_node.NAMES) + ['- a Foxglove WebSocket server on `host`:`port`']),
     )

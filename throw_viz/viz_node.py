@@ -16,7 +16,7 @@ from rclpy.node import Node
 from std_msgs.msg import UInt32
 
 from msg_utils import qos
-from msg_utils.follow import TopicFollower
+from msg_utils.follow import HEARS, TopicFollower
 from msg_utils.foxglove_relay import FoxgloveRelay, RelayError
 from msg_utils.node_main import EXIT_OK, run_node
 from msg_utils.params import ParameterError, ParamSpec, declare_all
@@ -29,7 +29,7 @@ PORT = 8765  # the Foxglove app's default for a Foxglove WebSocket connection
 # How many viewers subscribe to something, latched: what `make demo --wait-for-viewer`
 # waits on before the run starts.
 VIEWERS = Topic('~/viewers', 'std_msgs/msg/UInt32', qos.reliable(1, latched=True))
-NAMES = NodeNames(NODE, (VIEWERS,))
+NAMES = NodeNames(NODE, (VIEWERS, HEARS))
 
 PARAMS = (
     ParamSpec('host', '127.0.0.1', 'Address to serve on (127.0.0.1: this machine only; '
@@ -65,6 +65,7 @@ class ThrowVizNode(Node):
                 self.topics.follow(name, topic.type, [topic.qos])
         self.topics.discover()
         self.create_timer(v['discovery_period'], self.topics.discover)
+        self.topics.report_heard(v['discovery_period'])
         self.reported = {}
         self.create_timer(v['report_period'], self.report_drops)
         self.viewers_pub = self.create_publisher(UInt32, VIEWERS.name, VIEWERS.qos)

@@ -89,3 +89,22 @@ def test_a_type_without_a_python_class_is_skipped_with_the_reason(nodes):
     follow.follow('/nowhere', 'no_such_pkg/msg/Nothing', [QoSProfile(depth=1)])
     assert skipped and skipped[0][:2] == ('/nowhere', 'no_such_pkg/msg/Nothing')
     assert '/nowhere' not in follow.subscriptions
+
+
+def test_what_a_follower_hears_is_published_latched_once_its_publisher_has_matched(nodes):
+    from msg_utils.follow import HEARS
+
+    publisher, follower, executor = nodes
+    topic = f'/follow_test/h{publisher.get_name()}'
+    follow = TopicFollower(follower, {topic}, lambda *_a: (lambda *_b: None), skipped=print)
+    follow.follow(topic, 'std_msgs/msg/String', [QoSProfile(depth=10)])
+    follow.report_heard(0.05)
+    reports = []
+    publisher.create_subscription(String, HEARS.resolved(follower.get_name()),
+                                  lambda m: reports.append(m.data), HEARS.qos)
+    # subscribed, but no publisher yet: it hears nothing (the latched first report)
+    assert spin_until(executor, lambda: reports)
+    assert reports[0] == '' and follow.heard() == []
+    publisher.create_publisher(String, topic, 10)
+    assert spin_until(executor, lambda: reports[-1] == topic)
+    assert follow.heard() == [topic]

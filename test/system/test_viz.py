@@ -167,7 +167,8 @@ def test_replay_play_foxglove_serves_the_example_bag_as_recorded():
     progress = [m for _t, m in bag.decoded('/throw_learner/progress')]
     assert_throw_is_the_oracles(np.array(progress[-1].mean),
                                 decoded(viewer, '/joint_states', JointState)[-STEPS:],
-                                decoded(viewer, '/ball_pose', PoseStamped)[-STEPS:])
+                                decoded(viewer, '/ball_pose', PoseStamped)[-STEPS:],
+                                recorded_elsewhere=True)
     viewer.close()
 
 

@@ -1,0 +1,149 @@
+"""`make bench`'s figures of many simulators: the fan-out's throughput, the learning
+loop against its floor over K simulators, and a fleet of 8 hosts behind a discovery
+server."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import ROWS, median_time, one_shot_run, report
+from throw_sim.interface import EVALUATE
+from throw_sim.interface import NAMES as SIM
+from throw_sim.model import NUM_PARAMS
+from throw_system.processes import NodeProcess
+
+
+def bench_fanout(quick):
+    """Throughput of one learner's evaluator over K simulators whose rollouts take 4 ms
+    each (real_time_factor 250), and the scaling efficiency thr(K) / (K thr(1))."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.fanout_evaluator import FanOutEvaluator
+
+    rows, repeats = 400, 2 if quick else 3
+    batch = np.random.default_rng(4).normal(0, 300, size=(rows, NUM_PARAMS))
+    rclpy.init()
+    node = rclpy.create_node('bench_fanout')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    throughput = {}
+    try:
+        for k in (1, 2, 4, 8):
+            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
+                                extra_args=['-r', f'__ns:=/bench_{k}_{i}'],
+                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
+                    for i in range(k)]
+            try:
+                evaluator = FanOutEvaluator(
+                    node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
+                    call_timeout=30.0)
+                evaluator.start(30.0)
+                if len(evaluator.usable()) != k:
+                    raise SystemExit('bench: the simulators did not come up')
+                evaluator.evaluate(batch[:8 * k])
+                throughput[k] = rows / median_time(lambda ev=evaluator: ev.evaluate(batch),
+                                                   repeats)
+                evaluator.close()
+            finally:
+                for sim in sims:
+                    sim.end()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    for k in (2, 4, 8):
+        report(f'fan-out over {k} simulators, 4 ms a rollout, batch {rows}', throughput[k],
+               'rollouts/s', '1 simulator', throughput[1])
+    efficiency = throughput[8] / (8 * throughput[1])
+    ROWS.append(('  scaling efficiency thr(8) / (8 thr(1))', f'{efficiency:.3g}', '', '', '',
+                 'meets target (>= 0.8)' if efficiency >= 0.8 else 'MISSES target (>= 0.8)'))
+    print(f'scaling efficiency at K = 8: {efficiency:.3g}', flush=True)
+
+
+def loop_seconds(services, rows, iterations, repeats) -> float:
+    """Median seconds per iteration of the learning loop of one-shot EM learners (seed 0,
+    batches of `rows`) over `services`."""
+    times = []
+    with tempfile.TemporaryDirectory() as out:
+        for i in range(repeats):
+            result = one_shot_run(out, f'r{i}', timeout=120, evaluate_services=services,
+                                  num_samples=rows, max_iterations=iterations, tolerance=0.0)
+            times.append(result['wall_time_s'] / result['iterations'])
+    return statistics.median(times)
+
+
+def bench_loop(quick):
+    """The learning loop's time per iteration against its floor, ceil(N/K) rollouts of
+    4 ms each (simulators at real_time_factor 250), for EM over K simulators."""
+    rollout = 1.0 / 250  # the model's 1 s throw at real_time_factor 250
+    repeats = 3 if quick else 5
+    for rows, fleet in ((25, (1, 2, 4, 8)), (100, (32,))):
+        for k in fleet:
+            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
+                                extra_args=['-r', f'__ns:=/loop_{k}_{i}'],
+                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
+                    for i in range(k)]
+            try:
+                services = [SIM.resolved_service(EVALUATE, f'/loop_{k}_{i}') for i in range(k)]
+                seconds = loop_seconds(services, rows, 10 if k == 1 else 30, repeats)
+            finally:
+                for sim in sims:
+                    sim.end()
+            ideal = math.ceil(rows / k) * rollout
+            need = {4: 0.85, 8: 0.8, 32: 0.6}.get(k)
+            report(f'EM iteration, N = {rows} over {k} simulator{"s" if k > 1 else ""}, 4 ms a '
+                   'rollout (learning loop)', seconds * 1e3, 'ms',
+                   'the ideal ceil(N/K) x 4 ms', ideal * 1e3,
+                   target=ideal * 1e3 / need if need else None, higher_is_better=False)
+
+
+def bench_fleet(quick):
+    """EM, N = 100, over 32 simulators of 4 ms a rollout on 8 hosts (network namespaces
+    on one bridge, UDP only) behind a discovery server, the learner and the server on a
+    ninth host, against the ideal ceil(N/K) x 4 ms. Needs root."""
+    from msg_utils.discovery import SERVER_VARIABLE, DiscoveryServer
+    from throw_system.netns import Hosts, can_make_hosts, host_env
+    from throw_system.processes import executable
+
+    why = can_make_hosts()
+    if why:
+        ROWS.append(('EM iteration, N = 100 over 32 simulators on 8 hosts', 'not measured', why,
+                     '', '', ''))
+        return
+    hosts_n, per_host, rows, rollout = 8, 4, 100, 1.0 / 250
+    times = []
+    with Hosts(hosts_n + 1) as hosts, tempfile.TemporaryDirectory() as out:
+        server = DiscoveryServer(hosts.address(0), port=11811, prefix=hosts.command(0, []))
+        env = host_env(**{SERVER_VARIABLE: server.address})
+        sims = []
+        try:
+            sims, services = hosts.simulators(1, per_host, lambda name, params, **kw: NodeProcess(
+                name, params, env=env, stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'),
+                **kw), {'real_time_factor': 250.0})
+            for i in range(4 if quick else 6):  # the first while the simulators start: not counted
+                with NodeProcess('throw_learner', {
+                        'output_dir': out, 'run_name': f'f{i}', 'seed': 0, 'num_samples': rows,
+                        'max_iterations': 30, 'tolerance': 0.0, 'service_timeout': 90.0,
+                        'evaluate_services': services}, env=env,
+                        program=hosts.command(0, [executable('throw_learner')]),
+                        stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as p:
+                    if p.wait(240) != 0:
+                        raise SystemExit('bench: the learner on the fleet failed')
+                result = json.loads((Path(out) / f'f{i}' / 'result.json').read_text())
+                if i:
+                    times.append(result['wall_time_s'] / result['iterations'])
+        finally:
+            for sim in sims:
+                sim.end()
+            server.end()
+    ideal = math.ceil(rows / (hosts_n * per_host)) * rollout
+    report('EM iteration, N = 100 over 32 simulators on 8 hosts behind a discovery server, 4 ms '
+           'a rollout (learning loop)', statistics.median(times) * 1e3, 'ms',
+           'the ideal ceil(N/K) x 4 ms', ideal * 1e3, target=ideal * 1e3 / 0.6,
+           higher_is_better=False)

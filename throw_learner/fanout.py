@@ -67,9 +67,12 @@ class FanOut:
     def __init__(self, rows: int, size: int, seconds_per_row: list[float] | None = None,
                  first_deadline: float = 30.0, count: int = 0):
         # as few chunks as `size` and `count` allow, their sizes differing by one at
-        # most, so that no server waits on a short last chunk and times per row compare
+        # most, so that no server waits on a short last chunk and times per row
+        # compare; the longer ones first, since they go out first and end the batch
         count = min(rows, max(count, math.ceil(rows / size) if rows else 0))
-        bounds = [rows * i // count for i in range(count + 1)] if count else [0]
+        longer = rows % count if count else 0
+        bounds = ([i * (rows // count) + min(i, longer) for i in range(count + 1)] if count
+                  else [0])
         self.chunks = [Chunk(a, b) for a, b in zip(bounds, bounds[1:])]
         # Observed seconds per row, shared across batches by the caller, so that the
         # deadline is learned from the answers so far.

@@ -6,9 +6,10 @@ from throw_learner.fanout import FanOut, alike, chunk_rows
 
 def test_chunks_cover_the_batch_in_order():
     assert chunk_rows(25, 1) == 25 and chunk_rows(25, 2) == 7 and chunk_rows(25, 8) == 2
-    fan = FanOut(25, 7)  # four chunks at most 7 rows long, alike in size
-    assert [(c.start, c.stop) for c in fan.chunks] == [(0, 6), (6, 12), (12, 18), (18, 25)]
-    assert [c.rows for c in FanOut(25, 4).chunks] == [3, 4, 3, 4, 3, 4, 4]
+    fan = FanOut(25, 7)  # four chunks at most 7 rows long, alike in size, the longer first
+    assert [(c.start, c.stop) for c in fan.chunks] == [(0, 7), (7, 13), (13, 19), (19, 25)]
+    assert [c.rows for c in FanOut(25, 4).chunks] == [4, 4, 4, 4, 3, 3, 3]
+    assert [c.rows for c in FanOut(25, 4, count=8).chunks] == [4] + [3] * 7
     assert [c.rows for c in FanOut(100, 4).chunks] == [4] * 25 and FanOut(0, 4).chunks == []
 
 
@@ -22,7 +23,7 @@ def test_alike_servers_get_one_chunk_each_and_unlike_ones_two():
 
 def test_answers_go_back_in_order_whoever_answered_first():
     rewards = -np.arange(10.0)
-    fan = FanOut(10, 3)  # chunks of rows 0-1, 2-4, 5-6, 7-9
+    fan = FanOut(10, 3)  # chunks of rows 0-2, 3-5, 6-7, 8-9
     order = []
     for server in 'abc':
         order.append(fan.next_for(server, 0.0))
@@ -34,7 +35,7 @@ def test_answers_go_back_in_order_whoever_answered_first():
         assert not fan.done()
     assert fan.next_for('c', 0.02) == 3  # a free server takes the next unsent chunk
     fan.sent(3, 'c', 0.02)
-    fan.answered(3, 'c', 0.03, rewards[7:], np.zeros((3, 2)))
+    fan.answered(3, 'c', 0.03, rewards[8:], np.zeros((2, 2)))
     assert fan.done() and np.array_equal(fan.result()[0], rewards)
 
 

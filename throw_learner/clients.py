@@ -122,6 +122,22 @@ class EvaluateClient:
     def withdraw(self, future) -> None:
         self.client.remove_pending_request(future)
 
+    def take_waiting(self) -> None:
+        """Take the answers already here straight from the client, as msg_utils.follow
+        takes queued messages: through the executor, each costs a round of its own and
+        another for its future's done callback."""
+        client = self.client
+        while True:
+            with client.handle:
+                header, response = client.handle.take_response(client.srv_type.Response)
+            if header is None:
+                return
+            try:
+                future = client.get_pending_request(header.request_id.sequence_number)
+            except KeyError:
+                continue  # withdrawn
+            future.set_result(response)
+
     def answers(self, timeout: float) -> bool:
         """Whether the server's answers reach us within timeout s (probes sent again
         until one is answered)."""

@@ -409,6 +409,8 @@ class ScheduledBatch:
             ev.spinner.poll()
             now = time.monotonic()
             for server in ev.servers.values():
+                if server.out is not None and not server.out.future.done():
+                    server.client.take_waiting()
                 if server.out is not None and ev.receive(server, fan, self.batch, now):
                     self.last_answer = now
             if fan.done():

@@ -2,6 +2,7 @@
 answers, one without parameter services, one whose answers break the contract. None
 may slow the run or spoil it: it is bit-identical to the in-process run."""
 import json
+import re
 import sys
 
 import pytest
@@ -52,17 +53,18 @@ def test_a_server_that_does_not_answer_costs_the_run_nothing(start_node, tmp_pat
 
 
 @pytest.mark.parametrize('mode, says', [
-    # two servers alike: a chunk of 13 rows each (one chunk per server)
-    ('short', 'it answered 12 rewards for 13 vectors'),
+    # two servers alike: one chunk each, of 13 rows and of 12, whichever it is sent
+    ('short', r'it answered (12 rewards for 13|11 rewards for 12) vectors'),
     ('nan', 'it answered a reward of nan'),
     ('inf', 'it answered a reward of inf'),
-    ('short-ball', 'it answered 25 ball_final entries for 13 vectors'),
+    ('short-ball', r'it answered (25 ball_final entries for 13|23 ball_final entries for 12) '
+                   'vectors'),
 ])
 def test_a_server_that_breaks_the_contract_is_dropped_and_its_rows_go_elsewhere(
         start_node, tmp_path, mode, says):
     # the bad server is listed first, so it holds the first chunk of the first batch
     _result, log = run_beside_a_good_one(start_node, tmp_path, mode, [BAD, GOOD])
-    assert f'not using {BAD}: {says}' in log and log.count(f'not using {BAD}') == 1, log
+    assert re.search(f'not using {BAD}: {says}', log) and log.count(f'not using {BAD}') == 1, log
 
 
 def test_with_no_good_server_left_the_run_fails_and_keeps_what_it_did(start_node, tmp_path):

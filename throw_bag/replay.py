@@ -288,7 +288,7 @@ def play_over_dds(bag: Bag, schedule, args) -> int:
 
     from msg_utils.schemas import message_class
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('throw_replay')
     publishers = {}
     try:

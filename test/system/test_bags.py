@@ -354,7 +354,10 @@ def test_replay_play_loops_until_stopped(recorded, ros_client):
     ros_client.node.create_subscription(LearningProgress, '/throw_learner/progress',
                                         got.append, qos.PROGRESS)
     proc = subprocess.Popen([sys.executable, '-m', 'throw_bag.replay', 'play', str(bag_dir),
-                             '--rate', '100', '--loop', '--topics', '/throw_learner/progress'],
+                             '--rate', '100', '--loop', '--topics', '/throw_learner/progress',
+                             # this subscriber matched first: else the first loop may start
+                             # before discovery is done and lose its first messages
+                             '--wait-for-subscribers', '20'],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         assert ros_client.spinner.wait_until(lambda: len(got) >= 3 * ITERATIONS, 60)

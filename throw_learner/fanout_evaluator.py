@@ -297,6 +297,8 @@ class FanOutEvaluator:
         batch), or give its request up after call_timeout."""
         out = server.out
         if not out.future.done():
+            server.client.take_waiting()
+        if not out.future.done():
             if now - out.sent > self.call_timeout:
                 server.client.withdraw(out.future)
                 server.out = None
@@ -409,8 +411,6 @@ class ScheduledBatch:
             ev.spinner.poll()
             now = time.monotonic()
             for server in ev.servers.values():
-                if server.out is not None and not server.out.future.done():
-                    server.client.take_waiting()
                 if server.out is not None and ev.receive(server, fan, self.batch, now):
                     self.last_answer = now
             if fan.done():

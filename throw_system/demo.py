@@ -25,14 +25,12 @@ from msg_utils.follow import HEARS
 from msg_utils.node_main import EXIT_BAD_PARAMETERS, EXIT_FAILED, EXIT_OK
 from msg_utils.params import defaults, parse_override, plain_name_problem
 from throw_bag.record_node import NODE as RECORDER
-from throw_bag.topics import SYSTEM_TOPICS
 from throw_learner.interface import PARAMS as LEARNER_PARAMS
 from throw_learner.interface import algorithm_from
 from throw_learner.results import (RESULT_FILE, default_run_name, discard_if_empty, numbered,
                                    take_folder)
 from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
-from throw_sim.interface import THROW_TOPICS
 from throw_sim.model import ENGINES, NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess
 from throw_viz.viz_node import NODE as VIZ
@@ -159,40 +157,11 @@ def reserve_run(args, name: str) -> str:
     raise DemoError(f'{args.results}/{name}: every numbered variant is taken')
 
 
-def wait_for_subscriber(proc: NodeProcess, node_name: str, interrupted: list, topics,
-                        timeout: float = 20.0, hint: str = '') -> None:
-    """Return once node node_name (the recorder, the live view) subscribes to every
-    topic of the system; raise at once if it exits (a bag that exists, a port in
-    use), or after timeout."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('demo_watch')
-    try:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if interrupted:
-                raise DemoError('interrupted before the learner started')
-            code = proc.proc.poll()
-            if code is not None:
-                raise DemoError(f'{node_name} exited ({describe(code)}) before the learner '
-                                f'started{hint}')
-            if all(any(i.node_name == node_name for i in node.get_subscriptions_info_by_topic(t))
-                   for t in topics):
-                return
-            time.sleep(0.05)
-        raise DemoError(f'{node_name} did not subscribe within {timeout:.0f} s')
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-
-
 def wait_on(proc: NodeProcess, node_name: str, topic: str, msg_type, qos_profile, until,
-            interrupted: list, waiting_for: str, timeout: float | None = None):
+            interrupted: list, waiting_for: str, timeout: float | None = None, hint: str = ''):
     """Return the first message on latched `topic` for which until(msg) holds; raise if
-    node_name's process exits, the demo is interrupted, or after timeout (None: no
-    limit, for a person opening an app)."""
+    node_name's process exits (with `hint` on what to do), the demo is interrupted, or
+    after timeout (None: no limit, for a person opening an app)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -210,7 +179,7 @@ def wait_on(proc: NodeProcess, node_name: str, topic: str, msg_type, qos_profile
                 raise DemoError(f'interrupted while waiting for {waiting_for}')
             if proc.proc.poll() is not None:
                 raise DemoError(f'{node_name} exited ({describe(proc.proc.returncode)}) while '
-                                f'the demo waited for {waiting_for}')
+                                f'the demo waited for {waiting_for}{hint}')
             if deadline is not None and time.monotonic() > deadline:
                 raise DemoError(f'no {waiting_for} within {timeout:.0f} s')
             executor.spin_once(timeout_sec=0.1)
@@ -230,16 +199,19 @@ def wait_for_viewer(proc: NodeProcess, interrupted: list) -> None:
 
 
 def wait_until_heard(proc: NodeProcess, node_name: str, topics, interrupted: list,
-                     timeout: float = 20.0) -> None:
+                     timeout: float = 20.0, hint: str = '') -> None:
     """Return once node_name (the recorder, the live view) hears every one of `topics`:
     its subscriptions match their publishers, so nothing they publish from now on is
-    lost to discovery still under way (msg_utils.follow.HEARS)."""
+    lost to discovery still under way (msg_utils.follow.HEARS). It says what it hears
+    only once it has subscribed to every topic it follows from the start (the
+    learner's too), so this also means that it subscribes. Raise at once if it exits
+    (a bag that exists, a port in use), or after timeout."""
     from std_msgs.msg import String
 
     wanted = set(topics)
     wait_on(proc, node_name, HEARS.resolved(node_name), String, HEARS.qos,
             lambda m: wanted <= set(m.data.split('\n')), interrupted,
-            f'{node_name} to hear {", ".join(sorted(wanted))}', timeout)
+            f'{node_name} to hear {", ".join(sorted(wanted))}', timeout, hint)
 
 
 def describe(code: int) -> str:
@@ -329,16 +301,13 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     children.extend(sims)
     codes = {}
     recorder = None
-    topics = [*SYSTEM_TOPICS, *(topic for ns in namespaces[1:]
-                                for topic in SIM.resolved_topics(ns))]
-    streams = {ns: [t.resolved(SIM.node, ns) for t in THROW_TOPICS] for ns in namespaces}
+    published = {ns: list(SIM.resolved_topics(ns)) for ns in namespaces}
     if args.live:  # first: a port in use fails the demo before there is a bag
         viz = NodeProcess('throw_viz', {'port': args.live_port})
         children.append(viz)
-        # it serves before it subscribes: subscribed means a viewer can connect
-        wait_for_subscriber(viz, VIZ, interrupted, list(SYSTEM_TOPICS),
-                            hint=' (--live-port picks another port)')
-        wait_until_heard(viz, VIZ, streams['/'], interrupted)
+        # it serves before it subscribes: hearing means a viewer can connect
+        wait_until_heard(viz, VIZ, published['/'], interrupted,
+                         hint=' (--live-port picks another port)')
         print(f'demo: live view on ws://localhost:{args.live_port}: in the Foxglove app, Open '
               'connection, Foxglove WebSocket, that address; then Import layout '
               'config/foxglove_layout.json', flush=True)
@@ -352,8 +321,7 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
                                                 # every namespace: the demo's domain is its own
                                                 'all_topics': args.sims > 1})
         children.append(recorder)
-        wait_for_subscriber(recorder, RECORDER, interrupted, topics)
-        wait_until_heard(recorder, RECORDER, [t for ns in namespaces for t in streams[ns]],
+        wait_until_heard(recorder, RECORDER, [t for ns in namespaces for t in published[ns]],
                          interrupted)
     learner = NodeProcess('throw_learner', learner_params)
     children.append(learner)

@@ -35,12 +35,11 @@ def median_time(fn, repeats):
     return statistics.median(times)
 
 
-def one_shot_run(out, name, timeout=60, **params) -> dict:
-    """result.json of a one-shot learner process (seed 0) run to its end in out/name."""
+def one_shot_run(out, name, timeout=60, env=None, program=None, **params) -> dict:
+    """result.json of a one-shot learner process (seed 0) run to its end in out/name;
+    env and program as for NodeProcess (another host's)."""
     with NodeProcess('throw_learner', {'output_dir': out, 'run_name': name, 'seed': 0, **params},
-                     stdout=DEVNULL, stderr=DEVNULL) as p:
+                     env=env, program=program, stdout=DEVNULL, stderr=DEVNULL) as p:
         if p.wait(timeout) != 0:
             raise SystemExit('bench: the learner failed')
     return json.loads((Path(out) / name / 'result.json').read_text())
-
-

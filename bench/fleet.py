@@ -3,12 +3,10 @@ loop against its floor over K simulators, and a fleet of 8 hosts behind a discov
 server."""
 from __future__ import annotations
 
-import json
 import math
-import os
 import statistics
 import tempfile
-from pathlib import Path
+from subprocess import DEVNULL
 
 import numpy as np
 
@@ -17,6 +15,14 @@ from throw_sim.interface import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS
 from throw_system.processes import NodeProcess
+
+
+def paced_simulators(tag: str, k: int) -> list:
+    """k throw_sim processes of 4 ms a rollout (real_time_factor 250), quiet, in
+    namespaces /<tag>_<i>."""
+    return [NodeProcess('throw_sim', {'real_time_factor': 250.0},
+                        extra_args=['-r', f'__ns:=/{tag}_{i}'], stdout=DEVNULL, stderr=DEVNULL)
+            for i in range(k)]
 
 
 def bench_fanout(quick):
@@ -36,10 +42,7 @@ def bench_fanout(quick):
     throughput = {}
     try:
         for k in (1, 2, 4, 8):
-            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
-                                extra_args=['-r', f'__ns:=/bench_{k}_{i}'],
-                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
-                    for i in range(k)]
+            sims = paced_simulators(f'bench_{k}', k)
             try:
                 evaluator = FanOutEvaluator(
                     node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
@@ -66,15 +69,18 @@ def bench_fanout(quick):
     print(f'scaling efficiency at K = 8: {efficiency:.3g}', flush=True)
 
 
-def loop_seconds(services, rows, iterations, repeats) -> float:
+def loop_seconds(services, rows, iterations, repeats, warmup=0, timeout=120, **run) -> float:
     """Median seconds per iteration of the learning loop of one-shot EM learners (seed 0,
-    batches of `rows`) over `services`."""
+    batches of `rows`) over `services`, after `warmup` runs not counted; `run`: more of
+    one_shot_run's arguments."""
     times = []
     with tempfile.TemporaryDirectory() as out:
-        for i in range(repeats):
-            result = one_shot_run(out, f'r{i}', timeout=120, evaluate_services=services,
-                                  num_samples=rows, max_iterations=iterations, tolerance=0.0)
-            times.append(result['wall_time_s'] / result['iterations'])
+        for i in range(warmup + repeats):
+            result = one_shot_run(out, f'r{i}', timeout=timeout, evaluate_services=services,
+                                  num_samples=rows, max_iterations=iterations, tolerance=0.0,
+                                  **run)
+            if i >= warmup:
+                times.append(result['wall_time_s'] / result['iterations'])
     return statistics.median(times)
 
 
@@ -85,10 +91,7 @@ def bench_loop(quick):
     repeats = 3 if quick else 5
     for rows, fleet in ((25, (1, 2, 4, 8)), (100, (32,))):
         for k in fleet:
-            sims = [NodeProcess('throw_sim', {'real_time_factor': 250.0},
-                                extra_args=['-r', f'__ns:=/loop_{k}_{i}'],
-                                stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'))
-                    for i in range(k)]
+            sims = paced_simulators(f'loop_{k}', k)
             try:
                 services = [SIM.resolved_service(EVALUATE, f'/loop_{k}_{i}') for i in range(k)]
                 seconds = loop_seconds(services, rows, 10 if k == 1 else 30, repeats)
@@ -117,33 +120,24 @@ def bench_fleet(quick):
                      '', '', ''))
         return
     hosts_n, per_host, rows, rollout = 8, 4, 100, 1.0 / 250
-    times = []
-    with Hosts(hosts_n + 1) as hosts, tempfile.TemporaryDirectory() as out:
+    with Hosts(hosts_n + 1) as hosts:
         server = DiscoveryServer(hosts.address(0), port=11811, prefix=hosts.command(0, []))
         env = host_env(**{SERVER_VARIABLE: server.address})
         sims = []
         try:
             sims, services = hosts.simulators(1, per_host, lambda name, params, **kw: NodeProcess(
-                name, params, env=env, stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w'),
-                **kw), {'real_time_factor': 250.0})
-            for i in range(4 if quick else 6):  # the first while the simulators start: not counted
-                with NodeProcess('throw_learner', {
-                        'output_dir': out, 'run_name': f'f{i}', 'seed': 0, 'num_samples': rows,
-                        'max_iterations': 30, 'tolerance': 0.0, 'service_timeout': 90.0,
-                        'evaluate_services': services}, env=env,
-                        program=hosts.command(0, [executable('throw_learner')]),
-                        stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')) as p:
-                    if p.wait(240) != 0:
-                        raise SystemExit('bench: the learner on the fleet failed')
-                result = json.loads((Path(out) / f'f{i}' / 'result.json').read_text())
-                if i:
-                    times.append(result['wall_time_s'] / result['iterations'])
+                name, params, env=env, stdout=DEVNULL, stderr=DEVNULL, **kw),
+                {'real_time_factor': 250.0})
+            # the first run while the simulators start: not counted
+            seconds = loop_seconds(services, rows, 30, 3 if quick else 5, warmup=1, timeout=240,
+                                   env=env, program=hosts.command(0, [executable('throw_learner')]),
+                                   service_timeout=90.0)
         finally:
             for sim in sims:
                 sim.end()
             server.end()
     ideal = math.ceil(rows / (hosts_n * per_host)) * rollout
     report('EM iteration, N = 100 over 32 simulators on 8 hosts behind a discovery server, 4 ms '
-           'a rollout (learning loop)', statistics.median(times) * 1e3, 'ms',
+           'a rollout (learning loop)', seconds * 1e3, 'ms',
            'the ideal ceil(N/K) x 4 ms', ideal * 1e3, target=ideal * 1e3 / 0.6,
            higher_is_better=False)

@@ -17,6 +17,11 @@ from throw_sim.model import NUM_PARAMS
 from throw_system.processes import NodeProcess
 
 
+# Iterations of a timed run: the learner's default max_iterations, so that what a run
+# pays once (its first requests, the first checkpoint) weighs on an iteration as in use.
+ITERATIONS = 100
+
+
 def paced_simulators(tag: str, k: int) -> list:
     """k throw_sim processes of 4 ms a rollout (real_time_factor 250), quiet, in
     namespaces /<tag>_<i>."""
@@ -94,7 +99,7 @@ def bench_loop(quick):
             sims = paced_simulators(f'loop_{k}', k)
             try:
                 services = [SIM.resolved_service(EVALUATE, f'/loop_{k}_{i}') for i in range(k)]
-                seconds = loop_seconds(services, rows, 10 if k == 1 else 30, repeats)
+                seconds = loop_seconds(services, rows, 10 if k == 1 else ITERATIONS, repeats)
             finally:
                 for sim in sims:
                     sim.end()
@@ -129,9 +134,9 @@ def bench_fleet(quick):
                 name, params, env=env, stdout=DEVNULL, stderr=DEVNULL, **kw),
                 {'real_time_factor': 250.0})
             # the first run while the simulators start: not counted
-            seconds = loop_seconds(services, rows, 30, 3 if quick else 5, warmup=1, timeout=240,
-                                   env=env, program=hosts.command(0, [executable('throw_learner')]),
-                                   service_timeout=90.0)
+            seconds = loop_seconds(services, rows, ITERATIONS, 3 if quick else 5, warmup=1,
+                                   timeout=240, env=env, service_timeout=90.0,
+                                   program=hosts.command(0, [executable('throw_learner')]))
         finally:
             for sim in sims:
                 sim.end()

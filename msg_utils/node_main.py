@@ -19,12 +19,17 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_PARAMETERS = 0, 1, 2
 
 def spin_until_signalled(node, flag: SignalFlag, executor=None):
     """Spin node until flag is raised; returns the executor, which the caller may go
-    on spinning (a node holds its executor only through a weak reference)."""
+    on spinning (a node holds its executor only through a weak reference).
+
+    A signal wakes the executor (flag.wake_on_signal), so it waits up to a second at a
+    time: every timed wait costs rclpy's executor ~0.6 ms of CPU, and a fleet of idle
+    simulators polling ten times a second spent a tenth of a core on it."""
     if executor is None:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+    flag.wake_on_signal(node.create_guard_condition(lambda: None).trigger)
     while not flag.raised():
-        executor.spin_once(timeout_sec=0.1)
+        executor.spin_once(timeout_sec=1.0)
     return executor
 
 

@@ -7,7 +7,9 @@ rclpy's import of its C extension is even reported as a false ImportError.
 """
 from __future__ import annotations
 
+import os
 import signal
+import threading
 
 
 class SignalFlag:
@@ -31,3 +33,20 @@ class SignalFlag:
         signal.signal(signal.SIGINT, handler)
         signal.signal(signal.SIGTERM, handler)
         return self
+
+    def wake_on_signal(self, trigger) -> None:
+        """Have trigger() called, from a thread of its own, the moment a signal comes.
+
+        The handler above runs only once the main thread is back in Python, which a
+        wait inside rcl is not: a wait woken by trigger() (a guard condition) ends at
+        the signal, not at its timeout, so the wait can be long and an idle node
+        cheap. Call from the main thread, after install()."""
+        read_end, write_end = os.pipe()
+        os.set_blocking(write_end, False)
+        signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
+
+        def watch():
+            while os.read(read_end, 64):
+                trigger()
+
+        threading.Thread(target=watch, name='signal wake', daemon=True).start()

@@ -2,11 +2,15 @@
 
 Waiting is done by spinning the caller's executor once at a time until a future
 completes: a fraction of what rclpy.spin_until_future_complete costs a call (make
-bench measures the two side by side). Requests that are safe to answer twice (a probe,
-a parameter read) are sent again until one is answered (msg_utils.answers says why).
+bench measures the two side by side). Evaluate answers, the hot path, are waited for
+on a wait set of their clients alone (msg_utils.off_executor says why), with the
+executor spun in between so that the node's other callbacks still run. Requests that
+are safe to answer twice (a probe, a parameter read) are sent again until one is
+answered (msg_utils.answers says why).
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -17,6 +21,7 @@ from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
 from msg_utils.answers import ONCE, first_answer
 from msg_utils.batch import from_float64_array, to_float64_array
+from msg_utils.off_executor import ClientWait
 
 
 class EvaluationError(RuntimeError):
@@ -32,12 +37,33 @@ class Spinner:
     """An executor spun once at a time by the thread that waits, with the flag that
     breaks every wait off."""
 
+    # While answers are waited for outside the executor, it is still spun this often:
+    # the node's parameter services and subscriptions wait at most this long.
+    EXECUTOR_EVERY = 0.05
+
     def __init__(self, executor, interrupted=lambda: False):
         self.executor = executor
         self.interrupted = interrupted
+        self._direct = ClientWait(executor.context)
+        self._spun = -math.inf
 
     def spin(self, seconds: float) -> None:
+        self._spun = time.monotonic()
         self.executor.spin_once(timeout_sec=max(0.0, seconds))
+
+    def wait_for(self, clients, seconds: float) -> list | None:
+        """Wait up to `seconds` for an answer to one of `clients` (rclpy clients): those
+        with an answer to take; None when the executor was spun instead (it may have
+        taken answers itself, into their futures)."""
+        now = time.monotonic()
+        if not clients:
+            self.spin(seconds)
+            return None
+        if now - self._spun >= self.EXECUTOR_EVERY:
+            self.spin(0.0)
+            return None
+        return self._direct.wait(clients, min(max(0.0, seconds),
+                                              self._spun + self.EXECUTOR_EVERY - now))
 
     def poll(self) -> None:
         if self.interrupted():
@@ -150,9 +176,14 @@ class EvaluateClient:
         return self.spinner.wait_until(self.is_up, timeout) and \
             self.answers(max(0.0, deadline - time.monotonic()))
 
+    def wait(self, seconds: float) -> None:
+        """Wait up to `seconds` for an answer, and take the answers here."""
+        if self.spinner.wait_for([self.client], seconds):
+            self.take_waiting()
+
     def call(self, thetas: np.ndarray, publish: bool = False):
         """The answer to one request, sent once (EvaluationError after call_timeout)."""
-        response = first_answer(lambda: self.send(thetas, publish), self.spinner.spin,
+        response = first_answer(lambda: self.send(thetas, publish), self.wait,
                                 self.call_timeout, ONCE, withdraw=self.withdraw,
                                 poll=self.spinner.poll)
         if response is None:

@@ -316,6 +316,25 @@ class FanOutEvaluator:
         server.times.append((now - out.sent) / rows)
         return fan.answered(out.chunk, server.name, now, *answer)
 
+    def wait(self, seconds: float, servers=None) -> list[Server] | None:
+        """Wait up to `seconds` for an answer of `servers` (default: those with a request
+        out): the servers whose answers came, taken into their futures; None when any
+        may have (the executor was spun). A vetting's reads and a parameter watch are
+        served by the executor alone, so while either is on, it is spun."""
+        if self._watching is not None or any(s.attempt is not None
+                                             for s in self.servers.values()):
+            self.spinner.spin(seconds)
+            return None
+        if servers is None:
+            servers = [s for s in self.servers.values() if s.out is not None]
+        by_client = {s.client.client: s for s in servers}
+        ready = self.spinner.wait_for(list(by_client), seconds)
+        if ready is None:
+            return None
+        for client in ready:
+            by_client[client].client.take_waiting()
+        return [by_client[client] for client in ready]
+
     def take(self, server: Server, response, rows: int):
         """(rewards, ball_final) of an answer that counts; None for one that does not (its
         server was taken out meanwhile, broke the contract or serves another model).
@@ -366,7 +385,7 @@ class AloneBatch:
                     server.client.withdraw(self.future)
                     ev.vetting.forget(server.name)  # vet it again: it may have restarted
                     return ScheduledBatch(ev, self.thetas).result()
-                ev.spinner.spin(min(left, 0.5))
+                ev.wait(min(left, 0.5), [server])
         except BaseException:
             server.client.withdraw(self.future)
             raise
@@ -407,10 +426,11 @@ class ScheduledBatch:
 
     def result(self):
         ev, fan = self.evaluator, self.fan
+        arrived = None  # the servers whose answers came (None: look at every one)
         while True:
             ev.spinner.poll()
             now = time.monotonic()
-            for server in ev.servers.values():
+            for server in ev.servers.values() if arrived is None else arrived:
                 if server.out is not None and ev.receive(server, fan, self.batch, now):
                     self.last_answer = now
             if fan.done():
@@ -423,4 +443,4 @@ class ScheduledBatch:
                     f'{n}: {why}' for n, why in ev.vetting.verdicts.items()))
             ev.vet(now)
             self.send(now)
-            ev.spinner.spin(0.05)
+            arrived = ev.wait(0.05)

@@ -14,10 +14,8 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.service_introspection import ServiceIntrospectionState
-from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -25,6 +23,7 @@ from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
 from msg_utils.node_main import run_node
+from msg_utils.off_executor import ThreadedService
 from msg_utils.params import ParameterError, declare_all, given, problems
 from throw_sim import interface
 from throw_sim.engines import engine_for
@@ -52,19 +51,21 @@ class ThrowSimNode(Node):
                                               interface.BALL_POSE.qos)
         self.marker_pub = self.create_publisher(MarkerArray, interface.MARKERS.name,
                                                 interface.MARKERS.qos)
-        # Reentrant: a request awaiting its stream must not keep the next one out.
-        self.service = self.create_service(EvaluatePolicy, interface.EVALUATE, self._on_evaluate,
-                                           qos_profile=qos.SERVICE,
-                                           callback_group=ReentrantCallbackGroup())
-        # Streaming a throw takes milliseconds, a real-time rollout its model time: a
-        # rollout thread does both, so that other requests are answered meanwhile.
-        self._rollouts = queue.Queue()
+        # Streaming a throw takes its model time (milliseconds at real_time_factor 0): a
+        # thread of its own streams, so that other requests are answered meanwhile.
+        self._streams = queue.Queue()
         self._stopping = threading.Event()
-        self._worker = threading.Thread(target=self._rollout_worker, name='rollouts',
+        self._robot_free = 0.0  # when the rollouts asked for so far end (time.monotonic)
+        self._worker = threading.Thread(target=self._stream_worker, name='streams',
                                         daemon=True)
         self._worker.start()
-        self._set_introspection(self._values['introspection'])
         self._next_stamp_ns = 0
+        # Served on a thread of its own, off the executor (msg_utils.off_executor says
+        # why): the executor keeps the parameter services.
+        self.evaluate_service = ThreadedService(self, EvaluatePolicy, interface.EVALUATE,
+                                                self._on_evaluate, qos.SERVICE)
+        self.service = self.evaluate_service.service
+        self._set_introspection(self._values['introspection'])
         self.get_logger().info(
             f'serving {self.resolve_service_name(interface.EVALUATE)} on engine {self.cfg.engine}: '
             f'{NUM_PARAMS} parameters per vector, target {self.cfg.target}, {self.cfg.steps} '
@@ -110,15 +111,16 @@ class ThrowSimNode(Node):
             self._set_introspection(values['introspection'])
         return SetParametersResult(successful=True)
 
-    async def _on_evaluate(self, request, response):
+    def _on_evaluate(self, request, reply) -> None:
         """Answer at once, or once the rollouts have taken their time (real_time_factor
         > 0) and, for publish=true, once its throws have been streamed.
 
-        A coroutine: while it awaits the rollout thread, the executor (single threaded,
-        so a round trip stays at the rclpy floor) serves other requests. The requester
-        still gets its answer after its throws, so what it publishes next (the
-        learner's progress) follows them in every recording.
+        The service's thread takes the next request meanwhile, so a refusal or an
+        unpaced answer never waits behind a paced one. The requester still gets its
+        answer after its throws, so what it publishes next (the learner's progress)
+        follows them in every recording.
         """
+        response = EvaluatePolicy.Response()
         try:
             thetas = parse_batch(request.thetas, request.num_params, NUM_PARAMS,
                                  self._values['max_batch'])
@@ -130,7 +132,8 @@ class ThrowSimNode(Node):
             response.message = str(exc)
             if len(request.thetas):  # an empty one is a client's probe (EvaluateClient.probe)
                 self.get_logger().warning(f'refused an evaluate request: {exc}')
-            return response
+            reply(response)
+            return
         rewards, ball_final = self.evaluator.evaluate(thetas)
         response.success = True
         # Which model computed these: a learner never mixes answers of two models.
@@ -138,45 +141,42 @@ class ThrowSimNode(Node):
         response.rewards = to_float64_array(rewards)
         response.ball_final = to_float64_array(ball_final.ravel())
         rate = self._values['real_time_factor']
-        if request.publish or rate > 0:
-            done = Future(executor=self.executor)
-            # A done callback makes set_result wake the executor from the other thread.
-            done.add_done_callback(lambda _f: None)
-            self._rollouts.put((thetas, request.publish, rate, done))
-            await done
-        return response
+        if not request.publish and rate <= 0:
+            reply(response)
+            return
+        # One robot: each request's rollouts start when the previous request's ended,
+        # and take steps * dt / real_time_factor of wall time each (none at 0).
+        step_s = self.cfg.dt / rate if rate > 0 else 0.0
+        start = max(time.monotonic(), self._robot_free)
+        self._robot_free = start + len(thetas) * self.cfg.steps * step_s
+        if request.publish:
+            self._streams.put((thetas, step_s, start, lambda: reply(response)))
+        else:  # the service's thread answers it then: no other thread to wake
+            self.evaluate_service.later(self._robot_free, lambda: reply(response))
 
-    def _rollout_worker(self) -> None:
-        """Perform queued rollouts in order, one request after the other, as one robot
-        would: each takes steps * dt / real_time_factor of wall time (none at 0), and
-        a published one streams its steps at that pace."""
+    def _stream_worker(self) -> None:
+        """Stream the published requests' throws in order, each from its start on, and
+        answer each after its throws."""
         while not self._stopping.is_set():
-            job = self._rollouts.get()
+            job = self._streams.get()
             if job is None:
                 return
-            thetas, publish, rate, done = job
-            try:
-                start = time.monotonic()
-                for i, theta in enumerate(thetas):
-                    if self._stopping.is_set():
-                        break
-                    step_s = self.cfg.dt / rate if rate > 0 else 0.0
-                    if publish:
-                        self.publish_rollout(theta, step_s)
-                    elif step_s:
-                        # to the end of rollout i since the batch began: the wake-ups'
-                        # lateness does not add up over a batch
-                        self._stopping.wait(start + (i + 1) * self.cfg.steps * step_s
-                                            - time.monotonic())
-            finally:
-                done.set_result(True)
+            thetas, step_s, start, answer = job
+            if self._stopping.wait(start - time.monotonic()):
+                return
+            for theta in thetas:
+                if self._stopping.is_set():
+                    return  # a node going away answers no more
+                self.publish_rollout(theta, step_s)
+            answer()
 
     def destroy_node(self):
-        # Stop the rollout thread before the publishers go: a stream still running for a
+        # Stop the stream thread before the publishers go: a stream still running for a
         # requester that died (its request outlives it) would publish on destroyed handles.
         self._stopping.set()
-        self._rollouts.put(None)
+        self._streams.put(None)
         self._worker.join(timeout=5.0)
+        self.evaluate_service.close()
         return super().destroy_node()
 
     def publish_rollout(self, theta, step_s: float = 0.0) -> None:

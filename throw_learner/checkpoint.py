@@ -1,9 +1,9 @@
 """A run's checkpoint: everything needed to go on after the learner stopped or died.
 
-One file, `checkpoint.npz` in the run folder, replaced after every iteration by
-writing a new file beside it and renaming it over (results.replace_file), so that
-a learner killed at any moment leaves the previous iteration's checkpoint or this
-one, never half of one. (There is no
+One file, `checkpoint.npz` in the run folder, replaced after an iteration (at most
+every run.CHECKPOINT_EVERY s, and after the last) by writing a new file beside it and
+renaming it over (results.replace_file), so that a learner killed at any moment
+leaves the previous checkpoint or this one, never half of one. (There is no
 fsync: it would double an EM iteration's time, and it guards against the machine
 losing power, not against the learner's death.) It is a
 numpy zip (each member CRC-checked, so truncation and corruption are caught) of:

@@ -31,6 +31,13 @@ from throw_sim.model import NUM_PARAMS
 PROBED = 'a probe (an empty algorithm): nothing was run'
 
 
+# A checkpoint is written at most this often, and after a run's last iteration: a
+# learner killed loses at most this much work (its resume does it again, bit-identically),
+# and against a fast simulator (half a millisecond a batch) the file is not written at
+# every iteration. An iteration is logged and published only once a checkpoint holds it.
+CHECKPOINT_EVERY = 0.01
+
+
 class RecorderGone(EvaluationError):
     """The recorder this run was started with stopped subscribing to ~/progress."""
 
@@ -196,37 +203,66 @@ class LearningRun:
         start = time.perf_counter()
         before = earlier.get('wall_time_s', 0.0)
 
-        def on_iteration(algo):
-            # What the checkpoint and the progress say is fixed here, at the tell; they
-            # go out while the next batch is out (algorithms.run), the checkpoint first:
-            # a learner killed from then on loses nothing done.
-            data = checkpoint.snapshot(algo, {'model': model_facts, 'resumed_at': resumed_at,
-                                            'bags': bags,
-                                            'wall_time_s': before + time.perf_counter() - start})
-            msg = self.progress_of(algo)
-            h = algo.history[-1]
+        unsent = []  # (log line, progress) of the iterations no checkpoint holds yet
+        last = {'data': None, 'written': -math.inf}  # the checkpoint not yet written
+
+        def saved(data):
+            """The call that writes checkpoint `data`, then logs and publishes the
+            iterations it holds: what the learner said it did is always on disk."""
+            said = unsent[:]
+            del unsent[:]
 
             def send():
                 checkpoint.write(run_dir, data)
-                log.info(f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
-                         f'best {h.max_return:.6g}, evaluations {h.evaluations}')
-                self.publisher.publish(msg)
-                if self.feedback is not None:
-                    self.feedback(msg)
+                for line, msg in said:
+                    log.info(line)
+                    self.publisher.publish(msg)
+                    if self.feedback is not None:
+                        self.feedback(msg)
                 if v['recorder'] and not self.recorder_subscribed():
                     raise RecorderGone(f'the recorder {v["recorder"]} no longer subscribes to '
                                        f'{self.progress_topic}; stopping, so that the run is not '
                                        'left half recorded')
+            return send
 
-            if not (v['publish_mean'] and np.all(np.isfinite(algo.mean))):
-                return send
-            send()  # a streamed throw is a request of its own: not beside a batch
+        def on_iteration(algo):
+            # What the checkpoint and the progress say is fixed here, at the tell; they
+            # go out while the next batch is out (algorithms.run), at most every
+            # CHECKPOINT_EVERY s and after the last iteration.
+            data = checkpoint.snapshot(algo, {'model': model_facts, 'resumed_at': resumed_at,
+                                            'bags': bags,
+                                            'wall_time_s': before + time.perf_counter() - start})
+            h = algo.history[-1]
+            unsent.append((f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
+                           f'best {h.max_return:.6g}, evaluations {h.evaluations}',
+                           self.progress_of(algo)))
+            streams = v['publish_mean'] and np.all(np.isfinite(algo.mean))
+            now = time.monotonic()
+            if not streams and now - last['written'] < CHECKPOINT_EVERY:
+                last['data'] = data
+                return None
+            last['data'], last['written'] = None, now
+            if not streams:
+                return saved(data)
+            saved(data)()  # a streamed throw is a request of its own: not beside a batch
             evaluator.evaluate(algo.mean, publish=True)
             return None
 
+        def flush():
+            data, last['data'] = last['data'], None
+            if data is not None:
+                saved(data)()
+
         failure, interrupted = '', ''
         try:
-            run(algo, evaluator, on_iteration, should_stop=self.should_stop)
+            try:
+                run(algo, evaluator, on_iteration, should_stop=self.should_stop)
+            except OSError:
+                raise  # the checkpoint cannot be written: not tried again
+            except BaseException:
+                flush()  # what was done before it stopped is kept
+                raise
+            flush()
             if self.should_stop() and not algo.stop():
                 interrupted = self.stopped_by()
         except EvaluationError as exc:

@@ -277,6 +277,29 @@ def test_sigkill_at_a_random_iteration_then_resume_is_bit_identical(start_node, 
     assert_is_the_run(record, *in_process(name, **settings))
 
 
+def test_against_a_fast_simulator_a_logged_iteration_is_in_the_checkpoint(start_node, tmp_path):
+    # about a millisecond an iteration: checkpoints are written at most every 10 ms, and an
+    # iteration is logged only once one holds it
+    start_node('throw_sim')
+    settings = dict(seed=3, max_iterations=3000, num_samples=6, tolerance=0.0)
+    out = str(tmp_path / 'out')
+    learner = start_node('throw_learner', {'output_dir': out, 'run_name': 'r', **settings})
+    kill_after = random.Random().randint(20, 300)
+    deadline = time.monotonic() + 60
+    while f'iteration {kill_after:3d}' not in output_of(learner):
+        assert time.monotonic() < deadline and learner.proc.poll() is None, output_of(learner)
+        time.sleep(0.002)
+    learner.end(signal.SIGKILL)
+    done = checkpoint.read_meta(tmp_path / 'out' / 'r')['iteration']
+    assert kill_after <= done < 3000, f'killed after iteration {kill_after}'
+
+    resumed = start_node('throw_learner', {'output_dir': out, 'resume': 'r'})
+    assert resumed.wait(timeout=60) == 0, output_of(resumed)
+    record = json.loads((tmp_path / 'out' / 'r' / 'result.json').read_text())
+    assert record['resumed_at'] == [done] and record['iterations'] == 3000
+    assert_is_the_run(record, *in_process('em', **settings))
+
+
 def test_a_corrupt_checkpoint_is_refused_by_the_one_shot_learner(start_node, tmp_path):
     run_dir = tmp_path / 'out' / 'r'
     run_dir.mkdir(parents=True)

@@ -86,6 +86,17 @@ def test_a_file_is_replaced_whole_never_written_through_a_link(tmp_path):
         ['result.json']  # no .part left
 
 
+def test_a_leftover_new_file_of_a_killed_writer_is_not_written_through(tmp_path):
+    outside = tmp_path / 'outside.json'
+    outside.write_text('theirs')
+    run = tmp_path / 'run'
+    run.mkdir()
+    (run / '.result.json.part').symlink_to(outside)  # or a half-written file
+    replace_file(run / 'result.json', lambda f: f.write(b'ours'))
+    assert outside.read_text() == 'theirs' and (run / 'result.json').read_text() == 'ours'
+    assert sorted(os.listdir(run)) == ['result.json']
+
+
 def current_umask():
     mask = os.umask(0)
     os.umask(mask)

@@ -51,9 +51,8 @@ def ros_client():
                                        call_timeout=10.0)
 
 
-def bench_service(quick) -> float:
-    """Round trips, throughput and the fan-out evaluator against one simulator; returns
-    the round trip of a batch of 25 (ms)."""
+def bench_service(quick) -> None:
+    """Round trips, throughput and the fan-out evaluator against one simulator."""
     from ball_throw_interfaces.srv import EvaluatePolicy
     from msg_utils.batch import to_float64_array
 
@@ -105,7 +104,6 @@ def bench_service(quick) -> float:
         report('EM run (100 iterations) through the fan-out evaluator, one simulator',
                statistics.median(em_times['fan']), 's', 'the single-service client',
                one, target=1.1 * one, higher_is_better=False)
-        return rtt
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -183,17 +181,32 @@ def bench_silent_server(quick):
            higher_is_better=False)
 
 
-def bench_em_run(quick, rtt_ms):
+def bench_em_run(quick):
     """The one-shot learner's EM run against one fast simulator, against its floor: 100
-    round trips of a batch of 25 (bench_service's, in this run), and in-process."""
+    round trips of a batch of 25, timed just before each run (on a shared machine the
+    speed moves within a bench), and in-process."""
     runs = 3 if quick else 7
-    loop_times, process_times = [], []
-    with tempfile.TemporaryDirectory() as out:
-        for i in range(runs):
-            t = time.perf_counter()
-            result = one_shot_run(out, f'r{i}')
-            process_times.append(time.perf_counter() - t)
-            loop_times.append(result['wall_time_s'])
+    loop_times, trip_times, process_times = [], [], []
+    batch = np.random.default_rng(1).normal(0, 300, size=(25, NUM_PARAMS))
+    rclpy, node, evaluator = ros_client()
+    try:
+        if not evaluator.wait_for_service(20.0):
+            raise SystemExit('bench: the simulator did not come up')
+        for _ in range(50):
+            evaluator.evaluate(batch)
+        with tempfile.TemporaryDirectory() as out:
+            for i in range(runs):
+                t = time.perf_counter()
+                for _ in range(100):
+                    evaluator.evaluate(batch)
+                trip_times.append(time.perf_counter() - t)
+                t = time.perf_counter()
+                result = one_shot_run(out, f'r{i}')
+                process_times.append(time.perf_counter() - t)
+                loop_times.append(result['wall_time_s'])
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
     iterations = result['iterations']
 
     def local():
@@ -204,9 +217,9 @@ def bench_em_run(quick, rtt_ms):
     report(f'full EM run over ROS ({iterations} iterations, learning loop)',
            one_shot, 's', 'the same run in-process', in_process, target=0.5,
            higher_is_better=False)
-    trips = iterations * rtt_ms / 1e3
-    report('  the same run', one_shot, 's', f'{iterations} round trips of a batch of 25', trips,
-           target=2 * trips, higher_is_better=False)
+    trips = statistics.median(trip_times)
+    report('  the same run', one_shot, 's', '100 round trips of a batch of 25, before each run',
+           trips, target=2 * trips, higher_is_better=False)
     ROWS.append(('  (for scale) learner process start to exit, incl. figures',
                  f'{statistics.median(process_times):.3g} s', '', '', '', ''))
     served_loop, served_goal = action_runs(runs)
@@ -421,8 +434,8 @@ def main(argv=None):
     bench_experiments(args.quick)
     bench_recorder(args.quick)
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
-        rtt = bench_service(args.quick)
-        bench_em_run(args.quick, rtt)
+        bench_service(args.quick)
+        bench_em_run(args.quick)
         bench_live_view(args.quick)
     with NodeProcess('throw_sim', {'max_publish_batch': 100}, stdout=open(os.devnull, 'w'),
                      stderr=open(os.devnull, 'w')):

@@ -47,6 +47,9 @@ class SignalFlag:
 
         def watch():
             while os.read(read_end, 64):
-                trigger()
+                try:
+                    trigger()
+                except Exception:  # what it wakes is gone (a second Ctrl-C, at exit)
+                    return
 
         threading.Thread(target=watch, name='signal wake', daemon=True).start()

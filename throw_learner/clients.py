@@ -178,8 +178,8 @@ class EvaluateClient:
 
     def wait(self, seconds: float) -> None:
         """Wait up to `seconds` for an answer, and take the answers here."""
-        if self.spinner.wait_for([self.client], seconds):
-            self.take_waiting()
+        self.spinner.wait_for([self.client], seconds)
+        self.take_waiting()  # also after an executor round, which may leave it
 
     def call(self, thetas: np.ndarray, publish: bool = False):
         """The answer to one request, sent once (EvaluationError after call_timeout)."""

@@ -385,7 +385,10 @@ class AloneBatch:
                     server.client.withdraw(self.future)
                     ev.vetting.forget(server.name)  # vet it again: it may have restarted
                     return ScheduledBatch(ev, self.thetas).result()
-                ev.wait(min(left, 0.5), [server])
+                if ev.wait(min(left, 0.5), [server]) is None:
+                    # the executor went round instead: take an answer it left, as
+                    # receive() does on a scheduled batch's full look
+                    server.client.take_waiting()
         except BaseException:
             server.client.withdraw(self.future)
             raise

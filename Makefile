@@ -55,7 +55,7 @@ install/.built: $(VENV)/.installed $(SOURCES)
 example-bag: build
 	rm -rf bags/example results/example
 	$(RUN) python -m throw_system.demo --compression zstd -p run_name:=example -p algorithm:=gn \
-	  -p max_iterations:=30
+	  -p max_iterations:=60
 
 # docs/nodes.md from the nodes' tables, and the README's pictures from the example bag.
 docs: build

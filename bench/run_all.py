@@ -109,12 +109,9 @@ def bench_service(quick) -> None:
         rclpy.try_shutdown()
 
 
-def bench_request_during_stream(quick):
-    """A 25-vector request from one client while another client's request streams 100
-    throws: the answer must not wait behind the stream. Baseline: the same request
-    with the simulator idle."""
-    import threading
-
+def simulator_clients(names, call_timeout: float) -> list:
+    """A client of the root simulator per name, each on a node and executor of its own
+    (rclpy initialised here), once each has had a probe answered."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -122,39 +119,85 @@ def bench_request_during_stream(quick):
 
     rclpy.init()
     clients = []
-    for name in ('bench_requester', 'bench_streamer'):
+    for name in names:
         node = rclpy.create_node(name)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         clients.append(EvaluateClient(node, Spinner(executor), SIM.resolved_service(EVALUATE),
-                                      60.0))
-    requester, streamer = clients
+                                      call_timeout))
+    if not all(c.wait_for_service(20.0) for c in clients):
+        raise SystemExit('bench: the simulator did not come up')
+    return clients
+
+
+def timed_while(background, measure, most: int) -> list[float]:
+    """The times of measure(), called again and again (at most `most` times) while
+    background() runs in a thread of its own."""
+    import threading
+
+    started = threading.Event()
+    thread = threading.Thread(target=lambda: (started.set(), background()))
+    thread.start()
+    started.wait()
+    time.sleep(0.05)
+    times = []
+    while thread.is_alive() and len(times) < most:
+        t = time.perf_counter()
+        measure()
+        times.append(time.perf_counter() - t)
+    thread.join()
+    return times
+
+
+def close_clients(clients) -> None:
+    import rclpy
+
+    for c in clients:
+        c.node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def bench_request_during_stream(quick):
+    """A 25-vector request from one client while another client's request streams 100
+    throws: the answer must not wait behind the stream. Baseline: the same request
+    with the simulator idle."""
+    requester, streamer = clients = simulator_clients(('bench_requester', 'bench_streamer'), 60.0)
     try:
-        if not (requester.wait_for_service(20.0) and streamer.wait_for_service(20.0)):
-            raise SystemExit('bench: the simulator did not come up')
         batch = np.random.default_rng(2).normal(0, 300, size=(25, NUM_PARAMS))
         for _ in range(50):
             requester.evaluate(batch)
         idle = median_time(lambda: requester.evaluate(batch), 200 if quick else 1000) * 1e3
-        streaming = threading.Event()
-        stream = threading.Thread(target=lambda: (streaming.set(), streamer.evaluate(
-            np.zeros((100, NUM_PARAMS)), publish=True)))
-        stream.start()
-        streaming.wait()
-        time.sleep(0.05)
-        times = []
-        while stream.is_alive() and len(times) < (100 if quick else 400):
-            t = time.perf_counter()
-            requester.evaluate(batch)
-            times.append(time.perf_counter() - t)
-        stream.join()
+        times = timed_while(lambda: streamer.evaluate(np.zeros((100, NUM_PARAMS)), publish=True),
+                            lambda: requester.evaluate(batch), 100 if quick else 400)
         report(f'evaluate round trip, batch 25, while another client streams 100 throws '
                f'({len(times)} requests)', statistics.median(times) * 1e3, 'ms',
                'the same request, simulator idle', idle, target=10.0, higher_is_better=False)
     finally:
-        for c in clients:
-            c.node.destroy_node()
-        rclpy.try_shutdown()
+        close_clients(clients)
+
+
+def bench_probe_during_long_batch(quick):
+    """A probe's round trip from one client while another client's 10,000-row request
+    is computed by a MuJoCo simulator: the service's thread answers it at once whatever
+    the worker computes. Baseline: the same probe, simulator idle."""
+    prober, batcher = clients = simulator_clients(('bench_prober', 'bench_batcher'), 600.0)
+
+    def probe():
+        if not prober.answers(10.0):
+            raise SystemExit('bench: a probe was not answered')
+
+    try:
+        for _ in range(20):
+            probe()
+        idle = median_time(probe, 100 if quick else 400) * 1e3
+        rows = 2000 if quick else 10_000
+        big = np.random.default_rng(7).normal(0, 300, size=(rows, NUM_PARAMS))
+        times = timed_while(lambda: batcher.evaluate(big), probe, 100 if quick else 400)
+        report(f'probe round trip while another client\'s {rows:,}-row MuJoCo batch is '
+               f'computed ({len(times)} probes)', statistics.median(times) * 1e3, 'ms',
+               'the same probe, simulator idle', idle, target=10.0, higher_is_better=False)
+    finally:
+        close_clients(clients)
 
 
 def bench_silent_server(quick):
@@ -440,6 +483,9 @@ def main(argv=None):
     with NodeProcess('throw_sim', {'max_publish_batch': 100}, stdout=open(os.devnull, 'w'),
                      stderr=open(os.devnull, 'w')):
         bench_request_during_stream(args.quick)
+    with NodeProcess('throw_sim', {'engine': 'mujoco'}, stdout=open(os.devnull, 'w'),
+                     stderr=open(os.devnull, 'w')):
+        bench_probe_during_long_batch(args.quick)
     with NodeProcess('throw_sim', extra_args=['-r', '__ns:=/sim_0'], stdout=open(os.devnull, 'w'),
                      stderr=open(os.devnull, 'w')):
         bench_silent_server(args.quick)

@@ -29,6 +29,10 @@ class MySimulator(Node):
 
     def evaluate(self, request, response):
         thetas = np.asarray(request.thetas, dtype=float)
+        if request.num_params not in (0, len(GOAL)):  # 0: this simulator's own length
+            response.success = False
+            response.message = f'num_params is {request.num_params}; this simulator takes {len(GOAL)}'
+            return response
         if thetas.size == 0 or thetas.size % len(GOAL) or not np.isfinite(thetas).all():
             # refused, with the reason; an empty request is a client's probe
             response.success, response.message = False, f'send rows of {len(GOAL)} finite numbers'

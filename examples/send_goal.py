@@ -12,6 +12,7 @@ import sys
 import rclpy
 from ball_throw_interfaces.action import Learn
 
+from throw_learner.interface import GOAL_PARAMS
 from throw_learner.learn_client import LearnClient
 
 
@@ -23,6 +24,20 @@ def main(argv=None) -> int:
     parser.add_argument('--run-name', default='', help='the run folder (default: a new name)')
     parser.add_argument('--server', default='/throw_learner/learn')
     args = parser.parse_args(argv)
+    # the goal's fields are checked as the server checks them: a value out of a field's
+    # range would not even fit the message
+    specs = {spec.name: spec for spec in GOAL_PARAMS}
+    given = {'seed': args.seed, 'max_iterations': args.iterations, 'run_name': args.run_name}
+    for name, value in given.items():
+        if specs[name].check(value):
+            parser.error(specs[name].check(value))
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    try:
+        validate_full_topic_name(args.server)
+    except Exception as exc:  # noqa: BLE001 - rclpy's InvalidTopicNameException and kin
+        parser.error(f'--server {args.server!r} is not an action name: '
+                     f'{" ".join(str(exc).split())}')
     rclpy.init()
     node = rclpy.create_node('send_goal')
     client = LearnClient(node, args.server)

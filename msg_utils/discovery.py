@@ -19,6 +19,40 @@ SERVER_VARIABLE = 'ROS_DISCOVERY_SERVER'
 SUPER_CLIENT_VARIABLE = 'ROS_SUPER_CLIENT'
 
 
+def server_list_problem(text: str) -> str:
+    """Why a ROS_DISCOVERY_SERVER value names no server Fast DDS can reach ('' if it
+    does): a ;-separated list, one entry per server id (empty entries allowed), each
+    HOST or HOST:PORT with HOST an IPv4 address, [an IPv6 address] or a name this host
+    resolves. Fast DDS itself logs a bad entry and goes on, unable to discover anything."""
+    import ipaddress
+    import re
+
+    entries = [e.strip() for e in text.split(';')]
+    if not any(entries):
+        return 'names no server (expected HOST:PORT[;HOST:PORT...])'
+    for entry in entries:
+        if not entry:
+            continue
+        m = re.fullmatch(r'(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<host>[^:\[\]\s]+))(?::(?P<port>\d+))?',
+                         entry)
+        if m is None:
+            return f'{entry!r} is not HOST[:PORT]'
+        if m['port'] is not None and not 1 <= int(m['port']) <= 65535:
+            return f'{entry!r}: the port must be 1 to 65535'
+        host = m['v6'] or m['host']
+        try:
+            ipaddress.ip_address(host)
+            continue
+        except ValueError:
+            if m['v6']:
+                return f'{entry!r}: {host} is not an IPv6 address'
+        try:
+            socket.getaddrinfo(host, None)
+        except (socket.gaierror, UnicodeError):
+            return f'{entry!r}: {host} is not an address, nor a name this host resolves'
+    return ''
+
+
 def see_the_whole_graph(environ=os.environ) -> None:
     """Make this process a super client when it runs behind a discovery server (unless
     ROS_SUPER_CLIENT says otherwise already)."""

@@ -5,12 +5,14 @@ failed (the node says why), 2 for bad parameters or arguments.
 """
 from __future__ import annotations
 
+import os
 import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from msg_utils.discovery import SERVER_VARIABLE, server_list_problem
 from msg_utils.params import ParameterError
 from msg_utils.signals import SignalFlag
 
@@ -48,6 +50,11 @@ def run_node(prog: str, make_node, work=spin, args=None, flag: SignalFlag | None
     from rclpy.impl.implementation_singleton import rclpy_implementation
 
     flag = flag or SignalFlag().install()
+    servers = os.environ.get(SERVER_VARIABLE)
+    if servers and server_list_problem(servers):  # empty: no server, as Fast DDS reads it
+        print(f'{prog}: {SERVER_VARIABLE}={servers}: {server_list_problem(servers)}',
+              file=sys.stderr)
+        return EXIT_BAD_PARAMETERS
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except rclpy_implementation.RCLError as exc:

@@ -44,19 +44,25 @@ def _nanoseconds(timeout: float | None) -> int:
 class ThreadedService:
     """A node's service whose requests one thread of its own takes, in order, and hands
     to on_request(request, reply); reply(response) sends the answer, at once or later
-    from any thread, and on_request may have the thread call it at a given time (later()).
-    The executor spinning the node never sees the service."""
+    from any thread, and any thread may have the service's thread call something at a
+    given time (later()). The executor spinning the node never sees the service.
 
-    def __init__(self, node, srv_type, name: str, on_request, qos_profile):
+    on_request must not block: the thread takes no other request meanwhile. A
+    request it raises on is answered by on_error(request, exc) (a response, or None
+    for no answer), and the thread goes on."""
+
+    def __init__(self, node, srv_type, name: str, on_request, qos_profile, on_error=None):
         self.service = node.create_service(srv_type, name, lambda _req, res: res,
                                            qos_profile=qos_profile,
                                            callback_group=NotOnExecutor())
         self._context = node.context
         self._on_request = on_request
-        self._stop = GuardCondition(None, None, context=node.context)
+        self._on_error = on_error or (lambda _request, _exc: None)
+        self._wake = GuardCondition(None, None, context=node.context)
         self._stopping = False
         self._order = itertools.count()
-        self._due = []  # heap of (monotonic time, order, call), the service thread's own
+        self._lock = threading.Lock()
+        self._due = []  # heap of (monotonic time, order, call)
         self._thread = threading.Thread(target=self._serve, name=f'service {name}', daemon=True)
         self._thread.start()
 
@@ -69,18 +75,24 @@ class ThreadedService:
         return reply
 
     def later(self, when: float, call) -> None:
-        """Have the service thread call call() at time.monotonic() `when` (from
-        on_request only: a thread waiting to answer costs a wake-up of its own)."""
-        heapq.heappush(self._due, (when, next(self._order), call))
+        """Have the service thread call call() at time.monotonic() `when`: no thread of
+        its own waits to answer (each would cost a wake-up)."""
+        with self._lock:
+            heapq.heappush(self._due, (when, next(self._order), call))
+        if threading.current_thread() is not self._thread:
+            self._wake.trigger()
 
     def _call_due(self) -> float | None:
         """Make the calls that are due; the seconds until the next one (None: none)."""
-        due = self._due
-        while due and not self._stopping:
-            left = due[0][0] - time.monotonic()
-            if left > 0:
-                return left
-            heapq.heappop(due)[2]()
+        while not self._stopping:
+            with self._lock:
+                if not self._due:
+                    return None
+                left = self._due[0][0] - time.monotonic()
+                if left > 0:
+                    return left
+                call = heapq.heappop(self._due)[2]
+            call()
         return None
 
     def _serve(self) -> None:
@@ -90,17 +102,23 @@ class ThreadedService:
         try:
             while not self._stopping:
                 left = self._call_due()
-                with service.handle, self._stop.handle:
+                with service.handle, self._wake.handle:
                     wait_set.clear_entities()
                     wait_set.add_service(service.handle)
-                    wait_set.add_guard_condition(self._stop.handle)
+                    wait_set.add_guard_condition(self._wake.handle)
                     wait_set.wait(_nanoseconds(left))
                 while not self._stopping:
                     with service.handle:
                         request, header = service.handle.service_take_request(request_type)
                     if header is None:
                         break
-                    self._on_request(request, self.reply_for(header))
+                    reply = self.reply_for(header)
+                    try:
+                        self._on_request(request, reply)
+                    except Exception as exc:  # noqa: BLE001 - the service outlives a request
+                        response = self._on_error(request, exc)
+                        if response is not None:
+                            reply(response)
         except _rclpy.InvalidHandle:
             pass  # the node was destroyed under us
         finally:
@@ -109,9 +127,9 @@ class ThreadedService:
     def close(self) -> None:
         """Stop taking requests (before the node is destroyed)."""
         self._stopping = True
-        self._stop.trigger()
+        self._wake.trigger()
         self._thread.join(timeout=5.0)
-        self._stop.destroy()
+        self._wake.destroy()
 
 
 class ClientWait:

@@ -127,6 +127,15 @@ def given(node) -> set[str]:
     return set(getattr(node, '_parameter_overrides', {}))
 
 
+def keep(node, name: str, value) -> None:
+    """Set a read-only parameter that the node itself keeps (a fact it computes, such as
+    a fingerprint): rclpy refuses every set of a read-only parameter, its owner's
+    included, and holds the values in this attribute."""
+    from rclpy.parameter import Parameter
+
+    node._parameters[name] = Parameter(name, value=value)
+
+
 def declare_all(node, specs, read_only: bool = False) -> dict:
     """Declare every spec on node and return {name: value}, or raise ParameterError.
 

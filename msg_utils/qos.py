@@ -30,7 +30,13 @@ ROLLOUT_STREAM = reliable(1000)
 # One message per learner iteration; late joiners get the recent ones.
 PROGRESS = reliable(100, latched=True)
 
-SERVICE = qos_profile_services_default
+# Services and their clients: reliable and volatile as rmw's default, with a history
+# deep enough for every request of a crowd of clients at once and every answer not yet
+# acknowledged (the default's 10 drops the oldest: 20 clients with a request each lost
+# answers).
+SERVICE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                     reliability=qos_profile_services_default.reliability,
+                     durability=qos_profile_services_default.durability)
 
 # Action feedback: one message per iteration, which can come faster than a client
 # acknowledges (an EM iteration takes about a millisecond); a deep history keeps a

@@ -32,6 +32,9 @@ class SignalFlag:
 
         signal.signal(signal.SIGINT, handler)
         signal.signal(signal.SIGTERM, handler)
+        # a launcher may have held them blocked until now (throw_system.processes): one
+        # that came meanwhile is delivered here, to the handler just installed
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM))
         return self
 
     def wake_on_signal(self, trigger) -> None:

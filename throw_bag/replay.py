@@ -20,7 +20,7 @@ import numpy as np
 
 from msg_utils import qos
 from throw_bag.reader import Bag, BagError, find_mcap, readable_prefix
-from throw_bag.topics import MARKERS, PROGRESS, THROW_TOPICS
+from throw_bag.topics import MARKERS, PROGRESS, SERVICE_EVENTS, THROW_TOPICS
 
 # ---------------------------------------------------------------- info
 
@@ -141,9 +141,24 @@ def cmd_render(bag: Bag, args) -> int:
     if progress:
         curve = out / 'learning_curve.png'
         learning_curve_figure([m.mean_return for _t, m in progress], curve,
-                              f'{progress[-1][1].algorithm}: {bag.path.name}')
+                              f'{progress[-1][1].algorithm}: {bag.path.name}',
+                              recorded_optimum(bag))
         print(f'wrote {curve}')
     return 0
+
+
+def recorded_optimum(bag: Bag) -> float | None:
+    """The best reachable return of the model the bag's answers came from, where it is
+    known: the default model's, when their fingerprint is its fingerprint."""
+    from throw_sim.model import OPTIMUM, ThrowConfig, model_fingerprint
+
+    if SERVICE_EVENTS not in bag.topics():
+        return None
+    for _t, event in bag.decoded(SERVICE_EVENTS):
+        for response in event.response:
+            if response.success:
+                return OPTIMUM if response.message == model_fingerprint(ThrowConfig()) else None
+    return None
 
 
 def animate(throws, path: Path, stride: int) -> None:
@@ -177,7 +192,8 @@ def animate(throws, path: Path, stride: int) -> None:
     images = []
     for throw in throws:
         elbow, hand, ball = throw.arrays()
-        for k in range(0, len(ball), stride):
+        # every stride-th step, and the last: the landing
+        for k in sorted({*range(0, len(ball), stride), len(ball) - 1}):
             fig.canvas.restore_region(background)
             arm.set_data([0.0, elbow[k][0], hand[k][0]], [0.0, elbow[k][1], hand[k][1]])
             dot.set_data([ball[k][0]], [ball[k][1]])

@@ -18,4 +18,5 @@ SYSTEM_TOPICS: dict[str, Topic] = {
 
 PROGRESS = learner.PROGRESS.resolved(learner.NODE)
 MARKERS = sim.MARKERS.resolved(sim.NODE)
+SERVICE_EVENTS = sim.SERVICE_EVENTS.resolved(sim.NODE)
 THROW_TOPICS = tuple(t.resolved(sim.NODE) for t in sim.THROW_TOPICS)

@@ -14,6 +14,7 @@ import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: trials
 import csv
 import json
 import math
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -208,17 +209,31 @@ def lq_cma(evaluator, seed: int, budget: int, sigma: float, start) -> None:
     cma.fmin_lq_surr2(cost, start, sigma, cma_options(seed, budget))
 
 
-def run_all(config: ArtConfig, jobs: int = 1) -> dict[str, list[Trace]]:
+def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[str, list[Trace]]:
+    """Every trial's trace, by configuration; progress: a bar on stderr, as a grid's."""
+    from tqdm import tqdm
+
     workers = worker_count(jobs, config.trials * len(config.entries))
     # in parallel, each worker rolls out on one thread: the trials share the cores
     threads = 1 if workers > 1 else None
     work = [(e, config.seed + i, config.budget, config.engine, threads) for e in config.entries
             for i in range(config.trials)]
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            traces = list(pool.map(_trial_args, work, chunksize=1))
-    else:
-        traces = [trial(*w) for w in work]
+    bar = tqdm(total=len(work), desc=f'{config.name} (aRT)', unit='run', disable=not progress,
+               file=sys.stderr, dynamic_ncols=True)
+    try:
+        if workers > 1:
+            with ProcessPoolExecutor(workers) as pool:
+                traces = []
+                for trace in pool.map(_trial_args, work, chunksize=1):
+                    traces.append(trace)
+                    bar.update()
+        else:
+            traces = []
+            for w in work:
+                traces.append(trial(*w))
+                bar.update()
+    finally:
+        bar.close()
     out = {}
     for (entry, *_rest), trace in zip(work, traces):
         out.setdefault(entry.key, []).append(trace)
@@ -277,10 +292,12 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     return out_dir / 'summary.md'
 
 
-def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> None:
+def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> list[str]:
     """COCO's runtime ECDF: fraction of (trial, target) pairs reached, evaluations on a
     log axis from the decade of the first pair reached, one line per configuration, each
-    its own colour and, past ten, its own dash; the legend beside the plot."""
+    its own colour and, past ten, its own dash; the legend beside the plot, inside the
+    picture. A configuration that reached no pair has no line (lines at 0 would hide
+    each other) but its entry says so. Returns the legend's entries."""
     from throw_sim.render import pyplot
 
     plt = pyplot()
@@ -290,11 +307,13 @@ def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> Non
     first = config.budget
     for i, (key, rows) in enumerate(table.items()):
         fractions = ecdf(rows, budgets)
-        if (fractions > 0).any():
-            first = min(first, budgets[np.argmax(fractions > 0)])
-        ax.step(budgets, fractions, where='post', label=labels[key],
-                color=colours[(2 * i) % 20 if i < 10 else (2 * i + 1) % 20],
-                ls='-' if i < 10 else '--', lw=1.6)
+        style = dict(color=colours[(2 * i) % 20 if i < 10 else (2 * i + 1) % 20],
+                     ls='-' if i < 10 else '--', lw=1.6)
+        if not (fractions > 0).any():
+            ax.plot([], [], label=f'{labels[key]}: reached no pair', **{**style, 'ls': ':'})
+            continue
+        first = min(first, budgets[np.argmax(fractions > 0)])
+        ax.step(budgets, fractions, where='post', label=labels[key], **style)
     ax.set_xscale('log')
     ax.set_xlim(10 ** math.floor(math.log10(max(1, first))), config.budget)
     ax.set_ylim(0, 1)
@@ -303,7 +322,8 @@ def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> Non
     ax.set_title(f'runtime ECDF, targets Δ ∈ {{{", ".join(f"{t:g}" for t in config.targets)}}}, '
                  f'{config.trials} trials', fontsize=9)
     ax.grid(alpha=0.3, which='both')
-    ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0), frameon=False)
+    legend = ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=90, bbox_inches='tight', bbox_extra_artists=[legend])
     plt.close(fig)
+    return [t.get_text() for t in legend.get_texts()]

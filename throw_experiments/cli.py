@@ -100,6 +100,13 @@ def main(argv=None) -> int:
         if args.backend == 'ros':
             with RosBackend(args.service, args.service_timeout) as evaluator:
                 model = evaluator.model_config() or ThrowConfig()
+                if model.engine != grid.engine:
+                    raise ConfigError(
+                        f'{args.config} runs on engine {grid.engine}'
+                        f'{"" if grid.engine != "hw4" else " (the default)"}, and '
+                        f'{args.service} serves engine {model.engine}: start the simulator '
+                        f'with -p engine:={grid.engine}, or set `engine: {model.engine}` in '
+                        'the config')
                 results = run_grid(grid, evaluator=evaluator, progress=not args.quiet,
                                    backend='ros')
         else:
@@ -131,7 +138,8 @@ def run_benchmark(args) -> int:
     out = writable_folder(Path(args.out) / config.name)
     start = time.perf_counter()
     jobs = workers_for(args.jobs, len(config.entries) * config.trials)
-    report = benchmark.write_report(config, benchmark.run_all(config, jobs), out)
+    report = benchmark.write_report(config, benchmark.run_all(config, jobs,
+                                                              progress=not args.quiet), out)
     print(report.read_text(), end='')
     print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s')
     return 0

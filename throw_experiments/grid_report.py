@@ -81,7 +81,8 @@ SUMMARY_COLUMNS = ('configuration', 'label', 'trials', 'final_mean', 'final_ci95
                    'evaluations', 'diverged', 'crashed', 'wall_time_s')
 
 
-def write_summary(grid, results, rows, out: Path, backend, wall, title_extra=''):
+def write_summary(grid, results, rows, out: Path, backend, wall, title_extra='',
+                  engine: str = 'hw4'):
     with open(out / 'summary.csv', 'w', newline='') as f:
         w = csv.DictWriter(f, fieldnames=SUMMARY_COLUMNS, extrasaction='ignore')
         w.writeheader()
@@ -90,7 +91,8 @@ def write_summary(grid, results, rows, out: Path, backend, wall, title_extra='')
     lines = [f'# {grid.name}{title_extra}', '',
              f'{grid.trials} trials per configuration (seeds {grid.seed}..{grid.seed + grid.trials - 1}), '
              f'{grid.num_samples} samples per iteration, at most {grid.max_iterations} iterations; '
-             f'backend {backend}; {len(results)} runs in {wall:.1f} s wall time.', '',
+             f'engine {engine}, backend {backend}; {len(results)} runs in {wall:.1f} s wall '
+             'time.', '',
              'Final R̄ is the average return of the last iteration\'s samples; the 95% CI is '
              'Student t with n − 1 degrees of freedom.', '',
              '| configuration | final R̄ mean ± 95% CI | median | IQR | best | converged (mean iterations) '
@@ -125,9 +127,10 @@ def best_throws(grid, results, out: Path, model: ThrowConfig):
                           f'R = {rollout.reward:.4g}')
 
 
-def runs_json(results) -> str:
-    """runs.json: strict JSON, so an overflowed return or mean is null, never NaN."""
-    return json.dumps([{**r, 'returns': [json_number(v) for v in r['returns']],
+def runs_json(results, engine: str = 'hw4') -> str:
+    """runs.json: strict JSON, so an overflowed return or mean is null, never NaN; each
+    run names the engine it ran on."""
+    return json.dumps([{**r, 'engine': engine, 'returns': [json_number(v) for v in r['returns']],
                         'final_mean': json_array(r['final_mean'])} for r in results],
                       indent=1, allow_nan=False) + '\n'
 
@@ -136,10 +139,10 @@ def write_outputs(grid, results, out: Path, backend, wall, figures=True, title_e
                   model: ThrowConfig | None = None):
     model = model or ThrowConfig()
     out.mkdir(parents=True, exist_ok=True)
-    (out / 'runs.json').write_text(runs_json(results))
+    (out / 'runs.json').write_text(runs_json(results, model.engine))
     if figures:
         for name, spec in grid.figures.items():
             figure(grid, results, name, spec, out, optimum_of(model))
         best_throws(grid, results, out, model)
     return write_summary(grid, results, summary_rows(grid, results), out, backend, wall,
-                         title_extra)
+                         title_extra, model.engine)

@@ -161,6 +161,8 @@ def run_problem(run: dict) -> str:
     bags = run.get('bags', [])
     if not isinstance(bags, list) or not all(isinstance(b, str) for b in bags):
         return f'its bags must be a list of bag paths, got {bags!r}'
+    if not isinstance(run.get('model_fingerprint'), (str, type(None))):
+        return f'its model_fingerprint must be a string or null, got {run.get("model_fingerprint")!r}'
     if not isinstance(run.get('model'), (dict, type(None))):
         return f'its model must be a mapping or null, got {run.get("model")!r}'
     return ''

@@ -88,6 +88,8 @@ class FanOutEvaluator:
         self.vetting = ModelVetting(warn=self.log.warning)
         self.backoff = Backoff()
         self.servers: dict[str, Server] = {}
+        self.skipped: set[str] = set()  # found, and not usable
+        self.served: dict[str, int] = {}  # rows each server's answers gave the run
         for name in service_names:
             self.add(node.resolve_service_name(name))
         self.listed = list(self.servers)
@@ -120,12 +122,32 @@ class FanOutEvaluator:
             return
         self._looked = now
         for name, types in self.node.get_service_names_and_types():
-            if EVALUATE_TYPE in types and name not in self.servers:
+            if EVALUATE_TYPE in types and name not in self.servers and name not in self.skipped:
+                if server_node(name) == '/':  # no node's namespace holds it: no num_params
+                    self.skipped.add(name)
+                    self.log.warning(f'not using {name}: a service at the root namespace has '
+                                     'no node to read num_params and the model from')
+                    continue
                 self.log.info(f'found a simulator: {name}')
                 self.add(name)
 
     def usable(self) -> list[str]:
         return [name for name in self.servers if self.vetting.usable(name)]
+
+    def report(self) -> dict[str, dict]:
+        """{server: {rows, dropped}} of every server that served the run or was dropped
+        from it: the rows its answers gave, and why it was left out ('' if it was not)."""
+        out = {}
+        for name in [*self.servers, *sorted(self.skipped)]:
+            rows = self.served.get(name, 0)
+            dropped = self.vetting.verdicts.get(name, '') if name in self.servers else \
+                'a service at the root namespace, which no node owns'
+            if rows or dropped:
+                out[name] = {'rows': rows, 'dropped': dropped}
+        return out
+
+    def count(self, server: Server, rows: int) -> None:
+        self.served[server.name] = self.served.get(server.name, 0) + rows
 
     # ---- vetting, between sends and receives ----
 
@@ -227,6 +249,12 @@ class FanOutEvaluator:
         return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 \
             else None
 
+    def fingerprint(self) -> str | None:
+        """The model fingerprint the run's reference server declares (None if it does
+        not: a server of another task)."""
+        value = self.vetting.declared_fingerprint
+        return value if isinstance(value, str) and value else None
+
     def model_config(self) -> ThrowConfig | None:
         """The run's throw model, from the reference server's parameters (None if it has
         none: a server of another task)."""
@@ -314,7 +342,10 @@ class FanOutEvaluator:
             fan.forget(server.name)
             return False
         server.times.append((now - out.sent) / rows)
-        return fan.answered(out.chunk, server.name, now, *answer)
+        if not fan.answered(out.chunk, server.name, now, *answer):
+            return False
+        self.count(server, rows)
+        return True
 
     def wait(self, seconds: float, servers=None) -> list[Server] | None:
         """Wait up to `seconds` for an answer of `servers` (default: those with a request
@@ -393,7 +424,10 @@ class AloneBatch:
             server.client.withdraw(self.future)
             raise
         answer = ev.take(server, self.future.result(), len(self.thetas))
-        return answer if answer is not None else ScheduledBatch(ev, self.thetas).result()
+        if answer is None:
+            return ScheduledBatch(ev, self.thetas).result()
+        ev.count(server, len(self.thetas))
+        return answer
 
 
 class ScheduledBatch:

@@ -20,6 +20,7 @@ from msg_utils.params import ParameterError, declare_all
 from throw_learner import interface
 from throw_learner.action_server import LearnServer
 from throw_learner.checkpoint import CheckpointError
+from throw_learner.clients import server_node
 from throw_learner.fanout_evaluator import FanOutEvaluator
 from throw_learner.interface import PARAMS, services_of
 from throw_learner.oneshot import OneShot
@@ -33,6 +34,12 @@ class ThrowLearnerNode(Node):
         self.values = v = declare_all(self, PARAMS, read_only=True)
         try:
             self.evaluate_services = [self.resolve_service_name(name) for name in services_of(v)]
+            for name in self.evaluate_services:
+                if server_node(name) == '/':
+                    raise ValueError(f'{name} is at the root namespace, where no node owns it: '
+                                     'the learner reads num_params and the model from the '
+                                     'node whose namespace holds the service (serve it as '
+                                     '~/evaluate, e.g. /my_sim/evaluate)')
             if not self.evaluate_services and not v['discover_simulators']:
                 raise ValueError('evaluate_services is empty: name a service, or set '
                                  'discover_simulators')

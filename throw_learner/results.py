@@ -14,6 +14,7 @@ import fcntl
 import json
 import math
 import os
+import stat
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -45,27 +46,56 @@ class WriteError(OSError):
 
 
 class RunFolder:
-    """A run folder that this process alone writes, for as long as it holds it."""
+    """A run folder that this process alone writes, for as long as it holds it.
+
+    The lock file is there only while a learner holds the folder: release() removes
+    it before letting go. A learner that opened it just before is told by the inode
+    check that it locked a file no longer there, and tries again."""
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        try:
-            fd = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-        except OSError as exc:
-            raise FolderTaken(f'cannot lock the run folder {self.path}: {exc.strerror}') from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors='replace').strip() or 'unknown'
-            os.close(fd)
-            raise FolderTaken(f'{self.path} is being written by another learner (pid {holder}); '
-                              'one learner writes a run folder at a time') from None
+        lock = self.path / LOCK_FILE
+        for _ in range(10):
+            fd = self._open(lock)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 32, 0).decode(errors='replace').strip() or 'unknown'
+                os.close(fd)
+                raise FolderTaken(f'{self.path} is being written by another learner (pid '
+                                  f'{holder}); one learner writes a run folder at a time') from None
+            try:
+                same = os.fstat(fd).st_ino == os.lstat(lock).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # removed by the learner that let go meanwhile
+        else:
+            raise FolderTaken(f'cannot lock the run folder {self.path}: its lock file keeps '
+                              'changing')
         os.ftruncate(fd, 0)
         os.pwrite(fd, f'{os.getpid()}\n'.encode(), 0)
         self.fd = fd
 
+    def _open(self, lock: Path) -> int:
+        """The lock file, made if need be: a regular file (without blocking: a FIFO
+        planted at its name would block the open, and a device is no file to lock)."""
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK
+                         | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise FolderTaken(f'cannot lock the run folder {self.path}: {exc.strerror}') from None
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise FolderTaken(f'cannot lock the run folder {self.path}: its {LOCK_FILE} is not '
+                              'a regular file')
+        return fd
+
     def release(self) -> None:
         if self.fd is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.path / LOCK_FILE)
             os.close(self.fd)  # and with it the lock
             self.fd = None
 
@@ -214,9 +244,10 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | No
     return record
 
 
-def learning_curve_figure(mean_returns, path, title: str = '', optimum: float | None = None) -> None:
+def learning_curve_figure(mean_returns, path, title: str = '',
+                          optimum: float | None = None) -> list[str]:
     """-R̄ per iteration on a log axis, with the model's best return where it is known;
-    non-finite points (overflow) are left out."""
+    non-finite points (overflow) are left out. Returns the legend's entries."""
     from matplotlib.ticker import MaxNLocator
 
     r = np.asarray([np.nan if v is None else v for v in mean_returns], dtype=float)
@@ -228,7 +259,7 @@ def learning_curve_figure(mean_returns, path, title: str = '', optimum: float | 
     if optimum is not None and optimum < 0:
         ax.axhline(-optimum, color='tab:green', ls='--', lw=1,
                    label=f'the best reachable, −R* = {-optimum:.4g}')
-        ax.legend(fontsize=8)
+    legend = ax.legend(fontsize=8)
     ax.set_yscale('log')
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel('iteration')
@@ -243,6 +274,7 @@ def learning_curve_figure(mean_returns, path, title: str = '', optimum: float | 
         fig.savefig(path, dpi=90, format='png')
     finally:
         plt.close(fig)
+    return [t.get_text() for t in legend.get_texts()]
 
 
 def optimum_of(model: ThrowConfig | None) -> float | None:

@@ -23,8 +23,8 @@ from throw_learner import checkpoint
 from throw_learner.algorithms import EpisodicSearch, run
 from throw_learner.clients import EvaluationError, Interrupted
 from throw_learner.interface import algorithm_from
-from throw_learner.results import (RunFolder, WriteError, default_run_name, new_run_dir,
-                                   result_record, write_run)
+from throw_learner.results import (RESULT_FILE, RunFolder, WriteError, default_run_name,
+                                   new_run_dir, result_record, status_of, write_run)
 from throw_sim.model import NUM_PARAMS
 
 # The message of a probe goal's outcome (Learn.action): nothing was run.
@@ -151,9 +151,33 @@ class LearningRun:
     def go(self) -> Outcome:
         """Run the job and write its run folder; the folder is let go at the end."""
         try:
-            return self._go()
+            return self.already_finished() or self._go()
         finally:
             self.job.release()
+
+    def already_finished(self) -> Outcome | None:
+        """The outcome of a resumed run that had finished, read from its folder, which is
+        left byte for byte as it was; None for any other job (a finished run whose
+        result.json is missing, is a link or is of another iteration is written anew)."""
+        job, algo = self.job, self.job.algo
+        if not job.resumed or not algo.stop() or job.folder is None:
+            return None
+        path = job.folder.path / RESULT_FILE
+        try:
+            if path.is_symlink() or not path.is_file():
+                return None
+            record = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+        status = status_of(algo.stop())
+        if not isinstance(record, dict) or record.get('iterations') != len(algo.history) \
+                or record.get('status') != status:
+            return None
+        self.log.info(f'{job.folder.path} holds a finished run ({status} after '
+                      f'{len(algo.history)} iterations): left as it was')
+        kept = tuple(f.name for f in sorted(job.folder.path.iterdir()) if f.is_file()
+                     and not f.name.startswith('.'))
+        return Outcome(status, algo.diverged_reason, algo, record, job.folder.path, kept)
 
     def _go(self) -> Outcome:
         v, log, evaluator, job = self.settings, self.log, self.evaluator, self.job
@@ -186,6 +210,11 @@ class LearningRun:
             return Outcome('failed', f'{job.run_name} was run against another model than '
                            f'{self.services()} serves now (it differs in '
                            f'{", ".join(differ) or "having one"})')
+        fingerprint = evaluator.fingerprint()
+        if job.resumed and earlier.get('model_fingerprint') not in (None, fingerprint):
+            return Outcome('failed', f'{job.run_name} was run against {earlier["model_fingerprint"]}, '
+                           f'and {self.services()} serves {fingerprint} now: the same parameters, '
+                           'another model (was its model file edited?)')
         renamed = ''
         if job.folder is None:
             try:
@@ -229,7 +258,9 @@ class LearningRun:
             # What the checkpoint and the progress say is fixed here, at the tell; they
             # go out while the next batch is out (algorithms.run), at most every
             # CHECKPOINT_EVERY s and after the last iteration.
-            data = checkpoint.snapshot(algo, {'model': model_facts, 'resumed_at': resumed_at,
+            data = checkpoint.snapshot(algo, {'model': model_facts,
+                                            'model_fingerprint': fingerprint,
+                                            'resumed_at': resumed_at,
                                             'bags': bags,
                                             'wall_time_s': before + time.perf_counter() - start})
             h = algo.history[-1]
@@ -273,7 +304,9 @@ class LearningRun:
             interrupted = self.stopped_by()
         wall = before + time.perf_counter() - start
         final_return = self.final_policy_return(algo, interrupted or failure)
-        extra = {'evaluate_services': evaluator.listed, 'bag': bags[0] if bags else None,
+        extra = {'model_fingerprint': fingerprint,
+                 'evaluate_services': evaluator.listed, 'servers': evaluator.report(),
+                 'bag': bags[0] if bags else None,
                  'bags': bags, 'resumed_at': resumed_at, 'run_dir': str(run_dir)}
         if renamed:
             extra['renamed'] = renamed

@@ -11,11 +11,12 @@ that breaks the service's contract (a wrong count, a NaN) is not used again.
 """
 from __future__ import annotations
 
-from throw_sim.interface import MODEL_PARAMS
+from throw_sim.interface import FINGERPRINT, MODEL_PARAMS
 
-# What every server a run uses must agree on, and what else a vetting reads.
+# What every server a run uses must agree on, and what else a vetting reads (the
+# fingerprint is compared where two servers declare one).
 SERVER_MODEL = ('num_params', *MODEL_PARAMS)
-READ = (*SERVER_MODEL, 'max_batch')
+READ = (*SERVER_MODEL, 'max_batch', FINGERPRINT)
 
 
 class VettingAttempt:
@@ -104,6 +105,8 @@ class ModelVetting:
         self.warn = warn
         self.reference: dict | None = None  # the SERVER_MODEL values of the run
         self.fingerprint: str | None = None  # the model fingerprint of the run's answers
+        # the first fingerprint a usable server declared as a parameter (FINGERPRINT)
+        self.declared_fingerprint: str | None = None
         self.verdicts: dict[str, str] = {}
         self.values: dict[str, dict] = {}
 
@@ -122,6 +125,12 @@ class ModelVetting:
         self.values[server] = dict(values)
         differ = [f'{k} {model[k]!r} (not {self.reference[k]!r})'
                   for k in SERVER_MODEL if model[k] != self.reference[k]]
+        declared = values.get(FINGERPRINT) or None
+        if not differ and declared and self.declared_fingerprint not in (None, declared):
+            differ = [f'{FINGERPRINT} {declared!r} (not {self.declared_fingerprint!r}): the '
+                      'same parameters, another compiled model']
+        if not differ and declared and self.declared_fingerprint is None:
+            self.declared_fingerprint = declared
         if differ:
             self.exclude(server, 'it serves another model: ' + ', '.join(differ))
         else:

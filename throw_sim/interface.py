@@ -26,6 +26,9 @@ _DEFAULT = ThrowConfig()
 # The parameters that define the model (a learner compares them across simulators).
 MODEL_PARAMS = ('engine', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
                 'model_file')
+# The read-only parameter in which the node keeps its model's fingerprint (what each
+# answer's message carries).
+FINGERPRINT = 'model_fingerprint'
 # Those that only the MuJoCo engine takes: set for another engine, they are refused.
 MUJOCO_ONLY = ('substeps', 'model_file')
 
@@ -57,6 +60,11 @@ PARAMS = (
               read_only=True),
     ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
               '(each streams one message per model step on every topic).', 1, 100_000),
+    ParamSpec('max_queued_streams', 20, 'Most requests with publish=true waiting to stream or '
+              'streaming at once; one beyond is refused with the reason.', 1, 10_000),
+    ParamSpec(FINGERPRINT, '', 'The fingerprint of the model being served (read only, '
+              'kept by the node): what each answer\'s message carries, over every constant and, '
+              'on mujoco, the compiled model (every file it was built from).', read_only=True),
     ParamSpec('substeps', _DEFAULT.substeps, 'mujoco: physics steps per model step (the physics '
               'timestep is dt / substeps).', 1, 1000),
     ParamSpec('model_file', _DEFAULT.model_file, 'mujoco: the MJCF file of the arm (empty: the '

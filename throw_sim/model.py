@@ -14,6 +14,7 @@ Two implementations live here:
 """
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field, fields
 
@@ -92,6 +93,12 @@ class ThrowConfig:
         if problems:
             raise ValueError('invalid model configuration: ' + '; '.join(problems))
         return self
+
+
+def model_fingerprint(cfg: ThrowConfig, extra: str = '') -> str:
+    """What a successful evaluate answer carries in `message`: the model that computed
+    it (its every constant, and what else identifies it, such as a compiled model's hash)."""
+    return 'model ' + hashlib.sha256((repr(cfg) + extra).encode()).hexdigest()[:16]
 
 
 # ----------------------------------------------------------------------------

@@ -14,25 +14,45 @@ with u_kj the torque joint j's actuators applied, averaged over the substeps of
 control step k (u of the last step is 0: there is no control after it), and b_T the
 ball at the last step. Each rollout starts from the same state with the solver's
 warm start at zero, so its answer does not depend on its batch, the batch's split or
-the number of threads.
+the number of threads. A rollout that MuJoCo could not follow has diverged, and its
+return is -inf, as an overflow's is on the homework's model: MuJoCo resets the state
+when a position, velocity or acceleration is not finite or beyond 1e10 (mjMAXVAL),
+and zeroes a control beyond it, and in either case goes on.
+
+An engine is safe to share between threads: batches and single throws roll out on
+MjData of their own, each set used by one call at a time.
 """
 from __future__ import annotations
 
 import hashlib
 import os
+import stat
+import threading
+import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import numpy as np
 
-from throw_sim.engines import model_fingerprint
 from throw_sim.model import (NUM_BASIS, NUM_JOINTS, Rollout, ThrowConfig, desired_trajectory,
-                             forward_kinematics, reward_of)
+                             forward_kinematics, model_fingerprint, reward_of)
 
 MODEL_FILE = Path(__file__).resolve().parent / 'arm.xml'
-# Rows rolled out at once: the rollout keeps every physics step's state, about 140 kB a
-# row at 10 substeps.
-CHUNK = 256
+# The most a model file (or a file it includes) may hold: an arm's MJCF is a few kB.
+MAX_MODEL_BYTES = 4 << 20
+# The most memory one rollout call may hold: the rollout keeps every physics step's
+# state, sensors and controls (224 bytes a step here, 220 kB a row at the default
+# 10 substeps). A model whose single row needs more is refused; batches are cut to fit.
+ROLLOUT_BYTES = 256 << 20
+# Rows rolled out at once at most (within ROLLOUT_BYTES): also the slice a simulator
+# computes of one request before it turns to the next one (throw_sim.serving), about
+# 0.1 s on two cores.
+CHUNK = 64
 JOINTS = ('shoulder', 'elbow')
+LINKS = ('upper', 'fore')
+# Control columns: desired angle and velocity of each joint, and the weld's activity.
+CONTROLS = 2 * NUM_JOINTS + 1
+# Physics switched off by a flag would make another task of the same file.
+NEEDED_PHYSICS = ('GRAVITY', 'ACTUATION', 'EQUALITY', 'CONSTRAINT', 'SENSOR')
 
 
 class MujocoError(ValueError):
@@ -41,6 +61,71 @@ class MujocoError(ValueError):
 
 def model_file_of(cfg: ThrowConfig) -> Path:
     return Path(cfg.model_file) if cfg.model_file else MODEL_FILE
+
+
+def read_regular_file(path: Path, what: str = 'the MuJoCo model') -> bytes:
+    """The bytes of a regular file of at most MAX_MODEL_BYTES, or MujocoError. Opened
+    without blocking and checked before it is read: a FIFO would block the open, a
+    device (/dev/zero) never ends."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise MujocoError(f'cannot load {what} {path}: {exc.strerror}') from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise MujocoError(f'cannot load {what} {path}: not a regular file')
+        if info.st_size > MAX_MODEL_BYTES:
+            raise MujocoError(f'cannot load {what} {path}: {info.st_size} bytes, over the '
+                              f'{MAX_MODEL_BYTES >> 20} MiB a model file may hold')
+        with os.fdopen(os.dup(fd), 'rb') as f:
+            data = f.read(MAX_MODEL_BYTES + 1)
+    except OSError as exc:
+        raise MujocoError(f'cannot load {what} {path}: {exc.strerror or exc}') from None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_MODEL_BYTES:
+        raise MujocoError(f'cannot load {what} {path}: over {MAX_MODEL_BYTES >> 20} MiB')
+    return data
+
+
+def check_referenced_files(path: Path, text: bytes, depth: int = 0) -> None:
+    """Every file the MJCF names (<include>, meshes, textures, height fields) that
+    exists must be a regular file of bounded size, as the model file itself: MuJoCo
+    opens them with a blocking read. Includes are followed (relative to the main
+    file's folder, as MuJoCo resolves them)."""
+    if depth > 20:
+        raise MujocoError(f'{path}: includes nest more than 20 deep')
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError:
+        return  # MuJoCo's own parser says what is wrong
+    folder = MODEL_FILE.parent if depth == 0 and path == MODEL_FILE else path.parent
+    compiler = root.find('compiler')
+    bases = {folder}
+    if compiler is not None:
+        for key in ('assetdir', 'meshdir', 'texturedir'):
+            if compiler.get(key):
+                bases.add(folder / compiler.get(key))
+    for element in root.iter():
+        name = element.get('file')
+        if not name:
+            continue
+        for base in bases:
+            candidate = base / name
+            if os.path.lexists(candidate):
+                data = read_regular_file(candidate, f'the file {name!r} named by')
+                if element.tag == 'include':
+                    check_referenced_files(candidate, data, depth + 1)
+                break
+
+
+def compiled_hash(mujoco, model) -> str:
+    """A hash of the compiled model (MuJoCo's binary MJB form): it covers every number
+    of every file the model was built from."""
+    buffer = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    return hashlib.sha256(buffer.tobytes()).hexdigest()[:16]
 
 
 class MujocoEngine:
@@ -59,62 +144,65 @@ class MujocoEngine:
         log.logto_file = False
         log.set()
         path = model_file_of(cfg)
+        check_referenced_files(path, read_regular_file(path))
         try:
-            text = path.read_bytes()
             self.model = mujoco.MjModel.from_xml_path(str(path))
         except (OSError, ValueError) as exc:
             raise MujocoError(f'cannot load the MuJoCo model {path}: '
                               f'{" ".join(str(exc).split())}') from None
-        self.model_hash = hashlib.sha256(text).hexdigest()[:16]
-        self.fingerprint = model_fingerprint(cfg, self.model_hash)
-        self._check_and_set(cfg)
+        ArmCheck(mujoco, self.model, cfg, path).check()
+        self._set_from(cfg)
         self.physics_steps = (cfg.steps - 1) * cfg.substeps
-        self.datas = [mujoco.MjData(self.model) for _ in range(threads or os.cpu_count() or 1)]
+        self.row_bytes = self.physics_steps * 8 * (
+            mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            + self.model.nsensordata + CONTROLS)
+        if self.row_bytes > ROLLOUT_BYTES:
+            raise MujocoError(
+                f'steps {cfg.steps} x substeps {cfg.substeps} make {self.physics_steps} physics '
+                f'steps a rollout, which would hold {self.row_bytes / 2**30:.3g} GiB; this '
+                f'engine holds at most {ROLLOUT_BYTES >> 20} MiB a rollout (lower steps or '
+                'substeps)')
+        self.chunk = max(1, min(CHUNK, ROLLOUT_BYTES // self.row_bytes))
+        self.fingerprint = model_fingerprint(cfg, compiled_hash(mujoco, self.model))
         self.state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self.control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
         self.initial = self._initial_state()
         # the DMP's desired angle and velocity for each unit weight, from rest at 0
         self._dmp = desired_trajectory(np.eye(NUM_BASIS), np.zeros(NUM_BASIS), cfg)
+        # one set of MjData per kind of call, each used by one call at a time
+        self._batch = ([mujoco.MjData(self.model) for _ in range(threads or os.cpu_count() or 1)],
+                       threading.Lock())
+        self._single = ([mujoco.MjData(self.model)], threading.Lock())
 
-    def _check_and_set(self, cfg: ThrowConfig) -> None:
-        """Refuse a model file that is not the spec's arm; set the model's gains, timestep
-        and gravity from cfg."""
-        m, mujoco = self.model, self.mujoco
-        try:
-            joints = [m.joint(name) for name in JOINTS]
-            ball, grip = m.body('ball'), m.equality('grip')
-            actuators = [m.actuator(f'{j}_{kind}') for j in JOINTS for kind in ('p', 'v')]
-            sensors = [m.sensor(name) for name in ('u_shoulder', 'u_elbow', 'ball')]
-            hand = m.site('hand')
-        except KeyError as exc:
-            raise MujocoError(f'{model_file_of(cfg)} is not the arm this engine drives: it '
-                              f'lacks {exc}; see throw_sim/arm.xml') from None
-        if [int(j.type[0]) for j in joints] != [mujoco.mjtJoint.mjJNT_HINGE] * 2 or \
-                m.nq != 9 or m.nv != 8 or m.nu != 4 or m.neq != 1:
-            raise MujocoError(f'{model_file_of(cfg)} is not the arm this engine drives: two '
-                              'hinges, a free ball, four actuators and one weld')
-        del ball, grip, sensors
-        lengths = (float(m.body('fore').pos[1]), float(hand.pos[1]))
-        if not np.allclose(lengths, cfg.link_lengths):
-            raise MujocoError(f'{model_file_of(cfg)} has links of {lengths} m, the model '
-                              f'{cfg.link_lengths} m')
+    @property
+    def datas(self) -> list:
+        """The MjData that batches roll out on, one per thread."""
+        return self._batch[0]
+
+    def _set_from(self, cfg: ThrowConfig) -> None:
+        """Set the model's gains, timestep and gravity from cfg."""
+        m = self.model
         m.opt.timestep = cfg.dt / cfg.substeps
         m.opt.gravity[:] = (0.0, -cfg.gravity, 0.0)
-        for actuator in actuators:
-            gain = cfg.kp if actuator.name.endswith('_p') else cfg.kd
-            actuator.gainprm[0] = gain
-            actuator.biasprm[1 if actuator.name.endswith('_p') else 2] = -gain
+        for j in JOINTS:
+            for kind, gain in (('p', cfg.kp), ('v', cfg.kd)):
+                actuator = m.actuator(f'{j}_{kind}')
+                actuator.gainprm[0] = gain
+                actuator.biasprm[1 if kind == 'p' else 2] = -gain
         self._qpos = slice(1, 1 + m.nq)
         self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
+        self._torque = [int(m.sensor_adr[m.sensor(f'u_{j}').id]) for j in JOINTS]
+        self._ball = int(m.jnt_qposadr[m.joint('ball').id])
+        self._ball_dof = int(m.jnt_dofadr[m.joint('ball').id])
 
     def _initial_state(self) -> np.ndarray:
         """The arm at the start, at rest, the ball at the hand and the weld on."""
         mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
-        d.qpos[:NUM_JOINTS] = self.cfg.start
+        d.qpos[[m.jnt_qposadr[m.joint(j).id] for j in JOINTS]] = self.cfg.start
         mujoco.mj_kinematics(m, d)
-        d.qpos[2:5] = d.site('hand').xpos
-        d.qpos[5:9] = d.body('fore').xquat
+        d.qpos[self._ball:self._ball + 3] = d.site('hand').xpos
+        d.qpos[self._ball + 3:self._ball + 7] = d.body('fore').xquat
         d.eq_active[:] = 1
         mujoco.mj_forward(m, d)
         state = np.empty(mujoco.mj_stateSize(m, self.state_spec))
@@ -123,52 +211,74 @@ class MujocoEngine:
 
     def controls(self, thetas: np.ndarray) -> np.ndarray:
         """(rows, physics steps, 5): the desired angle and velocity of each joint, and the
-        weld's activity, held over each control step's substeps.
+        weld's activity, held over each control step's substeps (in the model's
+        actuator order).
 
         The DMP is linear in its weights, so its response to each unit weight is read
         off once (self._dmp) and a row's trajectory is their sum in a fixed order, by
         element-wise operations only: a row's controls do not depend on its batch (a
         matrix product would pick its kernel, and its rounding, by the batch's shape)."""
-        cfg = self.cfg
+        cfg, m = self.cfg, self.model
         weights = thetas.reshape(-1, NUM_JOINTS, NUM_BASIS)
         rows, steps = len(weights), cfg.steps - 1
-        control = np.empty((rows, steps, 5))
+        control = np.empty((rows, steps, CONTROLS))
         with np.errstate(over='ignore', invalid='ignore'):
-            for j in range(NUM_JOINTS):
-                for column, response in ((2 * j, self._dmp[0]), (2 * j + 1, self._dmp[1])):
+            for j, joint in enumerate(JOINTS):
+                for kind, response in (('p', self._dmp[0]), ('v', self._dmp[1])):
                     acc = weights[:, j, 0, None] * response[:steps, 0]
                     for i in range(1, NUM_BASIS):
                         acc = acc + weights[:, j, i, None] * response[:steps, i]
-                    control[:, :, column] = acc + (cfg.start[j] if column == 2 * j else 0.0)
-        control[:, :, 4] = np.arange(steps) <= cfg.release_step
+                    column = m.actuator(f'{joint}_{kind}').id
+                    control[:, :, column] = acc + (cfg.start[j] if kind == 'p' else 0.0)
+        control[:, :, CONTROLS - 1] = np.arange(steps) <= cfg.release_step
         return np.repeat(control, cfg.substeps, axis=1)
 
-    def _roll(self, thetas: np.ndarray):
-        """(states, sensor data) of every physics step of each row."""
+    def bad_controls(self, control: np.ndarray) -> np.ndarray:
+        """Which rows of controls MuJoCo would refuse (NaN, or beyond mjMAXVAL: it zeroes
+        them and goes on, as if the arm were told to hold still)."""
+        with np.errstate(invalid='ignore'):
+            return ~(np.abs(control) <= self.mujoco.mjMAXVAL).all(axis=(1, 2))
+
+    def _roll(self, thetas: np.ndarray, datas):
+        """(states, sensor data, diverged) of every physics step of each row, on `datas`
+        (a set of MjData and its lock); diverged: the rows MuJoCo could not follow."""
         from mujoco import rollout
 
         rows = len(thetas)
-        with np.errstate(over='ignore', invalid='ignore'):
-            return rollout.rollout(self.model, self.datas, np.tile(self.initial, (rows, 1)),
-                                   self.controls(thetas), control_spec=self.control_spec,
-                                   initial_warmstart=np.zeros((rows, self.model.nv)))
+        data, lock = datas
+        control = self.controls(thetas)
+        with lock, np.errstate(over='ignore', invalid='ignore'):
+            state, sensordata = rollout.rollout(
+                self.model, data, np.tile(self.initial, (rows, 1)), control,
+                control_spec=self.control_spec, initial_warmstart=np.zeros((rows, self.model.nv)))
+        return state, sensordata, self.diverged(state[:, :, 0]) | self.bad_controls(control)
 
     def _torques(self, sensordata: np.ndarray) -> np.ndarray:
         """(rows, steps, 2) torques of each control step (the mean over its substeps), 0
         at the last step."""
         cfg = self.cfg
         rows = len(sensordata)
-        u = sensordata[:, :, :2].reshape(rows, cfg.steps - 1, cfg.substeps, 2).mean(axis=2)
+        u = sensordata[:, :, self._torque].reshape(rows, cfg.steps - 1, cfg.substeps, 2).mean(axis=2)
         return np.concatenate([u, np.zeros((rows, 1, 2))], axis=1)
+
+    @staticmethod
+    def diverged(times: np.ndarray) -> np.ndarray:
+        """Which rows (times: each physics step's time, per row) MuJoCo reset on the way:
+        their time went back (it restarts at 0 after an instability)."""
+        times = np.atleast_2d(times)
+        return (np.diff(times, axis=1) <= 0).any(axis=1) | ~(times[:, 0] > 0)
+
+    def _returns(self, torques, ball, diverged) -> np.ndarray:
+        return np.where(diverged, -np.inf, reward_of(torques, ball, self.cfg))
 
     def evaluate(self, thetas) -> tuple[np.ndarray, np.ndarray]:
         """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         rewards, balls = [], []
-        for start in range(0, len(thetas), CHUNK):
-            state, sensordata = self._roll(thetas[start:start + CHUNK])
-            ball = state[:, -1, self._qpos][:, 2:4]
-            rewards.append(reward_of(self._torques(sensordata), ball, self.cfg))
+        for start in range(0, len(thetas), self.chunk):
+            state, sensordata, diverged = self._roll(thetas[start:start + self.chunk], self._batch)
+            ball = state[:, -1, self._qpos][:, self._ball:self._ball + 2]
+            rewards.append(self._returns(self._torques(sensordata), ball, diverged))
             balls.append(ball)
         return np.concatenate(rewards), np.concatenate(balls)
 
@@ -177,29 +287,131 @@ class MujocoEngine:
         that the batched path is held to (bit for bit), and the baseline it is timed
         against. Each step sets the controls with mj_setState and reads the torques off
         the sensors, as mujoco.rollout does in C."""
-        mujoco, m, cfg = self.mujoco, self.model, self.cfg
+        mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
         control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1))[0]
-        torques = np.empty((len(control), 2))
+        sensors = np.empty((len(control), m.nsensordata))
+        times = np.empty(len(control))
         mujoco.mj_setState(m, d, self.initial, self.state_spec)
-        for i, step in enumerate(control):
-            mujoco.mj_setState(m, d, step, self.control_spec)
-            mujoco.mj_step(m, d)
-            torques[i] = d.sensordata[:2]
-        ball = d.qpos[2:4].copy()
-        return float(reward_of(self._torques(torques[None])[0], ball, cfg)), ball
+        with np.errstate(over='ignore', invalid='ignore'):
+            for i, step in enumerate(control):
+                mujoco.mj_setState(m, d, step, self.control_spec)
+                mujoco.mj_step(m, d)
+                sensors[i] = d.sensordata
+                times[i] = d.time
+        ball = d.qpos[self._ball:self._ball + 2].copy()
+        diverged = self.diverged(times) | self.bad_controls(control[None])
+        reward = self._returns(self._torques(sensors[None]), ball[None], diverged)[0]
+        return float(reward), ball
 
     def rollout(self, theta) -> Rollout:
         """One throw, every quantity at each control step, in the spec's conventions."""
-        cfg = self.cfg
+        cfg, m = self.cfg, self.model
         theta = np.asarray(theta, dtype=float).reshape(1, -1)
-        state, sensordata = self._roll(theta)
+        state, sensordata, diverged = self._roll(theta, self._single)
         at_steps = np.vstack([self.initial[None], state[0, cfg.substeps - 1::cfg.substeps]])
         qpos, qvel = at_steps[:, self._qpos], at_steps[:, self._qvel]
-        q, q_dot = qpos[:, :NUM_JOINTS], qvel[:, :NUM_JOINTS]
+        arm = [m.jnt_qposadr[m.joint(j).id] for j in JOINTS]
+        arm_dof = [m.jnt_dofadr[m.joint(j).id] for j in JOINTS]
+        q, q_dot = qpos[:, arm], qvel[:, arm_dof]
         u = self._torques(sensordata)[0]
-        ball, ball_dot = qpos[:, 2:4], qvel[:, 2:4]
+        ball = qpos[:, self._ball:self._ball + 2]
+        ball_dot = qvel[:, self._ball_dof:self._ball_dof + 2]
         elbow, hand = forward_kinematics(q, cfg)
+        reward = float(self._returns(u[None], ball[-1][None], diverged)[0])
         return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt, q=q,
-                       q_dot=q_dot, u=u, ball=ball, ball_dot=ball_dot,
-                       reward=float(reward_of(u, ball[-1], cfg)), elbow=elbow, hand=hand)
+                       q_dot=q_dot, u=u, ball=ball, ball_dot=ball_dot, reward=reward,
+                       elbow=elbow, hand=hand)
+
+
+class ArmCheck:
+    """Whether a compiled model is the arm of docs/mujoco.md, each part looked up by its
+    name: two hinges about -z at their bodies' origins, links of the model's lengths
+    (in 3-D) and masses, a free ball held by a weld of the forearm, a position and a
+    velocity actuator on each joint, a torque sensor on each joint, and the physics the
+    throw needs switched on."""
+
+    def __init__(self, mujoco, model, cfg: ThrowConfig, path: Path):
+        self.mujoco, self.m, self.cfg, self.path = mujoco, model, cfg, path
+
+    def fail(self, why: str):
+        raise MujocoError(f'{self.path} is not the arm this engine drives: {why}; see '
+                          'throw_sim/arm.xml')
+
+    def check(self) -> None:
+        mujoco, m = self.mujoco, self.m
+        try:
+            joints = [m.joint(name) for name in JOINTS]
+            links = [m.body(name) for name in LINKS]
+            ball, grip, hand = m.joint('ball'), m.equality('grip'), m.site('hand')
+            actuators = {(j, kind): m.actuator(f'{j}_{kind}') for j in JOINTS for kind in 'pv'}
+            sensors = [m.sensor(f'u_{j}') for j in JOINTS]
+        except KeyError as exc:
+            self.fail(f'it lacks {exc}')
+        if m.nu != 4 or m.neq != 1 or m.njnt != 3:
+            self.fail(f'it has {m.njnt} joints, {m.nu} actuators and {m.neq} equalities; the '
+                      'arm has 3 (two hinges and the ball\'s), 4 and 1 (the weld)')
+        self.check_links(joints, links, hand)
+        if int(m.jnt_type[ball.id]) != mujoco.mjtJoint.mjJNT_FREE:
+            self.fail('the joint ball is not a free joint')
+        if int(m.eq_type[grip.id]) != mujoco.mjtEq.mjEQ_WELD or \
+                int(m.eq_objtype[grip.id]) != mujoco.mjtObj.mjOBJ_BODY or \
+                {int(m.eq_obj1id[grip.id]), int(m.eq_obj2id[grip.id])} != \
+                {links[1].id, int(m.jnt_bodyid[ball.id])}:
+            self.fail('the equality grip is not a weld of the body fore and the ball')
+        for (joint, kind), actuator in actuators.items():
+            self.check_actuator(actuator, m.joint(joint), kind)
+        for joint, sensor in zip(joints, sensors):
+            if int(m.sensor_type[sensor.id]) != mujoco.mjtSensor.mjSENS_JOINTACTFRC or \
+                    int(m.sensor_objid[sensor.id]) != joint.id:
+                self.fail(f'the sensor {m.sensor(sensor.id).name} is not the actuator torque '
+                          f'(jointactuatorfrc) of the joint {joint.name}')
+        off = [flag.lower() for flag in NEEDED_PHYSICS
+               if m.opt.disableflags & int(getattr(mujoco.mjtDisableBit, f'mjDSBL_{flag}'))]
+        if off:
+            self.fail(f'it disables {", ".join(off)} (option/flag)')
+
+    def check_links(self, joints, links, hand) -> None:
+        m, cfg = self.m, self.cfg
+        for joint, link, parent in zip(joints, links, (0, links[0].id)):
+            if int(m.jnt_type[joint.id]) != self.mujoco.mjtJoint.mjJNT_HINGE or \
+                    int(m.jnt_bodyid[joint.id]) != link.id:
+                self.fail(f'the joint {joint.name} is not a hinge of the body {link.name}')
+            if not np.allclose(m.jnt_axis[joint.id], (0, 0, -1)) or \
+                    not np.allclose(m.jnt_pos[joint.id], 0):
+                self.fail(f'the joint {joint.name} turns about {m.jnt_axis[joint.id].tolist()} '
+                          f'at {m.jnt_pos[joint.id].tolist()}; the arm\'s turn about (0, 0, -1) '
+                          'at their bodies\' origins')
+            if int(m.body_parentid[link.id]) != parent or \
+                    not np.allclose(m.body_quat[link.id], (1, 0, 0, 0)):
+                self.fail(f'the body {link.name} is not where the arm has it (the upper arm in '
+                          'the world, the forearm in it, neither rotated)')
+        if int(m.site_bodyid[hand.id]) != links[1].id:
+            self.fail('the site hand is not on the body fore')
+        offsets = [m.body_pos[links[0].id], m.body_pos[links[1].id], m.site_pos[hand.id]]
+        wanted = [(0.0, 0.0, 0.0)] + [(0.0, length, 0.0) for length in cfg.link_lengths]
+        if not np.allclose(offsets, wanted, rtol=0, atol=1e-9):
+            self.fail(f'the shoulder, elbow and hand are at {[o.tolist() for o in offsets]}; '
+                      f'the model\'s links of {cfg.link_lengths} m put them at {wanted}')
+        masses = tuple(float(m.body_mass[link.id]) for link in links)
+        if not np.allclose(masses, cfg.masses, rtol=1e-9, atol=0):
+            self.fail(f'its links weigh {masses} kg; the model\'s weigh {cfg.masses} kg')
+
+    def check_actuator(self, actuator, joint, kind: str) -> None:
+        mujoco, m, i = self.mujoco, self.m, actuator.id
+        name = m.actuator(i).name
+        if int(m.actuator_trntype[i]) != mujoco.mjtTrn.mjTRN_JOINT or \
+                int(m.actuator_trnid[i][0]) != joint.id:
+            self.fail(f'the actuator {name} does not drive the joint {joint.name}')
+        if not np.allclose(m.actuator_gear[i], (1, 0, 0, 0, 0, 0)) or \
+                int(m.actuator_dyntype[i]) != mujoco.mjtDyn.mjDYN_NONE or \
+                int(m.actuator_gaintype[i]) != mujoco.mjtGain.mjGAIN_FIXED or \
+                int(m.actuator_biastype[i]) != mujoco.mjtBias.mjBIAS_AFFINE or \
+                m.actuator_ctrllimited[i] or m.actuator_forcelimited[i]:
+            self.fail(f'the actuator {name} is not a plain {"position" if kind == "p" else "velocity"}'
+                      ' actuator (gear 1, no dynamics, no control or force limits)')
+        bias = m.actuator_biasprm[i][:3]
+        if (kind == 'p' and not (bias[1] < 0 and bias[2] == 0)) or \
+                (kind == 'v' and not (bias[1] == 0 and bias[2] < 0)):
+            self.fail(f'the actuator {name} is not a {"position" if kind == "p" else "velocity"}'
+                      ' actuator')

@@ -2,8 +2,8 @@
 
 Thin by design: parameters become a ThrowConfig (throw_sim.interface) and an engine
 (throw_sim.engines: the homework's exact model, or MuJoCo), requests go through
-msg_utils.batch.parse_batch to the engine's batches, and published rollouts are the
-engine's throws.
+msg_utils.batch.parse_batch to a worker that computes them in turns (throw_sim.serving),
+and published rollouts are the engine's throws.
 """
 from __future__ import annotations
 
@@ -24,12 +24,13 @@ from msg_utils import qos
 from msg_utils.batch import BadRequest, parse_batch, to_float64_array
 from msg_utils.node_main import run_node
 from msg_utils.off_executor import ThreadedService
-from msg_utils.params import ParameterError, declare_all, given, problems
+from msg_utils.params import ParameterError, declare_all, given, keep, problems
 from throw_sim import interface
 from throw_sim.engines import engine_for
-from throw_sim.interface import MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from
+from throw_sim.interface import FINGERPRINT, MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from
 from throw_sim.messages import rollout_messages
 from throw_sim.model import NUM_PARAMS, ThrowConfig
+from throw_sim.serving import Evaluations, Job, StreamQuota
 
 INTROSPECTION_STATES = {'none': ServiceIntrospectionState.OFF,
                         'metadata': ServiceIntrospectionState.METADATA,
@@ -40,6 +41,9 @@ class ThrowSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(interface.NODE, **kwargs)
         self._values = declare_all(self, PARAMS)
+        if FINGERPRINT in given(self):
+            raise ParameterError(f'{FINGERPRINT} is computed by the node from its model, '
+                                 'not given')
         try:
             self._set_model(self.model_of(self._values, given(self)))
         except ValueError as exc:  # MujocoError included: the model file cannot be used
@@ -54,16 +58,21 @@ class ThrowSimNode(Node):
         # Streaming a throw takes its model time (milliseconds at real_time_factor 0): a
         # thread of its own streams, so that other requests are answered meanwhile.
         self._streams = queue.Queue()
+        self._stream_quota = StreamQuota(self._values['max_queued_streams'])
         self._stopping = threading.Event()
         self._robot_free = 0.0  # when the rollouts asked for so far end (time.monotonic)
         self._worker = threading.Thread(target=self._stream_worker, name='streams',
                                         daemon=True)
         self._worker.start()
         self._next_stamp_ns = 0
-        # Served on a thread of its own, off the executor (msg_utils.off_executor says
-        # why): the executor keeps the parameter services.
+        # Rollouts are computed by a worker of their own, a slice at a time in turns
+        # (throw_sim.serving), and ~/evaluate is served on a thread of its own, off the
+        # executor (msg_utils.off_executor says why): the executor keeps the parameter
+        # services, and no computation holds up a request's check or a probe.
+        self.evaluations = Evaluations(warn=self.get_logger().warning)
         self.evaluate_service = ThreadedService(self, EvaluatePolicy, interface.EVALUATE,
-                                                self._on_evaluate, qos.SERVICE)
+                                                self._on_evaluate, qos.SERVICE,
+                                                on_error=self._on_error)
         self.service = self.evaluate_service.service
         self._set_introspection(self._values['introspection'])
         self.get_logger().info(
@@ -82,8 +91,9 @@ class ThrowSimNode(Node):
         return config_from(values)
 
     def _set_model(self, cfg: ThrowConfig) -> None:
-        engine = engine_for(cfg)
-        self.cfg, self.evaluator, self.fingerprint = cfg, engine, engine.fingerprint
+        # one attribute holds the engine (and its fingerprint): a request reads it once
+        self.cfg, self.evaluator = cfg, engine_for(cfg)
+        keep(self, FINGERPRINT, self.evaluator.fingerprint)
 
     def _set_introspection(self, value: str) -> None:
         self.service.configure_introspection(self.get_clock(), interface.SERVICE_EVENTS.qos,
@@ -109,50 +119,70 @@ class ThrowSimNode(Node):
             self.get_logger().info(f'model parameters changed: {cfg}')
         if 'introspection' in changed:
             self._set_introspection(values['introspection'])
+        if 'max_queued_streams' in changed:
+            self._stream_quota.most = values['max_queued_streams']
         return SetParametersResult(successful=True)
 
-    def _on_evaluate(self, request, reply) -> None:
-        """Answer at once, or once the rollouts have taken their time (real_time_factor
-        > 0) and, for publish=true, once its throws have been streamed.
+    def _on_error(self, request, exc) -> EvaluatePolicy.Response:
+        """A request the service's thread could not handle: refused with the reason."""
+        self.get_logger().error(f'an evaluate request failed: {exc!r}')
+        return EvaluatePolicy.Response(success=False, message=f'the simulator failed on this '
+                                       f'request: {type(exc).__name__}: {exc}')
 
-        The service's thread takes the next request meanwhile, so a refusal or an
-        unpaced answer never waits behind a paced one. The requester still gets its
-        answer after its throws, so what it publishes next (the learner's progress)
-        follows them in every recording.
+    def _on_evaluate(self, request, reply) -> None:
+        """Check a request and queue it for the worker; a refusal is answered at once.
+
+        Its answer goes out once its rollouts are computed and, at real_time_factor
+        > 0, have taken their time, and for publish=true once its throws have been
+        streamed: the requester gets its answer after its throws, so what it publishes
+        next (the learner's progress) follows them in every recording.
         """
-        response = EvaluatePolicy.Response()
+        engine = self.evaluator  # once: the request is this model's throughout
         try:
             thetas = parse_batch(request.thetas, request.num_params, NUM_PARAMS,
                                  self._values['max_batch'])
             if request.publish and len(thetas) > self._values['max_publish_batch']:
                 raise BadRequest(f'publish=true with {len(thetas)} vectors is over '
                                  f'max_publish_batch={self._values["max_publish_batch"]}')
+            if request.publish and not self._stream_quota.take():
+                raise BadRequest(f'{self._stream_quota.count} requests with publish=true are '
+                                 f'already waiting to stream (max_queued_streams='
+                                 f'{self._stream_quota.most}); send it again when one is answered')
         except BadRequest as exc:
-            response.success = False
-            response.message = str(exc)
             if len(request.thetas):  # an empty one is a client's probe (EvaluateClient.probe)
                 self.get_logger().warning(f'refused an evaluate request: {exc}')
-            reply(response)
-            return
-        rewards, ball_final = self.evaluator.evaluate(thetas)
-        response.success = True
-        # Which model computed these: a learner never mixes answers of two models.
-        response.message = self.fingerprint
-        response.rewards = to_float64_array(rewards)
-        response.ball_final = to_float64_array(ball_final.ravel())
-        rate = self._values['real_time_factor']
-        if not request.publish and rate <= 0:
-            reply(response)
+            reply(EvaluatePolicy.Response(success=False, message=str(exc)))
             return
         # One robot: each request's rollouts start when the previous request's ended,
         # and take steps * dt / real_time_factor of wall time each (none at 0).
-        step_s = self.cfg.dt / rate if rate > 0 else 0.0
+        rate = self._values['real_time_factor']
+        step_s = engine.cfg.dt / rate if rate > 0 else 0.0
         start = max(time.monotonic(), self._robot_free)
-        self._robot_free = start + len(thetas) * self.cfg.steps * step_s
-        if request.publish:
-            self._streams.put((thetas, step_s, start, lambda: reply(response)))
-        else:  # the service's thread answers it then: no other thread to wake
-            self.evaluate_service.later(self._robot_free, lambda: reply(response))
+        self._robot_free = end = start + len(thetas) * engine.cfg.steps * step_s
+
+        def finish(job: Job) -> None:
+            response = EvaluatePolicy.Response()
+            if job.error:
+                response.success = False
+                response.message = f'the simulator could not compute this request: {job.error}'
+                if job.publish:
+                    self._stream_quota.give_back()
+                reply(response)
+                return
+            rewards, ball_final = job.result()
+            response.success = True
+            # Which model computed these: a learner never mixes answers of two models.
+            response.message = engine.fingerprint
+            response.rewards = to_float64_array(rewards)
+            response.ball_final = to_float64_array(ball_final.ravel())
+            if job.publish:
+                self._streams.put((engine, thetas, step_s, start, lambda: reply(response)))
+            elif rate > 0:
+                self.evaluate_service.later(end, lambda: reply(response))
+            else:
+                reply(response)
+
+        self.evaluations.submit(Job(engine, thetas, finish, publish=request.publish))
 
     def _stream_worker(self) -> None:
         """Stream the published requests' throws in order, each from its start on, and
@@ -161,13 +191,14 @@ class ThrowSimNode(Node):
             job = self._streams.get()
             if job is None:
                 return
-            thetas, step_s, start, answer = job
+            engine, thetas, step_s, start, answer = job
             if self._stopping.wait(start - time.monotonic()):
                 return
             for theta in thetas:
                 if self._stopping.is_set():
                     return  # a node going away answers no more
-                self.publish_rollout(theta, step_s)
+                self.publish_rollout(theta, step_s, engine)
+            self._stream_quota.give_back()
             answer()
 
     def destroy_node(self):
@@ -177,15 +208,16 @@ class ThrowSimNode(Node):
         self._streams.put(None)
         self._worker.join(timeout=5.0)
         self.evaluate_service.close()
+        self.evaluations.close()
         return super().destroy_node()
 
-    def publish_rollout(self, theta, step_s: float = 0.0) -> None:
+    def publish_rollout(self, theta, step_s: float = 0.0, engine=None) -> None:
         """Stream one throw, one message per model step, stamped in model time.
 
         Each throw starts after the previous one ended, so stamps only increase
         even when throws are published faster than real time.
         """
-        engine = self.evaluator  # once: a parameter change swaps it whole
+        engine = engine or self.evaluator  # once: a parameter change swaps it whole
         cfg = engine.cfg
         now_ns = self.get_clock().now().nanoseconds
         start_ns = max(now_ns, self._next_stamp_ns)

@@ -15,12 +15,14 @@ import argparse
 import fcntl
 import os
 import signal
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from msg_utils.discovery import SERVER_VARIABLE, DiscoveryServer, see_the_whole_graph
+from msg_utils.discovery import (SERVER_VARIABLE, DiscoveryServer, see_the_whole_graph,
+                                 server_list_problem)
 from msg_utils.follow import HEARS
 from msg_utils.node_main import EXIT_BAD_PARAMETERS, EXIT_FAILED, EXIT_OK
 from msg_utils.params import defaults, parse_override, plain_name_problem
@@ -41,6 +43,10 @@ from throw_viz.viz_node import VIEWERS
 
 class DemoError(RuntimeError):
     """A demo that cannot go on; the text is the whole story."""
+
+
+class DemoInterrupted(Exception):
+    """Ctrl-C or SIGTERM before the learner started: nothing was run."""
 
 
 def parse_args(argv):
@@ -157,11 +163,18 @@ def reserve_run(args, name: str) -> str:
     raise DemoError(f'{args.results}/{name}: every numbered variant is taken')
 
 
+def exited(children) -> NodeProcess | None:
+    """The first of the demo's nodes that has exited, if any."""
+    return next((c for c in children if c.proc.poll() is not None), None)
+
+
 def wait_on(proc: NodeProcess, node_name: str, topic: str, msg_type, qos_profile, until,
-            interrupted: list, waiting_for: str, timeout: float | None = None, hint: str = ''):
+            interrupted: list, waiting_for: str, timeout: float | None = None, hint: str = '',
+            children=()):
     """Return the first message on latched `topic` for which until(msg) holds; raise if
-    node_name's process exits (with `hint` on what to do), the demo is interrupted, or
-    after timeout (None: no limit, for a person opening an app)."""
+    node_name's process or any other of `children` exits (named, with its exit, and for
+    node_name with `hint` on what to do), or after timeout (None: no limit, for a
+    person opening an app); DemoInterrupted if the demo is interrupted."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -176,10 +189,15 @@ def wait_on(proc: NodeProcess, node_name: str, topic: str, msg_type, qos_profile
     try:
         while not (seen and until(seen[-1])):
             if interrupted:
-                raise DemoError(f'interrupted while waiting for {waiting_for}')
+                raise DemoInterrupted(f'interrupted while waiting for {waiting_for}')
             if proc.proc.poll() is not None:
                 raise DemoError(f'{node_name} exited ({describe(proc.proc.returncode)}) while '
                                 f'the demo waited for {waiting_for}{hint}')
+            gone = exited(children)
+            if gone is not None:
+                raise DemoError(f'{gone.name} exited at its start ({describe(gone.proc.returncode)}'
+                                f'; its own message is above) while the demo waited for '
+                                f'{waiting_for}')
             if deadline is not None and time.monotonic() > deadline:
                 raise DemoError(f'no {waiting_for} within {timeout:.0f} s')
             executor.spin_once(timeout_sec=0.1)
@@ -190,16 +208,16 @@ def wait_on(proc: NodeProcess, node_name: str, topic: str, msg_type, qos_profile
         rclpy.try_shutdown()
 
 
-def wait_for_viewer(proc: NodeProcess, interrupted: list) -> None:
+def wait_for_viewer(proc: NodeProcess, interrupted: list, children=()) -> None:
     """Return once the live view says a viewer subscribes to something."""
     from std_msgs.msg import UInt32
 
     wait_on(proc, VIZ, VIEWERS.resolved(VIZ), UInt32, VIEWERS.qos, lambda m: m.data > 0,
-            interrupted, 'a viewer')
+            interrupted, 'a viewer', children=children)
 
 
 def wait_until_heard(proc: NodeProcess, node_name: str, topics, interrupted: list,
-                     timeout: float = 20.0, hint: str = '') -> None:
+                     timeout: float = 20.0, hint: str = '', children=()) -> None:
     """Return once node_name (the recorder, the live view) hears every one of `topics`:
     its subscriptions match their publishers, so nothing they publish from now on is
     lost to discovery still under way (msg_utils.follow.HEARS). It says what it hears
@@ -211,7 +229,7 @@ def wait_until_heard(proc: NodeProcess, node_name: str, topics, interrupted: lis
     wanted = set(topics)
     wait_on(proc, node_name, HEARS.resolved(node_name), String, HEARS.qos,
             lambda m: wanted <= set(m.data.split('\n')), interrupted,
-            f'{node_name} to hear {", ".join(sorted(wanted))}', timeout, hint)
+            f'{node_name} to hear {", ".join(sorted(wanted))}', timeout, hint, children)
 
 
 def describe(code: int) -> str:
@@ -256,6 +274,9 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, forward)
     server = None
     try:
+        servers = os.environ.get(SERVER_VARIABLE)
+        if servers and server_list_problem(servers):
+            raise DemoError(f'{SERVER_VARIABLE}={servers}: {server_list_problem(servers)}')
         overrides = checked_learner_params(args.params)
         name = overrides.get('run_name') or default_run_name(
             overrides.get('algorithm', 'em'), overrides.get('seed', 0))
@@ -279,12 +300,26 @@ def main(argv=None) -> int:
             if server is not None:
                 server.end()
             discard_if_empty(Path(args.results) / name)  # the learner never wrote it
+            if not any(c.name == 'throw_learner' for c in children):
+                discard_bag(Path(args.bags) / name)
+    except DemoInterrupted as exc:
+        print(f'demo: {exc}: nothing was run (status interrupted)', file=sys.stderr)
+        return EXIT_OK
     except DemoError as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return EXIT_BAD_PARAMETERS if not children else EXIT_FAILED
     except MissingExecutable as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return EXIT_FAILED
+
+
+def discard_bag(path: Path) -> None:
+    """Remove the bag of a run whose learner never started: it records nothing of a run.
+    The name was free when the run was reserved, so whatever is there is the recorder's."""
+    import shutil
+
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def run(args, overrides: dict, name: str, children: list, interrupted: list) -> int:
@@ -307,13 +342,13 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
         children.append(viz)
         # it serves before it subscribes: hearing means a viewer can connect
         wait_until_heard(viz, VIZ, published['/'], interrupted,
-                         hint=' (--live-port picks another port)')
+                         hint=' (--live-port picks another port)', children=children)
         print(f'demo: live view on ws://localhost:{args.live_port}: in the Foxglove app, Open '
               'connection, Foxglove WebSocket, that address; then Import layout '
               'config/foxglove_layout.json', flush=True)
         if args.wait_for_viewer:
             print('demo: waiting for a viewer to subscribe (Ctrl-C to stop)', flush=True)
-            wait_for_viewer(viz, interrupted)
+            wait_for_viewer(viz, interrupted, children)
     if not args.no_record:
         recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
                                                 'results': f'{args.results}/{name}',
@@ -322,12 +357,16 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
                                                 'all_topics': args.sims > 1})
         children.append(recorder)
         wait_until_heard(recorder, RECORDER, [t for ns in namespaces for t in published[ns]],
-                         interrupted)
+                         interrupted, children=children)
     learner = NodeProcess('throw_learner', learner_params)
     children.append(learner)
     while learner.proc.poll() is None:
-        if interrupted:  # a learner still starting up ignored the forwarded signal
-            learner.end(signal.SIGINT, timeout=60)
+        if interrupted:  # it has the forwarded signal (held until its handler exists)
+            try:
+                learner.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                learner.end(signal.SIGKILL)
+            continue
         if recorder is not None and recorder.proc.poll() is not None and not interrupted:
             learner.end(signal.SIGINT)
             codes['throw_record'] = recorder.proc.returncode

@@ -14,15 +14,20 @@ from pathlib import Path
 PACKAGE = 'ball_throw'
 
 
-def _ignore_sigint():
-    """In the child, before exec: SIGINT ignored until the node installs its own flag.
+ENDING = (signal.SIGINT, signal.SIGTERM)
 
-    Python keeps an inherited SIG_IGN instead of installing its KeyboardInterrupt
-    handler, so a Ctrl-C in the first tenth of a second (the interpreter's own
-    start-up, before any of our code runs) cannot end in a traceback; end() waits
-    until the node has its handler before it signals.
+
+def _hold_signals():
+    """In the child, before exec: SIGINT and SIGTERM blocked until the node's flag is
+    installed (msg_utils.signals unblocks them then).
+
+    A blocked signal is kept pending by the kernel, across exec, until it is
+    unblocked, and then delivered to the node's own handler: a Ctrl-C or SIGTERM in
+    the first tenth of a second (the interpreter's start-up, before any of our code
+    runs) neither ends in a KeyboardInterrupt traceback nor is lost, as it was when
+    SIGINT was ignored until then.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_BLOCK, ENDING)
 
 
 class MissingExecutable(RuntimeError):
@@ -68,9 +73,10 @@ class NodeProcess:
         (a user's own server), instead of the installed executable `name`."""
         self.name = name
         self.cmd = (program or [executable(name)]) + ros_args(params, extra_args)
+        # a program of someone else's would never unblock them: it starts as a shell's would
         self.proc = subprocess.Popen(self.cmd, env=env, stdout=stdout, stderr=stderr,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
-                                     preexec_fn=_ignore_sigint)
+                                     preexec_fn=None if program else _hold_signals)
 
     @property
     def pid(self) -> int:
@@ -79,23 +85,10 @@ class NodeProcess:
     def wait(self, timeout: float | None = None) -> int:
         return self.proc.wait(timeout)
 
-    def catches(self, sig) -> bool:
-        """True once the process has a handler for sig (Linux: SigCgt in /proc)."""
-        try:
-            for line in open(f'/proc/{self.proc.pid}/status'):
-                if line.startswith('SigCgt:'):
-                    return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
-        except OSError:
-            pass
-        return False
-
     def end(self, sig=signal.SIGINT, timeout: float = 10.0) -> int:
-        """Send sig once the node catches it (a node still starting up ignores SIGINT)
-        and wait; kill the process group if it does not end in time."""
+        """Send sig (a node still starting up gets it once its handler exists) and wait;
+        kill the process group if it does not end in time."""
         deadline = time.monotonic() + timeout
-        while self.proc.poll() is None and sig == signal.SIGINT and not self.catches(sig) \
-                and time.monotonic() < deadline:
-            time.sleep(0.02)
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
             try:

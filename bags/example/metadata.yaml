@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 6594357683
+    nanoseconds: 9640336866
   starting_time:
-    nanoseconds_since_epoch: 1797347161440179443
-  message_count: 6441
+    nanoseconds_since_epoch: 1797584077052713708
+  message_count: 8889
   topics_with_message_count:
   - topic_metadata:
       name: /rosout
@@ -27,8 +27,38 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 10
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 10
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac
-    message_count: 32
+    message_count: 40
   - topic_metadata:
       name: /throw_sim/evaluate/_service_event
       type: ball_throw_interfaces/srv/EvaluatePolicy_Event
@@ -50,7 +80,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_3e82278d79523498a95e07d6fab4d85c625bc5f6eb53c049cc748ba9514795a0
-    message_count: 88
+    message_count: 120
   - topic_metadata:
       name: /throw_learner/progress
       type: ball_throw_interfaces/msg/LearningProgress
@@ -72,7 +102,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_c3ef92313afa5000a3e40f4f395329da925f439b3fe3af269283da2d3cd3152e
-    message_count: 21
+    message_count: 29
   - topic_metadata:
       name: /joint_states
       type: sensor_msgs/msg/JointState
@@ -94,7 +124,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 2100
+    message_count: 2900
   - topic_metadata:
       name: /ball_pose
       type: geometry_msgs/msg/PoseStamped
@@ -116,7 +146,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 2100
+    message_count: 2900
   - topic_metadata:
       name: /throw_sim/markers
       type: visualization_msgs/msg/MarkerArray
@@ -138,7 +168,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 2100
+    message_count: 2900
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -146,10 +176,10 @@ rosbag2_bagfile_information:
   files:
   - path: example_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797347161440179443
+      nanoseconds_since_epoch: 1797584077052713708
     duration:
-      nanoseconds: 6594357683
-    message_count: 6441
+      nanoseconds: 9640336866
+    message_count: 8889
   custom_data:
     ball_throw.run_name: example
     ball_throw.results: results/example

@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from support import ROOT, output_of
@@ -64,3 +65,37 @@ def test_send_goal_probes_follows_each_iteration_and_prints_the_result(start_nod
                           for h in local.history]
     assert lines[-1].startswith(f'max_iterations: 8 iterations, {local.evaluations} rollouts')
     assert f'run folder {tmp_path}/g' in lines[-1]
+
+
+@pytest.mark.parametrize('args, says', [
+    (['--seed', '99999999999999999999'], 'seed must be in [0, 2.14748e+09]'),
+    (['--iterations', '99999999999999999999'], 'max_iterations must be in'),
+    (['--server', 'bad name!'], "--server 'bad name!' is not an action name"),
+    (['--run-name', '../x'], 'plain folder name'),
+])
+def test_send_goal_refuses_bad_arguments_in_one_line(args, says):
+    done = subprocess.run([sys.executable, str(EXAMPLES / 'send_goal.py'), *args],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and says in done.stderr, done.stderr
+    assert 'Traceback' not in done.stderr
+
+
+def test_my_simulator_refuses_a_request_of_another_length(start_node, rclpy_context):
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.clients import EvaluateClient, Spinner
+
+    start_node('my_simulator', program=[sys.executable, str(EXAMPLES / 'my_simulator.py')])
+    node = rclpy_context.create_node('my_sim_client')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    client = EvaluateClient(node, Spinner(executor), '/my_sim/evaluate', call_timeout=10.0)
+    try:
+        assert client.wait_for_service(20.0)
+        refused = client.call(np.arange(1.0, 7.0).reshape(3, 2))  # rows of 2, not 3
+        assert not refused.success and 'num_params is 2; this simulator takes 3' in refused.message
+        assert client.call(np.arange(1.0, 7.0).reshape(2, 3)).success
+    finally:
+        client.close()
+        executor.shutdown()
+        node.destroy_node()

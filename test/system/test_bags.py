@@ -232,6 +232,20 @@ def record_some(start_node, ros_client, tmp_path, count, **params):
     pub = ros_client.node.create_publisher(JointState, '/test_stream', qos.ROLLOUT_STREAM)
     assert ros_client.spinner.wait_until(lambda: pub.get_subscription_count() > 0, 20), \
         output_of(rec)
+    # and the recorder's side matched too (~/hears): a message published before that is
+    # not its to take
+    from std_msgs.msg import String
+
+    from msg_utils.follow import HEARS
+
+    heard = []
+    sub = ros_client.node.create_subscription(String, HEARS.resolved('throw_record'),
+                                              lambda m: heard.append(m.data), HEARS.qos)
+    try:
+        assert ros_client.spinner.wait_until(
+            lambda: heard and '/test_stream' in heard[-1].split('\n'), 20), output_of(rec)
+    finally:
+        ros_client.node.destroy_subscription(sub)
     for i in range(count):
         pub.publish(JointState(name=['a'], position=[float(i)]))
         if i % 500 == 499:

@@ -151,3 +151,20 @@ def test_demo_fans_out_over_several_simulators_and_records_every_namespace(tmp_p
     assert bag.count('/joint_states') == 600 and bag.count('/throw_learner/progress') == 6
     assert bag.count('/sim_1/throw_sim/evaluate/_service_event') > 0
     assert bag.count('/sim_2/throw_sim/evaluate/_service_event') > 0
+
+
+@pytest.mark.ros
+def test_a_discovered_runs_result_names_every_server_that_served_it_and_each_dropped(
+        start_node, tmp_path):
+    sims(start_node, 3, real_time_factor=200.0)
+    start_node('throw_sim', {'kp': 900.0}, extra_args=['-r', '__ns:=/other'])
+    proc = learn_over(start_node, tmp_path, 1, 'found', max_iterations=12,
+                      discover_simulators=True)
+    result = assert_same_as_in_process(proc, tmp_path / 'found', 12)
+    servers = result['servers']
+    for i in range(3):
+        assert servers[f'/sim_{i}/throw_sim/evaluate']['rows'] > 0, servers
+        assert servers[f'/sim_{i}/throw_sim/evaluate']['dropped'] == ''
+    assert sum(s['rows'] for s in servers.values()) == 12 * 25 + 1  # and the final policy
+    other = servers['/other/throw_sim/evaluate']
+    assert other['rows'] == 0 and 'it serves another model: kp 900.0' in other['dropped']

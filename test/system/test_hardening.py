@@ -188,3 +188,108 @@ def test_a_request_is_answered_while_another_clients_throws_stream(start_node, r
     other.destroy_node()
     # all five answers came while the 40-throw stream was still going
     assert not stream_done_before and finished and answered[-1] < finished[0]
+
+
+def test_a_service_at_the_root_namespace_is_refused_in_one_line(start_node, tmp_path):
+    proc = start_node('throw_learner', {'evaluate_service': '/evaluate',
+                                        'output_dir': str(tmp_path / 'out')})
+    assert proc.wait(timeout=30) == 2
+    log = output_of(proc)
+    assert '/evaluate is at the root namespace' in log and 'Traceback' not in log
+    assert log.count('\n') == 1 and not (tmp_path / 'out').exists()
+
+
+def test_a_resume_against_an_edited_model_file_is_refused_and_writes_nothing(start_node,
+                                                                          tmp_path):
+    import json
+    import shutil
+
+    from support import ROOT
+
+    arm = tmp_path / 'arm.xml'
+    shutil.copy(ROOT / 'throw_sim' / 'arm.xml', arm)
+    sim = start_node('throw_sim', {'engine': 'mujoco', 'model_file': str(arm),
+                                   'real_time_factor': 20.0})
+    first = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'r',
+                                         'max_iterations': 100, 'tolerance': 0.0,
+                                         'num_samples': 4})
+    deadline = time.monotonic() + 60
+    while 'iteration   2' not in output_of(first):
+        assert time.monotonic() < deadline, output_of(first)
+        time.sleep(0.05)
+    assert first.end() == 0
+    before = {p.name: p.read_bytes() for p in (tmp_path / 'r').iterdir()}
+    assert json.loads(before['result.json'])['model_fingerprint'].startswith('model ')
+    assert sim.end() == 0
+    arm.write_text(arm.read_text().replace('mass="0.01"', 'mass="0.02"'))  # the ball's
+    start_node('throw_sim', {'engine': 'mujoco', 'model_file': str(arm)})
+    again = start_node('throw_learner', {'output_dir': str(tmp_path), 'resume': 'r'})
+    assert again.wait(timeout=60) == 1
+    assert 'the same parameters, another model (was its model file edited?)' in output_of(again)
+    assert {p.name: p.read_bytes() for p in (tmp_path / 'r').iterdir()} == before
+
+
+@pytest.mark.parametrize('node', ['throw_sim', 'throw_record', 'throw_learner'])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_in_a_nodes_first_instants_ends_it_never_lost(start_node, tmp_path, node, sig):
+    params = {'throw_record': {'bag_dir': str(tmp_path / 'bags')},
+              'throw_learner': {'output_dir': str(tmp_path / 'out')}}.get(node, {})
+    for delay in (0.0, 0.01, 0.03, 0.08, 0.15, 0.3):
+        proc = start_node(node, params)
+        time.sleep(delay)
+        proc.proc.send_signal(sig)  # once, whatever the node is doing
+        try:
+            code = proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'{node} ran on after a signal {delay} s after its start')
+        assert code == 0, (delay, output_of(proc))
+        assert 'Traceback' not in output_of(proc)
+
+
+def test_a_demo_with_a_discovery_server_variable_that_names_no_server_exits_2_at_once(tmp_path):
+    env = {**os.environ, 'ROS_DISCOVERY_SERVER': 'garbage'}
+    start = time.monotonic()
+    code, out, err = finish(demo(tmp_path, '-p', 'run_name:=g', env=env), timeout=30)
+    assert code == 2 and time.monotonic() - start < 10, out + err
+    assert "ROS_DISCOVERY_SERVER=garbage: 'garbage': garbage is not an address" in err
+    assert err.count('\n') == 1 and not (tmp_path / 'bags').exists()
+    assert not (tmp_path / 'results' / 'g').exists()
+
+
+def test_a_node_given_a_discovery_server_variable_that_names_no_server_exits_2(start_node):
+    proc = start_node('throw_sim', env={**os.environ, 'ROS_DISCOVERY_SERVER': '1.2.3.4:0'})
+    assert proc.wait(timeout=30) == 2
+    assert 'the port must be 1 to 65535' in output_of(proc)
+
+
+def test_the_demos_wait_names_a_node_that_died_at_its_start_and_its_exit(start_node, tmp_path):
+    """The demo's wait (rclpy initialised in a process of its own, as the demo's)."""
+    import sys
+
+    recorder = start_node('throw_record', {'bag_dir': str(tmp_path / 'bags'), 'run_name': 'x'})
+    sim = start_node('throw_sim', {'engine': 'bullet'})  # refused: exit 2
+    assert sim.wait(timeout=30) == 2
+    code = """
+from types import SimpleNamespace
+from throw_bag.record_node import NODE
+from throw_sim.interface import NAMES
+from throw_system.demo import DemoError, wait_until_heard
+
+class Exited:
+    name = 'throw_sim'
+    proc = SimpleNamespace(poll=lambda: 2, returncode=2)
+
+class Recorder:
+    name = 'throw_record'
+    proc = SimpleNamespace(poll=lambda: None)
+
+try:
+    wait_until_heard(Recorder(), NODE, list(NAMES.resolved_topics()), [], timeout=30,
+                     children=[Exited(), Recorder()])
+except DemoError as exc:
+    print(exc)
+"""
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=60)
+    assert 'throw_sim exited at its start (exit 2' in done.stdout, done.stdout + done.stderr
+    assert recorder.proc.poll() is None

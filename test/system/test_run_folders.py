@@ -58,17 +58,20 @@ def test_a_folder_being_written_is_refused_to_a_second_learner_and_a_goal_at_onc
     assert sorted(p.name for p in (tmp_path / 'x').iterdir() if p.name.endswith('.part')) == []
 
 
-def test_resuming_a_finished_run_keeps_it_and_the_bag_that_recorded_it(start_node, tmp_path):
+def test_resuming_a_finished_run_leaves_its_folder_byte_for_byte_and_no_lock(start_node,
+                                                                             tmp_path):
     start_node('throw_sim')
     first = one_shot(start_node, tmp_path, run_name='f', max_iterations=3, bag='bags/f')
     assert first.wait(timeout=60) == 0, output_of(first)
-    before = json.loads((tmp_path / 'f' / 'result.json').read_text())
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / 'f').iterdir()}
+    assert sorted(before) == ['checkpoint.npz', 'learning_curve.png', 'result.json', 'throw.png']
     again = one_shot(start_node, tmp_path, resume='f')
     assert again.wait(timeout=60) == 0, output_of(again)
-    after = json.loads((tmp_path / 'f' / 'result.json').read_text())
-    assert after['bag'] == 'bags/f' and after['bags'] == ['bags/f'] and after['resumed_at'] == [3]
-    same = ('mean_returns', 'final_mean', 'iterations', 'evaluations', 'status')
-    assert {k: after[k] for k in same} == {k: before[k] for k in same}
+    assert 'holds a finished run (max_iterations after 3 iterations): left as it was' in \
+        output_of(again)
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / 'f').iterdir()}
+    assert after == before
+    assert json.loads(after['result.json'][0])['bags'] == ['bags/f']
 
 
 def test_a_resume_replaces_links_in_its_folder_and_writes_nothing_outside(start_node, tmp_path):

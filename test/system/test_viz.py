@@ -242,3 +242,23 @@ def test_demo_live_on_a_port_in_use_fails_before_any_bag(tmp_path, taken_port):
     code, out, err = finish(demo(tmp_path, '--live', '--live-port', str(taken_port)), timeout=60)
     assert code == 1 and 'throw_viz exited (exit 2)' in err and '--live-port' in err, err
     assert 'Traceback' not in err and not (tmp_path / 'bags').exists()
+
+
+def test_demo_waiting_for_a_viewer_stopped_by_ctrl_c_exits_0_having_run_nothing(tmp_path):
+    import signal
+
+    proc = demo(tmp_path, '--live', '--wait-for-viewer', '--live-port', str(free_port()),
+                '-p', 'run_name:=w')
+    try:
+        for line in proc.stdout:
+            if line.startswith('demo: waiting for a viewer'):
+                break
+        proc.send_signal(signal.SIGINT)
+        code, out, err = finish(proc, timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert code == 0, out + err
+    assert 'interrupted while waiting for a viewer: nothing was run (status interrupted)' in err
+    assert 'Traceback' not in out + err
+    assert not (tmp_path / 'bags' / 'w').exists() and not (tmp_path / 'results' / 'w').exists()

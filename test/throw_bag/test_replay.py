@@ -74,7 +74,11 @@ def test_replay_info_on_the_example():
     done = subprocess.run([sys.executable, '-m', 'throw_bag.replay', 'info', str(EXAMPLE)],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
-    assert re.search(r'^\s+21\s+-1.5979\d+\s+-1.5979\d+\s+525\s+gn\s+converged', done.stdout, re.M)
+    # the README's caption says how many iterations the bag's gn run took
+    said = int(re.search(r'`gn` lands the ball on the target in (\d+) iterations',
+                         (ROOT / 'README.md').read_text())[1])
+    assert re.search(rf'^\s+{said}\s+-1.5979\d+\s+-1.5979\d+\s+{25 * said}\s+gn\s+converged',
+                     done.stdout, re.M), done.stdout
 
 
 def test_foxglove_layout_shows_topics_the_bag_has():
@@ -88,3 +92,30 @@ def test_foxglove_layout_shows_topics_the_bag_has():
             assert path['value'].split('.')[0] in topics
     leaves = json.dumps(layout['layout'])
     assert all(name in leaves for name in panels)
+
+
+def test_a_gif_ends_on_the_landing_whatever_its_stride(tmp_path):
+    from PIL import Image
+
+    path = write_throws(tmp_path / 'b', thetas=THETAS[:1])
+    for stride in (2, 3, 7, 100):
+        out = tmp_path / f'r{stride}'
+        assert replay('render', str(path), '--stride', str(stride), '--out', str(out)).returncode == 0
+        with Image.open(next(out.glob('throw_*.gif'))) as gif:
+            # frames at steps 0, stride, 2 stride ... and at step 99, the landing
+            assert gif.n_frames == len(set(range(0, 100, stride)) | {99})
+
+
+def test_the_rendered_learning_curve_has_a_legend_and_the_best_return_of_the_bags_model(
+        tmp_path):
+    import io
+
+    from throw_bag.replay import recorded_optimum
+    from throw_learner.results import learning_curve_figure
+    from throw_sim.model import OPTIMUM
+
+    assert recorded_optimum(Bag(EXAMPLE)) == OPTIMUM
+    assert recorded_optimum(Bag(write_throws(tmp_path / 'b'))) is None  # no answers in it
+    shown = learning_curve_figure([-1e5, -1e3, -10.0], io.BytesIO(), 'x', OPTIMUM)
+    assert shown == ['−R̄ of each iteration', 'the best reachable, −R* = 1.598']
+    assert learning_curve_figure([-1e5, -10.0], io.BytesIO()) == ['−R̄ of each iteration']

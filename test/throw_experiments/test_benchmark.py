@@ -101,3 +101,25 @@ def test_an_engine_is_one_there_is_and_needs_its_best_return(tmp_path, change, s
     with pytest.raises(ConfigError) as err:
         load_art(write_config(tmp_path, SMALL_BENCHMARK + change, 'e.yaml'))
     assert says in str(err.value)
+
+
+def test_the_ecdf_keeps_its_legend_in_the_picture_and_names_configurations_that_reached_none(
+        tmp_path):
+    from PIL import Image
+
+    from throw_experiments.art import Runtime
+    from throw_experiments.benchmark import ecdf_figure, load_art
+
+    config = load_art(write_config(tmp_path, SMALL_BENCHMARK))
+    reached = [Runtime(t, 1, 2, 45.0, 3.0, (30, None)) for t in config.targets]
+    never = [Runtime(t, 0, 2, float('inf'), float('inf'), (None, None)) for t in config.targets]
+    labels = {'dmore': 'dmore', 'pycma': 'pycma (CMA-ES)', 'lq': 'lq-CMA-ES'}
+    shown = ecdf_figure(config, {'dmore': reached, 'pycma': never, 'lq': never}, labels,
+                        tmp_path / 'ecdf.png')
+    assert shown == ['dmore', 'pycma (CMA-ES): reached no pair', 'lq-CMA-ES: reached no pair']
+    import numpy as np
+
+    with Image.open(tmp_path / 'ecdf.png') as image:
+        pixels = np.asarray(image.convert('L'))
+    # nothing is cut at the picture's edges: the legend beside the plot is inside it
+    assert pixels[:, -3:].min() == 255 and pixels[:, :3].min() == 255

@@ -38,6 +38,8 @@ def test_a_grid_writes_figures_tables_and_throws(tmp_path):
     assert int(rows['more']['trials']) == 3 and float(rows['more']['evaluations']) == 150
     runs = json.loads((out / 'runs.json').read_text())
     assert len(runs) == 12 and not any(r['status'] == 'crashed' for r in runs)
+    assert {r['engine'] for r in runs} == {'hw4'}
+    assert 'engine hw4, backend in-process' in (out / 'summary.md').read_text()
     with open(out / 'f.csv') as f:
         header = next(csv.reader(f))
     assert header[:5] == ['iteration', 'em_mean', 'em_ci95_low', 'em_ci95_high', 'em_trials']
@@ -110,3 +112,10 @@ def test_jobs_are_capped_by_the_trials_and_an_absurd_number_is_refused(tmp_path,
         capsys.readouterr().err
     assert main([str(write_config(tmp_path, data)), '--jobs', '10000']) == 2
     assert '--jobs must be 1 to 1024, got 10000' in capsys.readouterr().err
+
+
+def test_a_benchmark_shows_its_progress_as_a_grid_does(tmp_path):
+    done = experiments(str(write_config(tmp_path, SMALL_BENCHMARK)), '--out', str(tmp_path),
+                       '--jobs', '1')
+    assert done.returncode == 0, done.stderr
+    assert 'small (aRT)' in done.stderr and '6/6' in done.stderr, done.stderr

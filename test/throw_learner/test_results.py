@@ -58,7 +58,7 @@ def test_an_empty_folder_nobody_holds_is_free_so_a_demo_can_make_its_runs_folder
         tmp_path):
     reserved = take_folder(tmp_path / 'demo_run')
     reserved.release()
-    assert (tmp_path / 'demo_run' / LOCK_FILE).exists()
+    assert list((tmp_path / 'demo_run').iterdir()) == []  # no lock left behind
     folder, why = new_run_dir(tmp_path, 'demo_run')
     assert folder.path == tmp_path / 'demo_run' and why == ''
     (tmp_path / 'link').symlink_to(tmp_path / 'demo_run')
@@ -140,3 +140,31 @@ def test_the_holders_pid_is_in_the_lock_file(tmp_path):
         assert (tmp_path / LOCK_FILE).read_text() == f'{os.getpid()}\n'
     finally:
         folder.release()
+
+
+@pytest.mark.parametrize('kind', ['fifo', 'device', 'folder'])
+def test_a_lock_file_that_is_not_a_regular_file_is_a_taken_folder_never_a_traceback(tmp_path,
+                                                                                  kind):
+    run = tmp_path / 'run'
+    run.mkdir()
+    lock = run / LOCK_FILE
+    if kind == 'fifo':
+        os.mkfifo(lock)
+    elif kind == 'device':
+        lock.symlink_to('/dev/null')  # a link is refused as the device would be
+    else:
+        lock.mkdir()
+    with pytest.raises(FolderTaken, match='cannot lock the run folder'):
+        RunFolder(run)
+    folder, why = new_run_dir(tmp_path, 'run')  # a new run of that name takes the next one
+    assert folder.path == tmp_path / 'run-2' and 'is taken' in why
+    folder.release()
+
+
+def test_a_folder_let_go_keeps_no_lock_file_and_can_be_taken_again(tmp_path):
+    folder = RunFolder(tmp_path)
+    folder.release()
+    assert not (tmp_path / LOCK_FILE).exists()
+    again = RunFolder(tmp_path)
+    assert (tmp_path / LOCK_FILE).read_text() == f'{os.getpid()}\n'
+    again.release()

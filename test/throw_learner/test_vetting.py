@@ -139,3 +139,13 @@ def test_a_restart_is_vetted_again_and_a_model_change_excludes():
     assert 'model parameters changed during the run (kp)' in vetting.verdicts['/b']
     vetting.forget('/b')
     assert vetting.excluded('/b')  # an excluded server stays out
+
+
+def test_two_servers_declaring_other_fingerprints_are_two_models_and_an_undeclared_one_is_not():
+    vetting = ModelVetting()
+    assert vetting.judge('/a', {**model(), 'model_fingerprint': ''}) == ''  # declares none
+    assert vetting.judge('/b', {**model(), 'model_fingerprint': 'model 1'}) == ''
+    assert vetting.declared_fingerprint == 'model 1'
+    why = vetting.judge('/c', {**model(), 'model_fingerprint': 'model 2'})
+    assert "model_fingerprint 'model 2' (not 'model 1')" in why and vetting.excluded('/c')
+    assert vetting.judge('/d', {**model(), 'model_fingerprint': 'model 1'}) == ''

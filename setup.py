@@ -7,7 +7,7 @@ package_name = 'ball_throw'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['msg_utils', 'throw_sim', 'throw_learner', 'throw_learner.algorithms',
+    packages=['msg_utils', 'throw_contract', 'throw_sim', 'throw_learner', 'throw_learner.algorithms',
               'throw_experiments', 'throw_bag', 'throw_viz', 'throw_system'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
@@ -29,6 +29,7 @@ setup(
             'throw_record = throw_bag:main',
             'throw_viz = throw_viz:main',
             'throw_replay = throw_bag.replay:main',
+            'throw_check = throw_contract.check:main',
             'throw_experiments = throw_experiments.cli:main',
         ],
     },

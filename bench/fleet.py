@@ -11,7 +11,7 @@ from subprocess import DEVNULL
 import numpy as np
 
 from bench.common import ROWS, median_time, one_shot_run, report
-from throw_sim.interface import EVALUATE
+from throw_contract.names import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS
 from throw_system.processes import NodeProcess
@@ -49,11 +49,11 @@ def bench_fanout(quick):
         for k in (1, 2, 4, 8):
             sims = paced_simulators(f'bench_{k}', k)
             try:
-                evaluator = FanOutEvaluator(
+                evaluator = FanOutEvaluator.over(
                     node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
                     call_timeout=30.0)
-                evaluator.start(30.0)
-                if len(evaluator.usable()) != k:
+                evaluator.pool.start(30.0)
+                if len(evaluator.pool.usable()) != k:
                     raise SystemExit('bench: the simulators did not come up')
                 evaluator.evaluate(batch[:8 * k])
                 throughput[k] = rows / median_time(lambda ev=evaluator: ev.evaluate(batch),

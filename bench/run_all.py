@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from throw_learner.algorithms import make_algorithm, run
-from throw_sim.interface import EVALUATE
+from throw_contract.names import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
 from bench.common import ROOT, ROWS, median_time, one_shot_run, report
@@ -41,7 +41,8 @@ def ros_client():
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.clients import EvaluateClient, Spinner
+    from msg_utils.spinner import Spinner
+    from throw_contract.client import EvaluateClient
 
     rclpy.init()
     node = rclpy.create_node('bench_client')
@@ -54,7 +55,7 @@ def ros_client():
 def bench_service(quick) -> None:
     """Round trips, throughput and the fan-out evaluator against one simulator."""
     from ball_throw_interfaces.srv import EvaluatePolicy
-    from msg_utils.batch import to_float64_array
+    from msg_utils.arrays import to_float64_array
 
     rclpy, node, evaluator = ros_client()
     try:
@@ -69,15 +70,15 @@ def bench_service(quick) -> None:
         # rclpy's global executor, and the evaluator's own would no longer see answers
         from throw_learner.fanout_evaluator import FanOutEvaluator
 
-        fan_out = FanOutEvaluator(node, evaluator.spinner.executor, [evaluator.service], 10.0)
-        fan_out.start(10.0)
-        if not fan_out.usable():
+        fan_out = FanOutEvaluator.over(node, evaluator.spinner.executor, [evaluator.service], 10.0)
+        fan_out.pool.start(10.0)
+        if not fan_out.pool.usable():
             raise SystemExit('bench: the fan-out evaluator found no simulator')
         em_times = {'fan': [], 'one': []}
         for _ in range(2 if quick else 5):
             for key, ev in (('fan', fan_out), ('one', evaluator)):
                 em_times[key].append(median_time(
-                    lambda ev=ev: run(make_algorithm('em', seed=0, tolerance=0.0), ev), 1))
+                    lambda ev=ev: run(make_algorithm('em', dim=NUM_PARAMS, seed=0, tolerance=0.0), ev), 1))
         big = np.random.default_rng(5).normal(0, 300, size=(10_000, NUM_PARAMS))
         evaluator.evaluate(big)
         through_ros = 10_000 / median_time(lambda: evaluator.evaluate(big), 5 if quick else 20)
@@ -115,7 +116,8 @@ def simulator_clients(names, call_timeout: float) -> list:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.clients import EvaluateClient, Spinner
+    from msg_utils.spinner import Spinner
+    from throw_contract.client import EvaluateClient
 
     rclpy.init()
     clients = []
@@ -253,7 +255,7 @@ def bench_em_run(quick):
     iterations = result['iterations']
 
     def local():
-        run(make_algorithm('em', seed=0), BatchEvaluator())
+        run(make_algorithm('em', dim=NUM_PARAMS, seed=0), BatchEvaluator())
 
     in_process = median_time(local, 7)
     one_shot = statistics.median(loop_times)
@@ -317,7 +319,7 @@ def bench_checkpoint(seconds_per_iteration):
     """What the checkpoint after every iteration costs an EM run over ROS."""
     from throw_learner import checkpoint
 
-    algo = make_algorithm('em', seed=0, max_iterations=50)
+    algo = make_algorithm('em', dim=NUM_PARAMS, seed=0, max_iterations=50)
     run(algo, BatchEvaluator())
     with tempfile.TemporaryDirectory() as out:
         write = median_time(lambda: checkpoint.save(out, algo, {'model': None}), 200)

@@ -19,6 +19,9 @@ class ParamSpec:
     plain_name: bool = False
     # Fixed for the node's life even where its other parameters may change.
     read_only: bool = False
+    # Values refused with their own reason, (value, why) pairs (a plugin that could not
+    # be loaded, say), beside choices.
+    refused: tuple[tuple[str, str], ...] = ()
 
     def descriptor(self, read_only: bool) -> ParameterDescriptor:
         text = self.description
@@ -62,6 +65,9 @@ class ParamSpec:
             return f'{self.name} must not be empty'
         if self.plain_name and value != '' and plain_name_problem(str(value)):
             return f'{self.name} {plain_name_problem(str(value))}'
+        why = dict(self.refused).get(value) if isinstance(value, str) else None
+        if why:
+            return f'{self.name} {value!r} is refused: {why}'
         if self.choices and value not in self.choices:
             return f'{self.name} must be one of {", ".join(self.choices)}; got {value!r}'
         if isinstance(value, float) and value != value:

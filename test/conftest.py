@@ -62,7 +62,8 @@ def ros_client(rclpy_context):
     root simulator on it."""
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.clients import EvaluateClient, Spinner
+    from msg_utils.spinner import Spinner
+    from throw_contract.client import EvaluateClient
 
     node = rclpy_context.create_node(f'test_client_{os.getpid()}')
     executor = SingleThreadedExecutor()
@@ -71,3 +72,31 @@ def ros_client(rclpy_context):
     yield evaluator
     executor.shutdown()
     node.destroy_node()
+
+
+@pytest.fixture
+def make_nodes(rclpy_context):
+    """make_nodes(*names, spun=None) -> (node, ..., executor): nodes in this process, their
+    names stamped so that no two tests share one, and an executor that spins those of
+    `spun` (default: all); everything is destroyed at teardown, pass or fail."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    made = []
+
+    def make(*names, spun=None):
+        stamp = time.monotonic_ns()
+        nodes = [rclpy_context.create_node(f'{name}_{stamp}') for name in names]
+        executor = SingleThreadedExecutor()
+        for i, node in enumerate(nodes):
+            if spun is None or i in spun:
+                executor.add_node(node)
+        made.append((nodes, executor))
+        return (*nodes, executor)
+
+    yield make
+    for nodes, executor in made:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()

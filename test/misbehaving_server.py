@@ -10,11 +10,11 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ball_throw_interfaces.srv import EvaluatePolicy
-from msg_utils.batch import BadRequest, parse_batch, to_float64_array
+from msg_utils.arrays import to_float64_array
 from msg_utils.node_main import run_node
-from throw_sim.engines import model_fingerprint
+from throw_contract.evaluate import BadRequest, rows_of
 from throw_sim.interface import PARAMS
-from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig
+from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig, model_fingerprint
 
 MODES = ('hang', 'no-parameters', 'short', 'nan', 'inf', 'short-ball')
 
@@ -32,7 +32,7 @@ class Misbehaving(Node):
         if self.mode == 'hang':
             await Future()  # never done: no answer ever goes out
         try:
-            thetas = parse_batch(request.thetas, request.num_params, NUM_PARAMS, 10_000)
+            thetas = rows_of(request, NUM_PARAMS, 10_000)
         except BadRequest as exc:
             response.success, response.message = False, str(exc)
             return response

@@ -2,14 +2,16 @@
 import functools
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
+from throw_contract.names import EVALUATE
 from throw_sim import interface as sim
 from throw_sim.model import simulate
 
-SIM_EVALUATE = sim.NAMES.resolved_service(sim.EVALUATE)
+SIM_EVALUATE = sim.NAMES.resolved_service(EVALUATE)
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -19,6 +21,15 @@ def demo(tmp_path, *args, **kw):
                              str(tmp_path / 'results'), '--bags', str(tmp_path / 'bags'), *args],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             stdin=subprocess.DEVNULL, **kw)
+
+
+def wait_for_iteration(proc, n, timeout=120):
+    """Return once a started node (start_node's) has logged iteration n; fail if it
+    exits first or timeout passes."""
+    deadline = time.monotonic() + timeout
+    while f'iteration {n:3d}' not in output_of(proc):
+        assert time.monotonic() < deadline and proc.proc.poll() is None, output_of(proc)
+        time.sleep(0.05)
 
 
 def finish(proc, timeout=120):
@@ -99,7 +110,7 @@ def em_reference(max_iterations):
     from throw_learner.algorithms import make_algorithm, run
     from throw_sim.model import BatchEvaluator
 
-    algo = make_algorithm('em', seed=0, max_iterations=max_iterations, tolerance=0.0)
+    algo = make_algorithm('em', dim=10, seed=0, max_iterations=max_iterations, tolerance=0.0)
     run(algo, BatchEvaluator())
     return [h.mean_return for h in algo.history], algo.mean.tolist()
 
@@ -187,7 +198,7 @@ def answer(ros_client, request, timeout=10.0):
 
 def served_model(ros_client, node='/throw_sim'):
     """(the ThrowConfig, num_params) that a simulator node's parameters say it serves."""
-    from throw_learner.clients import ParameterClient
+    from msg_utils.parameter_client import ParameterClient
     from throw_sim.interface import MODEL_PARAMS, config_from
 
     values = ParameterClient(ros_client.node, ros_client.spinner, node).read(

@@ -8,8 +8,8 @@ ROOT = Path(__file__).resolve().parent.parent
 # The README's layout: each package may import only packages on floors below its own
 # (throw_experiments and throw_bag share a floor and import neither each other;
 # bench, the benchmarks, is on top).
-FLOORS = {'msg_utils': 0, 'throw_sim': 1, 'throw_learner': 2, 'throw_experiments': 3,
-          'throw_bag': 3, 'throw_viz': 4, 'throw_system': 5, 'bench': 6}
+FLOORS = {'msg_utils': 0, 'throw_contract': 1, 'throw_sim': 2, 'throw_learner': 3,
+          'throw_experiments': 4, 'throw_bag': 4, 'throw_viz': 5, 'throw_system': 6, 'bench': 7}
 
 
 def imported_packages(path: Path):
@@ -65,3 +65,28 @@ def test_figures_are_drawn_headless_whatever_the_display(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.strip().lower() == 'agg', done.stderr
     assert (tmp_path / 'f.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_no_function_in_the_learner_is_over_60_lines_and_no_class_over_20_methods():
+    long, big = [], []
+    for path in sorted((ROOT / 'throw_learner').rglob('*.py')):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                if node.end_lineno - node.lineno + 1 > 60:
+                    long.append(f'{path.relative_to(ROOT)}:{node.lineno} {node.name}')
+            elif isinstance(node, ast.ClassDef):
+                methods = [n for n in node.body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
+                if len(methods) > 20:
+                    big.append(f'{path.relative_to(ROOT)}:{node.lineno} {node.name} ({len(methods)})')
+    assert long == [] and big == []
+
+
+def test_the_algorithms_stand_alone_without_ros_or_the_simulator():
+    import subprocess
+    import sys
+
+    code = ('import sys, throw_learner.algorithms; '
+            'print(sorted(m for m in ("rclpy", "throw_sim", "throw_contract", "ball_throw_interfaces") '
+            'if m in sys.modules))')
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip() == '[]', done.stdout + done.stderr

@@ -109,7 +109,7 @@ def throws_of(bag: Bag, progress) -> list[Throw]:
 # ---------------------------------------------------------------- render
 
 def cmd_render(bag: Bag, args) -> int:
-    from throw_learner.results import learning_curve_figure
+    from throw_learner.figures import learning_curve_figure
     from throw_sim.render import five_panel_figure
 
     if args.stride is not None and args.stride < 1:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from msg_utils import qos
 from msg_utils.names import Topic
+from throw_contract import names as contract
 from throw_learner import interface as learner
 from throw_sim import interface as sim
 
@@ -17,6 +18,6 @@ SYSTEM_TOPICS: dict[str, Topic] = {
 }
 
 PROGRESS = learner.PROGRESS.resolved(learner.NODE)
-MARKERS = sim.MARKERS.resolved(sim.NODE)
-SERVICE_EVENTS = sim.SERVICE_EVENTS.resolved(sim.NODE)
-THROW_TOPICS = tuple(t.resolved(sim.NODE) for t in sim.THROW_TOPICS)
+MARKERS = contract.MARKERS.resolved(sim.NODE)
+SERVICE_EVENTS = contract.SERVICE_EVENTS.resolved(sim.NODE)
+THROW_TOPICS = tuple(t.resolved(sim.NODE) for t in contract.THROW_TOPICS)

@@ -118,7 +118,7 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
                 raise ConfigError(f'{where}.params: {exc}') from None
         else:
             try:
-                make_algorithm(algorithm, num_samples=num_samples, **params)
+                make_algorithm(algorithm, dim=NUM_PARAMS, num_samples=num_samples, **params)
             except (TypeError, ValueError) as exc:
                 raise ConfigError(f'{where}: {exc}') from None
         start = c.get('start')
@@ -172,7 +172,7 @@ def trial(entry: Entry, seed: int, budget: int, engine: str = 'hw4',
     elif entry.algorithm == 'lq_cma':
         lq_cma(evaluator, seed, budget, entry.params['sigma'], start)
     else:
-        algo = make_algorithm(entry.algorithm, seed=seed, num_samples=entry.num_samples,
+        algo = make_algorithm(entry.algorithm, dim=NUM_PARAMS, seed=seed, num_samples=entry.num_samples,
                               max_iterations=10 ** 9, tolerance=0.0, **entry.params)
         algo.start_at(start)
         run(algo, evaluator, should_stop=lambda: evaluator.spent >= budget)

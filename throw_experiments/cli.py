@@ -28,7 +28,7 @@ from throw_experiments.grid import run_grid, worker_count
 from throw_experiments.grid_config import check_seeds, load_grid
 from throw_experiments.grid_report import write_outputs
 from throw_experiments.ros_backend import RosBackend
-from throw_sim.interface import EVALUATE
+from throw_contract.names import EVALUATE
 from throw_sim.interface import NAMES as SIM_NAMES
 from throw_sim.model import ThrowConfig
 
@@ -99,7 +99,7 @@ def main(argv=None) -> int:
         start = time.perf_counter()
         if args.backend == 'ros':
             with RosBackend(args.service, args.service_timeout) as evaluator:
-                model = evaluator.model_config() or ThrowConfig()
+                model = evaluator.pool.model_config() or ThrowConfig()
                 if model.engine != grid.engine:
                     raise ConfigError(
                         f'{args.config} runs on engine {grid.engine}'

@@ -10,7 +10,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from throw_experiments.grid_config import Grid
 from throw_learner.algorithms import run
-from throw_learner.results import status_of
+from throw_learner.record import status_of
 from throw_sim.engines import engine_for
 from throw_sim.model import ThrowConfig
 

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from throw_experiments.grid_stats import check_results, curves, fmt, mean_and_band, summary_rows
-from throw_learner.results import json_array, json_number, optimum_of
+from throw_learner.figures import optimum_of
+from throw_learner.record import json_array, json_number
 from throw_sim.engines import engine_for
 from throw_sim.model import ThrowConfig
 from throw_sim.render import five_panel_figure, pyplot

@@ -18,7 +18,7 @@ import numpy as np
 
 from throw_learner.algorithms import make_algorithm, run
 from throw_sim.engines import engine_for
-from throw_sim.model import ENGINES, ThrowConfig
+from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 
 def polish(engine, theta, step: float = 1e-2):
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
 
     found = []
     for seed in range(args.seeds):
-        algo = make_algorithm('gn', seed=seed, max_iterations=args.iterations, tolerance=0.0)
+        algo = make_algorithm('gn', dim=NUM_PARAMS, seed=seed, max_iterations=args.iterations, tolerance=0.0)
         run(algo, engine)
         print(f'seed {seed}:')
         report(f'gn, {args.iterations} iterations', algo.final_policy)

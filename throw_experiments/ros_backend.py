@@ -25,14 +25,14 @@ class RosBackend:
         self.node = rclpy.create_node('throw_experiments')
         executor = SingleThreadedExecutor()
         executor.add_node(self.node)
-        evaluator = FanOutEvaluator(self.node, executor, [self.service], call_timeout=30.0,
-                                    discover=True)
-        evaluator.start(self.timeout)
-        if not evaluator.usable():
+        evaluator = FanOutEvaluator.over(self.node, executor, [self.service], call_timeout=30.0,
+                                         discover=True)
+        evaluator.pool.start(self.timeout)
+        if not evaluator.pool.usable():
             self.__exit__()
             raise ConfigError(f'{self.service} did not appear within {self.timeout:g} s: start '
                               'throw_sim (same ROS_DOMAIN_ID) or use --backend in-process')
-        if evaluator.num_params() != NUM_PARAMS:
+        if evaluator.pool.num_params() != NUM_PARAMS:
             self.__exit__()
             raise ConfigError(f'{self.service} does not take {NUM_PARAMS} parameters per vector, '
                               'as the grid\'s algorithms do')

@@ -24,12 +24,12 @@ KERNELS = ('', 'Haswell', 'Zen', 'SandyBridge', 'Nehalem', 'Prescott')
 def figures() -> dict:
     """The headline figures, in this process."""
     from throw_learner.algorithms import make_algorithm, run
-    from throw_sim.model import BatchEvaluator
+    from throw_sim.model import NUM_PARAMS, BatchEvaluator
 
     ev = BatchEvaluator()
     out = {}
     for name in ('em', 'gn', 'more'):
-        algo = make_algorithm(name, dim=10, seed=0)
+        algo = make_algorithm(name, dim=NUM_PARAMS, seed=0)
         run(algo, ev)
         out[f'{name} seed 0: iterations'] = len(algo.history)
         out[f'{name} seed 0: final average return'] = algo.history[-1].mean_return

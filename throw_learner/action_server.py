@@ -26,20 +26,20 @@ from rclpy.node import Node
 
 from ball_throw_interfaces.action import Learn
 from msg_utils import qos
-from msg_utils.batch import to_float64_array
+from msg_utils.arrays import to_float64_array
 from msg_utils.node_main import EXIT_OK
 from throw_learner import interface
 from throw_learner.checkpoint import CheckpointError
-from throw_learner.clients import Interrupted
-from throw_learner.interface import GOAL_PARAMS
-from throw_learner.run import PROBED, Outcome, job_from
+from msg_utils.params import defaults
+from throw_learner.interface import GOAL_PARAMS, PLUGIN_PARAMS, with_params
+from throw_learner.run import PROBED, Outcome, Wiring, job_from, run_job
 
 
 class LearnServer:
-    """The Learn action on `node`."""
+    """The Learn action on `node`, each goal run over the simulators of `wiring`."""
 
-    def __init__(self, node):
-        self.node = node
+    def __init__(self, node, wiring: Wiring):
+        self.node, self.wiring = node, wiring
         self.busy = ''  # the goal being run, if any
         self.lock = threading.Lock()
         self.flag = None
@@ -107,12 +107,14 @@ class LearnServer:
             if self.busy:
                 return Outcome('rejected', f'goal {self.busy} is running, and this server runs '
                                'one goal at a time: send this one again when it has ended')
-            values = {spec.name: getattr(request, spec.name) for spec in GOAL_PARAMS}
+            values = {**defaults(PLUGIN_PARAMS),
+                      **{spec.name: getattr(request, spec.name) for spec in GOAL_PARAMS}}
             problems = [p for p in (spec.check(values[spec.name]) for spec in GOAL_PARAMS) if p]
             if problems:
                 return Outcome('rejected', '; '.join(problems))
             try:
-                job = job_from(values, self.node.values['output_dir'])
+                values = with_params(values, request.params)
+                job = job_from(values, self.wiring.settings['output_dir'])
             except (ValueError, CheckpointError) as exc:
                 return Outcome('rejected', str(exc))
             self.busy = goal
@@ -124,16 +126,9 @@ class LearnServer:
                 return 'cancelled by the client' if goal_handle.is_cancel_requested else \
                     'the server was stopped'
 
-            evaluator = self.node.evaluator_on(self.rollout_node, self.rollout_executor, stop)
-            try:
-                return self.node.learning_run(
-                    job, evaluator, should_stop=stop, stopped_by=stopped_by,
-                    feedback=lambda msg: goal_handle.publish_feedback(
-                        Learn.Feedback(progress=msg))).go()
-            except Interrupted:  # while waiting for the simulators: nothing was run
-                return Outcome('interrupted', stopped_by())
-            finally:
-                evaluator.close()
+            return run_job(job, self.wiring, self.rollout_node, self.rollout_executor, stop,
+                           stopped_by, feedback=lambda msg: goal_handle.publish_feedback(
+                               Learn.Feedback(progress=msg)))
         finally:
             with self.lock:
                 self.busy = ''

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from throw_learner.algorithms import ALGORITHMS, MAX_DIM, EpisodicSearch, make_algorithm
-from throw_learner.results import replace_file
+from throw_learner.run_folder import replace_file
 
 FILE = 'checkpoint.npz'
 FORMAT = 'ball_throw.checkpoint/1'
@@ -88,7 +88,7 @@ def load(run_dir) -> tuple[EpisodicSearch, dict]:
     anything is built from it (CheckpointError naming the first problem)."""
     path = Path(run_dir) / FILE
     meta, members = _open(path)
-    problem = settings_problem(meta['params']) or run_problem(meta['run'])
+    problem = settings_problem(meta['params'], meta['algorithm']) or run_problem(meta['run'])
     if problem:
         raise CheckpointError(f'{path}: {problem}')
     try:
@@ -135,18 +135,18 @@ def _floats(a, ndim: int) -> bool:
     return isinstance(a, np.ndarray) and a.dtype.kind == 'f' and a.ndim == ndim
 
 
-def settings_problem(params: dict) -> str:
+def settings_problem(params: dict, algorithm: str) -> str:
     """Why a checkpoint's algorithm settings cannot be used ('' if they can): each within
     the learner's own bounds for it (the node's parameter table), dim within MAX_DIM."""
-    from throw_learner.interface import GOAL_PARAMS
+    from throw_learner.interface import SETTINGS, setting_name
 
-    specs = {spec.name: spec for spec in GOAL_PARAMS}
     for name, value in params.items():
+        spec = SETTINGS.get(setting_name(algorithm, name)) or SETTINGS.get(name)
         if name == 'dim':
             if not _whole(value) or not 1 <= value <= MAX_DIM:
                 return f'its setting dim must be an integer in [1, {MAX_DIM}], got {value!r}'
-        elif name in specs and specs[name].check(value):
-            return f'its setting {specs[name].check(value)}'
+        elif spec is not None and spec.check(value):
+            return f'its setting {spec.check(value)}'
     return ''
 
 

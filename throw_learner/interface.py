@@ -11,8 +11,10 @@ from __future__ import annotations
 from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParamSpec
-from throw_learner.algorithms import (ALGORITHMS, COMMON, MAX_SEED, PolicyGradient,
-                                      constructor_default, hyperparameters, make_algorithm, owners)
+from throw_learner.algorithms import (ALGORITHMS, BUILT_IN, COMMON, MAX_SEED, PLUGINS, REFUSED,
+                                      PolicyGradient, constructor_default, hyperparameters,
+                                      make_algorithm, owners)
+from throw_contract.names import EVALUATE
 from throw_sim import interface as sim
 
 NODE = 'throw_learner'
@@ -56,8 +58,9 @@ def _hyper(name: str, description: str, low=None, high=None, choices=()) -> Para
 
 # Settings every algorithm shares (algorithms.COMMON, less dim, which is the model's).
 RUN_PARAMS = (
-    ParamSpec('algorithm', DEFAULT_ALGORITHM, 'Policy-search algorithm.',
-              choices=tuple(sorted(ALGORITHMS))),
+    ParamSpec('algorithm', DEFAULT_ALGORITHM, 'Policy-search algorithm (a plugin learner '
+              'installed by another package included).', choices=tuple(sorted(ALGORITHMS)),
+              refused=tuple(sorted(REFUSED.items()))),
     _common('num_samples', 'Rollouts N per iteration.', 2, 100_000),
     _common('max_iterations', 'Iteration budget.', 1, 1_000_000),
     _common('tolerance', 'Stop when |R̄_k - R̄_(k-1)| falls below this (0: never).', 0.0, 1e12),
@@ -87,6 +90,22 @@ HYPERPARAMS = (
     _hyper('ridge', 'ridge penalty of the quadratic fit.', 0.0, 1e6),
 )
 
+def setting_name(algorithm: str, hyperparameter: str) -> str:
+    """The node parameter of an algorithm's hyperparameter: its constructor's name for a
+    built-in learner (shared by those that take it), <algorithm>.<name> for a plugin's."""
+    return hyperparameter if algorithm in BUILT_IN else f'{algorithm}.{hyperparameter}'
+
+
+def _plugin(name: str, hyperparameter: str) -> ParamSpec:
+    cls = PLUGINS[name]
+    said = getattr(cls, 'DESCRIPTIONS', {}).get(hyperparameter, 'a hyperparameter of its own.')
+    return ParamSpec(setting_name(name, hyperparameter), constructor_default(name, hyperparameter),
+                     f'{name} (a plugin learner, {cls.__module__}.{cls.__qualname__}): {said}')
+
+
+# The hyperparameters of the plugin learners installed (algorithms/plugins.py).
+PLUGIN_PARAMS = tuple(_plugin(name, h) for name in sorted(PLUGINS) for h in hyperparameters(name))
+
 NODE_PARAMS = (
     ParamSpec('output_dir', 'results', 'Folder under which the run folder is written.',
               nonempty=True),
@@ -101,7 +120,7 @@ NODE_PARAMS = (
     ParamSpec('recorder', '', 'Fully qualified node name of the recorder of this run; if set, '
               'the learner waits (up to service_timeout) for it to subscribe to ~/progress, '
               'and stops with exit 1 if it goes away during the run.'),
-    ParamSpec('evaluate_services', [sim.NAMES.resolved_service(sim.EVALUATE)],
+    ParamSpec('evaluate_services', [sim.NAMES.resolved_service(EVALUATE)],
               'The EvaluatePolicy services to fan each batch out over (simulators or robots '
               'serving the same model).'),
     ParamSpec('evaluate_service', '', 'One EvaluatePolicy service; if set, used instead of '
@@ -116,11 +135,14 @@ NODE_PARAMS = (
               'throw once per iteration (not counted as an evaluation).'),
 )
 
-PARAMS = RUN_PARAMS + HYPERPARAMS + NODE_PARAMS
+PARAMS = RUN_PARAMS + HYPERPARAMS + PLUGIN_PARAMS + NODE_PARAMS
 
-# What a Learn goal carries: the run's settings, spelt and bounded as the parameters.
+# What a Learn goal's fields carry: the run's settings, spelt and bounded as the
+# parameters (a plugin's hyperparameters come in its `params`).
 GOAL_PARAMS = RUN_PARAMS + HYPERPARAMS + tuple(p for p in NODE_PARAMS
                                                if p.name in ('run_name', 'resume'))
+# Every setting of a run, by its node parameter's name.
+SETTINGS = {spec.name: spec for spec in GOAL_PARAMS + PLUGIN_PARAMS}
 
 
 def services_of(values: dict) -> list[str]:
@@ -133,4 +155,33 @@ def algorithm_from(values: dict, dim: int):
     """The algorithm a full set of learner parameter values asks for (ValueError if bad)."""
     name = values['algorithm']
     return make_algorithm(name, dim=dim, **{k: values[k] for k in COMMON if k != 'dim'},
-                          **{k: values[k] for k in hyperparameters(name)})
+                          **{k: values[setting_name(name, k)] for k in hyperparameters(name)})
+
+
+def with_params(values: dict, text: str) -> dict:
+    """`values` with a goal's `params` (a JSON mapping of the algorithm's hyperparameters
+    by their constructor names, any learner's) over them; ValueError naming what is
+    wrong."""
+    import json
+
+    if not text.strip():
+        return values
+    try:
+        given = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f'params is not JSON: {exc}') from None
+    if not isinstance(given, dict):
+        raise ValueError(f'params must be a JSON mapping of hyperparameters, got {text!r}')
+    name, out = values['algorithm'], dict(values)
+    takes = hyperparameters(name)
+    unknown = sorted(set(given) - set(takes))
+    if unknown:
+        raise ValueError(f'params: {name} takes no {", ".join(unknown)} (it takes: '
+                         f'{", ".join(takes) or "nothing"})')
+    for key, value in given.items():
+        spec = SETTINGS[setting_name(name, key)]
+        problem = spec.check(value)
+        if problem:
+            raise ValueError(f'params: {problem}')
+        out[spec.name] = float(value) if isinstance(spec.default, float) else value
+    return out

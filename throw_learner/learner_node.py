@@ -1,11 +1,11 @@
 """The learner node: runs an ask/tell algorithm against the simulators' service.
 
 The node declares its parameters and its progress topic, and hands the work to one
-of two front ends over the same LearningRun (run.py): one run from its parameters
-(oneshot.py, the default), or the Learn action on ~/learn with serve:=true
-(action_server.py). Either way a run publishes one LearningProgress per iteration
-on ~/progress, writes a checkpoint into its run folder after every iteration, and
-writes result.json and two figures at the end.
+of two front ends over the same run_job (run.py), with the Wiring a run needs: one
+run from its parameters (oneshot.py, the default), or the Learn action on ~/learn
+with serve:=true (action_server.py). Either way a run publishes one LearningProgress
+per iteration on ~/progress, writes a checkpoint into its run folder after its
+iterations, and writes result.json and two figures at the end.
 """
 from __future__ import annotations
 
@@ -17,14 +17,13 @@ from ball_throw_interfaces.msg import LearningProgress
 from msg_utils.fast_log import FastLogger
 from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, declare_all
+from throw_contract.names import server_node
 from throw_learner import interface
 from throw_learner.action_server import LearnServer
 from throw_learner.checkpoint import CheckpointError
-from throw_learner.clients import server_node
-from throw_learner.fanout_evaluator import FanOutEvaluator
 from throw_learner.interface import PARAMS, services_of
 from throw_learner.oneshot import OneShot
-from throw_learner.run import LearningRun, job_from, progress_message
+from throw_learner.run import Wiring, job_from
 
 
 class ThrowLearnerNode(Node):
@@ -33,14 +32,14 @@ class ThrowLearnerNode(Node):
         # Read once at start: a run's settings cannot change under it.
         self.values = v = declare_all(self, PARAMS, read_only=True)
         try:
-            self.evaluate_services = [self.resolve_service_name(name) for name in services_of(v)]
-            for name in self.evaluate_services:
+            services = [self.resolve_service_name(name) for name in services_of(v)]
+            for name in services:
                 if server_node(name) == '/':
                     raise ValueError(f'{name} is at the root namespace, where no node owns it: '
                                      'the learner reads num_params and the model from the '
                                      'node whose namespace holds the service (serve it as '
                                      '~/evaluate, e.g. /my_sim/evaluate)')
-            if not self.evaluate_services and not v['discover_simulators']:
+            if not services and not v['discover_simulators']:
                 raise ValueError('evaluate_services is empty: name a service, or set '
                                  'discover_simulators')
             if v['serve'] and v['resume']:
@@ -52,27 +51,15 @@ class ThrowLearnerNode(Node):
             raise ParameterError(str(exc)) from None
         self.progress_pub = self.create_publisher(LearningProgress, interface.PROGRESS.name,
                                                   interface.PROGRESS.qos)
-        self.front_end = LearnServer(self) if v['serve'] else OneShot(self, job)
+        # a line per iteration: rclpy's own logger costs more than a round trip a line
+        wiring = Wiring(v, FastLogger(self.get_logger()), self.progress_pub,
+                        lambda: self.get_clock().now().to_msg(), self.recorder_listens)
+        self.front_end = LearnServer(self, wiring) if v['serve'] else OneShot(self, job, wiring)
 
     def work(self, flag) -> int:
         return self.front_end.work(flag)
 
-    def evaluator_on(self, node, executor, interrupted) -> FanOutEvaluator:
-        """The evaluator of one run, its clients on `node`, spun by `executor`."""
-        v = self.values
-        return FanOutEvaluator(node, executor, self.evaluate_services, v['call_timeout'],
-                               v['reconnect_timeout'], interrupted=interrupted,
-                               discover=v['discover_simulators'])
-
-    def learning_run(self, job, evaluator, **kw) -> LearningRun:
-        # a line per iteration: rclpy's own logger costs more than a round trip a line
-        return LearningRun(job, evaluator, self.values, FastLogger(self.get_logger()),
-                           self.progress_of, self.progress_pub, self.recorder_subscribed, **kw)
-
-    def progress_of(self, algo) -> LearningProgress:
-        return progress_message(algo, self.get_clock().now().to_msg())
-
-    def recorder_subscribed(self) -> bool:
+    def recorder_listens(self) -> bool:
         """True while the node named by `recorder` subscribes to ~/progress."""
         wanted = '/' + self.values['recorder'].lstrip('/')
         return any(f'{i.node_namespace.rstrip("/")}/{i.node_name}' == wanted

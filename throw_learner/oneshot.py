@@ -10,35 +10,31 @@ from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 
 from msg_utils.node_main import EXIT_FAILED, EXIT_OK
-from throw_learner.clients import Interrupted
-from throw_learner.run import Job
+from throw_learner.run import Job, Wiring, run_job
 
 
 class OneShot:
-    """Runs `job` on the node: its evaluate calls spun by this thread's own executor."""
+    """Runs `job` over the simulators of `wiring`, its evaluate calls on `node`, spun by
+    this thread's own executor."""
 
-    def __init__(self, node, job: Job):
-        self.node = node
-        self.job = job
+    def __init__(self, node, job: Job, wiring: Wiring):
+        self.node, self.job, self.wiring = node, job, wiring
         self.executor = SingleThreadedExecutor(context=node.context)
         self.executor.add_node(node)
 
     def work(self, flag) -> int:
         """Run the job and return the process exit code. flag is raised on SIGINT/SIGTERM:
         the run then ends at the next safe point and its results are still written."""
-        node, log = self.node, self.node.get_logger()
-        evaluator = node.evaluator_on(node, self.executor, flag.raised)
-        try:
-            outcome = node.learning_run(self.job, evaluator, should_stop=flag.raised).go()
-        except Interrupted:
-            return EXIT_OK
-        finally:
-            evaluator.close()
+        log = self.wiring.log
+        outcome = run_job(self.job, self.wiring, self.node, self.executor,
+                          should_stop=flag.raised)
         if outcome.record is None:
+            if outcome.status == 'interrupted':
+                return EXIT_OK
             log.error(outcome.message)
             return EXIT_FAILED
         # hand the last progress messages over before exiting
-        node.progress_pub.wait_for_all_acked(Duration(seconds=5))
+        self.wiring.publisher.wait_for_all_acked(Duration(seconds=5))
         record, algo = outcome.record, outcome.algo
         if outcome.status == 'failed':
             log.error(f'{outcome.message}; kept in {outcome.run_dir}: '

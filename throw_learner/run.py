@@ -1,11 +1,12 @@
 """One learning run, whichever front end started it (oneshot.py, action_server.py).
 
 A Job says what to run: a new algorithm from settings, or a run folder to continue
-from its checkpoint. LearningRun does it: it waits for the simulators, runs the
-algorithm against them with a checkpoint and a progress message after every
-iteration, and writes the run folder at the end, also when it is interrupted, fails
-or diverges. Its Outcome is what the front end reports (an exit code, a goal's
-result).
+from its checkpoint. run_job() does it over the simulators a Wiring names: it
+prepares (the simulators vetted, the recorder listening, the policy sized to the
+servers, the model checked against a resumed run's, the run folder held), runs the
+algorithm with a checkpoint and a progress message after its iterations, and finishes
+by writing the run folder, also when the run is interrupted, fails or diverges. Its
+Outcome is what the front end reports (an exit code, a goal's result).
 """
 from __future__ import annotations
 
@@ -14,22 +15,26 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from ball_throw_interfaces.msg import LearningProgress
-from msg_utils.batch import to_float64_array
+from msg_utils.arrays import to_float64_array
+from msg_utils.spinner import Interrupted
+from throw_contract.client import EvaluationError
 from throw_learner import checkpoint
 from throw_learner.algorithms import EpisodicSearch, run
-from throw_learner.clients import EvaluationError, Interrupted
-from throw_learner.interface import algorithm_from
-from throw_learner.results import (RESULT_FILE, RunFolder, WriteError, default_run_name,
-                                   new_run_dir, result_record, status_of, write_run)
-from throw_sim.model import NUM_PARAMS
+from throw_learner.fanout_evaluator import FanOutEvaluator
+from throw_learner.figures import run_files
+from throw_learner.interface import algorithm_from, services_of
+from throw_learner.record import result_record, status_of
+from throw_learner.run_folder import (RESULT_FILE, RunFolder, WriteError, default_run_name,
+                                      new_run_dir, write_files)
+from throw_sim.model import NUM_PARAMS, ThrowConfig
 
 # The message of a probe goal's outcome (Learn.action): nothing was run.
 PROBED = 'a probe (an empty algorithm): nothing was run'
-
 
 # A checkpoint is written at most this often, and after a run's last iteration: a
 # learner killed loses at most this much work (its resume does it again, bit-identically),
@@ -69,6 +74,23 @@ class Outcome:
     kept: tuple[str, ...] = ()  # the files of the run folder written at its end
 
 
+@dataclass
+class Wiring:
+    """What a run needs of the node that hosts it: its settings (the learner's
+    parameters), its log, its progress publisher, its clock, and whether the run's
+    recorder still listens. The node makes one; the front ends pass it on."""
+
+    settings: dict
+    log: object
+    publisher: object
+    now: Callable[[], object]  # a builtin_interfaces Time of now
+    recorder_listens: Callable[[], bool] = lambda: True
+
+    @property
+    def services(self) -> list[str]:
+        return services_of(self.settings)
+
+
 def job_from(values: dict, output_dir: str) -> Job:
     """The job a full set of settings asks for (ValueError/CheckpointError if bad; a
     folder another learner holds is FolderTaken, a ValueError). A resumed folder is
@@ -106,54 +128,107 @@ def progress_message(algo: EpisodicSearch, stamp) -> LearningProgress:
     return msg
 
 
+def run_job(job: Job, wiring: Wiring, node, executor, should_stop=lambda: False,
+            stopped_by=lambda: 'stopped by a signal', feedback=None) -> Outcome:
+    """Run `job` over the simulators of `wiring`, their clients on `node` spun by
+    `executor`; should_stop() ends it between iterations (and its waits), stopped_by()
+    says why; feedback(progress) hears of every iteration the checkpoint holds."""
+    v = wiring.settings
+    evaluator = FanOutEvaluator.over(node, executor, wiring.services, v['call_timeout'],
+                                     v['reconnect_timeout'], interrupted=should_stop,
+                                     discover=v['discover_simulators'])
+    try:
+        return LearningRun(job, evaluator, wiring, should_stop, stopped_by, feedback).go()
+    except Interrupted:  # while waiting for the simulators: nothing was run
+        return Outcome('interrupted', stopped_by())
+    finally:
+        evaluator.close()
+
+
+class CheckpointCadence:
+    """When a run's checkpoint is written, and the iterations it holds said (logged,
+    published): at most every CHECKPOINT_EVERY s, after the last iteration, and
+    before a streamed throw. say(said) hears of each iteration once a checkpoint holds
+    it, as (log line, progress message) pairs."""
+
+    def __init__(self, run_dir: Path, say: Callable[[list], None]):
+        self.run_dir, self.say = run_dir, say
+        self.unsaid: list = []  # (line, progress) of the iterations no checkpoint holds
+        self.pending: dict | None = None  # the newest checkpoint not yet written
+        self.written = -math.inf
+
+    def add(self, data: dict, line: str, progress, now: bool = False):
+        """An iteration's checkpoint `data`: None if it waits for a later one, else the
+        call that writes it and says what it holds (now: due whatever the time)."""
+        self.unsaid.append((line, progress))
+        clock = time.monotonic()
+        if not now and clock - self.written < CHECKPOINT_EVERY:
+            self.pending = data
+            return None
+        self.pending, self.written = None, clock
+        return self.writer(data)
+
+    def writer(self, data: dict) -> Callable[[], None]:
+        said, self.unsaid = self.unsaid, []
+
+        def write() -> None:
+            checkpoint.write(self.run_dir, data)
+            self.say(said)
+        return write
+
+    def flush(self) -> None:
+        """Write the newest checkpoint not yet written (what was done is kept)."""
+        data, self.pending = self.pending, None
+        if data is not None:
+            self.writer(data)()
+
+
+@dataclass
+class Prepared:
+    """A run ready to start: its algorithm sized to the servers, its model, its folder,
+    and what a resumed run's checkpoint carries over."""
+
+    algo: EpisodicSearch
+    model: ThrowConfig | None
+    model_facts: dict | None
+    fingerprint: str | None
+    run_dir: Path
+    renamed: str
+    earlier: dict
+    resumed_at: list
+    bags: list
+    start: float = 0.0
+
+    def wall_time(self) -> float:
+        return self.earlier.get('wall_time_s', 0.0) + time.perf_counter() - self.start
+
+
 class LearningRun:
-    """A job against the simulators of `evaluator`, as the node's settings say.
+    """A job against the servers of `evaluator`, in three steps: prepare, loop, finish."""
 
-    progress_of(algo) is the LearningProgress of the algorithm's last iteration, which is
-    published on `publisher` (the action's feedback carries it too); recorder_subscribed()
-    says whether the run's recorder, if it has one, still listens. should_stop() ends the run between
-    iterations (and its waits); stopped_by() then says why, for the record.
-    """
-
-    def __init__(self, job: Job, evaluator, settings: dict, log, progress_of, publisher,
-                 recorder_subscribed=lambda: True, should_stop=lambda: False,
-                 stopped_by=lambda: 'stopped by a signal', feedback=None):
-        self.job, self.evaluator, self.settings, self.log = job, evaluator, settings, log
-        self.progress_of, self.publisher = progress_of, publisher
-        self.progress_topic = publisher.topic_name
-        self.recorder_subscribed = recorder_subscribed
+    def __init__(self, job: Job, evaluator: FanOutEvaluator, wiring: Wiring, should_stop,
+                 stopped_by, feedback=None):
+        self.job, self.evaluator, self.pool, self.wiring = job, evaluator, evaluator.pool, wiring
+        self.settings, self.log = wiring.settings, wiring.log
         self.should_stop, self.stopped_by, self.feedback = should_stop, stopped_by, feedback
-
-    def services(self) -> str:
-        return ', '.join(self.evaluator.listed) or 'any EvaluatePolicy service'
-
-    def wait_for_simulators(self) -> str:
-        """Vet the simulators within service_timeout: '' once the run has one, else why not."""
-        v, evaluator = self.settings, self.evaluator
-        timeout = v['service_timeout']
-        self.log.info(f'waiting up to {timeout} s for {self.services()}')
-        without = evaluator.start(timeout)
-        usable = evaluator.usable()
-        if not usable:
-            if not evaluator.is_up():
-                return (f'{self.services()} did not appear within {timeout} s: is throw_sim '
-                        'running, in the same ROS_DOMAIN_ID?')
-            return 'no simulator to use: ' + '; '.join(
-                f'{name}: {why}' for name, why in without.items() if why) \
-                if any(without.values()) else f'no EvaluatePolicy server answered within {timeout} s'
-        for name, why in without.items():
-            # a server of another model was warned about when it was judged
-            if why and not evaluator.vetting.excluded(name):
-                self.log.warning(f'starting without {name}: {why} (it joins the run if it '
-                                 'comes)')
-        return ''
 
     def go(self) -> Outcome:
         """Run the job and write its run folder; the folder is let go at the end."""
         try:
-            return self.already_finished() or self._go()
+            finished = self.already_finished()
+            if finished is not None:
+                return finished
+            prepared = self.prepare()
+            if isinstance(prepared, Outcome):
+                return prepared
+            return self.finish(prepared, *self.loop(prepared))
         finally:
             self.job.release()
+
+    def services(self) -> str:
+        return ', '.join(self.pool.listed) or 'any EvaluatePolicy service'
+
+    # ---- prepare ----
 
     def already_finished(self) -> Outcome | None:
         """The outcome of a resumed run that had finished, read from its folder, which is
@@ -179,152 +254,187 @@ class LearningRun:
                      and not f.name.startswith('.'))
         return Outcome(status, algo.diverged_reason, algo, record, job.folder.path, kept)
 
-    def _go(self) -> Outcome:
-        v, log, evaluator, job = self.settings, self.log, self.evaluator, self.job
-        failure = self.wait_for_simulators()
+    def prepare(self) -> Prepared | Outcome:
+        """The run ready to start, or the Outcome of one that cannot."""
+        failure = self.wait_for_simulators() or self.wait_for_recorder()
         if failure:
             return Outcome('failed', failure)
-        if v['recorder'] and not evaluator.spinner.wait_until(self.recorder_subscribed,
-                                                              v['service_timeout']):
-            return Outcome('failed', f'the recorder {v["recorder"]} did not subscribe to '
-                           f'{self.progress_topic} within {v["service_timeout"]} s')
-        dim = evaluator.num_params()
+        algo = self.sized_algorithm()
+        if isinstance(algo, Outcome):
+            return algo
+        model = self.pool.model_config()
+        if model is None:
+            self.log.info(f'the server of {self.services()} has no throw model: no throw figure')
+        # as the checkpoint reads it back (JSON: tuples become lists)
+        facts = json.loads(json.dumps(asdict(model))) if model is not None else None
+        earlier = (self.job.resumed or {}).get('run', {})
+        failure = self.resume_problem(earlier, facts, self.pool.fingerprint())
+        if failure:
+            return Outcome('failed', failure)
+        folder = self.folder()
+        if isinstance(folder, Outcome):
+            return folder
+        run_dir, renamed = folder
+        resumed_at = earlier.get('resumed_at', []) + ([len(algo.history)] if self.job.resumed
+                                                      else [])
+        bag = self.settings['bag']
+        return Prepared(algo, model, facts, self.pool.fingerprint(), run_dir, renamed, earlier,
+                        resumed_at, earlier.get('bags', []) + ([bag] if bag else []))
+
+    def wait_for_simulators(self) -> str:
+        """Vet the simulators within service_timeout: '' once the run has one, else why not."""
+        timeout, pool = self.settings['service_timeout'], self.pool
+        self.log.info(f'waiting up to {timeout} s for {self.services()}')
+        without = pool.start(timeout)
+        if not pool.usable():
+            if not pool.is_up():
+                return (f'{self.services()} did not appear within {timeout} s: is throw_sim '
+                        'running, in the same ROS_DOMAIN_ID?')
+            return 'no simulator to use: ' + '; '.join(
+                f'{name}: {why}' for name, why in without.items() if why) \
+                if any(without.values()) else f'no EvaluatePolicy server answered within {timeout} s'
+        for name, why in without.items():
+            # a server of another model was warned about when it was judged
+            if why and not pool.excluded(name):
+                self.log.warning(f'starting without {name}: {why} (it joins the run if it '
+                                 'comes)')
+        return ''
+
+    def wait_for_recorder(self) -> str:
+        v = self.settings
+        if v['recorder'] and not self.pool.wait_until(self.wiring.recorder_listens,
+                                                      v['service_timeout']):
+            return (f'the recorder {v["recorder"]} did not subscribe to '
+                    f'{self.wiring.publisher.topic_name} within {v["service_timeout"]} s')
+        return ''
+
+    def sized_algorithm(self) -> EpisodicSearch | Outcome:
+        """The job's algorithm, of the length the servers declare."""
+        dim, algo, job = self.pool.num_params(), self.job.algo, self.job
         if dim is None:
-            return Outcome('failed', f'the server of {evaluator.usable()[0]} declares no integer '
+            return Outcome('failed', f'the server of {self.pool.usable()[0]} declares no integer '
                            'parameter num_params, so the length of a parameter vector is unknown')
-        algo = job.algo
         if dim != algo.dim and job.resumed:
             return Outcome('failed', f'the checkpoint of {job.run_name} is of a {algo.dim}-'
                            f'parameter policy; {self.services()} takes {dim}')
-        if dim != algo.dim:
-            algo = algorithm_from(job.settings, dim)
-        model = evaluator.model_config()
-        # as the checkpoint reads it back (JSON: tuples become lists)
-        model_facts = json.loads(json.dumps(asdict(model))) if model is not None else None
-        if model is None:
-            log.info(f'the server of {self.services()} has no throw model: no throw figure')
-        earlier = (job.resumed or {}).get('run', {})
-        if job.resumed and earlier.get('model') != model_facts:
-            was, now = earlier.get('model') or {}, model_facts or {}
+        return algorithm_from(job.settings, dim) if dim != algo.dim else algo
+
+    def resume_problem(self, earlier: dict, facts: dict | None, fingerprint: str | None) -> str:
+        """Why a resumed run cannot go on against the model served now ('' if it can)."""
+        if not self.job.resumed:
+            return ''
+        if earlier.get('model') != facts:
+            was, now = earlier.get('model') or {}, facts or {}
             differ = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
-            return Outcome('failed', f'{job.run_name} was run against another model than '
-                           f'{self.services()} serves now (it differs in '
-                           f'{", ".join(differ) or "having one"})')
-        fingerprint = evaluator.fingerprint()
-        if job.resumed and earlier.get('model_fingerprint') not in (None, fingerprint):
-            return Outcome('failed', f'{job.run_name} was run against {earlier["model_fingerprint"]}, '
-                           f'and {self.services()} serves {fingerprint} now: the same parameters, '
-                           'another model (was its model file edited?)')
-        renamed = ''
-        if job.folder is None:
-            try:
-                job.folder, renamed = new_run_dir(v['output_dir'], job.run_name)
-            except (OSError, ValueError) as exc:
-                return Outcome('failed', f'cannot make the run folder: {exc}')
-            if renamed:
-                log.warning(renamed)
-        run_dir = job.folder.path
-        resumed_at = earlier.get('resumed_at', []) + ([len(algo.history)] if job.resumed else [])
-        bags = earlier.get('bags', []) + ([v['bag']] if v['bag'] else [])
-        if job.resumed:
-            log.info(f'resuming {run_dir} after iteration {len(algo.history)}')
-        log.info(f'{algo.name} {algo.params()} seed {algo.seed}')
-        start = time.perf_counter()
-        before = earlier.get('wall_time_s', 0.0)
+            return (f'{self.job.run_name} was run against another model than '
+                    f'{self.services()} serves now (it differs in '
+                    f'{", ".join(differ) or "having one"})')
+        if earlier.get('model_fingerprint') not in (None, fingerprint):
+            return (f'{self.job.run_name} was run against {earlier["model_fingerprint"]}, and '
+                    f'{self.services()} serves {fingerprint} now: the same parameters, another '
+                    'model (was its model file edited?)')
+        return ''
 
-        unsent = []  # (log line, progress) of the iterations no checkpoint holds yet
-        last = {'data': None, 'written': -math.inf}  # the checkpoint not yet written
+    def folder(self) -> tuple[Path, str] | Outcome:
+        """(the run folder, '' or why it has another name): the resumed one, or a new one."""
+        job = self.job
+        if job.folder is not None:
+            return job.folder.path, ''
+        try:
+            job.folder, renamed = new_run_dir(self.settings['output_dir'], job.run_name)
+        except (OSError, ValueError) as exc:
+            return Outcome('failed', f'cannot make the run folder: {exc}')
+        if renamed:
+            self.log.warning(renamed)
+        return job.folder.path, renamed
 
-        def saved(data):
-            """The call that writes checkpoint `data`, then logs and publishes the
-            iterations it holds: what the learner said it did is always on disk."""
-            said = unsent[:]
-            del unsent[:]
+    # ---- the loop ----
 
-            def send():
-                checkpoint.write(run_dir, data)
-                for line, msg in said:
-                    log.info(line)
-                    self.publisher.publish(msg)
-                    if self.feedback is not None:
-                        self.feedback(msg)
-                if v['recorder'] and not self.recorder_subscribed():
-                    raise RecorderGone(f'the recorder {v["recorder"]} no longer subscribes to '
-                                       f'{self.progress_topic}; stopping, so that the run is not '
-                                       'left half recorded')
-            return send
-
-        def on_iteration(algo):
-            # What the checkpoint and the progress say is fixed here, at the tell; they
-            # go out while the next batch is out (algorithms.run), at most every
-            # CHECKPOINT_EVERY s and after the last iteration.
-            data = checkpoint.snapshot(algo, {'model': model_facts,
-                                            'model_fingerprint': fingerprint,
-                                            'resumed_at': resumed_at,
-                                            'bags': bags,
-                                            'wall_time_s': before + time.perf_counter() - start})
-            h = algo.history[-1]
-            unsent.append((f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
-                           f'best {h.max_return:.6g}, evaluations {h.evaluations}',
-                           self.progress_of(algo)))
-            streams = v['publish_mean'] and np.all(np.isfinite(algo.mean))
-            now = time.monotonic()
-            if not streams and now - last['written'] < CHECKPOINT_EVERY:
-                last['data'] = data
-                return None
-            last['data'], last['written'] = None, now
-            if not streams:
-                return saved(data)
-            saved(data)()  # a streamed throw is a request of its own: not beside a batch
-            evaluator.evaluate(algo.mean, publish=True)
-            return None
-
-        def flush():
-            data, last['data'] = last['data'], None
-            if data is not None:
-                saved(data)()
-
-        failure, interrupted = '', ''
+    def loop(self, p: Prepared) -> tuple[str, str]:
+        """Run the algorithm to its end: ('' or why it failed, '' or why it was stopped)."""
+        if self.job.resumed:
+            self.log.info(f'resuming {p.run_dir} after iteration {len(p.algo.history)}')
+        self.log.info(f'{p.algo.name} {p.algo.params()} seed {p.algo.seed}')
+        p.start = time.perf_counter()
+        cadence = CheckpointCadence(p.run_dir, self.say)
         try:
             try:
-                run(algo, evaluator, on_iteration, should_stop=self.should_stop)
+                run(p.algo, self.evaluator, lambda algo: self.on_iteration(algo, p, cadence),
+                    should_stop=self.should_stop)
             except OSError:
                 raise  # the checkpoint cannot be written: not tried again
             except BaseException:
-                flush()  # what was done before it stopped is kept
+                cadence.flush()  # what was done before it stopped is kept
                 raise
-            flush()
-            if self.should_stop() and not algo.stop():
-                interrupted = self.stopped_by()
+            cadence.flush()
         except EvaluationError as exc:
-            failure = str(exc)
+            return str(exc), ''
         except OSError as exc:
-            failure = f'cannot write the checkpoint: {exc}'
+            return f'cannot write the checkpoint: {exc}', ''
         except Interrupted:
-            interrupted = self.stopped_by()
-        wall = before + time.perf_counter() - start
+            return '', self.stopped_by()
+        return '', self.stopped_by() if self.should_stop() and not p.algo.stop() else ''
+
+    def on_iteration(self, algo: EpisodicSearch, p: Prepared, cadence: CheckpointCadence):
+        """What the checkpoint and the progress say is fixed here, at the tell; they go
+        out while the next batch is out (algorithms.run): the call returned does it."""
+        data = checkpoint.snapshot(algo, {'model': p.model_facts,
+                                          'model_fingerprint': p.fingerprint,
+                                          'resumed_at': p.resumed_at, 'bags': p.bags,
+                                          'wall_time_s': p.wall_time()})
+        h = algo.history[-1]
+        line = (f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
+                f'best {h.max_return:.6g}, evaluations {h.evaluations}')
+        streams = self.settings['publish_mean'] and np.all(np.isfinite(algo.mean))
+        write = cadence.add(data, line, progress_message(algo, self.wiring.now()), now=streams)
+        if write is None or not streams:
+            return write
+        write()  # a streamed throw is a request of its own: not beside a batch
+        self.evaluator.evaluate(algo.mean, publish=True)
+        return None
+
+    def say(self, said: list) -> None:
+        """Log and publish the iterations a checkpoint now holds; RecorderGone once the
+        run's recorder has stopped listening, so that the run is not left half recorded."""
+        for line, msg in said:
+            self.log.info(line)
+            self.wiring.publisher.publish(msg)
+            if self.feedback is not None:
+                self.feedback(msg)
+        v = self.settings
+        if v['recorder'] and not self.wiring.recorder_listens():
+            raise RecorderGone(f'the recorder {v["recorder"]} no longer subscribes to '
+                               f'{self.wiring.publisher.topic_name}; stopping, so that the '
+                               'run is not left half recorded')
+
+    # ---- finish ----
+
+    def finish(self, p: Prepared, failure: str, interrupted: str) -> Outcome:
+        """Write the run folder of a run that ended, and say how it ended."""
+        algo = p.algo
         final_return = self.final_policy_return(algo, interrupted or failure)
-        extra = {'model_fingerprint': fingerprint,
-                 'evaluate_services': evaluator.listed, 'servers': evaluator.report(),
-                 'bag': bags[0] if bags else None,
-                 'bags': bags, 'resumed_at': resumed_at, 'run_dir': str(run_dir)}
-        if renamed:
-            extra['renamed'] = renamed
-        record = result_record(algo, backend='ros', model=model, wall_time=wall,
+        extra = {'model_fingerprint': p.fingerprint, 'evaluate_services': self.pool.listed,
+                 'servers': self.pool.report(), 'bag': p.bags[0] if p.bags else None,
+                 'bags': p.bags, 'resumed_at': p.resumed_at, 'run_dir': str(p.run_dir)}
+        if p.renamed:
+            extra['renamed'] = p.renamed
+        record = result_record(algo, backend='ros', model=p.model, wall_time=p.wall_time(),
                                final_policy_return=final_return,
                                interrupted=interrupted or failure, extra=extra)
         try:
-            kept = write_run(run_dir, record, algo.final_policy, model)
+            kept = write_files(p.run_dir, run_files(record, algo.final_policy, p.model))
         except WriteError as exc:
             kept = exc.kept
             failure = failure or str(exc)
-        kept = tuple(f for f in (checkpoint.FILE, *kept) if (run_dir / f).is_file())
+        kept = tuple(f for f in (checkpoint.FILE, *kept) if (p.run_dir / f).is_file())
         if failure:
-            return Outcome('failed', failure, algo, record, run_dir, kept)
+            return Outcome('failed', failure, algo, record, p.run_dir, kept)
         return Outcome(record['status'], interrupted or algo.diverged_reason, algo, record,
-                       run_dir, kept)
+                       p.run_dir, kept)
 
-    def final_policy_return(self, algo, broken: str) -> float:
+    def final_policy_return(self, algo: EpisodicSearch, broken: str) -> float:
+        """The final policy's return, as the servers answer it (NaN for a run that broke
+        off, or a policy that is not finite)."""
         policy = algo.final_policy
         if broken or not np.all(np.isfinite(policy)):
             return math.nan

@@ -11,12 +11,13 @@ that breaks the service's contract (a wrong count, a NaN) is not used again.
 """
 from __future__ import annotations
 
-from throw_sim.interface import FINGERPRINT, MODEL_PARAMS
+from throw_contract.names import FINGERPRINT, MAX_BATCH, NUM_PARAMS
+from throw_sim.interface import MODEL_PARAMS
 
 # What every server a run uses must agree on, and what else a vetting reads (the
 # fingerprint is compared where two servers declare one).
-SERVER_MODEL = ('num_params', *MODEL_PARAMS)
-READ = (*SERVER_MODEL, 'max_batch', FINGERPRINT)
+SERVER_MODEL = (NUM_PARAMS, *MODEL_PARAMS)
+READ = (*SERVER_MODEL, MAX_BATCH, FINGERPRINT)
 
 
 class VettingAttempt:
@@ -171,6 +172,6 @@ class ModelVetting:
 
     def max_batch(self, server) -> int | None:
         """The most vectors one request to the server may carry, if it says."""
-        value = self.values.get(server, {}).get('max_batch')
+        value = self.values.get(server, {}).get(MAX_BATCH)
         return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 \
             else None

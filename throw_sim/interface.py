@@ -2,21 +2,13 @@
 table, and how its model parameters make a ThrowConfig. One home for each."""
 from __future__ import annotations
 
-from msg_utils import qos
-from msg_utils.names import NodeNames, Topic
+from msg_utils.names import NodeNames
 from msg_utils.params import ParameterError, ParamSpec
+from throw_contract.names import EVALUATE, FINGERPRINT, SERVICE_EVENTS, THROW_TOPICS
 from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 NODE = 'throw_sim'
-EVALUATE = '~/evaluate'
-JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', qos.ROLLOUT_STREAM)
-BALL_POSE = Topic('ball_pose', 'geometry_msgs/msg/PoseStamped', qos.ROLLOUT_STREAM)
-MARKERS = Topic('~/markers', 'visualization_msgs/msg/MarkerArray', qos.ROLLOUT_STREAM)
-# rcl names a service's introspection topic <service>/_service_event.
-SERVICE_EVENTS = Topic(f'{EVALUATE}/_service_event',
-                       'ball_throw_interfaces/srv/EvaluatePolicy_Event', qos.SERVICE_EVENTS)
-# The topics a throw streams on, one message per model step each.
-THROW_TOPICS = (JOINT_STATES, BALL_POSE, MARKERS)
+# The contract's names (throw_contract.names) as this node serves and publishes them.
 NAMES = NodeNames(NODE, (*THROW_TOPICS, SERVICE_EVENTS), (EVALUATE,))
 
 INTROSPECTION = ('none', 'metadata', 'contents')
@@ -26,9 +18,6 @@ _DEFAULT = ThrowConfig()
 # The parameters that define the model (a learner compares them across simulators).
 MODEL_PARAMS = ('engine', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
                 'model_file')
-# The read-only parameter in which the node keeps its model's fingerprint (what each
-# answer's message carries).
-FINGERPRINT = 'model_fingerprint'
 # Those that only the MuJoCo engine takes: set for another engine, they are refused.
 MUJOCO_ONLY = ('substeps', 'model_file')
 

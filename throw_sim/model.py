@@ -14,11 +14,12 @@ Two implementations live here:
 """
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+
+from throw_contract.evaluate import fingerprint_of
 
 NUM_JOINTS = 2
 NUM_BASIS = 5
@@ -98,7 +99,7 @@ class ThrowConfig:
 def model_fingerprint(cfg: ThrowConfig, extra: str = '') -> str:
     """What a successful evaluate answer carries in `message`: the model that computed
     it (its every constant, and what else identifies it, such as a compiled model's hash)."""
-    return 'model ' + hashlib.sha256((repr(cfg) + extra).encode()).hexdigest()[:16]
+    return fingerprint_of(repr(cfg) + extra)
 
 
 # ----------------------------------------------------------------------------

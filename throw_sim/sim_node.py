@@ -2,7 +2,8 @@
 
 Thin by design: parameters become a ThrowConfig (throw_sim.interface) and an engine
 (throw_sim.engines: the homework's exact model, or MuJoCo), requests go through
-msg_utils.batch.parse_batch to a worker that computes them in turns (throw_sim.serving),
+the contract's checks (throw_contract.evaluate) to a worker that computes them in turns
+(throw_sim.serving),
 and published rollouts are the engine's throws.
 """
 from __future__ import annotations
@@ -21,13 +22,15 @@ from visualization_msgs.msg import MarkerArray
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from msg_utils.batch import BadRequest, parse_batch, to_float64_array
+from throw_contract.evaluate import BadRequest, answer_of, is_probe, refusal, rows_of
 from msg_utils.node_main import run_node
 from msg_utils.off_executor import ThreadedService
 from msg_utils.params import ParameterError, declare_all, given, keep, problems
 from throw_sim import interface
 from throw_sim.engines import engine_for
-from throw_sim.interface import FINGERPRINT, MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from
+from throw_contract.names import (BALL_POSE, EVALUATE, FINGERPRINT, JOINT_STATES, MARKERS,
+                                  SERVICE_EVENTS)
+from throw_sim.interface import MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from
 from throw_sim.messages import rollout_messages
 from throw_sim.model import NUM_PARAMS, ThrowConfig
 from throw_sim.serving import Evaluations, Job, StreamQuota
@@ -49,12 +52,12 @@ class ThrowSimNode(Node):
         except ValueError as exc:  # MujocoError included: the model file cannot be used
             raise ParameterError(str(exc)) from None
         self.add_on_set_parameters_callback(self._check_parameters)
-        self.joint_pub = self.create_publisher(JointState, interface.JOINT_STATES.name,
-                                               interface.JOINT_STATES.qos)
-        self.ball_pub = self.create_publisher(PoseStamped, interface.BALL_POSE.name,
-                                              interface.BALL_POSE.qos)
-        self.marker_pub = self.create_publisher(MarkerArray, interface.MARKERS.name,
-                                                interface.MARKERS.qos)
+        self.joint_pub = self.create_publisher(JointState, JOINT_STATES.name,
+                                               JOINT_STATES.qos)
+        self.ball_pub = self.create_publisher(PoseStamped, BALL_POSE.name,
+                                              BALL_POSE.qos)
+        self.marker_pub = self.create_publisher(MarkerArray, MARKERS.name,
+                                                MARKERS.qos)
         # Streaming a throw takes its model time (milliseconds at real_time_factor 0): a
         # thread of its own streams, so that other requests are answered meanwhile.
         self._streams = queue.Queue()
@@ -70,13 +73,13 @@ class ThrowSimNode(Node):
         # executor (msg_utils.off_executor says why): the executor keeps the parameter
         # services, and no computation holds up a request's check or a probe.
         self.evaluations = Evaluations(warn=self.get_logger().warning)
-        self.evaluate_service = ThreadedService(self, EvaluatePolicy, interface.EVALUATE,
+        self.evaluate_service = ThreadedService(self, EvaluatePolicy, EVALUATE,
                                                 self._on_evaluate, qos.SERVICE,
                                                 on_error=self._on_error)
         self.service = self.evaluate_service.service
         self._set_introspection(self._values['introspection'])
         self.get_logger().info(
-            f'serving {self.resolve_service_name(interface.EVALUATE)} on engine {self.cfg.engine}: '
+            f'serving {self.resolve_service_name(EVALUATE)} on engine {self.cfg.engine}: '
             f'{NUM_PARAMS} parameters per vector, target {self.cfg.target}, {self.cfg.steps} '
             f'steps of {self.cfg.dt} s')
 
@@ -96,7 +99,7 @@ class ThrowSimNode(Node):
         keep(self, FINGERPRINT, self.evaluator.fingerprint)
 
     def _set_introspection(self, value: str) -> None:
-        self.service.configure_introspection(self.get_clock(), interface.SERVICE_EVENTS.qos,
+        self.service.configure_introspection(self.get_clock(), SERVICE_EVENTS.qos,
                                              INTROSPECTION_STATES[value])
 
     def _check_parameters(self, params) -> SetParametersResult:
@@ -123,11 +126,10 @@ class ThrowSimNode(Node):
             self._stream_quota.most = values['max_queued_streams']
         return SetParametersResult(successful=True)
 
-    def _on_error(self, request, exc) -> EvaluatePolicy.Response:
+    def _on_error(self, request, exc):
         """A request the service's thread could not handle: refused with the reason."""
         self.get_logger().error(f'an evaluate request failed: {exc!r}')
-        return EvaluatePolicy.Response(success=False, message=f'the simulator failed on this '
-                                       f'request: {type(exc).__name__}: {exc}')
+        return refusal(f'the simulator failed on this request: {type(exc).__name__}: {exc}')
 
     def _on_evaluate(self, request, reply) -> None:
         """Check a request and queue it for the worker; a refusal is answered at once.
@@ -139,8 +141,7 @@ class ThrowSimNode(Node):
         """
         engine = self.evaluator  # once: the request is this model's throughout
         try:
-            thetas = parse_batch(request.thetas, request.num_params, NUM_PARAMS,
-                                 self._values['max_batch'])
+            thetas = rows_of(request, NUM_PARAMS, self._values['max_batch'])
             if request.publish and len(thetas) > self._values['max_publish_batch']:
                 raise BadRequest(f'publish=true with {len(thetas)} vectors is over '
                                  f'max_publish_batch={self._values["max_publish_batch"]}')
@@ -149,9 +150,9 @@ class ThrowSimNode(Node):
                                  f'already waiting to stream (max_queued_streams='
                                  f'{self._stream_quota.most}); send it again when one is answered')
         except BadRequest as exc:
-            if len(request.thetas):  # an empty one is a client's probe (EvaluateClient.probe)
+            if not is_probe(request):  # refused quietly: a client's probe
                 self.get_logger().warning(f'refused an evaluate request: {exc}')
-            reply(EvaluatePolicy.Response(success=False, message=str(exc)))
+            reply(refusal(str(exc)))
             return
         # One robot: each request's rollouts start when the previous request's ended,
         # and take steps * dt / real_time_factor of wall time each (none at 0).
@@ -161,20 +162,13 @@ class ThrowSimNode(Node):
         self._robot_free = end = start + len(thetas) * engine.cfg.steps * step_s
 
         def finish(job: Job) -> None:
-            response = EvaluatePolicy.Response()
             if job.error:
-                response.success = False
-                response.message = f'the simulator could not compute this request: {job.error}'
                 if job.publish:
                     self._stream_quota.give_back()
-                reply(response)
+                reply(refusal(f'the simulator could not compute this request: {job.error}'))
                 return
-            rewards, ball_final = job.result()
-            response.success = True
-            # Which model computed these: a learner never mixes answers of two models.
-            response.message = engine.fingerprint
-            response.rewards = to_float64_array(rewards)
-            response.ball_final = to_float64_array(ball_final.ravel())
+            # with the model that computed it: a learner never mixes answers of two models
+            response = answer_of(*job.result(), engine.fingerprint)
             if job.publish:
                 self._streams.put((engine, thetas, step_s, start, lambda: reply(response)))
             elif rate > 0:

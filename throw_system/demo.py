@@ -29,9 +29,8 @@ from msg_utils.params import defaults, parse_override, plain_name_problem
 from throw_bag.record_node import NODE as RECORDER
 from throw_learner.interface import PARAMS as LEARNER_PARAMS
 from throw_learner.interface import algorithm_from
-from throw_learner.results import (RESULT_FILE, default_run_name, discard_if_empty, numbered,
-                                   take_folder)
-from throw_sim.interface import EVALUATE
+from throw_learner.run_folder import RESULT_FILE, default_run_name, discard_if_empty, numbered, take_folder
+from throw_contract.names import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import ENGINES, NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess

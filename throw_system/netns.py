@@ -102,7 +102,7 @@ class Hosts:
         """per_host throw_sim nodes on each host from `first` on, in namespaces
         /h<host>_<k>, each started by start(name, params, extra_args=..., program=...)
         (a NodeProcess, or a test's start_node); (the processes, their services)."""
-        from throw_sim.interface import EVALUATE
+        from throw_contract.names import EVALUATE
         from throw_sim.interface import NAMES as SIM
         from throw_system.processes import executable
 

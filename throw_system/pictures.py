@@ -11,7 +11,7 @@ from pathlib import Path
 
 from throw_bag.reader import Bag, BagError
 from throw_bag.replay import animate, progress_rows, throws_of
-from throw_learner.results import learning_curve_figure
+from throw_learner.figures import learning_curve_figure
 from throw_sim.model import BEST_POLICY, OPTIMUM
 
 

@@ -24,7 +24,7 @@ def example(name):
 def test_a_simulator_of_its_own_dimension_and_no_throw_model_is_learned_against(
         start_node, tmp_path):
     from throw_learner.algorithms import make_algorithm, run
-    from throw_learner.results import CURVE_FILE, THROW_FILE
+    from throw_learner.run_folder import CURVE_FILE, THROW_FILE
 
     my_sim = example('my_simulator')
     start_node('my_simulator', program=[sys.executable, str(EXAMPLES / 'my_simulator.py')])
@@ -59,7 +59,7 @@ def test_send_goal_probes_follows_each_iteration_and_prints_the_result(start_nod
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     lines = done.stdout.splitlines()
-    local = make_algorithm('gn', seed=3, max_iterations=8)
+    local = make_algorithm('gn', dim=10, seed=3, max_iterations=8)
     run(local, BatchEvaluator())
     assert lines[:-1] == [f'iteration {h.iteration}: average return {h.mean_return:.6g}'
                           for h in local.history]
@@ -83,7 +83,8 @@ def test_send_goal_refuses_bad_arguments_in_one_line(args, says):
 def test_my_simulator_refuses_a_request_of_another_length(start_node, rclpy_context):
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.clients import EvaluateClient, Spinner
+    from msg_utils.spinner import Spinner
+    from throw_contract.client import EvaluateClient
 
     start_node('my_simulator', program=[sys.executable, str(EXAMPLES / 'my_simulator.py')])
     node = rclpy_context.create_node('my_sim_client')

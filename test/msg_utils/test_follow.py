@@ -13,19 +13,8 @@ pytestmark = pytest.mark.ros
 
 
 @pytest.fixture
-def nodes(rclpy_context):
-    from rclpy.executors import SingleThreadedExecutor
-
-    stamp = time.monotonic_ns()
-    publisher = rclpy_context.create_node(f'follow_pub_{stamp}')
-    follower = rclpy_context.create_node(f'follow_sub_{stamp}')
-    executor = SingleThreadedExecutor()
-    executor.add_node(publisher)
-    executor.add_node(follower)
-    yield publisher, follower, executor
-    executor.shutdown()
-    publisher.destroy_node()
-    follower.destroy_node()
+def nodes(make_nodes):
+    return make_nodes('follow_pub', 'follow_sub')
 
 
 def spin_until(executor, condition, timeout=10.0, step=None):

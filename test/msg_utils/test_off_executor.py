@@ -15,18 +15,8 @@ pytestmark = pytest.mark.ros
 
 
 @pytest.fixture
-def nodes(rclpy_context):
-    from rclpy.executors import SingleThreadedExecutor
-
-    stamp = time.monotonic_ns()
-    server = rclpy_context.create_node(f'off_server_{stamp}')
-    client = rclpy_context.create_node(f'off_client_{stamp}')
-    executor = SingleThreadedExecutor()
-    executor.add_node(client)  # the server's node is never spun
-    yield server, client, executor
-    executor.shutdown()
-    client.destroy_node()
-    server.destroy_node()
+def nodes(make_nodes):
+    return make_nodes('off_server', 'off_client', spun=(1,))  # the server's node is never spun
 
 
 def test_answers_come_from_the_service_thread_at_once_or_at_their_time(nodes):

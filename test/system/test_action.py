@@ -19,7 +19,8 @@ def test_the_goal_fields_are_the_parameters_with_their_defaults():
     from ball_throw_interfaces.action import Learn
 
     goal = Learn.Goal()
-    assert sorted(goal.get_fields_and_field_types()) == sorted(p.name for p in GOAL_PARAMS)
+    assert sorted(goal.get_fields_and_field_types()) == sorted(
+        [p.name for p in GOAL_PARAMS] + ['params'])
     for spec in GOAL_PARAMS:
         assert getattr(goal, spec.name) == spec.default, spec.name
         assert spec.check(getattr(goal, spec.name)) == '', spec.name

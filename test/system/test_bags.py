@@ -152,7 +152,7 @@ def test_service_events_hold_the_thetas_and_rewards_the_learner_saw(recorded):
     from throw_learner.algorithms import make_algorithm
     from throw_sim.model import BatchEvaluator
 
-    algo = make_algorithm('em', seed=0, tolerance=0.0)
+    algo = make_algorithm('em', dim=10, seed=0, tolerance=0.0)
     ev = BatchEvaluator()
     for req, resp in learning:
         thetas = algo.ask()

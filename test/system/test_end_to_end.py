@@ -11,7 +11,7 @@ from msg_utils.params import defaults
 from support import output_of
 from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
 from throw_learner.interface import PARAMS, algorithm_from
-from throw_learner.results import CURVE_FILE, RESULT_FILE, THROW_FILE
+from throw_learner.run_folder import CURVE_FILE, RESULT_FILE, THROW_FILE
 from throw_sim.model import BatchEvaluator
 
 pytestmark = pytest.mark.ros
@@ -69,7 +69,7 @@ def test_em_over_ros_learns_and_writes_its_run_folder(start_node, ros_client, tm
     assert out.count('iteration ') >= len(r)
 
     # the same seed in-process gives the very same numbers
-    local = make_algorithm('em', seed=0)
+    local = make_algorithm('em', dim=10, seed=0)
     run(local, BatchEvaluator())
     assert [h.mean_return for h in local.history] == r
     assert local.mean.tolist() == result['final_mean']

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from support import ROOT, em_reference, output_of, set_parameters
+from support import ROOT, em_reference, output_of, set_parameters, wait_for_iteration
 
 
 def assert_same_as_in_process(proc, run_dir, iterations) -> dict:
@@ -49,18 +49,12 @@ def test_gn_which_learns_from_the_landing_points_is_bit_identical_over_3_simulat
     proc = learn_over(start_node, tmp_path, 3, 'gn3', algorithm='gn', max_iterations=12)
     assert proc.wait(timeout=120) == 0, output_of(proc)
     result = json.loads((tmp_path / 'gn3' / 'result.json').read_text())
-    algo = make_algorithm('gn', seed=0, max_iterations=12, tolerance=0.0)
+    algo = make_algorithm('gn', dim=10, seed=0, max_iterations=12, tolerance=0.0)
     run(algo, BatchEvaluator())
     assert result['mean_returns'] == [h.mean_return for h in algo.history]
     # its last step was not judged, so the result is the mean before it
     assert result['final_mean'] == algo.final_policy.tolist() and algo._pending.size
 
-
-def wait_for_iteration(proc, n, timeout=60):
-    deadline = time.monotonic() + timeout
-    while f'iteration {n:3d}' not in output_of(proc):
-        assert time.monotonic() < deadline, output_of(proc)
-        time.sleep(0.05)
 
 
 @pytest.mark.ros

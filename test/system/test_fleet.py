@@ -11,7 +11,7 @@ import pytest
 
 from msg_utils.discovery import SERVER_VARIABLE, DiscoveryServer
 from throw_learner.algorithms import make_algorithm, run
-from throw_sim.interface import EVALUATE
+from throw_contract.names import EVALUATE
 from throw_sim.interface import NAMES as SIM
 from throw_sim.model import BatchEvaluator
 from throw_system.netns import Hosts, can_make_hosts, host_env
@@ -23,7 +23,7 @@ FOUND = re.compile(r'found a simulator: (\S+)')
 
 
 def reference(iterations, rows):
-    algo = make_algorithm('em', seed=0, max_iterations=iterations, tolerance=0.0,
+    algo = make_algorithm('em', dim=10, seed=0, max_iterations=iterations, tolerance=0.0,
                           num_samples=rows)
     run(algo, BatchEvaluator())
     return [h.mean_return for h in algo.history], algo.mean.tolist()

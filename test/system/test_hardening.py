@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from support import demo, finish, output_of, set_parameters
+from support import demo, finish, output_of, set_parameters, wait_for_iteration
 from throw_system.processes import executable
 
 pytestmark = pytest.mark.ros
@@ -165,7 +165,8 @@ def test_a_request_is_answered_while_another_clients_throws_stream(start_node, r
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.clients import EvaluateClient, Spinner
+    from msg_utils.spinner import Spinner
+    from throw_contract.client import EvaluateClient
 
     start_node('throw_sim')
     assert ros_client.wait_for_service(15.0)
@@ -213,10 +214,7 @@ def test_a_resume_against_an_edited_model_file_is_refused_and_writes_nothing(sta
     first = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'r',
                                          'max_iterations': 100, 'tolerance': 0.0,
                                          'num_samples': 4})
-    deadline = time.monotonic() + 60
-    while 'iteration   2' not in output_of(first):
-        assert time.monotonic() < deadline, output_of(first)
-        time.sleep(0.05)
+    wait_for_iteration(first, 2, 60)
     assert first.end() == 0
     before = {p.name: p.read_bytes() for p in (tmp_path / 'r').iterdir()}
     assert json.loads(before['result.json'])['model_fingerprint'].startswith('model ')

@@ -95,6 +95,6 @@ def test_the_largest_batch_the_learner_allows_runs_against_a_default_simulator(
     proc = learner(start_node, tmp_path, [GOOD], iterations=2, num_samples=100_000)
     assert proc.wait(timeout=120) == 0, output_of(proc)
     result = json.loads((tmp_path / 'r' / 'result.json').read_text())
-    algo = make_algorithm('em', seed=0, num_samples=100_000, max_iterations=2, tolerance=0.0)
+    algo = make_algorithm('em', dim=10, seed=0, num_samples=100_000, max_iterations=2, tolerance=0.0)
     run(algo, BatchEvaluator())
     assert result['mean_returns'] == [h.mean_return for h in algo.history]

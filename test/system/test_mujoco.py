@@ -4,12 +4,11 @@ demo's bag, replay and live view, experiments over ROS, and bad input."""
 import json
 import signal
 import sys
-import time
 
 import numpy as np
 import pytest
 
-from support import ROOT, demo, finish, output_of
+from support import ROOT, demo, finish, output_of, wait_for_iteration
 
 pytestmark = pytest.mark.ros
 MUJOCO = {'engine': 'mujoco'}
@@ -22,7 +21,7 @@ def in_process(name, **settings):
     from throw_sim.model import ThrowConfig
 
     engine = engine_for(ThrowConfig(engine='mujoco'))
-    algo = make_algorithm(name, **settings)
+    algo = make_algorithm(name, dim=10, **settings)
     run(algo, engine)
     return algo, float(engine.evaluate(algo.final_policy[None])[0][0])
 
@@ -59,12 +58,6 @@ def test_every_learner_as_a_goal_is_its_in_process_run_on_mujoco(start_node, tmp
         client.close()
         node.destroy_node()
 
-
-def wait_for_iteration(proc, n, timeout=120):
-    deadline = time.monotonic() + timeout
-    while f'iteration {n:3d}' not in output_of(proc):
-        assert time.monotonic() < deadline and proc.proc.poll() is None, output_of(proc)
-        time.sleep(0.05)
 
 
 def test_fan_out_over_two_mujoco_simulators_through_a_kill_and_a_restart_then_resume(

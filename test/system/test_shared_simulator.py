@@ -10,7 +10,7 @@ import pytest
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from msg_utils.batch import from_float64_array, to_float64_array
+from msg_utils.arrays import from_float64_array, to_float64_array
 from support import SIM_EVALUATE, output_of, set_parameters
 
 pytestmark = pytest.mark.ros
@@ -18,17 +18,11 @@ MUJOCO = {'engine': 'mujoco'}
 
 
 class Clients:
-    """`count` client nodes of one service in this process, spun by one executor: each
-    sends requests asynchronously and the answers are collected as they come."""
+    """Client nodes of one service in this process, spun by one executor (make_nodes'):
+    each sends requests asynchronously and the answers are collected as they come."""
 
-    def __init__(self, rclpy_context, count, service=SIM_EVALUATE):
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.executor = SingleThreadedExecutor()
-        stamp = time.monotonic_ns()
-        self.nodes = [rclpy_context.create_node(f'shared_{stamp}_{i}') for i in range(count)]
-        for node in self.nodes:
-            self.executor.add_node(node)
+    def __init__(self, made, service=SIM_EVALUATE):
+        *self.nodes, self.executor = made
         self.clients = [node.create_client(EvaluatePolicy, service, qos_profile=qos.SERVICE)
                         for node in self.nodes]
 
@@ -55,23 +49,13 @@ class Clients:
             self.executor.spin_once(timeout_sec=0.02)
         return condition()
 
-    def close(self):
-        self.executor.shutdown()
-        for node in self.nodes:
-            node.destroy_node()
-
 
 @pytest.fixture
-def clients(rclpy_context):
-    made = []
-
+def clients(make_nodes):
     def make(count, service=SIM_EVALUATE):
-        made.append(Clients(rclpy_context, count, service))
-        return made[-1]
+        return Clients(make_nodes(*[f'shared_{i}' for i in range(count)]), service)
 
-    yield make
-    for c in made:
-        c.close()
+    return make
 
 
 def request(thetas, publish=False):

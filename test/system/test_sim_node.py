@@ -8,7 +8,7 @@ from sensor_msgs.msg import JointState
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from msg_utils.batch import to_float64_array
+from msg_utils.arrays import to_float64_array
 from support import answer, assert_throw_is_the_oracles, output_of, served_model, set_parameters
 from throw_sim.messages import JOINT_NAMES
 from throw_sim.model import BatchEvaluator, ThrowConfig
@@ -141,7 +141,7 @@ def test_clean_exit_on_signals(sim, ros_client, sig):
 
 
 def test_a_simulator_in_a_namespace_serves_and_publishes_there(start_node, ros_client, tmp_path):
-    from throw_learner.clients import EvaluateClient
+    from throw_contract.client import EvaluateClient
 
     start_node('throw_sim', {'target': [1.5, 0.5]}, extra_args=['-r', '__ns:=/sim_3'])
     node = ros_client.node

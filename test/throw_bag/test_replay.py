@@ -111,7 +111,7 @@ def test_the_rendered_learning_curve_has_a_legend_and_the_best_return_of_the_bag
     import io
 
     from throw_bag.replay import recorded_optimum
-    from throw_learner.results import learning_curve_figure
+    from throw_learner.figures import learning_curve_figure
     from throw_sim.model import OPTIMUM
 
     assert recorded_optimum(Bag(EXAMPLE)) == OPTIMUM

@@ -16,13 +16,13 @@ from throw_sim.model import BatchEvaluator
 ])
 def test_bad_hyperparameters_are_refused(kwargs):
     with pytest.raises(ValueError):
-        make_algorithm(kwargs.pop('name'), **kwargs)
+        make_algorithm(kwargs.pop('name'), dim=10, **kwargs)
 
 
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_every_algorithm_shapes_determinism_stop_rules_and_rebuild(name):
     ev = BatchEvaluator()
-    a, b = (make_algorithm(name, seed=11, max_iterations=5, tolerance=0.0) for _ in range(2))
+    a, b = (make_algorithm(name, dim=10, seed=11, max_iterations=5, tolerance=0.0) for _ in range(2))
     thetas = a.ask()
     assert thetas.shape == (25, 10) and np.all(np.isfinite(thetas))
     a.tell(thetas, *ev.evaluate(thetas))
@@ -37,7 +37,7 @@ def test_every_algorithm_shapes_determinism_stop_rules_and_rebuild(name):
     assert [h.mean_return for h in again.history] == [h.mean_return for h in a.history]
     assert again.params() == a.params()
     with pytest.raises(ValueError, match=f'{name} takes no parameter.s. bogus .it takes'):
-        make_algorithm(name, bogus=1.0)
+        make_algorithm(name, dim=10, bogus=1.0)
 
 
 class Vanished(RuntimeError):
@@ -71,16 +71,16 @@ def test_an_iterations_late_work_is_done_while_the_next_batch_is_out_and_always_
         done = len(algo.history)
         return lambda: log.append(('late work of iteration', done))
 
-    algo = make_algorithm('em', seed=0, max_iterations=3, tolerance=0.0)
+    algo = make_algorithm('em', dim=10, seed=0, max_iterations=3, tolerance=0.0)
     run(algo, Submitting(log), on_iteration)
     assert log == [('sent', 1), ('waited', 1),
                    ('sent', 2), ('late work of iteration', 1), ('waited', 2),
                    ('sent', 3), ('late work of iteration', 2), ('waited', 3),
                    ('late work of iteration', 3)]
-    same = make_algorithm('em', seed=0, max_iterations=3, tolerance=0.0)
+    same = make_algorithm('em', dim=10, seed=0, max_iterations=3, tolerance=0.0)
     run(same, BatchEvaluator())
     assert np.array_equal(same.mean, algo.mean)
     log.clear()
     with pytest.raises(Vanished):
-        run(make_algorithm('em', seed=0), Submitting(log, fail_at=2), on_iteration)
+        run(make_algorithm('em', dim=10, seed=0), Submitting(log, fail_at=2), on_iteration)
     assert log[-1] == ('late work of iteration', 1)

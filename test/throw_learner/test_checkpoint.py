@@ -30,7 +30,7 @@ def assert_same_run(a, b):
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_resume_at_every_iteration_is_bit_identical(name, tmp_path):
     evaluator = BatchEvaluator(ThrowConfig())
-    settings = dict(seed=5, num_samples=6, max_iterations=ITERATIONS, tolerance=0.0)
+    settings = dict(dim=10, seed=5, num_samples=6, max_iterations=ITERATIONS, tolerance=0.0)
     whole = make_algorithm(name, **settings)
     run(whole, evaluator)
     assert len(whole.history) == ITERATIONS
@@ -46,14 +46,14 @@ def test_resume_at_every_iteration_is_bit_identical(name, tmp_path):
 
 
 def test_the_file_is_replaced_whole(tmp_path):
-    algo = make_algorithm('em', num_samples=4)
+    algo = make_algorithm('em', dim=10, num_samples=4)
     run(algo, BatchEvaluator(ThrowConfig()), should_stop=lambda: len(algo.history) >= 2)
     checkpoint.save(tmp_path, algo)
     assert sorted(p.name for p in tmp_path.iterdir()) == [checkpoint.FILE]
 
 
 def saved(tmp_path, name='cmaes'):
-    algo = make_algorithm(name, num_samples=4)
+    algo = make_algorithm(name, dim=10, num_samples=4)
     run(algo, BatchEvaluator(ThrowConfig()), should_stop=lambda: len(algo.history) >= 2)
     return checkpoint.save(tmp_path, algo)
 
@@ -187,7 +187,7 @@ def edited_meta(meta):
 def resumes_or_is_refused(path, evaluator, where):
     """A checkpoint is either refused with one line, or runs a further iteration and
     makes a sound result record."""
-    from throw_learner.results import result_record
+    from throw_learner.record import result_record
 
     try:
         algo, _meta = checkpoint.load(path.parent)
@@ -209,7 +209,7 @@ def resumes_or_is_refused(path, evaluator, where):
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_every_edit_of_every_member_and_setting_is_refused_or_harmless(tmp_path, name):
     evaluator = BatchEvaluator(ThrowConfig())
-    algo = make_algorithm(name, num_samples=6, seed=1, tolerance=0.0)
+    algo = make_algorithm(name, dim=10, num_samples=6, seed=1, tolerance=0.0)
     run(algo, evaluator, should_stop=lambda: len(algo.history) >= 3)
     path = checkpoint.save(tmp_path, algo, {'model': {'kp': 1.0}, 'resumed_at': [2],
                                             'bags': ['b'], 'wall_time_s': 1.5})

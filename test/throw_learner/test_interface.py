@@ -28,7 +28,7 @@ def test_a_shared_name_whose_defaults_differ_is_0_and_the_description_says_what_
     alpha = next(s for s in learner.HYPERPARAMS if s.name == 'alpha')
     assert alpha.default == 0.0 and alpha.check(0.0) == ''
     assert '(pg 0.1, pg_sigma 0.4)' in alpha.description
-    assert make_algorithm('pg').alpha == 0.1 and make_algorithm('pg_sigma').alpha == 0.4
+    assert make_algorithm('pg', dim=10).alpha == 0.1 and make_algorithm('pg_sigma', dim=10).alpha == 0.4
     sigma = next(s for s in learner.HYPERPARAMS if s.name == 'sigma')
     assert all(f'{a} {ALGORITHMS[a].DEFAULT_SIGMA:g}' in sigma.description for a in ALGORITHMS)
 
@@ -39,7 +39,7 @@ def test_the_node_given_only_algorithm_and_seed_runs_what_make_algorithm_runs(na
     the factory with nothing but the name and the seed: the same settings, the same run."""
     values = {**defaults(learner.PARAMS), 'algorithm': name, 'seed': 3}
     from_node = learner.algorithm_from(values, NUM_PARAMS)
-    from_factory = make_algorithm(name, seed=3)
+    from_factory = make_algorithm(name, dim=10, seed=3)
     assert from_node.params() == from_factory.params()
     for algo in (from_node, from_factory):
         algo.max_iterations = 4
@@ -53,7 +53,8 @@ def test_the_goal_fields_are_the_parameters_with_their_defaults():
     from ball_throw_interfaces.action import Learn
 
     goal = Learn.Goal()
-    assert sorted(goal.get_fields_and_field_types()) == sorted(p.name for p in learner.GOAL_PARAMS)
+    assert sorted(goal.get_fields_and_field_types()) == sorted(
+        [p.name for p in learner.GOAL_PARAMS] + ['params'])
     for spec in learner.GOAL_PARAMS:
         assert getattr(goal, spec.name) == spec.default, spec.name
         assert spec.check(getattr(goal, spec.name)) == '', spec.name

@@ -1,4 +1,4 @@
-"""A run folder (throw_learner/results.py): its record, one writer at a time, files
+"""A run folder (run_folder.py, record.py, figures.py): its record, one writer at a time, files
 written by replace."""
 import json
 import os
@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from throw_learner.results import (LOCK_FILE, FolderTaken, RunFolder, json_number, new_run_dir,
-                                   replace_file, take_folder)
+from throw_learner.record import json_number
+from throw_learner.run_folder import FolderTaken, LOCK_FILE, RunFolder, new_run_dir, replace_file, take_folder
 
 
 def test_json_number():
@@ -20,7 +20,7 @@ def test_json_number():
 
 def holder(path):
     """Another process that holds the run folder until it is killed."""
-    code = ('import sys, time; from throw_learner.results import RunFolder; '
+    code = ('import sys, time; from throw_learner.run_folder import RunFolder; '
             'f = RunFolder(sys.argv[1]); print("held", flush=True); time.sleep(600)')
     proc = subprocess.Popen([sys.executable, '-c', code, str(path)], stdout=subprocess.PIPE,
                             text=True)
@@ -106,17 +106,19 @@ def current_umask():
 FULL_DISK = '''
 import json, resource, signal, sys
 from pathlib import Path
-from throw_learner.results import WriteError, result_record, write_run
+from throw_learner.figures import run_files
+from throw_learner.record import result_record
+from throw_learner.run_folder import WriteError, write_files
 from throw_learner.algorithms import make_algorithm, run
 from throw_sim.model import BatchEvaluator, ThrowConfig
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (30 * 1024, 30 * 1024))
-algo = make_algorithm('em', max_iterations=3)
+algo = make_algorithm('em', dim=10, max_iterations=3)
 run(algo, BatchEvaluator())
 record = result_record(algo, backend='test', model=ThrowConfig(), wall_time=0.0,
                        final_policy_return=0.0)
 try:
-    write_run(Path(sys.argv[1]), record, algo.final_policy, ThrowConfig())
+    write_files(Path(sys.argv[1]), run_files(record, algo.final_policy, ThrowConfig()))
 except WriteError as exc:
     print(json.dumps({'error': str(exc), 'kept': exc.kept}))
 '''

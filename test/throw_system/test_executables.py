@@ -9,7 +9,7 @@ from throw_system.processes import executable
 
 NODES = {'throw_sim': 'throw_sim.sim_node', 'throw_learner': 'throw_learner.learner_node',
          'throw_record': 'throw_bag.record_node', 'throw_viz': 'throw_viz.viz_node'}
-TOOLS = ('throw_replay', 'throw_experiments')
+TOOLS = ('throw_replay', 'throw_experiments', 'throw_check')
 
 
 @pytest.mark.parametrize('flag', ['-h', '--help'])

@@ -1,41 +1,42 @@
 """Episodic policy-search algorithms as ask/tell objects, in the style of pycma, by
 family (docs/theory.md): weighted maximum likelihood (em, reps), policy gradients (pg,
 pg_sigma, npg), CMA-ES (cmaes), model-based relative entropy search (more, dmore) and
-Gauss-Newton on the landing point (gn). This module holds the registry, the one
-factory and the loop that drives any of them; base.py says what they share.
+Gauss-Newton on the landing point (gn), and those other packages install
+(plugins.py). This module holds the registry, the one factory and the loop that drives
+any of them; base.py says what they share.
 """
 from __future__ import annotations
 
-from throw_learner.algorithms.base import (MAX_DIM, MAX_SEED, EpisodicSearch, IterationRecord,
-                                           safe_cholesky)
+from throw_learner.algorithms import plugins
+from throw_learner.algorithms.base import (COMMON, MAX_DIM, MAX_SEED, EpisodicSearch,
+                                           IterationRecord, safe_cholesky)
 from throw_learner.algorithms.cmaes import CMAES, cma_seeding
 from throw_learner.algorithms.gn import LandingGaussNewton
 from throw_learner.algorithms.gradients import LearnedSigmaPG, NaturalPG, PolicyGradient
 from throw_learner.algorithms.more import MORE, DecoupledMORE
 from throw_learner.algorithms.weighted_ml import EM, REPS
 
-__all__ = ['ALGORITHMS', 'CMAES', 'COMMON', 'EM', 'MAX_DIM', 'MAX_SEED', 'MORE', 'REPS',
-           'DecoupledMORE',
-           'EpisodicSearch', 'IterationRecord', 'LandingGaussNewton', 'LearnedSigmaPG', 'NaturalPG',
-           'PolicyGradient', 'cma_seeding', 'constructor_default', 'hyperparameters',
-           'make_algorithm', 'owners', 'run', 'safe_cholesky']
+__all__ = ['ALGORITHMS', 'BUILT_IN', 'CMAES', 'COMMON', 'EM', 'MAX_DIM', 'MAX_SEED', 'MORE',
+           'PLUGINS', 'REFUSED', 'REPS', 'DecoupledMORE', 'EpisodicSearch', 'IterationRecord',
+           'LandingGaussNewton', 'LearnedSigmaPG', 'NaturalPG', 'PolicyGradient', 'cma_seeding',
+           'constructor_default', 'hyperparameters', 'make_algorithm', 'owners', 'run',
+           'safe_cholesky']
 
-ALGORITHMS = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
-                                        MORE, DecoupledMORE, LandingGaussNewton)}
-
-
-COMMON = ('dim', 'num_samples', 'max_iterations', 'tolerance', 'seed')
+BUILT_IN = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
+                                      MORE, DecoupledMORE, LandingGaussNewton)}
+# Learners installed by other packages (plugins.py), and why others were refused.
+PLUGINS, REFUSED = plugins.load(BUILT_IN)
+ALGORITHMS = {**BUILT_IN, **PLUGINS}
 
 
 def hyperparameters(name: str) -> tuple[str, ...]:
     """The names of an algorithm's own hyperparameters (what its constructor takes
     besides COMMON), in the constructor's order."""
-    import inspect
-
+    if name in REFUSED:
+        raise ValueError(REFUSED[name])
     if name not in ALGORITHMS:
         raise ValueError(f'unknown algorithm {name!r}; choose one of {", ".join(sorted(ALGORITHMS))}')
-    signature = inspect.signature(ALGORITHMS[name].__init__).parameters
-    return tuple(p for p in signature if p not in ('self', 'kw') and p not in COMMON)
+    return tuple(plugins.own_hyperparameters(ALGORITHMS[name]))
 
 
 def make_algorithm(name: str, **params) -> EpisodicSearch:
@@ -47,7 +48,9 @@ def make_algorithm(name: str, **params) -> EpisodicSearch:
     if unknown:
         raise ValueError(f'{name} takes no parameter(s) {", ".join(unknown)} '
                          f'(it takes: {", ".join(accepted)})')
-    dim = params.get('dim', constructor_default(name, 'dim'))
+    if 'dim' not in params:
+        raise ValueError(f'{name} needs dim, the length of a parameter vector')
+    dim = params['dim']
     if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= MAX_DIM:
         raise ValueError(f'dim must be an integer in [1, {MAX_DIM}], got {dim!r}')
     return ALGORITHMS[name](**params)
@@ -99,6 +102,7 @@ def constructor_default(name: str, hyperparameter: str):
 
 
 def owners(hyperparameter: str) -> tuple[str, ...]:
-    """The algorithms that take a hyperparameter, in registry order."""
-    return tuple(name for name in ALGORITHMS if hyperparameter in hyperparameters(name))
+    """The built-in algorithms that take a hyperparameter, in registry order (a plugin's
+    hyperparameters are its own: interface.py names them after it)."""
+    return tuple(name for name in BUILT_IN if hyperparameter in hyperparameters(name))
 

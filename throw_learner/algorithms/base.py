@@ -20,6 +20,8 @@ import numpy as np
 # Seeds go to numpy's generators and to cma, whose own seeding takes 32 bits (cma
 # gets seed + 1); the ROS parameter is an int64, so the range is set here.
 MAX_SEED = 2 ** 31 - 1
+# What every learner's constructor takes besides its own hyperparameters.
+COMMON = ('dim', 'num_samples', 'max_iterations', 'tolerance', 'seed')
 # The longest parameter vector a learner takes: its covariance is dim x dim, and the
 # quadratic models of more, dmore and gn have (dim + 1)(dim + 2)/2 terms.
 MAX_DIM = 1000

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from throw_learner.algorithms.base import EpisodicSearch, initial_sigma
-from throw_sim.model import NUM_PARAMS
 
 
 def cma_seeding(seed: int) -> dict:
@@ -26,7 +25,7 @@ class CMAES(EpisodicSearch):
     # The cma object carries its own generator (randn) and its whole adaptation.
     STATE = {**EpisodicSearch.STATE, 'es': 'cma'}
 
-    def __init__(self, dim=NUM_PARAMS, sigma=0.0, **kw):
+    def __init__(self, dim, sigma=0.0, **kw):
         given = dict(dim=dim, sigma=sigma)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)

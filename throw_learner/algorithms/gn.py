@@ -8,7 +8,6 @@ import numpy as np
 
 from throw_learner.algorithms.base import EpisodicSearch, initial_sigma, pool_iterations
 from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
-from throw_sim.model import NUM_PARAMS
 
 
 class LandingGaussNewton(EpisodicSearch):
@@ -42,7 +41,7 @@ class LandingGaussNewton(EpisodicSearch):
     STATE = {**EpisodicSearch.STATE, 'radius': 'number', '_samples': 'rows', '_returns': 'values',
              '_landings': 'table', '_batch_sizes': 'counts', '_pending': 'pending'}
 
-    def __init__(self, dim=NUM_PARAMS, pool=0, sigma=0.0, **kw):
+    def __init__(self, dim, pool=0, sigma=0.0, **kw):
         given = dict(dim=dim, pool=pool, sigma=sigma)
         self.sigma0 = initial_sigma(sigma, self.DEFAULT_SIGMA)
         pool = pool_iterations(pool, self.DEFAULT_POOL)

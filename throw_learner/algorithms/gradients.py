@@ -10,7 +10,6 @@ import numpy as np
 
 from throw_learner.algorithms.base import (EpisodicSearch, initial_sigma, or_default,
                                            require_positive)
-from throw_sim.model import NUM_PARAMS
 
 
 class PolicyGradient(EpisodicSearch):
@@ -27,7 +26,7 @@ class PolicyGradient(EpisodicSearch):
     DEFAULT_VARIANCE = 10.0  # the spec's Sigma = 10 I, exactly (sqrt(10)**2 is not 10)
     DEFAULT_SIGMA = math.sqrt(DEFAULT_VARIANCE)
 
-    def __init__(self, dim=NUM_PARAMS, alpha=0.0, baseline='mean', sigma=0.0, **kw):
+    def __init__(self, dim, alpha=0.0, baseline='mean', sigma=0.0, **kw):
         given = dict(dim=dim, alpha=alpha, baseline=baseline, sigma=sigma)
         if baseline not in self.BASELINES:
             raise ValueError(f'baseline must be one of {self.BASELINES}, got {baseline!r}')
@@ -93,7 +92,7 @@ class LearnedSigmaPG(DiagonalGaussianSearch):
     DEFAULT_SIGMA = PolicyGradient.DEFAULT_SIGMA  # the spec's Sigma = 10 I to start from
     DEFAULT_ALPHA = 0.4  # the spec's comparison: fixed sigma at the same alpha
 
-    def __init__(self, dim=NUM_PARAMS, alpha=0.0, alpha_sigma=0.1, sigma=0.0, sigma_min=0.05,
+    def __init__(self, dim, alpha=0.0, alpha_sigma=0.1, sigma=0.0, sigma_min=0.05,
                  **kw):
         given = dict(dim=dim, alpha=alpha, alpha_sigma=alpha_sigma, sigma=sigma,
                      sigma_min=sigma_min)
@@ -129,7 +128,7 @@ class NaturalPG(DiagonalGaussianSearch):
     name = 'npg'
     DEFAULT_SIGMA = 100.0
 
-    def __init__(self, dim=NUM_PARAMS, kl=0.5, sigma=0.0, sigma_min=0.05, **kw):
+    def __init__(self, dim, kl=0.5, sigma=0.0, sigma_min=0.05, **kw):
         given = dict(dim=dim, kl=kl, sigma=sigma, sigma_min=sigma_min)
         require_positive(kl=kl)
         super().__init__(dim, sigma, sigma_min, given, **kw)

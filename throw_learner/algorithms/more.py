@@ -11,7 +11,6 @@ import numpy as np
 from throw_learner.algorithms.base import (EpisodicSearch, initial_sigma, pool_iterations,
                                            require_positive, safe_cholesky)
 from throw_learner.algorithms.quadratic import fit_quadratic
-from throw_sim.model import NUM_PARAMS
 
 
 class MORE(EpisodicSearch):
@@ -30,7 +29,7 @@ class MORE(EpisodicSearch):
     DEFAULT_POOL = 4
     STATE = {**EpisodicSearch.STATE, '_samples': 'row_list', '_returns': 'value_list'}
 
-    def __init__(self, dim=NUM_PARAMS, epsilon=0.5, entropy_loss=0.5, pool=0, ridge=1e-6,
+    def __init__(self, dim, epsilon=0.5, entropy_loss=0.5, pool=0, ridge=1e-6,
                  sigma=0.0, **kw):
         given = dict(dim=dim, epsilon=epsilon, entropy_loss=entropy_loss, pool=pool,
                      ridge=ridge, sigma=sigma)
@@ -152,7 +151,7 @@ class DecoupledMORE(MORE):
     name = 'dmore'
     DEFAULT_POOL = 6
 
-    def __init__(self, dim=NUM_PARAMS, epsilon_mean=1.0, epsilon_cov=0.2, entropy_loss=0.5, pool=0,
+    def __init__(self, dim, epsilon_mean=1.0, epsilon_cov=0.2, entropy_loss=0.5, pool=0,
                  fit_width=1.0, ridge=1e-6, sigma=0.0, **kw):
         require_positive(epsilon_mean=epsilon_mean, epsilon_cov=epsilon_cov, fit_width=fit_width)
         super().__init__(dim=dim, epsilon=epsilon_cov, entropy_loss=entropy_loss, pool=pool,

@@ -10,7 +10,6 @@ import math
 import numpy as np
 
 from throw_learner.algorithms.base import EpisodicSearch, initial_sigma, require_positive
-from throw_sim.model import NUM_PARAMS
 
 
 def exponential_weights(rewards: np.ndarray, log_weights) -> np.ndarray:
@@ -42,7 +41,7 @@ class EM(EpisodicSearch):
 
     DEFAULT_SIGMA = 1000.0  # the spec's Sigma0 = 1e6 I
 
-    def __init__(self, dim=NUM_PARAMS, lam=7.0, sigma=0.0, reg=1.0, **kw):
+    def __init__(self, dim, lam=7.0, sigma=0.0, reg=1.0, **kw):
         given = dict(dim=dim, lam=lam, sigma=sigma, reg=reg)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         require_positive(lam=lam)
@@ -94,7 +93,7 @@ class REPS(EpisodicSearch):
     DEFAULT_SIGMA = 1000.0
     STATE = {**EpisodicSearch.STATE, 'eta': 'number'}
 
-    def __init__(self, dim=NUM_PARAMS, epsilon=0.5, sigma=0.0, **kw):
+    def __init__(self, dim, epsilon=0.5, sigma=0.0, **kw):
         given = dict(dim=dim, epsilon=epsilon, sigma=sigma)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         require_positive(epsilon=epsilon)

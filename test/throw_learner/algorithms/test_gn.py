@@ -40,7 +40,7 @@ def test_gn_reward_model_recovers_the_returns_constants():
     from throw_sim.model import BatchEvaluator, ThrowConfig
 
     cfg = ThrowConfig()
-    algo, thetas = LandingGaussNewton(), np.random.default_rng(2).normal(0, 100, size=(80, 10))
+    algo, thetas = LandingGaussNewton(dim=10), np.random.default_rng(2).normal(0, 100, size=(80, 10))
     algo._samples, algo._returns, algo._landings = thetas, *BatchEvaluator().evaluate(thetas)
     _, _, alpha, beta = algo.reward_model()
     assert alpha == pytest.approx(-cfg.target_weight, rel=1e-6)
@@ -55,7 +55,7 @@ def test_gn_landing_model_is_second_order_near_the_mean():
 
     rng = np.random.default_rng(4)
     centre = np.array([0, -200, -900, -1400, -2700, 0, -150, -750, -1050, -2050], float)
-    algo = LandingGaussNewton()
+    algo = LandingGaussNewton(dim=10)
     algo.mean = centre
     draws = centre + 20 * rng.normal(size=(100, 10))
     algo._samples, algo._landings = draws, effort_and_landing(draws)[1]
@@ -76,7 +76,7 @@ def test_gn_steps_stay_within_the_radius_from_the_best_mean_so_far():
     from throw_learner.algorithms import LandingGaussNewton
     from throw_sim.model import BatchEvaluator
 
-    algo, ev = LandingGaussNewton(seed=5, max_iterations=30, tolerance=0.0), BatchEvaluator()
+    algo, ev = LandingGaussNewton(dim=10, seed=5, max_iterations=30, tolerance=0.0), BatchEvaluator()
     starts, taken_back = [], 0
     while not algo.stop():
         thetas = algo.ask()
@@ -106,7 +106,7 @@ def test_gn_best_step_is_the_trust_region_solution_of_a_quadratic():
     def model(step):
         return step @ quad @ step + grad @ step, 2 * quad @ step + grad
 
-    algo = LandingGaussNewton()
+    algo = LandingGaussNewton(dim=10)
     for radius in (0.05, 1.0, 1e3):
         algo.radius = radius
         step, gain = algo.best_step(model)
@@ -123,7 +123,7 @@ def test_gn_best_step_is_the_trust_region_solution_of_a_quadratic():
 def test_gn_needs_the_landing_points_and_the_mean_first():
     from throw_learner.algorithms import LandingGaussNewton
 
-    algo = LandingGaussNewton()
+    algo = LandingGaussNewton(dim=10)
     thetas = algo.ask()
     assert np.array_equal(thetas[0], algo.mean)
     with pytest.raises(ValueError, match='landing point of each rollout'):
@@ -157,7 +157,7 @@ def test_the_final_policy_is_the_last_mean_the_run_judged_not_an_untested_step(c
     cfg = ThrowConfig(**changes)
     untested = 0
     for seed in range(4):
-        algo = LandingGaussNewton(seed=seed, max_iterations=40, tolerance=0.0)
+        algo = LandingGaussNewton(dim=10, seed=seed, max_iterations=40, tolerance=0.0)
         evaluator = Recording(cfg)
         run(algo, evaluator)
         judged = [r for theta, r in evaluator.judged if np.array_equal(theta, algo.final_policy)]

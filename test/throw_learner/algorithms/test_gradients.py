@@ -8,7 +8,7 @@ import pytest
 
 from throw_learner.algorithms import (LearnedSigmaPG, NaturalPG, PolicyGradient, make_algorithm,
                                       run)
-from throw_learner.results import result_record
+from throw_learner.record import result_record
 from throw_sim.model import BatchEvaluator, ThrowConfig
 from support import fixed_batch, random_batch
 
@@ -16,7 +16,7 @@ from support import fixed_batch, random_batch
 @pytest.mark.parametrize('baseline', ['none', 'mean'])
 def test_pg_update_is_the_likelihood_ratio_gradient(baseline):
     thetas, rewards = fixed_batch(1)
-    pg = PolicyGradient(alpha=0.1, baseline=baseline)
+    pg = PolicyGradient(dim=10, alpha=0.1, baseline=baseline)
     np.testing.assert_array_equal(pg.cov, 10 * np.eye(10))
     b = rewards.mean() if baseline == 'mean' else 0.0
     grad = np.mean([(t - 0.0) / 10.0 * (r - b) for t, r in zip(thetas, rewards)], axis=0)
@@ -28,7 +28,7 @@ def test_pg_update_is_the_likelihood_ratio_gradient(baseline):
 def test_pg_gradient_matches_finite_difference_of_the_surrogate():
     # The estimator is the gradient of (1/N) sum log pi(theta_i; mu) (R_i - b).
     thetas, rewards = fixed_batch(2)
-    pg = PolicyGradient(baseline='mean')
+    pg = PolicyGradient(dim=10, baseline='mean')
     pg.mean = np.full(10, 3.0)
     adv = rewards - rewards.mean()
 
@@ -42,7 +42,7 @@ def test_pg_gradient_matches_finite_difference_of_the_surrogate():
 
 
 def test_pg_without_baseline_diverges_and_says_so():
-    pg = make_algorithm('pg', baseline='none', alpha=0.1, seed=0)
+    pg = make_algorithm('pg', dim=10, baseline='none', alpha=0.1, seed=0)
     stop = run(pg, BatchEvaluator())
     assert 'diverged' in stop
     assert pg.history[-1].mean_return < 1e6 * pg.history[0].mean_return
@@ -53,7 +53,7 @@ def test_pg_without_baseline_diverges_and_says_so():
 
 
 def test_pg_with_baseline_learns():
-    pg = make_algorithm('pg', baseline='mean', alpha=0.4, seed=0)
+    pg = make_algorithm('pg', dim=10, baseline='mean', alpha=0.4, seed=0)
     run(pg, BatchEvaluator())
     assert not pg.diverged_reason
     assert pg.history[-1].mean_return > -100
@@ -65,7 +65,7 @@ def diag_log_density(thetas, mean, sigma):
 
 
 def test_score_of_a_diagonal_gaussian_matches_finite_differences():
-    algo = LearnedSigmaPG()
+    algo = LearnedSigmaPG(dim=10)
     rng = np.random.default_rng(1)
     algo.mean, algo.sigma = rng.normal(size=10), rng.uniform(0.5, 3.0, size=10)
     thetas = algo.ask()
@@ -84,7 +84,7 @@ def test_score_of_a_diagonal_gaussian_matches_finite_differences():
 
 
 def test_learned_sigma_gradient_is_the_surrogates_gradient():
-    algo = LearnedSigmaPG()
+    algo = LearnedSigmaPG(dim=10)
     thetas, rewards = random_batch(2, scale=3.0)
     adv = rewards - rewards.mean()
     g_mean, g_sigma = algo.gradient(thetas, rewards)
@@ -125,7 +125,7 @@ def test_baseline_is_unbiased_and_lowers_variance():
 
 def test_fisher_information_of_the_diagonal_gaussian():
     rng = np.random.default_rng(4)
-    algo = NaturalPG(num_samples=200_000)
+    algo = NaturalPG(dim=10, num_samples=200_000)
     algo.mean, algo.sigma = rng.normal(size=10), rng.uniform(0.5, 2.0, size=10)
     g_mean, g_sigma = algo.scores(algo.ask())
     empirical = np.r_[np.mean(g_mean ** 2, axis=0), np.mean(g_sigma ** 2, axis=0)]
@@ -135,7 +135,7 @@ def test_fisher_information_of_the_diagonal_gaussian():
 
 
 def test_natural_step_moves_by_the_kl_bound():
-    algo = NaturalPG(kl=0.3)
+    algo = NaturalPG(dim=10, kl=0.3)
     algo.sigma = np.full(10, 2.0)
     thetas, rewards = random_batch(5, scale=2.0)
     step = algo.natural_step(thetas, rewards)

@@ -12,7 +12,7 @@ from support import fixed_batch, random_batch
 
 def test_em_update_is_the_weighted_maximum_likelihood_with_plus_identity():
     thetas, rewards = fixed_batch()
-    em = EM(lam=7.0)
+    em = EM(dim=10, lam=7.0)
     em.tell(thetas, rewards)
     beta = 7.0 / (rewards.max() - rewards.min())
     w = np.exp((rewards - rewards.max()) * beta)
@@ -24,7 +24,7 @@ def test_em_update_is_the_weighted_maximum_likelihood_with_plus_identity():
 
 
 def test_em_weights_degenerate_batches():
-    em = EM()
+    em = EM(dim=10)
     np.testing.assert_allclose(em.weights(np.full(4, -3.0)), 0.25)
     w = em.weights(np.array([-1.0, -np.inf, -2.0, -np.inf]))
     assert w[1] == w[3] == 0 and w.sum() == pytest.approx(1)
@@ -32,21 +32,21 @@ def test_em_weights_degenerate_batches():
 
 
 def test_em_starts_from_the_spec_distribution():
-    em = make_algorithm('em')
+    em = make_algorithm('em', dim=10)
     np.testing.assert_array_equal(em.mean, np.zeros(10))
     np.testing.assert_array_equal(em.cov, 1e6 * np.eye(10))
     assert em.ask().shape == (25, 10)
 
 
 def test_em_improves_by_orders_of_magnitude_in_process():
-    em = make_algorithm('em', seed=0)
+    em = make_algorithm('em', dim=10, seed=0)
     run(em, BatchEvaluator())
     assert em.history[0].mean_return < -1e5
     assert em.history[-1].mean_return > em.history[0].mean_return / 100
 
 
 def test_tolerance_rule_stops_em():
-    em = make_algorithm('em', seed=3, max_iterations=1000)
+    em = make_algorithm('em', dim=10, seed=3, max_iterations=1000)
     stop = run(em, BatchEvaluator())
     assert 'tolerance' in stop and em.converged
     h = em.history

@@ -1,5 +1,5 @@
-"""A learning run's folder: result.json, the learning curve and the 5-panel throw, written
-by one learner at a time.
+"""A learning run's folder, written by one learner at a time: the lock, files written
+whole, names that stay in their folder.
 
 A learner holds its run folder with an exclusive lock on a file in it (flock, which
 the kernel releases when the process ends, SIGKILL included), so a second learner
@@ -11,21 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import json
-import math
 import os
 import stat
 import time
-from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
-
 from msg_utils.params import plain_name_problem
-from throw_learner.algorithms import EpisodicSearch
-from throw_sim.engines import engine_for
-from throw_sim.model import OPTIMUM, ThrowConfig
-from throw_sim.render import five_panel_figure, pyplot
 
 RESULT_FILE = 'result.json'
 CURVE_FILE = 'learning_curve.png'
@@ -128,19 +119,6 @@ def replace_file(path: Path, write) -> None:
         raise
 
 
-def json_number(x):
-    """JSON has no inf or NaN: those become null (the run's status says why)."""
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def json_array(a):
-    a = np.asarray(a, dtype=float)
-    if a.ndim == 0:
-        return json_number(a)
-    return [json_array(v) for v in a]
-
-
 def take_folder(path: Path) -> RunFolder | None:
     """path as a new run folder, held; None if it is taken. A folder is taken when it
     holds anything, or another learner holds it; an empty one nobody holds is not (the
@@ -202,114 +180,10 @@ def default_run_name(algorithm: str, seed: int) -> str:
     return f'{algorithm}_seed{seed}_{time.strftime("%Y%m%d-%H%M%S")}-{os.urandom(2).hex()}'
 
 
-def status_of(stop: dict, interrupted: str = '') -> str:
-    if interrupted:
-        return 'interrupted'
-    for key in ('diverged', 'tolerance', 'max_iterations'):
-        if key in stop:
-            return {'tolerance': 'converged'}.get(key, key)
-    return 'running'
-
-
-def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | None,
-                  wall_time: float,
-                  final_policy_return: float, interrupted: str = '', extra=None) -> dict:
-    stop = algo.stop()
-    record = {
-        'algorithm': algo.name,
-        'params': algo.params(),
-        'seed': algo.seed,
-        'backend': backend,
-        'status': status_of(stop, interrupted),
-        'stop_reasons': {k: str(v) for k, v in stop.items()},
-        'converged': algo.converged,
-        'iterations': len(algo.history),
-        'evaluations': algo.evaluations,
-        'mean_returns': [json_number(h.mean_return) for h in algo.history],
-        'min_returns': [json_number(h.min_return) for h in algo.history],
-        'max_returns': [json_number(h.max_return) for h in algo.history],
-        'final_mean_return': json_number(algo.history[-1].mean_return) if algo.history else None,
-        'final_mean': json_array(algo.final_policy),
-        'final_cov': json_array(algo.cov),
-        'final_std': json_array(algo.std),
-        'final_policy_return': json_number(final_policy_return),
-        'wall_time_s': wall_time,
-        'model': asdict(model) if model is not None else None,
-        'libraries': algo.provenance(),
-    }
-    if interrupted:
-        record['interrupted'] = interrupted
-    if extra:
-        record.update(extra)
-    return record
-
-
-def learning_curve_figure(mean_returns, path, title: str = '',
-                          optimum: float | None = None) -> list[str]:
-    """-R̄ per iteration on a log axis, with the model's best return where it is known;
-    non-finite points (overflow) are left out. Returns the legend's entries."""
-    from matplotlib.ticker import MaxNLocator
-
-    r = np.asarray([np.nan if v is None else v for v in mean_returns], dtype=float)
-    it = np.arange(1, r.size + 1)
-    ok = np.isfinite(r) & (r < 0)
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    ax.plot(it[ok], -r[ok], '-o', ms=3, label='−R̄ of each iteration')
-    if optimum is not None and optimum < 0:
-        ax.axhline(-optimum, color='tab:green', ls='--', lw=1,
-                   label=f'the best reachable, −R* = {-optimum:.4g}')
-    legend = ax.legend(fontsize=8)
-    ax.set_yscale('log')
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel('iteration')
-    ax.set_ylabel('−R̄ (average return, negated)')
-    ax.grid(alpha=0.3, which='both')
-    if not ok.all():
-        ax.text(0.02, 0.02, f'{int((~ok).sum())} iteration(s) not finite (overflow), not drawn',
-                transform=ax.transAxes, fontsize=8, color='tab:red')
-    ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=90, format='png')
-    finally:
-        plt.close(fig)
-    return [t.get_text() for t in legend.get_texts()]
-
-
-def optimum_of(model: ThrowConfig | None) -> float | None:
-    """The best reachable return of a model, where it is known (the default model's)."""
-    return OPTIMUM if model == ThrowConfig() else None
-
-
-def engine_or_none(model: ThrowConfig | None):
-    """The engine that draws a run's throw here: None without a throw model, or where
-    its model file is not on this machine (a simulator on another host)."""
-    if model is None:
-        return None
-    try:
-        return engine_for(model, threads=1)
-    except ValueError:
-        return None
-
-
-def write_run(run_dir: Path, record: dict, mean_policy, model: ThrowConfig | None) -> list[str]:
-    """Write the files of a run into run_dir, result.json first, and return their names:
-    the throw figure only where the server has a throw model this machine can run.
-    WriteError says which
-    file could not be written and which were."""
-    label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
-    theta = np.asarray(mean_policy, dtype=float)
-    files = [(RESULT_FILE, lambda f: f.write((json.dumps(record, indent=2) + '\n').encode())),
-             (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label,
-                                                         optimum_of(model)))]
-    engine = engine_or_none(model)
-    if engine is not None and np.all(np.isfinite(theta)):
-        def throw(f):
-            rollout = engine.rollout(theta)
-            five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target, f,
-                              f'final policy: R = {rollout.reward:.4g}  ({label})')
-        files.append((THROW_FILE, throw))
+def write_files(run_dir: Path, files) -> list[str]:
+    """Write each (name, write(file)) of `files` into run_dir, in order, each replacing
+    its name whole; the names written. WriteError says which file could not be written
+    and which were."""
     written = []
     for name, write in files:
         try:

@@ -1,0 +1,35 @@
+"""The names the contract fixes: the service, the topics a throw streams on, and the
+parameters the node that owns a service declares. Relative names, so that a server in a
+namespace (`-r __ns:=/sim_1`) serves and streams there."""
+from __future__ import annotations
+
+from msg_utils import qos
+from msg_utils.names import Topic
+
+SERVICE_TYPE = 'ball_throw_interfaces/srv/EvaluatePolicy'
+# A server serves it in the namespace of its node, so that the node owning the
+# service's namespace (/sim_1/throw_sim for /sim_1/throw_sim/evaluate) is the one whose
+# parameters describe it.
+EVALUATE = '~/evaluate'
+# What a service's introspection publishes (rcl names it <service>/_service_event).
+SERVICE_EVENTS = Topic(f'{EVALUATE}/_service_event', f'{SERVICE_TYPE}_Event', qos.SERVICE_EVENTS)
+
+# The topics a published throw streams on, one message per model step each.
+JOINT_STATES = Topic('joint_states', 'sensor_msgs/msg/JointState', qos.ROLLOUT_STREAM)
+BALL_POSE = Topic('ball_pose', 'geometry_msgs/msg/PoseStamped', qos.ROLLOUT_STREAM)
+MARKERS = Topic('~/markers', 'visualization_msgs/msg/MarkerArray', qos.ROLLOUT_STREAM)
+THROW_TOPICS = (JOINT_STATES, BALL_POSE, MARKERS)
+
+# The parameters of the node that owns the service: the length of one parameter vector
+# (required), the most vectors one request may carry, and the fingerprint of the model
+# it serves (both optional).
+NUM_PARAMS = 'num_params'
+MAX_BATCH = 'max_batch'
+FINGERPRINT = 'model_fingerprint'
+
+
+def server_node(service: str) -> str:
+    """The node whose namespace holds a service (/sim_1/throw_sim/evaluate ->
+    /sim_1/throw_sim), as ~/evaluate puts it there; '/' for a service at the root,
+    which no node owns."""
+    return service.rsplit('/', 1)[0] or '/'

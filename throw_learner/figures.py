@@ -1,0 +1,83 @@
+"""A run's figures: its learning curve and the throw of its final policy, drawn from the
+record (the final policy's return is the one the simulators answered, not a drawing's)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from throw_learner.run_folder import CURVE_FILE, RESULT_FILE, THROW_FILE
+from throw_sim.engines import engine_for
+from throw_sim.model import OPTIMUM, ThrowConfig
+from throw_sim.render import five_panel_figure, pyplot
+
+
+def learning_curve_figure(mean_returns, path, title: str = '',
+                          optimum: float | None = None) -> list[str]:
+    """-R̄ per iteration on a log axis, with the model's best return where it is known;
+    non-finite points (overflow) are left out. Returns the legend's entries."""
+    from matplotlib.ticker import MaxNLocator
+
+    r = np.asarray([np.nan if v is None else v for v in mean_returns], dtype=float)
+    it = np.arange(1, r.size + 1)
+    ok = np.isfinite(r) & (r < 0)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    ax.plot(it[ok], -r[ok], '-o', ms=3, label='−R̄ of each iteration')
+    if optimum is not None and optimum < 0:
+        ax.axhline(-optimum, color='tab:green', ls='--', lw=1,
+                   label=f'the best reachable, −R* = {-optimum:.4g}')
+    legend = ax.legend(fontsize=8)
+    ax.set_yscale('log')
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel('iteration')
+    ax.set_ylabel('−R̄ (average return, negated)')
+    ax.grid(alpha=0.3, which='both')
+    if not ok.all():
+        ax.text(0.02, 0.02, f'{int((~ok).sum())} iteration(s) not finite (overflow), not drawn',
+                transform=ax.transAxes, fontsize=8, color='tab:red')
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=90, format='png')
+    finally:
+        plt.close(fig)
+    return [t.get_text() for t in legend.get_texts()]
+
+
+def optimum_of(model: ThrowConfig | None) -> float | None:
+    """The best reachable return of a model, where it is known (the default model's)."""
+    return OPTIMUM if model == ThrowConfig() else None
+
+
+def engine_or_none(model: ThrowConfig | None):
+    """The engine that draws a run's throw here: None without a throw model, or where
+    its model file is not on this machine (a simulator on another host)."""
+    if model is None:
+        return None
+    try:
+        return engine_for(model, threads=1)
+    except ValueError:
+        return None
+
+
+def run_files(record: dict, mean_policy, model: ThrowConfig | None) -> list:
+    """The (name, write(file)) of a run's files, result.json first: its record, the
+    learning curve, and the throw of its final policy where the server has a throw
+    model this machine can draw (its trajectory; its return is the record's)."""
+    label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
+    theta = np.asarray(mean_policy, dtype=float)
+    files = [(RESULT_FILE, lambda f: f.write((json.dumps(record, indent=2) + '\n').encode())),
+             (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label,
+                                                         optimum_of(model)))]
+    engine = engine_or_none(model)
+    if engine is not None and np.all(np.isfinite(theta)):
+        shown = record.get('final_policy_return')
+        said = f'R = {shown:.4g}' if shown is not None else 'R not known'
+
+        def throw(f):
+            rollout = engine.rollout(theta)
+            five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target, f,
+                              f'final policy: {said}  ({label})')
+        files.append((THROW_FILE, throw))
+    return files

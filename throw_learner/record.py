@@ -1,0 +1,66 @@
+"""A learning run's record (result.json): its settings, every iteration, its final
+policy and why it ended, as strict JSON."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+
+import numpy as np
+
+from throw_learner.algorithms import EpisodicSearch
+from throw_sim.model import ThrowConfig
+
+
+def json_number(x):
+    """JSON has no inf or NaN: those become null (the run's status says why)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def json_array(a):
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 0:
+        return json_number(a)
+    return [json_array(v) for v in a]
+
+
+def status_of(stop: dict, interrupted: str = '') -> str:
+    if interrupted:
+        return 'interrupted'
+    for key in ('diverged', 'tolerance', 'max_iterations'):
+        if key in stop:
+            return {'tolerance': 'converged'}.get(key, key)
+    return 'running'
+
+
+def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | None,
+                  wall_time: float,
+                  final_policy_return: float, interrupted: str = '', extra=None) -> dict:
+    stop = algo.stop()
+    record = {
+        'algorithm': algo.name,
+        'params': algo.params(),
+        'seed': algo.seed,
+        'backend': backend,
+        'status': status_of(stop, interrupted),
+        'stop_reasons': {k: str(v) for k, v in stop.items()},
+        'converged': algo.converged,
+        'iterations': len(algo.history),
+        'evaluations': algo.evaluations,
+        'mean_returns': [json_number(h.mean_return) for h in algo.history],
+        'min_returns': [json_number(h.min_return) for h in algo.history],
+        'max_returns': [json_number(h.max_return) for h in algo.history],
+        'final_mean_return': json_number(algo.history[-1].mean_return) if algo.history else None,
+        'final_mean': json_array(algo.final_policy),
+        'final_cov': json_array(algo.cov),
+        'final_std': json_array(algo.std),
+        'final_policy_return': json_number(final_policy_return),
+        'wall_time_s': wall_time,
+        'model': asdict(model) if model is not None else None,
+        'libraries': algo.provenance(),
+    }
+    if interrupted:
+        record['interrupted'] = interrupted
+    if extra:
+        record.update(extra)
+    return record

@@ -8,7 +8,7 @@ SOURCES := $(shell find msg_utils throw_contract throw_sim throw_learner throw_e
              ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
-.PHONY: demo test bench setup build clean help example-bag experiments docs
+.PHONY: demo test bench setup build clean help example-bag experiments experiments-noise docs
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
@@ -16,6 +16,8 @@ help:
 	@echo "make bench   set up, build, run the benchmarks"
 	@echo "make experiments  the homework grid (config/hw4.yaml, ARGS='--sweep 100' or '--backend ros'),"
 	@echo "             then the aRT benchmark (config/art.yaml): about 50 s in all on 2 cores"
+	@echo "make experiments-noise  the benchmark on a robot's model (noise, failures), both engines:"
+	@echo "             config/art_noise.yaml and art_noise_mujoco.yaml, about 45 min on 2 cores"
 	@echo "make docs    docs/nodes.md from the nodes' tables; the README's pictures from bags/example"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
@@ -29,6 +31,10 @@ test: build
 experiments: build
 	$(RUN) python -m throw_experiments config/hw4.yaml $(ARGS)
 	$(RUN) python -m throw_experiments config/art.yaml
+
+experiments-noise: build
+	$(RUN) python -m throw_experiments config/art_noise.yaml $(ARGS)
+	$(RUN) python -m throw_experiments config/art_noise_mujoco.yaml $(ARGS)
 
 bench: build
 	$(RUN) python -m bench.run_all $(ARGS)

@@ -456,6 +456,29 @@ def bench_mujoco(quick):
                'bare mujoco.rollout', bare)
 
 
+def bench_noise(quick):
+    """The cost of a robot's model: the same batch of 1000 with landing and action noise
+    and a failure rate (each row drawing from its seed), against it noise-free, on both
+    engines (MuJoCo: 100 rows)."""
+    from throw_sim.engines import engine_for
+    from throw_sim.model import ThrowConfig
+
+    robot = dict(landing_noise=0.01, action_noise=1.0, failure_rate=0.2)
+    rng = np.random.default_rng(7)
+    for engine, rows, repeats in (('hw4', 1000, 20 if quick else 100),
+                                  ('mujoco', 100, 3 if quick else 7)):
+        batch = rng.normal(0, 300, (rows, NUM_PARAMS))
+        seeds = np.arange(rows, dtype=np.uint64)
+        exact = engine_for(ThrowConfig(engine=engine))
+        noisy = engine_for(ThrowConfig(engine=engine, **robot))
+        noisy.evaluate(batch, seeds)
+        exact.evaluate(batch)
+        fast = rows / median_time(lambda n=noisy, b=batch, s=seeds: n.evaluate(b, s), repeats)
+        clean = rows / median_time(lambda e=exact, b=batch: e.evaluate(b), repeats)
+        report(f'{engine} batch {rows}, landing 1 cm, action 1 N m, 20% failures', fast,
+               'rollouts/s', 'the same batch noise-free', clean)
+
+
 def bench_experiments(quick):
     """The homework grid in-process on all cores, against the same grid on one worker."""
     from throw_experiments.grid import run_grid
@@ -476,6 +499,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     bench_evaluator(args.quick)
     bench_mujoco(args.quick)
+    bench_noise(args.quick)
     bench_experiments(args.quick)
     bench_recorder(args.quick)
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):

@@ -1,4 +1,4 @@
-# Runtimes to a target (COCO's aRT and ECDF): every learner and two pycma baselines, through
+# Runtimes to a target (COCO's aRT and ECDF): every learner and three pycma baselines, through
 # the same in-process evaluator, from θ0 = 0, for the same budget.
 # throw_experiments config/art.yaml (make experiments runs it)
 #   ->  results/experiments/art/{summary.md, summary.csv, ecdf.png, traces.json}
@@ -18,6 +18,7 @@ configurations:
   more:     {label: "MORE (defaults)", algorithm: more}
   lq_cma:   {label: "lq-CMA-ES (cma.fmin_lq_surr2, σ0 = 100)", algorithm: lq_cma, params: {sigma: 100.0}}
   pycma:    {label: "pycma CMA-ES, default population, σ0 = 100", algorithm: pycma, params: {sigma: 100.0}}
+  uh_cma:   {label: "UH-CMA-ES (pycma with cma.NoiseHandler, σ0 = 100)", algorithm: uh_cma, params: {sigma: 100.0}}
   cmaes:    {label: "cmaes (population 25, σ0 = 100)", algorithm: cmaes, params: {sigma: 100.0}}
   pg_sigma: {label: "pg_sigma (α = 0.4)", algorithm: pg_sigma, params: {alpha: 0.4}}
   npg:      {label: "natural PG (KL step 0.5, σ0 = 100)", algorithm: npg, params: {kl: 0.5, sigma: 100.0}}

@@ -16,7 +16,7 @@ from msg_utils.schemas import message_class
 # latched. That a follower subscribes, as another participant sees it in the graph, does
 # not mean that the publishers have matched it: under load that takes seconds more, and
 # what is published meanwhile never reaches it. `make demo` waits on this before the run.
-HEARS = Topic('~/hears', 'std_msgs/msg/String', qos.reliable(1, latched=True))
+HEARS = Topic('~/hears', 'std_msgs/msg/String', qos.FACT)
 
 
 class TopicFollower:

@@ -22,12 +22,16 @@ class ParamSpec:
     # Values refused with their own reason, (value, why) pairs (a plugin that could not
     # be loaded, say), beside choices.
     refused: tuple[tuple[str, str], ...] = ()
+    # A list whose default is empty: rclpy types [] as a byte array, so the value's type
+    # is left to the value given (a list of numbers), and checked by problem().
+    any_list: bool = False
 
     def descriptor(self, read_only: bool) -> ParameterDescriptor:
         text = self.description
         if self.choices:
             text += f' One of: {", ".join(self.choices)}.'
-        d = ParameterDescriptor(description=text, read_only=read_only or self.read_only)
+        d = ParameterDescriptor(description=text, read_only=read_only or self.read_only,
+                                dynamic_typing=self.any_list)
         if self.low is not None and isinstance(self.default, bool):
             raise TypeError(f'{self.name}: a bool parameter takes no range')
         if self.low is not None and isinstance(self.default, int):

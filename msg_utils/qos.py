@@ -27,6 +27,10 @@ def reliable(depth: int, latched: bool = False) -> QoSProfile:
 # is a little behind loses nothing.
 ROLLOUT_STREAM = reliable(1000)
 
+# A fact that changes now and then (what a node hears, its model): the last one, to
+# late joiners too.
+FACT = reliable(1, latched=True)
+
 # One message per learner iteration; late joiners get the recent ones.
 PROGRESS = reliable(100, latched=True)
 

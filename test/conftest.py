@@ -1,8 +1,13 @@
 """Test isolation: every test process gets a ROS domain of its own, on this host only.
 
 The domain is reserved with domain_coordinator (a bound port per domain id), so
-parallel test runs on one machine never see each other's nodes, nor a user's.
+parallel test runs on one machine never see each other's nodes, nor a user's. Every
+process of a test has one BLAS thread: the matrices are small, and the nodes a test
+starts share the cores with it (threads spinning for each other made a learner's
+least squares five times slower on 2 busy cores).
 """
+import throw_experiments.single_thread_blas  # noqa: F401  (before numpy)
+
 import contextlib
 import os
 import subprocess

@@ -94,7 +94,8 @@ def test_the_readmes_grid_medians_and_gn_art_hold_here_to_what_it_claims():
     import numpy as np
 
     from throw_experiments.art import average_runtime
-    from throw_experiments.benchmark import Entry, trial
+    from throw_experiments.benchmark import Entry
+    from throw_experiments.trials import trial
     from throw_experiments.grid_config import load_grid
 
     more, em = readme_number(r'MORE reaches (−[\d.]+) \(median over 10 seeds\) where\s+EM stays '

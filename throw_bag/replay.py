@@ -3,6 +3,7 @@
     throw_replay info    BAG                  topics, counts, duration, learner iterations
     throw_replay play    BAG [--rate R] [--loop] [--topics T ...] [--foxglove [--port P]]
     throw_replay render  BAG [--iteration N | --all] [--out DIR]
+    throw_replay resimulate BAG               re-simulate every recorded answer, compare
     throw_replay recover BAG                  save what a killed recorder wrote
 
 BAG is a bag directory (metadata.yaml + .mcap) or a bare .mcap file.
@@ -20,7 +21,7 @@ import numpy as np
 
 from msg_utils import qos
 from throw_bag.reader import Bag, BagError, find_mcap, readable_prefix
-from throw_bag.topics import MARKERS, PROGRESS, SERVICE_EVENTS, THROW_TOPICS
+from throw_bag.topics import MARKERS, MODEL, PROGRESS, SERVICE_EVENTS, THROW_TOPICS
 
 # ---------------------------------------------------------------- info
 
@@ -359,6 +360,73 @@ def play_to_foxglove(bag: Bag, schedule, args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- resimulate
+
+def recorded_answers(bag: Bag):
+    """(request, response) of every evaluate call the bag's service events hold (those a
+    server recorded: the request it received, the answer it sent), in order."""
+    from service_msgs.msg import ServiceEventInfo
+
+    asked = {}
+    for _t, event in bag.decoded(SERVICE_EVENTS):
+        key = (bytes(event.info.client_gid), event.info.sequence_number)
+        if event.info.event_type == ServiceEventInfo.REQUEST_RECEIVED and event.request:
+            asked[key] = event.request[0]
+        elif event.info.event_type == ServiceEventInfo.RESPONSE_SENT and event.response \
+                and key in asked:
+            yield asked.pop(key), event.response[0]
+
+
+def cmd_resimulate(bag: Bag, args) -> int:
+    """Re-simulate every answer the bag recorded from its request (the vectors and their
+    seeds) and the model its fingerprint names (the simulator's ~/model messages), and
+    say how many came out the same."""
+    import json
+
+    from throw_contract.evaluate import rows_of, seeds_of, unpack
+    from throw_sim.engines import engine_for
+    from throw_sim.model import config_of
+
+    if MODEL not in bag.topics():
+        raise BagError(f'{bag.path} holds no {MODEL}: the simulator that answered did not say '
+                       'its model, so its answers cannot be re-simulated')
+    models = {}
+    for _t, msg in bag.decoded(MODEL):
+        facts = json.loads(msg.data)
+        models[facts['fingerprint']] = config_of(facts['model'])
+    engines, counts, worst = {}, {'exact': 0, 'rounding': 0, 'other': 0, 'unknown': 0}, 0.0
+    for request, response in recorded_answers(bag):
+        if not response.success:
+            continue
+        cfg = models.get(response.message)
+        if cfg is None:
+            counts['unknown'] += 1
+            continue
+        if response.message not in engines:
+            engines[response.message] = engine_for(cfg, threads=1)
+        engine = engines[response.message]
+        thetas = rows_of(request, int(request.num_params) or len(request.thetas), 10 ** 9)
+        got, recorded = engine.evaluate(thetas, seeds_of(request, len(thetas))), unpack(response)
+        same = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(got, recorded)) \
+            and np.array_equal(got.status, recorded.status)
+        if same:
+            counts['exact'] += 1
+            continue
+        with np.errstate(invalid='ignore'):
+            ok = np.isfinite(recorded[0])
+            gap = float(np.max(np.abs(got[0][ok] - recorded[0][ok]) / np.abs(recorded[0][ok]),
+                               initial=0.0))
+        close = np.array_equal(got.status, recorded.status) and gap <= 1e-9
+        counts['rounding' if close else 'other'] += 1
+        worst = max(worst, gap)
+    total = sum(counts.values())
+    print(f'{total} answers in {bag.path}: {counts["exact"]} re-simulated bit for bit, '
+          f'{counts["rounding"]} to rounding (largest relative gap {worst:.3g}: another CPU\'s '
+          f'floating point), {counts["other"]} not the same, {counts["unknown"]} of a model '
+          'the bag does not describe')
+    return 0 if total and not counts['other'] and not counts['unknown'] else 1
+
+
 # ---------------------------------------------------------------- recover
 
 def cmd_recover(args) -> int:
@@ -414,6 +482,9 @@ def parser():
     which.add_argument('--all', action='store_true', help='every iteration in sequence')
     render.add_argument('--out', help='output folder (default: <bag>_render beside the bag)')
     render.add_argument('--stride', type=int, help='draw every n-th step (default 2, 10 for --all)')
+    resimulate = sub.add_parser('resimulate', help='re-simulate every recorded answer from its '
+                                'request and the model, and say whether each is the same')
+    resimulate.add_argument('bag')
     recover = sub.add_parser('recover', help='save what an interrupted recording wrote')
     recover.add_argument('bag')
     recover.add_argument('--out', help='new bag directory (default: <bag>-recovered)')
@@ -426,7 +497,8 @@ def main(argv=None) -> int:
         if args.command == 'recover':
             return cmd_recover(args)
         bag = Bag(args.bag)
-        return {'info': cmd_info, 'play': cmd_play, 'render': cmd_render}[args.command](bag, args)
+        return {'info': cmd_info, 'play': cmd_play, 'render': cmd_render,
+                'resimulate': cmd_resimulate}[args.command](bag, args)
     except BagError as exc:
         print(f'throw_replay: {exc}', file=sys.stderr)
         return 1

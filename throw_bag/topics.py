@@ -20,4 +20,5 @@ SYSTEM_TOPICS: dict[str, Topic] = {
 PROGRESS = learner.PROGRESS.resolved(learner.NODE)
 MARKERS = contract.MARKERS.resolved(sim.NODE)
 SERVICE_EVENTS = contract.SERVICE_EVENTS.resolved(sim.NODE)
+MODEL = sim.MODEL.resolved(sim.NODE)
 THROW_TOPICS = tuple(t.resolved(sim.NODE) for t in contract.THROW_TOPICS)

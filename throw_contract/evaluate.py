@@ -11,6 +11,7 @@ computed it, or nothing; a refusal carries the reason in `message` and nothing e
 """
 from __future__ import annotations
 
+import array
 import hashlib
 
 import numpy as np
@@ -18,6 +19,49 @@ import numpy as np
 from msg_utils.arrays import from_float64_array, to_float64_array
 
 FINGERPRINT_PREFIX = 'model '
+# What an answer's `status` says of each row (docs/contract.md).
+OK, FAILED, JOINT_LIMIT, TORQUE_LIMIT = 0, 1, 2, 3
+STATUS_NAMES = {OK: 'ok', FAILED: 'failed', JOINT_LIMIT: 'joint limit', TORQUE_LIMIT: 'torque limit'}
+
+
+class Evaluated(tuple):
+    """What a batch's rows came to: unpacks as (rewards (B,), ball_final (B, 2)), as
+    every evaluator's answer always has, and carries each row's status and the reason
+    of each that did not end well (empty strings for those that did)."""
+
+    def __new__(cls, rewards, ball_final, status=None, why=None):
+        rewards = np.asarray(rewards, dtype=float)
+        self = super().__new__(cls, (rewards, np.asarray(ball_final, dtype=float)))
+        self.status = np.zeros(rewards.size, dtype=np.uint8) if status is None or \
+            len(status) == 0 else np.asarray(status, dtype=np.uint8)
+        self.why = [''] * rewards.size if why is None or len(why) == 0 else list(why)
+        return self
+
+    @property
+    def rewards(self) -> np.ndarray:
+        return self[0]
+
+    @property
+    def ball_final(self) -> np.ndarray:
+        return self[1]
+
+    @property
+    def failed(self) -> np.ndarray:
+        return self.status != OK
+
+    def rows(self, start: int, stop: int) -> Evaluated:
+        return Evaluated(self[0][start:stop], self[1][start:stop], self.status[start:stop],
+                         self.why[start:stop])
+
+    @staticmethod
+    def joined(parts) -> Evaluated:
+        parts = list(parts)
+        return Evaluated(np.concatenate([p[0] for p in parts]),
+                         np.concatenate([p[1] for p in parts]),
+                         np.concatenate([p.status if isinstance(p, Evaluated) else
+                                         np.zeros(len(p[0]), np.uint8) for p in parts]),
+                         [w for p in parts for w in (p.why if isinstance(p, Evaluated) else
+                                                     [''] * len(p[0]))])
 
 
 class BadRequest(ValueError):
@@ -39,12 +83,24 @@ def is_probe(request) -> bool:
     return len(request.thetas) == 0
 
 
-def request_of(thetas, publish: bool = False):
-    """The request of a (B, n) batch."""
+def request_of(thetas, publish: bool = False, seeds=None):
+    """The request of a (B, n) batch, with its rows' seeds (B,) if given."""
     thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
     request = request_type().Request(num_params=thetas.shape[1], publish=publish)
     request.thetas = to_float64_array(thetas.ravel())
+    if seeds is not None:
+        request.seeds = array.array('Q', np.asarray(seeds, dtype=np.uint64).tobytes())
     return request
+
+
+def seeds_of(request, rows: int) -> np.ndarray | None:
+    """The rows' seeds of a request (None: it carries none), or BadRequest."""
+    if len(request.seeds) == 0:
+        return None
+    if len(request.seeds) != rows:
+        raise BadRequest(f'seeds has {len(request.seeds)} entries for {rows} vectors: send one '
+                         'per vector, or none')
+    return np.asarray(request.seeds, dtype=np.uint64)
 
 
 def rows_of(request, num_params: int, max_batch: int) -> np.ndarray:
@@ -75,12 +131,18 @@ def refusal(message: str):
     return request_type().Response(success=False, message=message)
 
 
-def answer_of(rewards, ball_final, fingerprint: str = ''):
-    """The successful answer of a batch's returns (B,) and landings (B, 2)."""
+def answer_of(rewards, ball_final, fingerprint: str = '', status=None, why=None):
+    """The successful answer of a batch's returns (B,) and landings (B, 2), and each
+    row's status and reason where one did not end well (the fields left empty when
+    every row did)."""
     response = request_type().Response(success=True, message=fingerprint)
     response.rewards = to_float64_array(rewards)
     response.ball_final = to_float64_array(np.asarray(ball_final, dtype=float).ravel())
+    if status is not None and np.any(np.asarray(status) != OK):
+        response.status = array.array('B', np.asarray(status, dtype=np.uint8).tobytes())
+        response.failures = [str(w) for w in why]
     return response
+
 
 
 def answer_problem(response, rows: int) -> str:
@@ -95,13 +157,23 @@ def answer_problem(response, rows: int) -> str:
     bad = np.isnan(rewards) | (rewards == np.inf)
     if bad.any():
         return f'it answered a reward of {rewards[bad][0]} (only finite values and -inf are returns)'
+    if len(response.status) not in (0, rows) or len(response.failures) != len(response.status):
+        return (f'it answered {len(response.status)} status and {len(response.failures)} '
+                f'failures entries for {rows} vectors (none, or one each per vector)')
+    status = np.asarray(response.status, dtype=int)
+    if len(status) and not np.isin(status, list(STATUS_NAMES)).all():
+        return f'it answered a status of {status[~np.isin(status, list(STATUS_NAMES))][0]}'
+    if len(status) and not (rewards[status != OK] == -np.inf).all():
+        return 'it answered a finite return for a vector whose status is not ok'
     return ''
 
 
-def unpack(response) -> tuple[np.ndarray, np.ndarray]:
-    """(rewards (B,), ball_final (B, 2)) of an answer that keeps the contract."""
-    return (from_float64_array(response.rewards),
-            from_float64_array(response.ball_final).reshape(-1, 2))
+def unpack(response) -> Evaluated:
+    """(rewards (B,), ball_final (B, 2)), with each row's status, of an answer that keeps
+    the contract."""
+    return Evaluated(from_float64_array(response.rewards),
+                     from_float64_array(response.ball_final).reshape(-1, 2),
+                     np.asarray(response.status, dtype=np.uint8), list(response.failures))
 
 
 def split(rows: int, max_batch: int | None) -> list[tuple[int, int]]:

@@ -1,11 +1,16 @@
 """A benchmark config (`throw_experiments config/art.yaml`): the learners' runtimes to a
 target, as COCO reports them (aRT with success counts, and an ECDF over targets), with
-pycma's default CMA-ES and lq-CMA-ES as baselines through the same evaluator and budget.
+pycma's default CMA-ES, lq-CMA-ES and UH-CMA-ES as baselines through the same
+evaluator and budget.
 
 Every trial starts at θ0 = 0 and spends `budget` evaluations (no stopping rule);
-its trace is the best return so far after each batch. Output, in
-<out>/<name>/: summary.md and summary.csv (aRT per configuration and target, in
-evaluations and in iterations), ecdf.png, and traces.json.
+its trace is the best return so far after each batch (throw_experiments.trials). A
+config's `robots` (named settings of throw_sim's robot parameters: landing_noise,
+action_noise, failure_rate, joint_limits, torque_limit) runs every configuration on
+each of them, where a trace is the noise-free quality of the learner's
+recommendation after each iteration. Output, in <out>/<name>/: summary.md and
+summary.csv (aRT per configuration and target, in evaluations and in iterations, for
+each robot), ecdf.png, and traces.json.
 """
 from __future__ import annotations
 
@@ -25,14 +30,14 @@ from throw_experiments.art import R_STAR, TARGETS, Trace, average_runtime, ecdf,
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, text_value)
 from throw_experiments.grid import worker_count
-from throw_learner.algorithms import MAX_SEED, cma_seeding, make_algorithm, run
+from throw_experiments.trials import BASELINE_SIGMA, BASELINES, trial
+from throw_learner.algorithms import MAX_SEED, make_algorithm
 from throw_learner.algorithms.base import initial_sigma
 from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 # Baselines: outside optimisers run through the same evaluator and budget, with their
 # initial step size (sigma, 0 for this default) their one setting.
-BASELINES = ('pycma', 'lq_cma')
-BASELINE_SIGMA = 100.0
+ROBOT_KEYS = ('landing_noise', 'action_noise', 'failure_rate', 'joint_limits', 'torque_limit')
 
 
 @dataclass(frozen=True)
@@ -55,9 +60,12 @@ class ArtConfig:
     targets: tuple[float, ...]
     entries: tuple[Entry, ...]
     engine: str = 'hw4'
+    # (name, settings) of the robots a config runs on; ('', {}): the exact model alone
+    robots: tuple = (('', ()),)
 
 
-TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations', 'engine'}
+TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations', 'engine',
+            'robots'}
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples', 'start'}
 
 
@@ -111,7 +119,8 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
                                   f'{", ".join(bad)}')
             if 'num_samples' in c:
                 raise ConfigError(f'{where}: {algorithm} takes no num_samples (pycma sets its '
-                                  'own population, lq_cma evaluates one point at a time)')
+                                  'own population, lq_cma and uh_cma evaluate one point at a '
+                                  'time)')
             try:
                 params = {'sigma': initial_sigma(params.get('sigma', 0.0), BASELINE_SIGMA)}
             except ValueError as exc:
@@ -129,95 +138,52 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
         entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
                              dict(params), num_samples, start))
     return ArtConfig(name, trials, seed, budget, r_star,
-                     tuple(float(t) for t in targets), tuple(entries), engine)
+                     tuple(float(t) for t in targets), tuple(entries), engine,
+                     robots_of(str(path), raw.get('robots'), engine))
 
 
-class RecordingEvaluator:
-    """An engine's evaluate(), keeping each batch's size and best return: a trace."""
-
-    def __init__(self, engine: str = 'hw4', threads: int | None = None):
-        from throw_sim.engines import engine_for
-
-        self.model = engine_for(ThrowConfig(engine=engine), threads)
-        self.sizes, self.best = [], []
-        self.best_ball = None  # where the best throw so far landed
-
-    def evaluate(self, thetas):
-        rewards, ball = self.model.evaluate(np.atleast_2d(thetas))
-        self.sizes.append(len(rewards))
-        best = int(np.argmax(rewards))
-        if self.best_ball is None or rewards[best] > max(self.best):
-            self.best_ball = ball[best]
-        self.best.append(float(rewards[best]))
-        return rewards, ball
-
-    @property
-    def spent(self) -> int:
-        return sum(self.sizes)
-
-    def trace(self) -> Trace:
-        target = np.asarray(self.model.cfg.target)
-        miss = None if self.best_ball is None else float(np.linalg.norm(target - self.best_ball))
-        return Trace.of_batches(self.sizes, self.best, miss)
+def robots_of(where: str, raw, engine: str) -> tuple:
+    """The config's robots: ((name, ((setting, value), ...)), ...), each a model the
+    simulator makes (ConfigError naming the first that is not)."""
+    if raw is None:
+        return (('', ()),)
+    if not isinstance(raw, dict) or not raw:
+        raise ConfigError(f'{where}: robots must be a non-empty mapping of names to settings')
+    out = []
+    for name, settings in raw.items():
+        place = f'{where}: robots.{name}'
+        folder_name(place, str(name))
+        if not isinstance(settings, dict):
+            raise ConfigError(f'{place} must be a mapping of {", ".join(ROBOT_KEYS)}')
+        refuse_unknown_keys(place, settings, set(ROBOT_KEYS))
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in settings.items()}
+        try:
+            problems = ThrowConfig(engine=engine, **values).problems()
+        except TypeError as exc:
+            problems = [str(exc)]
+        if problems:
+            raise ConfigError(f'{place}: {"; ".join(problems)}')
+        out.append((str(name), tuple(sorted(values.items()))))
+    return tuple(out)
 
 
-def trial(entry: Entry, seed: int, budget: int, engine: str = 'hw4',
-          threads: int | None = None) -> Trace:
-    """One trial of entry from its θ0 (0 unless it says): its best return so far after
-    each batch, on `engine` (its rollouts on `threads` threads; None: one per core)."""
-    evaluator = RecordingEvaluator(engine, threads)
-    start = np.asarray(entry.start if entry.start is not None else np.zeros(NUM_PARAMS))
-    if entry.algorithm == 'pycma':
-        pycma_default(evaluator, seed, budget, entry.params['sigma'], start)
-    elif entry.algorithm == 'lq_cma':
-        lq_cma(evaluator, seed, budget, entry.params['sigma'], start)
-    else:
-        algo = make_algorithm(entry.algorithm, dim=NUM_PARAMS, seed=seed, num_samples=entry.num_samples,
-                              max_iterations=10 ** 9, tolerance=0.0, **entry.params)
-        algo.start_at(start)
-        run(algo, evaluator, should_stop=lambda: evaluator.spent >= budget)
-    return evaluator.trace()
-
-
-def cma_options(seed: int, budget: int) -> dict:
-    return {**cma_seeding(seed), 'maxfevals': budget, 'tolflatfitness': 10 ** 9}
-
-
-def pycma_default(evaluator, seed: int, budget: int, sigma: float, start) -> None:
-    """pycma's CMA-ES as it comes (its default population), minimising -R."""
-    import cma
-
-    es = cma.CMAEvolutionStrategy(start, sigma, cma_options(seed, budget))
-    while evaluator.spent < budget and not es.stop():
-        xs = es.ask()[:budget - evaluator.spent]
-        rewards = evaluator.evaluate(np.array(xs))[0]
-        if len(xs) == es.popsize:
-            es.tell(xs, list(-np.where(np.isfinite(rewards), rewards, -1e300)))
-
-
-def lq_cma(evaluator, seed: int, budget: int, sigma: float, start) -> None:
-    """cma.fmin_lq_surr2 (lq-CMA-ES: CMA-ES with a linear-quadratic surrogate), one
-    evaluation per call of the objective."""
-    import cma
-
-    def cost(x):
-        if evaluator.spent >= budget:
-            return math.inf  # never happens before maxfevals stops it; a guard
-        r = float(evaluator.evaluate(np.asarray(x))[0][0])
-        return -r if math.isfinite(r) else 1e300
-
-    cma.fmin_lq_surr2(cost, start, sigma, cma_options(seed, budget))
+def key_of(entry_key: str, robot: str) -> str:
+    """A trace's key: its configuration's, on a named robot robot/configuration."""
+    return f'{robot}/{entry_key}' if robot else entry_key
 
 
 def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[str, list[Trace]]:
     """Every trial's trace, by configuration; progress: a bar on stderr, as a grid's."""
     from tqdm import tqdm
 
-    workers = worker_count(jobs, config.trials * len(config.entries))
+    workers = worker_count(jobs, config.trials * len(config.entries) * len(config.robots))
     # in parallel, each worker rolls out on one thread: the trials share the cores
     threads = 1 if workers > 1 else None
-    work = [(e, config.seed + i, config.budget, config.engine, threads) for e in config.entries
+    work = [(e, config.seed + i, config.budget, config.engine, threads, dict(settings))
+            for _name, settings in config.robots for e in config.entries
             for i in range(config.trials)]
+    keys = [key_of(e.key, name) for name, _settings in config.robots for e in config.entries
+            for _i in range(config.trials)]
     bar = tqdm(total=len(work), desc=f'{config.name} (aRT)', unit='run', disable=not progress,
                file=sys.stderr, dynamic_ncols=True)
     try:
@@ -235,8 +201,8 @@ def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[st
     finally:
         bar.close()
     out = {}
-    for (entry, *_rest), trace in zip(work, traces):
-        out.setdefault(entry.key, []).append(trace)
+    for key, trace in zip(keys, traces):
+        out.setdefault(key, []).append(trace)
     return out
 
 
@@ -246,32 +212,24 @@ def _trial_args(args):
 
 def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
-    labels = {e.key: e.label for e in config.entries}
+    labels = {key_of(e.key, name): e.label for name, _s in config.robots for e in config.entries}
     table = {key: [average_runtime(traces[key], t, config.r_star) for t in config.targets]
              for key in traces}
-    head = ' | '.join(f'Δ ≤ {t:g}' for t in config.targets)
     starts = ' (θ0 = 0 unless a configuration names its start)' if any(
         e.start is not None for e in config.entries) else ', θ0 = 0'
     lines = [f'# aRT, {config.trials} trials (seeds {config.seed}–{config.seed + config.trials - 1}), '
              f'budget {config.budget} evaluations{starts}, engine {config.engine}, '
-             f'R* = {config.r_star}',
-             '', 'Evaluations (success count):', '',
-             f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
-    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_evaluations, r.successes,
-                                                          r.trials) for r in rows) + ' |'
-              for k, rows in table.items()]
-    lines += ['', 'Iterations (batches of num_samples; one evaluation each for lq-CMA-ES):', '',
-              f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
-    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_batches, r.successes, r.trials)
-                                               for r in rows) + ' |'
-              for k, rows in table.items()]
-    lines += ['', 'Where each trial\'s best throw landed, within the budget:', '',
-              '| configuration | median miss | trials within 1 cm |', '|---|---|---|']
-    for key, ts in traces.items():
-        misses = [t.miss for t in ts if t.miss is not None and math.isfinite(t.miss)]
-        if misses:
-            lines.append(f'| {labels[key]} | {1000 * float(np.median(misses)):.3g} mm | '
-                         f'{sum(m <= 0.01 for m in misses)}/{len(ts)} |')
+             f'R* = {config.r_star}']
+    for name, settings in config.robots:
+        keys = [key_of(e.key, name) for e in config.entries]
+        if name:
+            lines += ['', f'## {name}: ' + ', '.join(f'{k} {v}' for k, v in settings), '',
+                      'The noise-free return of each iteration\'s recommendation (a learner\'s '
+                      'final policy, a baseline\'s mean), not counted as a rollout.']
+        lines += report_tables(config, {k: table[k] for k in keys if k in table},
+                               {k: traces[k] for k in keys if k in traces}, labels,
+                               'the last recommendation landed (noise-free)' if name
+                               else 'each trial\'s best throw landed')
     (out_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
     with open(out_dir / 'summary.csv', 'w', newline='') as f:
         w = csv.writer(f)
@@ -282,7 +240,10 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
                 w.writerow([key, r.target, r.successes, r.trials,
                             '' if math.isinf(r.art_evaluations) else f'{r.art_evaluations:.1f}',
                             '' if math.isinf(r.art_batches) else f'{r.art_batches:.2f}'])
-    ecdf_figure(config, table, labels, out_dir / 'ecdf.png')
+    for name, _settings in config.robots:  # one picture a robot: ecdf.png, ecdf_<robot>.png
+        keys = [key_of(e.key, name) for e in config.entries]
+        ecdf_figure(config, {k: table[k] for k in keys if k in table}, labels,
+                    out_dir / (f'ecdf_{name}.png' if name else 'ecdf.png'), name)
     (out_dir / 'traces.json').write_text(json.dumps(
         {k: [{'evaluations': list(t.evaluations),
               'best': [b if math.isfinite(b) else None for b in t.best],
@@ -292,7 +253,33 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     return out_dir / 'summary.md'
 
 
-def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> list[str]:
+def report_tables(config: ArtConfig, table: dict, traces: dict, labels: dict,
+                  landed: str) -> list[str]:
+    """The aRT tables (in evaluations and in iterations) and the landings of one robot's
+    configurations."""
+    head = ' | '.join(f'Δ ≤ {t:g}' for t in config.targets)
+    lines = ['', 'Evaluations (success count):', '',
+             f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
+    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_evaluations, r.successes,
+                                                          r.trials) for r in rows) + ' |'
+              for k, rows in table.items()]
+    lines += ['', 'Iterations (batches of num_samples; one evaluation each for lq-CMA-ES):', '',
+              f'| configuration | {head} |', '|---|' + '---|' * len(config.targets)]
+    lines += [f'| {labels[k]} | ' + ' | '.join(format_art(r.art_batches, r.successes, r.trials)
+                                               for r in rows) + ' |'
+              for k, rows in table.items()]
+    lines += ['', f'Where {landed}, within the budget:', '',
+              '| configuration | median miss | trials within 1 cm |', '|---|---|---|']
+    for key, ts in traces.items():
+        misses = [t.miss for t in ts if t.miss is not None and math.isfinite(t.miss)]
+        if misses:
+            lines.append(f'| {labels[key]} | {1000 * float(np.median(misses)):.3g} mm | '
+                         f'{sum(m <= 0.01 for m in misses)}/{len(ts)} |')
+    return lines
+
+
+def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path,
+                robot: str = '') -> list[str]:
     """COCO's runtime ECDF: fraction of (trial, target) pairs reached, evaluations on a
     log axis from the decade of the first pair reached, one line per configuration, each
     its own colour and, past ten, its own dash; the legend beside the plot, inside the
@@ -320,7 +307,8 @@ def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path) -> lis
     ax.set_xlabel('evaluations (rollouts)')
     ax.set_ylabel('fraction of (trial, target) pairs reached')
     ax.set_title(f'runtime ECDF, targets Δ ∈ {{{", ".join(f"{t:g}" for t in config.targets)}}}, '
-                 f'{config.trials} trials', fontsize=9)
+                 f'{config.trials} trials' + (f', robot {robot} (noise-free quality)'
+                                              if robot else ''), fontsize=9)
     ax.grid(alpha=0.3, which='both')
     legend = ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()

@@ -34,7 +34,8 @@ def figures() -> dict:
         out[f'{name} seed 0: iterations'] = len(algo.history)
         out[f'{name} seed 0: final average return'] = algo.history[-1].mean_return
         out[f'{name} seed 0: final policy return'] = float(ev.evaluate(algo.final_policy[None])[0][0])
-    from throw_experiments.benchmark import Entry, trial
+    from throw_experiments.benchmark import Entry
+    from throw_experiments.trials import trial
     from throw_experiments.art import average_runtime
 
     for key, params in (('gn', {}), ('lq_cma', {'sigma': 100.0})):

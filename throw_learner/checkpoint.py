@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from throw_learner.algorithms import ALGORITHMS, MAX_DIM, EpisodicSearch, make_algorithm
+from throw_learner.algorithms.base import HISTORY_COLUMNS
 from throw_learner.run_folder import replace_file
 
 FILE = 'checkpoint.npz'
@@ -255,10 +256,11 @@ def state_problem(state: dict, algo: EpisodicSearch, iterations) -> str:
         if problem:
             return f'{name} {problem}'
     history = state.get('history')
-    if not _floats(history, 2) or history.shape[1] != 5 or len(history) != iterations or \
+    if not _floats(history, 2) or history.shape[1] not in (5, HISTORY_COLUMNS) \
+            or len(history) != iterations or \
             not np.isfinite(history[:, :2]).all() or (history[:, :2] < 0).any():
-        return f'its history must be {iterations} rows of 5 numbers (iteration, evaluations, ' \
-               'returns), as its header says'
+        return f'its history must be {iterations} rows of {HISTORY_COLUMNS} numbers (iteration, ' \
+               'evaluations, returns, failures, spread), as its header says'
     if state.get('diverged_reason') == '' and not (np.isfinite(state['mean']).all()):
         return 'its mean is not finite, and the run did not diverge'
     return _generator_problem(state.get('rng'))

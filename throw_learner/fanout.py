@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from throw_contract.evaluate import Evaluated
+
 
 # A server whose time per row (the median of its last answers) is within this factor
 # of the fleet's typical one counts as alike: the variation of a shared 2-core machine
@@ -124,8 +126,10 @@ class FanOut:
     def sent(self, index: int, server, now: float) -> None:
         self.chunks[index].sent[server] = now
 
-    def answered(self, index: int, server, now: float, rewards, ball) -> bool:
-        """Record an answer; False (ignored) when another server's came first."""
+    def answered(self, index: int, server, now: float, rewards, ball, status=None,
+                 why=None) -> bool:
+        """Record an answer (and each row's status); False (ignored) when another
+        server's came first."""
         chunk = self.chunks[index]
         started = chunk.sent.get(server)
         if started is not None:
@@ -139,7 +143,7 @@ class FanOut:
         if rewards.shape != (chunk.rows,) or ball.shape != (chunk.rows, 2):
             raise ValueError(f'an answer for rows {chunk.start}..{chunk.stop - 1} has '
                              f'{rewards.size} rewards')
-        chunk.answer = (rewards, ball)
+        chunk.answer = Evaluated(rewards, ball, status, why)
         self._answered += 1
         return True
 
@@ -152,6 +156,5 @@ class FanOut:
                 self._unsent = min(self._unsent, i)
         return lost
 
-    def result(self) -> tuple[np.ndarray, np.ndarray]:
-        return (np.concatenate([c.answer[0] for c in self.chunks]),
-                np.concatenate([c.answer[1] for c in self.chunks]))
+    def result(self) -> Evaluated:
+        return Evaluated.joined(c.answer for c in self.chunks)

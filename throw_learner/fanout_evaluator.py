@@ -43,20 +43,20 @@ class FanOutEvaluator:
     def close(self) -> None:
         self.pool.close()
 
-    def evaluate(self, thetas, publish: bool = False):
+    def evaluate(self, thetas, publish: bool = False, seeds=None):
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if publish:
-            return self.publish(thetas)
-        return self.submit(thetas).result()
+            return self.publish(thetas, seeds)
+        return self.submit(thetas, seeds).result()
 
-    def submit(self, thetas) -> AloneBatch | ScheduledBatch:
-        """A batch sent out: its result() waits for it (algorithms.run overlaps the
-        writing of a checkpoint with that wait)."""
+    def submit(self, thetas, seeds=None) -> AloneBatch | ScheduledBatch:
+        """A batch sent out (with its rows' seeds, if any): its result() waits for it
+        (algorithms.run overlaps the writing of a checkpoint with that wait)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         alone = self.alone(len(thetas))
         if alone is not None:
-            return AloneBatch(self, alone, thetas)
-        return ScheduledBatch(self, thetas)
+            return AloneBatch(self, alone, thetas, seeds)
+        return ScheduledBatch(self, thetas, seeds)
 
     def alone(self, rows: int) -> Server | None:
         """The server of a run that has no other (listed or to be found), when it is
@@ -101,7 +101,7 @@ class FanOutEvaluator:
             fan.forget(server.name)
             return False
         server.times.append((now - out.sent) / rows)
-        if not fan.answered(out.chunk, server.name, now, *answer):
+        if not fan.answered(out.chunk, server.name, now, *answer, answer.status, answer.why):
             return False
         self.pool.gave(server, rows)
         return True
@@ -129,12 +129,12 @@ class FanOutEvaluator:
             by_client[client].client.take_waiting()
         return [by_client[client] for client in ready]
 
-    def publish(self, thetas):
+    def publish(self, thetas, seeds=None):
         """Stream a throw: on one server, the first usable one."""
         usable = self.pool.usable() or list(self.pool.servers)
         if not usable:
             raise EvaluationError('no simulator to stream the throw')
-        return self.pool.servers[usable[0]].client.evaluate(thetas, publish=True)
+        return self.pool.servers[usable[0]].client.evaluate(thetas, publish=True, seeds=seeds)
 
     def nobody_answered(self) -> EvaluationError:
         return EvaluationError(
@@ -147,9 +147,10 @@ class AloneBatch:
     waits; when it is not answered within call_timeout or its answer does not count,
     the scheduler takes the batch over, with the same rules."""
 
-    def __init__(self, evaluator: FanOutEvaluator, server: Server, thetas: np.ndarray):
-        self.evaluator, self.server, self.thetas = evaluator, server, thetas
-        self.future = server.client.send(thetas)
+    def __init__(self, evaluator: FanOutEvaluator, server: Server, thetas: np.ndarray,
+                 seeds=None):
+        self.evaluator, self.server, self.thetas, self.seeds = evaluator, server, thetas, seeds
+        self.future = server.client.send(thetas, seeds=seeds)
         self.sent = time.monotonic()
 
     def result(self):
@@ -161,14 +162,14 @@ class AloneBatch:
                 if left <= 0:
                     server.client.withdraw(self.future)
                     ev.pool.vetting.forget(server.name)  # vet it again: it may have restarted
-                    return ScheduledBatch(ev, self.thetas).result()
+                    return ScheduledBatch(ev, self.thetas, self.seeds).result()
                 ev.wait(min(left, 0.5), [server])
         except BaseException:
             server.client.withdraw(self.future)
             raise
         answer = ev.pool.take(server, self.future.result(), len(self.thetas))
         if answer is None:
-            return ScheduledBatch(ev, self.thetas).result()
+            return ScheduledBatch(ev, self.thetas, self.seeds).result()
         ev.pool.gave(server, len(self.thetas))
         return answer
 
@@ -177,9 +178,9 @@ class ScheduledBatch:
     """A batch in chunks over every usable server (fanout.FanOut decides who does
     what); the first chunks are sent when it is made."""
 
-    def __init__(self, evaluator: FanOutEvaluator, thetas: np.ndarray):
+    def __init__(self, evaluator: FanOutEvaluator, thetas: np.ndarray, seeds=None):
         ev = evaluator
-        self.evaluator, self.thetas = ev, thetas
+        self.evaluator, self.thetas, self.seeds = ev, thetas, seeds
         size, count = ev.chunking(len(thetas), ev.pool.usable())
         self.fan = FanOut(len(thetas), size, ev.seconds_per_row, first_deadline=ev.call_timeout,
                           count=count)
@@ -200,8 +201,10 @@ class ScheduledBatch:
                 index = fan.next_for(name, now, ev.pool.vetting.max_batch(name))
                 if index is not None:
                     chunk = fan.chunks[index]
-                    server.out = Request(server.client.send(self.thetas[chunk.start:chunk.stop]),
-                                         self.batch, index, now)
+                    rows = slice(chunk.start, chunk.stop)
+                    server.out = Request(server.client.send(
+                        self.thetas[rows], seeds=None if self.seeds is None else self.seeds[rows]),
+                        self.batch, index, now)
                     fan.sent(index, name, now)
 
     def result(self):

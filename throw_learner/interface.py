@@ -66,7 +66,15 @@ RUN_PARAMS = (
     _common('tolerance', 'Stop when |R̄_k - R̄_(k-1)| falls below this (0: never).', 0.0, 1e12),
     _common('seed', 'Seed of the sampling generator; the same seed gives the same run.',
             0, MAX_SEED),
+    ParamSpec('noise', 'auto', 'Whether the returns are noisy: then the stop rule asks that '
+              'the change of R̄ be below tolerance with 95% confidence, and the learners that '
+              'can (gn) are robust to it. auto: on where the simulators declare noise or '
+              'failures.', choices=('auto', 'on', 'off')),
+    _common('reevaluate', 'Rollouts per sample (each of its own seed), their returns and '
+            'landings averaged; each counts as an evaluation.', 1, 1000),
 )
+# What `noise` makes of an algorithm's noisy setting (auto: the servers' model says).
+NOISE = {'on': True, 'off': False}
 
 # The algorithms' own hyperparameters, spelt as their constructors spell them; each
 # is passed to the algorithms that take it.
@@ -133,14 +141,17 @@ NODE_PARAMS = (
     ParamSpec('call_timeout', 30.0, 'Seconds to wait for one evaluate call.', 0.01, 3600.0),
     ParamSpec('publish_mean', False, 'Ask the simulator to stream the current mean policy\'s '
               'throw once per iteration (not counted as an evaluation).'),
+    ParamSpec('final_evaluations', 0, 'Rollouts of the final policy at the end of a run, each '
+              'of its own seed: its return is their mean, with a 95% confidence interval '
+              '(0: 1 where the returns are exact, 20 where they are noisy).', 0, 10_000),
 )
 
 PARAMS = RUN_PARAMS + HYPERPARAMS + PLUGIN_PARAMS + NODE_PARAMS
 
 # What a Learn goal's fields carry: the run's settings, spelt and bounded as the
 # parameters (a plugin's hyperparameters come in its `params`).
-GOAL_PARAMS = RUN_PARAMS + HYPERPARAMS + tuple(p for p in NODE_PARAMS
-                                               if p.name in ('run_name', 'resume'))
+GOAL_PARAMS = RUN_PARAMS + HYPERPARAMS + tuple(p for p in NODE_PARAMS if p.name in
+                                               ('run_name', 'resume', 'final_evaluations'))
 # Every setting of a run, by its node parameter's name.
 SETTINGS = {spec.name: spec for spec in GOAL_PARAMS + PLUGIN_PARAMS}
 
@@ -151,10 +162,12 @@ def services_of(values: dict) -> list[str]:
         list(values['evaluate_services'])
 
 
-def algorithm_from(values: dict, dim: int):
-    """The algorithm a full set of learner parameter values asks for (ValueError if bad)."""
+def algorithm_from(values: dict, dim: int, noisy: bool = False):
+    """The algorithm a full set of learner parameter values asks for (ValueError if bad);
+    noisy: whether the servers' returns are, for noise 'auto'."""
     name = values['algorithm']
-    return make_algorithm(name, dim=dim, **{k: values[k] for k in COMMON if k != 'dim'},
+    common = {k: values[k] for k in COMMON if k not in ('dim', 'noisy')}
+    return make_algorithm(name, dim=dim, noisy=NOISE.get(values['noise'], noisy), **common,
                           **{k: values[setting_name(name, k)] for k in hyperparameters(name)})
 
 

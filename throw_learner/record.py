@@ -48,6 +48,7 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | No
         'iterations': len(algo.history),
         'evaluations': algo.evaluations,
         'mean_returns': [json_number(h.mean_return) for h in algo.history],
+        'failures': [h.failures for h in algo.history],
         'min_returns': [json_number(h.min_return) for h in algo.history],
         'max_returns': [json_number(h.max_return) for h in algo.history],
         'final_mean_return': json_number(algo.history[-1].mean_return) if algo.history else None,

@@ -24,14 +24,18 @@ from msg_utils.arrays import to_float64_array
 from msg_utils.spinner import Interrupted
 from throw_contract.client import EvaluationError
 from throw_learner import checkpoint
-from throw_learner.algorithms import EpisodicSearch, run
+from throw_learner.algorithms import EpisodicSearch, averaged, row_seeds, run
 from throw_learner.fanout_evaluator import FanOutEvaluator
 from throw_learner.figures import run_files
-from throw_learner.interface import algorithm_from, services_of
-from throw_learner.record import result_record, status_of
+from throw_learner.interface import NOISE, algorithm_from, services_of
+from throw_learner.record import json_array, json_number, result_record, status_of
 from throw_learner.run_folder import (RESULT_FILE, RunFolder, WriteError, default_run_name,
                                       new_run_dir, write_files)
 from throw_sim.model import NUM_PARAMS, ThrowConfig
+
+# The seed streams (algorithms.row_seeds) of the final policy's evaluations and of the
+# streamed throws: apart from the learning's, so neither shifts what the learning draws.
+FINAL, STREAMS = 1, 2
 
 # The message of a probe goal's outcome (Learn.action): nothing was run.
 PROBED = 'a probe (an empty algorithm): nothing was run'
@@ -41,6 +45,10 @@ PROBED = 'a probe (an empty algorithm): nothing was run'
 # and against a fast simulator (half a millisecond a batch) the file is not written at
 # every iteration. An iteration is logged and published only once a checkpoint holds it.
 CHECKPOINT_EVERY = 0.01
+
+
+# The default model's facts as a checkpoint reads them back (JSON: tuples become lists).
+DEFAULT_FACTS = json.loads(json.dumps(asdict(ThrowConfig())))
 
 
 class RecorderGone(EvaluationError):
@@ -121,7 +129,7 @@ def progress_message(algo: EpisodicSearch, stamp) -> LearningProgress:
     msg = LearningProgress(algorithm=algo.name, trial=0, iteration=h.iteration,
                            evaluations=h.evaluations, mean_return=h.mean_return,
                            min_return=h.min_return, max_return=h.max_return,
-                           converged=algo.converged)
+                           failures=h.failures, converged=algo.converged)
     msg.header.stamp = stamp
     msg.mean = to_float64_array(algo.mean)
     msg.std = to_float64_array(algo.std)
@@ -265,7 +273,6 @@ class LearningRun:
         model = self.pool.model_config()
         if model is None:
             self.log.info(f'the server of {self.services()} has no throw model: no throw figure')
-        # as the checkpoint reads it back (JSON: tuples become lists)
         facts = json.loads(json.dumps(asdict(model))) if model is not None else None
         earlier = (self.job.resumed or {}).get('run', {})
         failure = self.resume_problem(earlier, facts, self.pool.fingerprint())
@@ -309,7 +316,8 @@ class LearningRun:
         return ''
 
     def sized_algorithm(self) -> EpisodicSearch | Outcome:
-        """The job's algorithm, of the length the servers declare."""
+        """The job's algorithm, of the length the servers declare, told whether their
+        returns are noisy (noise: auto)."""
         dim, algo, job = self.pool.num_params(), self.job.algo, self.job
         if dim is None:
             return Outcome('failed', f'the server of {self.pool.usable()[0]} declares no integer '
@@ -317,14 +325,24 @@ class LearningRun:
         if dim != algo.dim and job.resumed:
             return Outcome('failed', f'the checkpoint of {job.run_name} is of a {algo.dim}-'
                            f'parameter policy; {self.services()} takes {dim}')
-        return algorithm_from(job.settings, dim) if dim != algo.dim else algo
+        if job.resumed:
+            return algo
+        model = self.pool.model_config()
+        noisy = NOISE.get(job.settings['noise'], model is not None and model.noisy)
+        if dim != algo.dim or noisy != algo.noisy:
+            return algorithm_from(job.settings, dim, noisy)
+        return algo
 
     def resume_problem(self, earlier: dict, facts: dict | None, fingerprint: str | None) -> str:
         """Why a resumed run cannot go on against the model served now ('' if it can)."""
         if not self.job.resumed:
             return ''
-        if earlier.get('model') != facts:
-            was, now = earlier.get('model') or {}, facts or {}
+        was = earlier.get('model')
+        if was is not None and facts is not None:
+            # a setting the run's model predates had its default then
+            was = {**{k: v for k, v in DEFAULT_FACTS.items() if k not in was}, **was}
+        if was != facts:
+            was, now = was or {}, facts or {}
             differ = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
             return (f'{self.job.run_name} was run against another model than '
                     f'{self.services()} serves now (it differs in '
@@ -384,13 +402,15 @@ class LearningRun:
                                           'wall_time_s': p.wall_time()})
         h = algo.history[-1]
         line = (f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
-                f'best {h.max_return:.6g}, evaluations {h.evaluations}')
+                f'best {h.max_return:.6g}, evaluations {h.evaluations}'
+                + (f', failures {h.failures}' if h.failures else ''))
         streams = self.settings['publish_mean'] and np.all(np.isfinite(algo.mean))
         write = cadence.add(data, line, progress_message(algo, self.wiring.now()), now=streams)
         if write is None or not streams:
             return write
         write()  # a streamed throw is a request of its own: not beside a batch
-        self.evaluator.evaluate(algo.mean, publish=True)
+        self.evaluator.evaluate(algo.mean, publish=True,
+                                seeds=row_seeds(algo.seed, len(algo.history), 1, STREAMS))
         return None
 
     def say(self, said: list) -> None:
@@ -412,14 +432,14 @@ class LearningRun:
     def finish(self, p: Prepared, failure: str, interrupted: str) -> Outcome:
         """Write the run folder of a run that ended, and say how it ended."""
         algo = p.algo
-        final_return = self.final_policy_return(algo, interrupted or failure)
-        extra = {'model_fingerprint': p.fingerprint, 'evaluate_services': self.pool.listed,
+        final = self.final_policy(algo, interrupted or failure)
+        extra = {**final, 'model_fingerprint': p.fingerprint, 'evaluate_services': self.pool.listed,
                  'servers': self.pool.report(), 'bag': p.bags[0] if p.bags else None,
                  'bags': p.bags, 'resumed_at': p.resumed_at, 'run_dir': str(p.run_dir)}
         if p.renamed:
             extra['renamed'] = p.renamed
         record = result_record(algo, backend='ros', model=p.model, wall_time=p.wall_time(),
-                               final_policy_return=final_return,
+                               final_policy_return=final.pop('final_policy_return'),
                                interrupted=interrupted or failure, extra=extra)
         try:
             kept = write_files(p.run_dir, run_files(record, algo.final_policy, p.model))
@@ -432,13 +452,31 @@ class LearningRun:
         return Outcome(record['status'], interrupted or algo.diverged_reason, algo, record,
                        p.run_dir, kept)
 
-    def final_policy_return(self, algo: EpisodicSearch, broken: str) -> float:
-        """The final policy's return, as the servers answer it (NaN for a run that broke
-        off, or a policy that is not finite)."""
+    def final_policy(self, algo: EpisodicSearch, broken: str) -> dict:
+        """What the servers answer of the final policy: the mean return of
+        final_evaluations rollouts of it (each of its own seed), with a 95% confidence
+        interval where there are several, and its mean landing (NaN when the run broke
+        off or the policy is not finite)."""
+        count = self.settings['final_evaluations'] or (20 if algo.noisy else 1)
+        out = {'final_policy_return': math.nan, 'final_policy_evaluations': count,
+               'final_policy_failures': 0, 'final_policy_ci95': None,
+               'final_policy_landing': None}
         policy = algo.final_policy
         if broken or not np.all(np.isfinite(policy)):
-            return math.nan
+            return out
         try:
-            return float(self.evaluator.evaluate(policy)[0][0])
+            got = self.evaluator.evaluate(np.repeat(policy[None], count, axis=0),
+                                          seeds=row_seeds(algo.seed, 0, count, FINAL))
         except (EvaluationError, Interrupted):
-            return math.nan
+            return out
+        rewards, landing, failed = averaged(got, count)
+        good = np.asarray(got[0])[~np.asarray(getattr(got, 'failed', np.zeros(count, bool)))]
+        out.update(final_policy_return=float(rewards[0]) if not failed[0] else math.nan,
+                   final_policy_failures=int(count - good.size),
+                   final_policy_landing=json_array(landing[0]))
+        if good.size > 1:
+            from scipy.stats import t
+
+            half = t.ppf(0.975, good.size - 1) * np.std(good, ddof=1) / math.sqrt(good.size)
+            out['final_policy_ci95'] = json_number(half)
+        return out

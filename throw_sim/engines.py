@@ -2,7 +2,8 @@
 
     engine = engine_for(cfg)
     rewards, ball_final = engine.evaluate(thetas)   # a batch, (B, 10) -> (B,), (B, 2)
-    rollout = engine.rollout(theta)                 # one throw, every step (model.Rollout)
+    outcome = engine.evaluate(thetas, seeds)        # ... with each row's status (.status)
+    rollout = engine.rollout(theta, seed)           # one throw, every step (model.Rollout)
     engine.fingerprint                              # the model that computed an answer
     engine.chunk                                    # rows a batch is computed in at most
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from throw_contract.evaluate import Evaluated
 from throw_sim.model import BatchEvaluator, ThrowConfig, model_fingerprint, simulate
 
 
@@ -32,16 +34,17 @@ class HomeworkEngine:
         self.batch = BatchEvaluator(cfg)
         self.fingerprint = model_fingerprint(cfg)
 
-    def evaluate(self, thetas):
+    def evaluate(self, thetas, seeds=None) -> Evaluated:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if len(thetas) <= self.chunk:
-            return self.batch.evaluate(thetas)
-        parts = [self.batch.evaluate(thetas[i:i + self.chunk])
-                 for i in range(0, len(thetas), self.chunk)]
-        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+            return self.batch.evaluate(thetas, seeds)
+        return Evaluated.joined(
+            self.batch.evaluate(thetas[i:i + self.chunk],
+                                None if seeds is None else seeds[i:i + self.chunk])
+            for i in range(0, len(thetas), self.chunk))
 
-    def rollout(self, theta):
-        return simulate(theta, self.cfg)
+    def rollout(self, theta, seed: int | None = None):
+        return simulate(theta, self.cfg, seed)
 
 
 def engine_for(cfg: ThrowConfig, threads: int | None = None):

@@ -2,14 +2,19 @@
 table, and how its model parameters make a ThrowConfig. One home for each."""
 from __future__ import annotations
 
-from msg_utils.names import NodeNames
+from msg_utils import qos
+from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParameterError, ParamSpec
 from throw_contract.names import EVALUATE, FINGERPRINT, SERVICE_EVENTS, THROW_TOPICS
 from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 NODE = 'throw_sim'
+# The model being served, as JSON ({"model": its ThrowConfig, "fingerprint": ...}),
+# latched and published anew when it changes: what a bag needs to re-simulate any
+# rollout it recorded (throw_replay resimulate).
+MODEL = Topic('~/model', 'std_msgs/msg/String', qos.FACT)
 # The contract's names (throw_contract.names) as this node serves and publishes them.
-NAMES = NodeNames(NODE, (*THROW_TOPICS, SERVICE_EVENTS), (EVALUATE,))
+NAMES = NodeNames(NODE, (*THROW_TOPICS, SERVICE_EVENTS, MODEL), (EVALUATE,))
 
 INTROSPECTION = ('none', 'metadata', 'contents')
 
@@ -17,7 +22,8 @@ _DEFAULT = ThrowConfig()
 
 # The parameters that define the model (a learner compares them across simulators).
 MODEL_PARAMS = ('engine', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
-                'model_file')
+                'model_file', 'landing_noise', 'action_noise', 'failure_rate', 'joint_limits',
+                'torque_limit')
 # Those that only the MuJoCo engine takes: set for another engine, they are refused.
 MUJOCO_ONLY = ('substeps', 'model_file')
 
@@ -58,6 +64,23 @@ PARAMS = (
               'timestep is dt / substeps).', 1, 1000),
     ParamSpec('model_file', _DEFAULT.model_file, 'mujoco: the MJCF file of the arm (empty: the '
               'packaged throw_sim/arm.xml).'),
+    ParamSpec('landing_noise', _DEFAULT.landing_noise, 'A robot\'s imperfection: the standard '
+              'deviation (m) of a Gaussian scatter of the landing seen, as a camera or a gust '
+              'gives; the answer\'s ball_final and return are of the landing seen. Drawn from '
+              'each row\'s seed.', 0.0, 10.0),
+    ParamSpec('action_noise', _DEFAULT.action_noise, 'A robot\'s imperfection: the standard '
+              'deviation (N m) of a Gaussian torque disturbance on each joint at each control '
+              'step, through the dynamics. Drawn from each row\'s seed.', 0.0, 1e4),
+    ParamSpec('failure_rate', _DEFAULT.failure_rate, 'A robot\'s imperfection: the probability '
+              'that a rollout fails for a reason theta does not control (answered failed, '
+              'status 1). Drawn from each row\'s seed.', 0.0, 1.0),
+    ParamSpec('joint_limits', list(_DEFAULT.joint_limits), 'Safety limits of the joint angles, '
+              '[q1 low, q1 high, q2 low, q2 high] in rad (empty: none): a rollout that reaches '
+              'one is stopped there and answered failed (status 2) with the joint and the '
+              'step.', any_list=True),
+    ParamSpec('torque_limit', _DEFAULT.torque_limit, 'Safety limit of each joint\'s torque (N m; '
+              '0: none): a rollout whose controller asks more is stopped there and answered '
+              'failed (status 3) with the joint and the step.', 0.0, 1e9),
 )
 assert set(MODEL_PARAMS) <= {spec.name for spec in PARAMS}
 
@@ -73,7 +96,12 @@ def config_from(values: dict) -> ThrowConfig:
                           kp=float(values['kp']), kd=float(values['kd']),
                           dt=float(values['dt']), steps=int(values['steps']), engine=engine,
                           substeps=int(values.get('substeps') or _DEFAULT.substeps),
-                          model_file=str(values.get('model_file') or ''))
+                          model_file=str(values.get('model_file') or ''),
+                          landing_noise=float(values.get('landing_noise') or 0.0),
+                          action_noise=float(values.get('action_noise') or 0.0),
+                          failure_rate=float(values.get('failure_rate') or 0.0),
+                          joint_limits=tuple(float(v) for v in values.get('joint_limits') or ()),
+                          torque_limit=float(values.get('torque_limit') or 0.0))
     except (KeyError, TypeError, ValueError) as exc:
         raise ParameterError(f'not a model: {exc}') from None
     problems = cfg.problems()

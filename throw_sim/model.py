@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from throw_contract.evaluate import fingerprint_of
+from throw_contract.evaluate import Evaluated, fingerprint_of
 
 NUM_JOINTS = 2
 NUM_BASIS = 5
@@ -61,6 +61,26 @@ class ThrowConfig:
     engine: str = 'hw4'
     substeps: int = 10
     model_file: str = ''
+    # A robot's imperfections (throw_sim.robot), all off by default: the std of the
+    # landing seen (m) and of a torque disturbance on each joint at each control step
+    # (N m), the probability that a rollout fails for a reason theta does not control,
+    # and limits that stop a rollout: (q1 low, q1 high, q2 low, q2 high) in rad, and
+    # |u| in N m (0: none).
+    landing_noise: float = 0.0
+    action_noise: float = 0.0
+    failure_rate: float = 0.0
+    joint_limits: tuple = ()
+    torque_limit: float = 0.0
+
+    @property
+    def noisy(self) -> bool:
+        """The same theta can give other returns (a row's seed decides)."""
+        return self.landing_noise > 0 or self.action_noise > 0 or self.failure_rate > 0
+
+    @property
+    def exact(self) -> bool:
+        """No noise, failure or limit: the homework's model."""
+        return not self.noisy and not self.joint_limits and not self.torque_limit > 0
 
     def problems(self) -> list[str]:
         """Human-readable reasons this configuration cannot be simulated (empty if fine)."""
@@ -87,6 +107,15 @@ class ThrowConfig:
             out.append(f'gains must be non-negative, got kp={self.kp}, kd={self.kd}')
         if min(self.masses) <= 0:
             out.append(f'masses must be positive, got {self.masses}')
+        for name in ('landing_noise', 'action_noise', 'torque_limit'):
+            if not getattr(self, name) >= 0:
+                out.append(f'{name} must be >= 0, got {getattr(self, name)}')
+        if not 0 <= self.failure_rate <= 1:
+            out.append(f'failure_rate must be in [0, 1], got {self.failure_rate}')
+        limits = self.joint_limits
+        if limits and (len(limits) != 4 or not (limits[0] < limits[1] and limits[2] < limits[3])):
+            out.append('joint_limits must be empty or (q1 low, q1 high, q2 low, q2 high) with '
+                       f'each low below its high, got {list(limits)}')
         return out
 
     def validated(self) -> 'ThrowConfig':
@@ -94,6 +123,14 @@ class ThrowConfig:
         if problems:
             raise ValueError('invalid model configuration: ' + '; '.join(problems))
         return self
+
+
+def config_of(facts: dict) -> ThrowConfig:
+    """The ThrowConfig of its asdict() read back from JSON (lists become tuples); a
+    constant it predates keeps its default."""
+    names = {f.name for f in fields(ThrowConfig)}
+    return ThrowConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in facts.items()
+                          if k in names})
 
 
 def model_fingerprint(cfg: ThrowConfig, extra: str = '') -> str:
@@ -152,10 +189,13 @@ def desired_trajectory(weights: np.ndarray, start: np.ndarray, cfg: ThrowConfig)
     return qd, qd_dot
 
 
-def track(qd: np.ndarray, qd_dot: np.ndarray, start: np.ndarray, mass, cfg: ThrowConfig):
-    """PD control of unit-free double integrators along (qd, qd_dot).
+def track(qd: np.ndarray, qd_dot: np.ndarray, start: np.ndarray, mass, cfg: ThrowConfig,
+          disturbance: np.ndarray | None = None):
+    """PD control of unit-free double integrators along (qd, qd_dot), with an external
+    torque `disturbance` (steps - 1, J) added to the controller's at each step.
 
-    Returns q, q_dot and u, each (steps, J); u at the last step is 0.
+    Returns q, q_dot and u (the controller's torque), each (steps, J); u at the last
+    step is 0.
     """
     q = np.empty_like(qd)
     q_dot = np.empty_like(qd)
@@ -163,7 +203,8 @@ def track(qd: np.ndarray, qd_dot: np.ndarray, start: np.ndarray, mass, cfg: Thro
     q[0], q_dot[0] = start, 0.0
     for k in range(cfg.steps - 1):
         u[k] = cfg.kp * (qd[k] - q[k]) + cfg.kd * (qd_dot[k] - q_dot[k])
-        q_dot[k + 1] = q_dot[k] + (u[k] / mass) * cfg.dt
+        applied = u[k] if disturbance is None else u[k] + disturbance[k]
+        q_dot[k + 1] = q_dot[k] + (applied / mass) * cfg.dt
         q[k + 1] = q[k] + q_dot[k + 1] * cfg.dt
     return q, q_dot, u
 
@@ -226,20 +267,44 @@ class Rollout:
     reward: float
     elbow: np.ndarray = field(repr=False, default=None)
     hand: np.ndarray = field(repr=False, default=None)
+    # On a robot's model (throw_sim.robot): the landing seen, the row's status and why
+    status: int = 0
+    why: str = ''
+    landing: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def stopped_at(self) -> int | None:
+        """The step of a safety stop, if there was one (the throw streams up to it)."""
+        import re
+
+        found = re.match(r'safety stop at step (\d+)', self.why)
+        return int(found[1]) if found else None
 
 
-def simulate(theta, cfg: ThrowConfig = ThrowConfig()) -> Rollout:
-    """The oracle: one rollout of the spec's model, step by step."""
+def simulate(theta, cfg: ThrowConfig = ThrowConfig(), seed: int | None = None) -> Rollout:
+    """The oracle: one rollout of the spec's model, step by step; on a robot's model
+    (noise, failures or limits), with what the row's seed draws (throw_sim.robot)."""
+    from throw_sim import robot
+
     theta = np.asarray(theta, dtype=float).reshape(NUM_JOINTS, NUM_BASIS)
     start = np.asarray(cfg.start, dtype=float)
+    drawn = robot.draws(cfg, None if seed is None else [seed], 1) if not cfg.exact else None
     with np.errstate(over='ignore', invalid='ignore'):
         qd, qd_dot = desired_trajectory(theta, start, cfg)
-        q, q_dot, u = track(qd, qd_dot, start, np.asarray(cfg.masses), cfg)
+        q, q_dot, u = track(qd, qd_dot, start, np.asarray(cfg.masses), cfg,
+                            None if drawn is None or drawn.disturbance is None
+                            else drawn.disturbance[0])
         ball, ball_dot = ball_trajectory(q, q_dot, cfg)
         elbow, hand = forward_kinematics(q, cfg)
+    reward, status, why, landing = float(reward_of(u, ball[-1], cfg)), 0, '', ball[-1]
+    if drawn is not None:
+        control = np.sum(u ** 2)
+        rewards, seen, statuses, whys = robot.outcome(cfg, drawn, np.array([control]),
+                                                      ball[-1][None], q[None], u[None])
+        reward, landing, status, why = float(rewards[0]), seen[0], int(statuses[0]), whys[0]
     return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt, q=q, q_dot=q_dot,
-                   u=u, ball=ball, ball_dot=ball_dot, reward=float(reward_of(u, ball[-1], cfg)),
-                   elbow=elbow, hand=hand)
+                   u=u, ball=ball, ball_dot=ball_dot, reward=reward, elbow=elbow, hand=hand,
+                   status=status, why=why, landing=landing)
 
 
 # ----------------------------------------------------------------------------
@@ -251,7 +316,10 @@ class BatchEvaluator:
 
     Each row is computed by the same fixed sequence of element-wise operations
     whatever the batch size, so a vector's result does not depend on the batch
-    it arrives in (no BLAS kernel selection by shape).
+    it arrives in (no BLAS kernel selection by shape). On a robot's model (noise,
+    failures, limits: throw_sim.robot) each row's draws come from its seed, and the
+    torque disturbance enters through the closed loop's response to a unit torque
+    (linear and time-invariant), so the rows still do not depend on each other.
     """
 
     def __init__(self, cfg: ThrowConfig = ThrowConfig()):
@@ -262,6 +330,9 @@ class BatchEvaluator:
         # the release, and the 5 entries of R w with U = QR, so sum_k u_k^2 = |R w|^2
         # (a sum of squares: no cancellation, unlike w^T U^T U w).
         self._maps = []
+        # On a robot's model, per joint: each weight's angle, velocity and torque at
+        # every step, and the same of a unit torque at step 0.
+        self._paths, self._impulse = [], []
         unit = np.eye(NUM_BASIS)
         zero = np.zeros(NUM_BASIS)
         for j in range(NUM_JOINTS):
@@ -269,12 +340,43 @@ class BatchEvaluator:
             q, q_dot, u = track(qd, qd_dot, zero, cfg.masses[j], cfg)
             r = np.linalg.qr(u, mode='r')
             self._maps.append(np.column_stack([q[release], q_dot[release], r.T]))
+            if not cfg.exact:
+                kick = np.zeros((cfg.steps - 1, 1))
+                kick[0] = 1.0
+                still = np.zeros((cfg.steps, 1))
+                self._paths.append((q.T, q_dot.T, u.T))
+                self._impulse.append([a[:, 0] for a in track(still, still, np.zeros(1),
+                                                             cfg.masses[j], cfg, kick)])
         self._start = np.asarray(cfg.start, dtype=float)
 
-    def evaluate(self, thetas) -> tuple[np.ndarray, np.ndarray]:
-        """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10)."""
-        cfg = self.cfg
+    def evaluate(self, thetas, seeds=None) -> Evaluated:
+        """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10), and
+        each row's status; `seeds` (B,) are the rows' on a robot's model."""
         thetas = np.asarray(thetas, dtype=float).reshape(-1, NUM_JOINTS, NUM_BASIS)
+        if self.cfg.exact:
+            return Evaluated(*self._exact(thetas))
+        return self._robot(thetas, seeds)
+
+    def _landing(self, q1, q12, v1, v2) -> np.ndarray:
+        """The ball at the last step, from the release's angles (q1, q1 + q2) and
+        joint velocities: the flight in closed form."""
+        cfg = self.cfg
+        l1, l2 = cfg.link_lengths
+        s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
+        n = self._flight_steps
+        bx = (l1 * s1 + l2 * s12) + n * cfg.dt * ((l1 * c1 + l2 * c12) * v1 + l2 * c12 * v2)
+        by = ((l1 * c1 + l2 * c12) + n * cfg.dt * (-(l1 * s1 + l2 * s12) * v1 - l2 * s12 * v2)
+              - cfg.gravity * cfg.dt * cfg.dt * (n * (n - 1) / 2))
+        return np.column_stack([bx, by])
+
+    def _exact(self, thetas) -> tuple[np.ndarray, np.ndarray]:
+        from throw_sim.robot import returns_of
+
+        control, ball = self._effort_and_landing(thetas)
+        return returns_of(self.cfg, control, ball), ball
+
+    def _effort_and_landing(self, thetas) -> tuple[np.ndarray, np.ndarray]:
+        """Each row's sum of squared torques and its landing, with no disturbance."""
         with np.errstate(over='ignore', invalid='ignore'):
             features = []
             for j, m in enumerate(self._maps):
@@ -286,14 +388,54 @@ class BatchEvaluator:
             q12 = q1 + (self._start[1] + features[1][:, 0])
             v1, v2 = features[0][:, 1], features[1][:, 1]
             control = np.sum(features[0][:, 2:] ** 2, axis=1) + np.sum(features[1][:, 2:] ** 2, axis=1)
+            return control, self._landing(q1, q12, v1, v2)
 
-            l1, l2 = cfg.link_lengths
-            s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q12), np.cos(q12)
-            n = self._flight_steps
-            bx = (l1 * s1 + l2 * s12) + n * cfg.dt * ((l1 * c1 + l2 * c12) * v1 + l2 * c12 * v2)
-            by = ((l1 * c1 + l2 * c12) + n * cfg.dt * (-(l1 * s1 + l2 * s12) * v1 - l2 * s12 * v2)
-                  - cfg.gravity * cfg.dt * cfg.dt * (n * (n - 1) / 2))
-            rewards = (-cfg.control_weight * control
-                       - cfg.target_weight * ((cfg.target[0] - bx) ** 2 + (cfg.target[1] - by) ** 2))
-        rewards = np.where(np.isnan(rewards), -np.inf, rewards)
-        return rewards, np.column_stack([bx, by])
+    def _robot(self, thetas, seeds) -> Evaluated:
+        """The rows on a robot's model. Without a torque disturbance their effort and
+        landing are the exact model's (so a row that no limit stops is answered as
+        there); with one, every step's angles and torques, the disturbance added
+        through the closed loop's response to a unit torque."""
+        from throw_sim import robot
+
+        cfg = self.cfg
+        drawn = robot.draws(cfg, seeds, len(thetas))
+        limited = bool(cfg.joint_limits) or cfg.torque_limit > 0
+        if drawn.disturbance is None and not limited:
+            control, ball = self._effort_and_landing(thetas)
+            return Evaluated(*robot.outcome(cfg, drawn, control, ball))
+        q, u, v = self._trajectories(thetas, drawn.disturbance)
+        release = cfg.release_step + 1
+        if drawn.disturbance is None:
+            control, ball = self._effort_and_landing(thetas)
+        else:
+            with np.errstate(over='ignore', invalid='ignore'):
+                control = np.sum(u[:, :, 0] ** 2, axis=1) + np.sum(u[:, :, 1] ** 2, axis=1)
+                ball = self._landing(q[:, release, 0], q[:, release, 0] + q[:, release, 1],
+                                     v[:, 0], v[:, 1])
+        return Evaluated(*robot.outcome(cfg, drawn, control, ball, q, u))
+
+    def _trajectories(self, thetas, disturbance):
+        """(angles, torques) of every step, (B, steps, 2), and the joint velocities at
+        the release, (B, 2), of each row under its disturbance (None: none)."""
+        cfg, rows = self.cfg, len(thetas)
+        release, steps = cfg.release_step + 1, cfg.steps
+        q, u = np.empty((rows, steps, NUM_JOINTS)), np.empty((rows, steps, NUM_JOINTS))
+        v = np.empty((rows, NUM_JOINTS))
+        with np.errstate(over='ignore', invalid='ignore'):
+            for j, ((q_of, v_of, u_of), (hq, hv, hu)) in enumerate(zip(self._paths, self._impulse)):
+                qj, vj, uj = thetas[:, j, 0, None] * q_of[0], thetas[:, j, 0] * v_of[0, release], \
+                    thetas[:, j, 0, None] * u_of[0]
+                for i in range(1, NUM_BASIS):
+                    qj = qj + thetas[:, j, i, None] * q_of[i]
+                    vj = vj + thetas[:, j, i] * v_of[i, release]
+                    uj = uj + thetas[:, j, i, None] * u_of[i]
+                if disturbance is not None:
+                    for k in range(steps - 1):  # a torque at step k moves steps k+1 on
+                        d = disturbance[:, k, j]
+                        qj[:, k + 1:] = qj[:, k + 1:] + d[:, None] * hq[1:steps - k]
+                        uj[:, k + 1:] = uj[:, k + 1:] + d[:, None] * hu[1:steps - k]
+                        if k < release:
+                            vj = vj + d * hv[release - k]
+                uj[:, -1] = 0.0  # no control at the last step
+                q[:, :, j], u[:, :, j], v[:, j] = qj + self._start[j], uj, vj
+        return q, u, v

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from throw_contract.evaluate import Evaluated
+from throw_sim import robot
 from throw_sim.model import (NUM_BASIS, NUM_JOINTS, Rollout, ThrowConfig, desired_trajectory,
                              forward_kinematics, model_fingerprint, reward_of)
 
@@ -153,9 +155,11 @@ class MujocoEngine:
         ArmCheck(mujoco, self.model, cfg, path).check()
         self._set_from(cfg)
         self.physics_steps = (cfg.steps - 1) * cfg.substeps
+        # a torque disturbance (throw_sim.robot) is applied through qfrc_applied
+        pushed = self.model.nv if cfg.action_noise > 0 else 0
         self.row_bytes = self.physics_steps * 8 * (
             mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-            + self.model.nsensordata + CONTROLS)
+            + self.model.nsensordata + CONTROLS + pushed)
         if self.row_bytes > ROLLOUT_BYTES:
             raise MujocoError(
                 f'steps {cfg.steps} x substeps {cfg.substeps} make {self.physics_steps} physics '
@@ -166,6 +170,8 @@ class MujocoEngine:
         self.fingerprint = model_fingerprint(cfg, compiled_hash(mujoco, self.model))
         self.state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self.control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_EQ_ACTIVE
+        if pushed:  # its vector: ctrl, qfrc_applied, eq_active (mjtState's order)
+            self.control_spec |= mujoco.mjtState.mjSTATE_QFRC_APPLIED
         self.initial = self._initial_state()
         # the DMP's desired angle and velocity for each unit weight, from rest at 0
         self._dmp = desired_trajectory(np.eye(NUM_BASIS), np.zeros(NUM_BASIS), cfg)
@@ -209,10 +215,12 @@ class MujocoEngine:
         mujoco.mj_getState(m, d, state, self.state_spec)
         return state
 
-    def controls(self, thetas: np.ndarray) -> np.ndarray:
+    def controls(self, thetas: np.ndarray, disturbance=None) -> np.ndarray:
         """(rows, physics steps, 5): the desired angle and velocity of each joint, and the
         weld's activity, held over each control step's substeps (in the model's
-        actuator order).
+        actuator order); with a torque `disturbance` (rows, steps - 1, 2), (rows, physics
+        steps, 5 + nv), each control step's disturbance applied to the arm's joints as
+        qfrc_applied between the actuators' controls and the weld's.
 
         The DMP is linear in its weights, so its response to each unit weight is read
         off once (self._dmp) and a row's trajectory is their sum in a fixed order, by
@@ -231,22 +239,28 @@ class MujocoEngine:
                     column = m.actuator(f'{joint}_{kind}').id
                     control[:, :, column] = acc + (cfg.start[j] if kind == 'p' else 0.0)
         control[:, :, CONTROLS - 1] = np.arange(steps) <= cfg.release_step
+        if disturbance is not None:
+            pushed = np.zeros((rows, steps, m.nv))
+            for j, joint in enumerate(JOINTS):
+                pushed[:, :, m.jnt_dofadr[m.joint(joint).id]] = disturbance[:, :, j]
+            control = np.concatenate([control[:, :, :CONTROLS - 1], pushed,
+                                      control[:, :, CONTROLS - 1:]], axis=2)
         return np.repeat(control, cfg.substeps, axis=1)
 
     def bad_controls(self, control: np.ndarray) -> np.ndarray:
         """Which rows of controls MuJoCo would refuse (NaN, or beyond mjMAXVAL: it zeroes
         them and goes on, as if the arm were told to hold still)."""
         with np.errstate(invalid='ignore'):
-            return ~(np.abs(control) <= self.mujoco.mjMAXVAL).all(axis=(1, 2))
+            return ~(np.abs(control[:, :, :CONTROLS - 1]) <= self.mujoco.mjMAXVAL).all(axis=(1, 2))
 
-    def _roll(self, thetas: np.ndarray, datas):
+    def _roll(self, thetas: np.ndarray, datas, disturbance=None):
         """(states, sensor data, diverged) of every physics step of each row, on `datas`
         (a set of MjData and its lock); diverged: the rows MuJoCo could not follow."""
         from mujoco import rollout
 
         rows = len(thetas)
         data, lock = datas
-        control = self.controls(thetas)
+        control = self.controls(thetas, disturbance)
         with lock, np.errstate(over='ignore', invalid='ignore'):
             state, sensordata = rollout.rollout(
                 self.model, data, np.tile(self.initial, (rows, 1)), control,
@@ -271,27 +285,55 @@ class MujocoEngine:
     def _returns(self, torques, ball, diverged) -> np.ndarray:
         return np.where(diverged, -np.inf, reward_of(torques, ball, self.cfg))
 
-    def evaluate(self, thetas) -> tuple[np.ndarray, np.ndarray]:
-        """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10)."""
+    def evaluate(self, thetas, seeds=None) -> Evaluated:
+        """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10), and
+        each row's status; `seeds` (B,) are the rows' on a robot's model."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        rewards, balls = [], []
+        parts = []
         for start in range(0, len(thetas), self.chunk):
-            state, sensordata, diverged = self._roll(thetas[start:start + self.chunk], self._batch)
-            ball = state[:, -1, self._qpos][:, self._ball:self._ball + 2]
-            rewards.append(self._returns(self._torques(sensordata), ball, diverged))
-            balls.append(ball)
-        return np.concatenate(rewards), np.concatenate(balls)
+            rows = thetas[start:start + self.chunk]
+            drawn = None if self.cfg.exact else robot.draws(
+                self.cfg, None if seeds is None else seeds[start:start + self.chunk], len(rows))
+            parts.append(self._outcome(rows, drawn, self._batch))
+        return Evaluated.joined(parts)
 
-    def step_by_step(self, theta) -> tuple[float, np.ndarray]:
+    def _outcome(self, thetas, drawn, datas) -> Evaluated:
+        """One roll of a chunk: the exact model's answers, or a robot's (drawn)."""
+        state, sensordata, diverged = self._roll(
+            thetas, datas, None if drawn is None else drawn.disturbance)
+        ball = state[:, -1, self._qpos][:, self._ball:self._ball + 2]
+        torques = self._torques(sensordata)
+        rewards = self._returns(torques, ball, diverged)
+        if drawn is None:
+            return Evaluated(rewards, ball)
+        with np.errstate(over='ignore', invalid='ignore'):
+            control = np.sum(torques ** 2, axis=(1, 2))
+        rewards, seen, status, why = robot.outcome(self.cfg, drawn, control, ball,
+                                                   self._arm_angles(state), torques, rewards)
+        return Evaluated(np.where(diverged, -np.inf, rewards), seen, status, why)
+
+    def _arm_angles(self, state) -> np.ndarray:
+        """(rows, steps, 2): the joint angles at each control step, the start's first."""
+        m, cfg = self.model, self.cfg
+        arm = [m.jnt_qposadr[m.joint(j).id] for j in JOINTS]
+        at_steps = state[:, cfg.substeps - 1::cfg.substeps, self._qpos][:, :, arm]
+        start = np.broadcast_to(self.initial[self._qpos][arm], (len(state), 1, len(arm)))
+        return np.concatenate([start, at_steps], axis=1)
+
+    def step_by_step(self, theta, seed: int | None = None) -> tuple[float, np.ndarray]:
         """(reward, ball_final) of one theta by a Python loop of mj_step: the reference
         that the batched path is held to (bit for bit), and the baseline it is timed
         against. Each step sets the controls with mj_setState and reads the torques off
-        the sensors, as mujoco.rollout does in C."""
+        the sensors, as mujoco.rollout does in C. On a robot's model, with the draws of
+        `seed` (its status is the batch's: see evaluate())."""
         mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
-        control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1))[0]
+        drawn = None if self.cfg.exact else robot.draws(self.cfg, [seed], 1)
+        control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1),
+                                None if drawn is None else drawn.disturbance)[0]
         sensors = np.empty((len(control), m.nsensordata))
         times = np.empty(len(control))
+        states = np.empty((len(control), len(self.initial)))
         mujoco.mj_setState(m, d, self.initial, self.state_spec)
         with np.errstate(over='ignore', invalid='ignore'):
             for i, step in enumerate(control):
@@ -299,16 +341,28 @@ class MujocoEngine:
                 mujoco.mj_step(m, d)
                 sensors[i] = d.sensordata
                 times[i] = d.time
+                mujoco.mj_getState(m, d, states[i], self.state_spec)
         ball = d.qpos[self._ball:self._ball + 2].copy()
         diverged = self.diverged(times) | self.bad_controls(control[None])
-        reward = self._returns(self._torques(sensors[None]), ball[None], diverged)[0]
+        torques = self._torques(sensors[None])
+        reward = self._returns(torques, ball[None], diverged)[0]
+        if drawn is not None:
+            with np.errstate(over='ignore', invalid='ignore'):
+                effort = np.sum(torques ** 2, axis=(1, 2))
+            rewards, seen, _status, _why = robot.outcome(
+                self.cfg, drawn, effort, ball[None], self._arm_angles(states[None]), torques,
+                reward[None])
+            reward, ball = np.where(diverged, -np.inf, rewards)[0], seen[0]
         return float(reward), ball
 
-    def rollout(self, theta) -> Rollout:
-        """One throw, every quantity at each control step, in the spec's conventions."""
+    def rollout(self, theta, seed: int | None = None) -> Rollout:
+        """One throw, every quantity at each control step, in the spec's conventions; on
+        a robot's model with the draws of `seed`."""
         cfg, m = self.cfg, self.model
         theta = np.asarray(theta, dtype=float).reshape(1, -1)
-        state, sensordata, diverged = self._roll(theta, self._single)
+        drawn = None if cfg.exact else robot.draws(cfg, None if seed is None else [seed], 1)
+        state, sensordata, diverged = self._roll(theta, self._single,
+                                                 None if drawn is None else drawn.disturbance)
         at_steps = np.vstack([self.initial[None], state[0, cfg.substeps - 1::cfg.substeps]])
         qpos, qvel = at_steps[:, self._qpos], at_steps[:, self._qvel]
         arm = [m.jnt_qposadr[m.joint(j).id] for j in JOINTS]
@@ -319,9 +373,16 @@ class MujocoEngine:
         ball_dot = qvel[:, self._ball_dof:self._ball_dof + 2]
         elbow, hand = forward_kinematics(q, cfg)
         reward = float(self._returns(u[None], ball[-1][None], diverged)[0])
+        status, why, landing = 0, '', ball[-1]
+        if drawn is not None:
+            rewards, seen, statuses, whys = robot.outcome(
+                cfg, drawn, np.sum(u ** 2)[None], ball[-1][None], q[None], u[None],
+                np.array([reward]))
+            reward = float(np.where(diverged, -np.inf, rewards)[0])
+            status, why, landing = int(statuses[0]), whys[0], seen[0]
         return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt, q=q,
                        q_dot=q_dot, u=u, ball=ball, ball_dot=ball_dot, reward=reward,
-                       elbow=elbow, hand=hand)
+                       elbow=elbow, hand=hand, status=status, why=why, landing=landing)
 
 
 class ArmCheck:

@@ -21,6 +21,8 @@ from typing import Callable
 
 import numpy as np
 
+from throw_contract.evaluate import Evaluated
+
 
 @dataclass
 class Job:
@@ -31,13 +33,13 @@ class Job:
     thetas: np.ndarray
     finish: Callable[['Job'], None]
     publish: bool = False
-    rewards: list = field(default_factory=list)
-    balls: list = field(default_factory=list)
+    seeds: np.ndarray | None = None  # each row's, if the request carried them
+    parts: list = field(default_factory=list)
     done: int = 0  # rows computed so far
     error: str = ''  # why it could not be computed
 
-    def result(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.concatenate(self.rewards), np.concatenate(self.balls)
+    def result(self) -> Evaluated:
+        return Evaluated.joined(self.parts)
 
 
 class Evaluations:
@@ -88,14 +90,14 @@ class Evaluations:
     def step(self, job: Job) -> bool:
         """Compute the job's next slice; True once it is finished (computed or failed)."""
         stop = job.done + max(1, int(getattr(job.engine, 'chunk', len(job.thetas))))
+        seeds = None if job.seeds is None else job.seeds[job.done:stop]
         try:
-            rewards, balls = job.engine.evaluate(job.thetas[job.done:stop])
+            got = job.engine.evaluate(job.thetas[job.done:stop], seeds)
         except Exception as exc:  # noqa: BLE001 - one request's failure is its own
             job.error = f'{type(exc).__name__}: {exc}'
             self.warn(f'could not compute a request of {len(job.thetas)} vectors: {job.error}')
             return True
-        job.rewards.append(np.asarray(rewards, dtype=float))
-        job.balls.append(np.asarray(balls, dtype=float).reshape(-1, 2))
+        job.parts.append(got if isinstance(got, Evaluated) else Evaluated(*got))
         job.done = min(stop, len(job.thetas))
         return job.done >= len(job.thetas)
 

@@ -8,21 +8,25 @@ and published rollouts are the engine's throws.
 """
 from __future__ import annotations
 
+import json
 import queue
 import sys
 import threading
 import time
+from dataclasses import asdict
 
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.service_introspection import ServiceIntrospectionState
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from throw_contract.evaluate import BadRequest, answer_of, is_probe, refusal, rows_of
+from throw_contract.evaluate import (BadRequest, answer_of, is_probe, refusal, rows_of,
+                                     seeds_of)
 from msg_utils.node_main import run_node
 from msg_utils.off_executor import ThreadedService
 from msg_utils.params import ParameterError, declare_all, given, keep, problems
@@ -58,6 +62,8 @@ class ThrowSimNode(Node):
                                               BALL_POSE.qos)
         self.marker_pub = self.create_publisher(MarkerArray, MARKERS.name,
                                                 MARKERS.qos)
+        self.model_pub = self.create_publisher(String, interface.MODEL.name, interface.MODEL.qos)
+        self._publish_model()
         # Streaming a throw takes its model time (milliseconds at real_time_factor 0): a
         # thread of its own streams, so that other requests are answered meanwhile.
         self._streams = queue.Queue()
@@ -68,6 +74,7 @@ class ThrowSimNode(Node):
                                         daemon=True)
         self._worker.start()
         self._next_stamp_ns = 0
+        self._said_unseeded = False
         # Rollouts are computed by a worker of their own, a slice at a time in turns
         # (throw_sim.serving), and ~/evaluate is served on a thread of its own, off the
         # executor (msg_utils.off_executor says why): the executor keeps the parameter
@@ -98,6 +105,11 @@ class ThrowSimNode(Node):
         self.cfg, self.evaluator = cfg, engine_for(cfg)
         keep(self, FINGERPRINT, self.evaluator.fingerprint)
 
+    def _publish_model(self) -> None:
+        engine = self.evaluator
+        self.model_pub.publish(String(data=json.dumps(
+            {'model': asdict(engine.cfg), 'fingerprint': engine.fingerprint})))
+
     def _set_introspection(self, value: str) -> None:
         self.service.configure_introspection(self.get_clock(), SERVICE_EVENTS.qos,
                                              INTROSPECTION_STATES[value])
@@ -120,6 +132,7 @@ class ThrowSimNode(Node):
         self._values = values
         if changed & set(MODEL_PARAMS):
             self.get_logger().info(f'model parameters changed: {cfg}')
+            self._publish_model()
         if 'introspection' in changed:
             self._set_introspection(values['introspection'])
         if 'max_queued_streams' in changed:
@@ -142,6 +155,7 @@ class ThrowSimNode(Node):
         engine = self.evaluator  # once: the request is this model's throughout
         try:
             thetas = rows_of(request, NUM_PARAMS, self._values['max_batch'])
+            seeds = seeds_of(request, len(thetas))
             if request.publish and len(thetas) > self._values['max_publish_batch']:
                 raise BadRequest(f'publish=true with {len(thetas)} vectors is over '
                                  f'max_publish_batch={self._values["max_publish_batch"]}')
@@ -154,6 +168,10 @@ class ThrowSimNode(Node):
                 self.get_logger().warning(f'refused an evaluate request: {exc}')
             reply(refusal(str(exc)))
             return
+        if seeds is None and engine.cfg.noisy and not self._said_unseeded:
+            self._said_unseeded = True  # once: a client that sends none sends none again
+            self.get_logger().warning('a request carries no seeds: this simulator is noisy '
+                                      'and draws its own, so its answers cannot be reproduced')
         # One robot: each request's rollouts start when the previous request's ended,
         # and take steps * dt / real_time_factor of wall time each (none at 0).
         rate = self._values['real_time_factor']
@@ -168,15 +186,16 @@ class ThrowSimNode(Node):
                 reply(refusal(f'the simulator could not compute this request: {job.error}'))
                 return
             # with the model that computed it: a learner never mixes answers of two models
-            response = answer_of(*job.result(), engine.fingerprint)
+            got = job.result()
+            response = answer_of(got[0], got[1], engine.fingerprint, got.status, got.why)
             if job.publish:
-                self._streams.put((engine, thetas, step_s, start, lambda: reply(response)))
+                self._streams.put((engine, thetas, seeds, step_s, start, lambda: reply(response)))
             elif rate > 0:
                 self.evaluate_service.later(end, lambda: reply(response))
             else:
                 reply(response)
 
-        self.evaluations.submit(Job(engine, thetas, finish, publish=request.publish))
+        self.evaluations.submit(Job(engine, thetas, finish, publish=request.publish, seeds=seeds))
 
     def _stream_worker(self) -> None:
         """Stream the published requests' throws in order, each from its start on, and
@@ -185,13 +204,13 @@ class ThrowSimNode(Node):
             job = self._streams.get()
             if job is None:
                 return
-            engine, thetas, step_s, start, answer = job
+            engine, thetas, seeds, step_s, start, answer = job
             if self._stopping.wait(start - time.monotonic()):
                 return
-            for theta in thetas:
+            for i, theta in enumerate(thetas):
                 if self._stopping.is_set():
                     return  # a node going away answers no more
-                self.publish_rollout(theta, step_s, engine)
+                self.publish_rollout(theta, step_s, engine, None if seeds is None else int(seeds[i]))
             self._stream_quota.give_back()
             answer()
 
@@ -205,8 +224,9 @@ class ThrowSimNode(Node):
         self.evaluations.close()
         return super().destroy_node()
 
-    def publish_rollout(self, theta, step_s: float = 0.0, engine=None) -> None:
-        """Stream one throw, one message per model step, stamped in model time.
+    def publish_rollout(self, theta, step_s: float = 0.0, engine=None, seed=None) -> None:
+        """Stream one throw, one message per model step, stamped in model time; one that
+        a safety stop ended, up to its stop.
 
         Each throw starts after the previous one ended, so stamps only increase
         even when throws are published faster than real time.
@@ -215,8 +235,12 @@ class ThrowSimNode(Node):
         cfg = engine.cfg
         now_ns = self.get_clock().now().nanoseconds
         start_ns = max(now_ns, self._next_stamp_ns)
-        stamps, joints, poses, markers = rollout_messages(engine.rollout(theta), start_ns, cfg.dt,
-                                                          cfg.target)
+        rollout = engine.rollout(theta, seed)
+        stamps, joints, poses, markers = rollout_messages(rollout, start_ns, cfg.dt, cfg.target)
+        if rollout.stopped_at is not None:
+            shown = rollout.stopped_at + 1
+            stamps, joints, poses, markers = (stamps[:shown], joints[:shown], poses[:shown],
+                                              markers[:shown])
         start = time.monotonic()
         for k, (js, pose, marker) in enumerate(zip(joints, poses, markers)):
             if self._stopping.is_set():

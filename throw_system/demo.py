@@ -30,8 +30,10 @@ from throw_bag.record_node import NODE as RECORDER
 from throw_learner.interface import PARAMS as LEARNER_PARAMS
 from throw_learner.interface import algorithm_from
 from throw_learner.run_folder import RESULT_FILE, default_run_name, discard_if_empty, numbered, take_folder
-from throw_contract.names import EVALUATE
+from throw_contract.names import EVALUATE, FINGERPRINT
 from throw_sim.interface import NAMES as SIM
+from throw_sim.interface import PARAMS as SIM_PARAMS
+from throw_sim.interface import config_from as sim_config_from
 from throw_sim.model import ENGINES, NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess
 from throw_viz.viz_node import NODE as VIZ
@@ -59,6 +61,9 @@ def parse_args(argv):
     parser.add_argument('--sims', type=int, default=1, metavar='N',
                         help='simulators to fan each batch out over: one in the root namespace, '
                              'the others in /sim_1 ... (default 1)')
+    parser.add_argument('--sim', dest='sim_params', action='append', default=[],
+                        metavar='NAME:=VALUE', help='a throw_sim parameter of every simulator '
+                        '(repeatable), e.g. --sim landing_noise:=0.01 for a robot\'s noise')
     parser.add_argument('--engine', choices=ENGINES, default='hw4',
                         help='what the simulators compute the throw with: hw4, the homework\'s '
                              'model (default), or mujoco')
@@ -84,7 +89,7 @@ def parse_args(argv):
         parser.error(f'--live-port must be 1 to 65535, got {args.live_port}')
     if args.wait_for_viewer and not args.live:
         parser.error('--wait-for-viewer goes with --live')
-    for p in args.params:
+    for p in args.params + args.sim_params:
         if ':=' not in p:
             parser.error(f'parameter {p!r} is not of the form NAME:=VALUE')
     return args
@@ -113,6 +118,31 @@ def checked_learner_params(texts: list[str]) -> dict:
         algorithm_from(values, NUM_PARAMS)
     except ValueError as exc:
         raise DemoError(str(exc)) from None
+    return given
+
+
+def checked_sim_params(texts: list[str], engine: str) -> dict:
+    """The simulators' --sim overrides as values, once they pass the simulator's table
+    and make a model (so a bad one fails here, before any process starts)."""
+    specs = {spec.name: spec for spec in SIM_PARAMS}
+    values = {**defaults(SIM_PARAMS), 'engine': engine}
+    given = {}
+    for name, text in (p.split(':=', 1) for p in texts):
+        if name not in specs or name in ('engine', FINGERPRINT):
+            raise DemoError(f'--sim: {name!r} is not a throw_sim parameter the demo sets (it '
+                            f'takes: {", ".join(s for s in specs if s not in ("engine", FINGERPRINT))})')
+        value = parse_override(text)
+        if isinstance(specs[name].default, float) and isinstance(value, int) \
+                and not isinstance(value, bool):
+            value = float(value)
+        problem = specs[name].check(value)
+        if problem:
+            raise DemoError(f'--sim: {problem}')
+        values[name] = given[name] = value
+    try:
+        sim_config_from(values)
+    except ValueError as exc:
+        raise DemoError(f'--sim: {exc}') from None
     return given
 
 
@@ -277,6 +307,7 @@ def main(argv=None) -> int:
         if servers and server_list_problem(servers):
             raise DemoError(f'{SERVER_VARIABLE}={servers}: {server_list_problem(servers)}')
         overrides = checked_learner_params(args.params)
+        sim_overrides = checked_sim_params(args.sim_params, args.engine)
         name = overrides.get('run_name') or default_run_name(
             overrides.get('algorithm', 'em'), overrides.get('seed', 0))
         problem = plain_name_problem(name)
@@ -292,7 +323,7 @@ def main(argv=None) -> int:
         try:
             if args.discovery_server:
                 server = start_discovery_server()
-            return run(args, overrides, name, children, interrupted)
+            return run(args, overrides, sim_overrides, name, children, interrupted)
         finally:
             for child in children:
                 child.end(signal.SIGINT)
@@ -321,7 +352,8 @@ def discard_bag(path: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)
 
 
-def run(args, overrides: dict, name: str, children: list, interrupted: list) -> int:
+def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
+        interrupted: list) -> int:
     shared = {'output_dir': args.results, 'run_name': name, 'publish_mean': True}
     if not args.no_record:
         shared.update(bag=f'{args.bags}/{name}', recorder=f'/{RECORDER}')
@@ -329,7 +361,7 @@ def run(args, overrides: dict, name: str, children: list, interrupted: list) -> 
     if args.sims > 1:
         shared['evaluate_services'] = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces]
     learner_params = {**shared, **overrides}
-    sims = [NodeProcess('throw_sim', {'engine': args.engine},
+    sims = [NodeProcess('throw_sim', {'engine': args.engine, **sim_overrides},
                         extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
             for ns in namespaces]
     children.extend(sims)

@@ -28,7 +28,7 @@ NODE = 'throw_viz'
 PORT = 8765  # the Foxglove app's default for a Foxglove WebSocket connection
 # How many viewers subscribe to something, latched: what `make demo --wait-for-viewer`
 # waits on before the run starts.
-VIEWERS = Topic('~/viewers', 'std_msgs/msg/UInt32', qos.reliable(1, latched=True))
+VIEWERS = Topic('~/viewers', 'std_msgs/msg/UInt32', qos.FACT)
 NAMES = NodeNames(NODE, (VIEWERS, HEARS))
 
 PARAMS = (

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 9640336866
+    nanoseconds: 14759965878
   starting_time:
-    nanoseconds_since_epoch: 1797584077052713708
-  message_count: 8889
+    nanoseconds_since_epoch: 1797594579382146949
+  message_count: 8891
   topics_with_message_count:
   - topic_metadata:
       name: /rosout
@@ -58,7 +58,29 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac
-    message_count: 40
+    message_count: 41
+  - topic_metadata:
+      name: /throw_sim/model
+      type: std_msgs/msg/String
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+    message_count: 1
   - topic_metadata:
       name: /throw_sim/evaluate/_service_event
       type: ball_throw_interfaces/srv/EvaluatePolicy_Event
@@ -79,7 +101,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_3e82278d79523498a95e07d6fab4d85c625bc5f6eb53c049cc748ba9514795a0
+      type_description_hash: RIHS01_c2a36b5ada0cfe896b13ffc21be717bb3b9537fafe610d5371775709b0f8acae
     message_count: 120
   - topic_metadata:
       name: /throw_learner/progress
@@ -101,7 +123,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_c3ef92313afa5000a3e40f4f395329da925f439b3fe3af269283da2d3cd3152e
+      type_description_hash: RIHS01_f403af465f37c46f2f22dab070cef1948e3b72ad0452ba8653965d29e7f50a80
     message_count: 29
   - topic_metadata:
       name: /joint_states
@@ -176,10 +198,10 @@ rosbag2_bagfile_information:
   files:
   - path: example_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797584077052713708
+      nanoseconds_since_epoch: 1797594579382146949
     duration:
-      nanoseconds: 9640336866
-    message_count: 8889
+      nanoseconds: 14759965878
+    message_count: 8891
   custom_data:
     ball_throw.run_name: example
     ball_throw.results: results/example

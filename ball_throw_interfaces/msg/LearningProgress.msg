@@ -9,10 +9,13 @@ uint32 trial
 uint32 iteration
 # Total rollouts evaluated so far in this trial.
 uint32 evaluations
-# Average, lowest and highest return of this iteration's samples.
+# Average, lowest and highest return of this iteration's samples (of those whose
+# rollouts did not fail; NaN when every one failed).
 float64 mean_return
 float64 min_return
 float64 max_return
+# Samples of this iteration whose rollouts failed or were stopped at a limit.
+uint32 failures
 # Mean of the search distribution after this iteration's update.
 float64[] mean
 # Square root of the diagonal of its covariance after the update.

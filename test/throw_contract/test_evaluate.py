@@ -81,3 +81,42 @@ def test_a_fingerprint_is_stable_and_names_its_text():
 def test_the_node_of_a_service_is_its_namespace():
     assert server_node('/sim_1/throw_sim/evaluate') == '/sim_1/throw_sim'
     assert server_node('/evaluate') == '/'
+
+
+def test_seeds_travel_bit_for_bit_one_per_row_or_none():
+    from throw_contract.evaluate import seeds_of
+
+    seeds = np.array([0, 1, 2 ** 64 - 1], dtype=np.uint64)
+    assert np.array_equal(seeds_of(request_of(np.zeros((3, 10)), seeds=seeds), 3), seeds)
+    assert seeds_of(request_of(np.zeros((3, 10))), 3) is None  # absent: the server's own
+    with pytest.raises(BadRequest, match='seeds has 2 entries for 3 vectors'):
+        seeds_of(request_of(np.zeros((3, 10)), seeds=seeds[:2]), 3)
+
+
+def test_a_rows_status_travels_with_its_reason_and_an_all_ok_answer_leaves_the_fields_empty():
+    from throw_contract.evaluate import JOINT_LIMIT, OK
+
+    ok = answer_of([-1.0, -2.0], np.zeros((2, 2)), status=[OK, OK], why=['', ''])
+    assert len(ok.status) == 0 and len(ok.failures) == 0  # as a predating server answers
+    stopped = answer_of([-1.0, -np.inf], np.zeros((2, 2)), status=[OK, JOINT_LIMIT],
+                        why=['', 'safety stop at step 3: the elbow angle'])
+    assert answer_problem(stopped, 2) == ''
+    got = unpack(stopped)
+    assert list(got.failed) == [False, True] and got.why[1].startswith('safety stop at step 3')
+    rewards, ball = got  # what a client that predates the field reads
+    assert rewards[1] == -np.inf and ball.shape == (2, 2)
+
+
+@pytest.mark.parametrize('status, failures, rewards, says', [
+    ([0], [''], [-1.0, -2.0], '1 status and 1 failures entries for 2 vectors'),
+    ([0, 1], [''], [-1.0, -np.inf], '2 status and 1 failures entries'),
+    ([0, 9], ['', 'x'], [-1.0, -np.inf], 'a status of 9'),
+    ([0, 1], ['', 'x'], [-1.0, -2.0], 'a finite return for a vector whose status is not ok'),
+])
+def test_an_answers_status_breaking_the_contract_is_named(status, failures, rewards, says):
+    import array
+
+    response = answer_of(rewards, np.zeros((2, 2)))
+    response.status = array.array('B', status)
+    response.failures = failures
+    assert says in answer_problem(response, 2)

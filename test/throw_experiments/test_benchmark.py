@@ -123,3 +123,60 @@ def test_the_ecdf_keeps_its_legend_in_the_picture_and_names_configurations_that_
         pixels = np.asarray(image.convert('L'))
     # nothing is cut at the picture's edges: the legend beside the plot is inside it
     assert pixels[:, -3:].min() == 255 and pixels[:, :3].min() == 255
+
+
+ROBOTS = '''
+robots:
+  noisy: {landing_noise: 0.01, failure_rate: 0.2}
+  limited: {torque_limit: 50.0}
+'''
+
+
+def test_a_benchmark_on_robots_runs_every_configuration_on_each_and_measures_noise_free(tmp_path):
+    import numpy as np
+
+    from throw_experiments.benchmark import load_art, run_all, write_report
+    from throw_experiments.trials import RobotEvaluator, trial
+    from throw_sim.engines import engine_for
+    from throw_sim.model import ThrowConfig
+
+    config = load_art(write_config(tmp_path, SMALL_BENCHMARK.replace(
+        'lq: {algorithm: lq_cma}', 'lq: {algorithm: lq_cma}\n  uh: {algorithm: uh_cma}') + ROBOTS))
+    assert [name for name, _s in config.robots] == ['noisy', 'limited']
+    traces = run_all(config, jobs=2)
+    assert set(traces) == {f'{r}/{k}' for r in ('noisy', 'limited') for k in
+                           ('dmore', 'pycma', 'lq', 'uh')}
+    assert traces == run_all(config, jobs=1)  # the rows' seeds are the trial's own
+    robot = dict(config.robots[0][1])
+    for entry in config.entries:
+        assert trial(entry, 3, 60, robot=robot) != trial(entry, 3, 60), entry.key
+    # the trace's quality is the noise-free return of what the learner recommends
+    evaluator = RobotEvaluator('hw4', robot, seed=0)
+    theta = np.full(10, 20.0)
+    got = evaluator.evaluate(np.repeat(theta[None], 5, 0))
+    assert got.failed.any() or not np.allclose(got[0], got[0][0])
+    evaluator.recommend(theta)
+    clean = engine_for(ThrowConfig()).evaluate(theta[None])
+    assert evaluator.trace().best == (float(clean[0][0]),) and evaluator.trace().evaluations == (5,)
+    summary = write_report(config, traces, tmp_path / 'out').read_text()
+    assert '## noisy: failure_rate 0.2, landing_noise 0.01' in summary
+    assert 'the last recommendation landed (noise-free)' in summary
+    assert (tmp_path / 'out' / 'ecdf_limited.png').stat().st_size > 1000
+
+
+@pytest.mark.parametrize('robots, says', [
+    ('robots: {a: {landing_noise: -1.0}}\n', 'robots.a: landing_noise must be'),
+    ('robots: {a: {gust: 1.0}}\n', 'robots.a: unknown key(s) gust'),
+    ('robots: {a: {failure_rate: 2.0}}\n', 'failure_rate must be in [0, 1]'),
+    ('robots: {a: {joint_limits: [1.0]}}\n', 'joint_limits must be empty or'),
+    ('robots: {"../a": {failure_rate: 0.1}}\n', 'plain folder name'),
+    ('robots: []\n', 'robots must be a non-empty mapping'),
+    ('robots: {a: 3}\n', 'robots.a must be a mapping'),
+])
+def test_bad_robots_in_a_benchmark_are_refused_by_name(tmp_path, capsys, robots, says):
+    from throw_experiments.cli import main
+
+    assert main([str(write_config(tmp_path, SMALL_BENCHMARK + robots)), '--out',
+                 str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count('\n') == 1, err

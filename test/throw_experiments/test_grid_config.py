@@ -28,7 +28,7 @@ def test_the_homework_grid_runs_ten_seeds_of_each_learner_and_its_findings_hold(
     assert [text for text, passed in verdicts if passed is False] == []
 
 
-def test_the_benchmark_config_runs_every_learner_and_both_baselines():
+def test_the_benchmark_config_runs_every_learner_and_every_baseline():
     from throw_experiments.benchmark import BASELINES, load_art, trial
 
     art = load_art(ROOT / 'config' / 'art.yaml')

@@ -125,7 +125,8 @@ def corrupt_cases():
             (code_in_the_pickle, 'refers to posix.system'),
             (not_a_zip, 'truncated or corrupt'),
             (missing_member, 'lacks cov'),
-            (header_mismatch, 'rows of 5 numbers (iteration, evaluations, returns), as its header says')]
+            (header_mismatch, 'rows of 7 numbers (iteration, evaluations, returns, failures, spread), as '
+             'its header says')]
 
 
 @pytest.mark.parametrize('damage, says', corrupt_cases(), ids=lambda x: getattr(x, '__name__', ''))

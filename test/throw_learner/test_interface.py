@@ -14,11 +14,13 @@ def test_every_hyperparameter_has_one_spelling_in_node_and_constructors():
     node = {spec.name for spec in learner.HYPERPARAMS}
     taken = {name for algo in ALGORITHMS for name in hyperparameters(algo)}
     assert node == taken
-    assert {spec.name for spec in learner.RUN_PARAMS} - {'algorithm'} == set(COMMON) - {'dim'}
+    # noisy is the node's `noise` (auto: as the servers declare)
+    assert {spec.name for spec in learner.RUN_PARAMS} - {'algorithm', 'noise'} == \
+        set(COMMON) - {'dim', 'noisy'}
 
 
-@pytest.mark.parametrize('spec', learner.RUN_PARAMS[1:] + learner.HYPERPARAMS,
-                         ids=lambda s: s.name)
+@pytest.mark.parametrize('spec', [s for s in learner.RUN_PARAMS[1:] + learner.HYPERPARAMS
+                                  if s.name != 'noise'], ids=lambda s: s.name)
 def test_every_default_is_the_constructors_of_every_algorithm_that_takes_it(spec):
     for name in owners(spec.name) or ALGORITHMS:
         assert constructor_default(name, spec.name) == spec.default, name

@@ -92,7 +92,8 @@ def test_backoff_doubles_up_to_its_longest_pause_and_a_success_resets_it():
 def model(**changes):
     values = {'num_params': 10, 'engine': 'hw4', 'target': [2.0, 1.0], 'release_step': 50,
               'kp': 1400.0, 'kd': 74.8, 'dt': 0.01, 'steps': 100, 'substeps': 10,
-              'model_file': '', 'max_batch': 10_000}
+              'model_file': '', 'max_batch': 10_000, 'landing_noise': 0.0, 'action_noise': 0.0,
+              'failure_rate': 0.0, 'joint_limits': [], 'torque_limit': 0.0}
     return {**values, **changes}
 
 

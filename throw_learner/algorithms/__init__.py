@@ -7,6 +7,8 @@ any of them; base.py says what they share.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from throw_learner.algorithms import plugins
 from throw_learner.algorithms.base import (COMMON, MAX_DIM, MAX_SEED, EpisodicSearch,
                                            IterationRecord, safe_cholesky)
@@ -19,8 +21,8 @@ from throw_learner.algorithms.weighted_ml import EM, REPS
 __all__ = ['ALGORITHMS', 'BUILT_IN', 'CMAES', 'COMMON', 'EM', 'MAX_DIM', 'MAX_SEED', 'MORE',
            'PLUGINS', 'REFUSED', 'REPS', 'DecoupledMORE', 'EpisodicSearch', 'IterationRecord',
            'LandingGaussNewton', 'LearnedSigmaPG', 'NaturalPG', 'PolicyGradient', 'cma_seeding',
-           'constructor_default', 'hyperparameters', 'make_algorithm', 'owners', 'run',
-           'safe_cholesky']
+           'constructor_default', 'hyperparameters', 'make_algorithm', 'owners', 'row_seeds',
+           'run', 'safe_cholesky']
 
 BUILT_IN = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
                                       MORE, DecoupledMORE, LandingGaussNewton)}
@@ -61,8 +63,14 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
 
     evaluator.evaluate(thetas) -> (rewards, ball_final) is the model's BatchEvaluator
     in-process or a FanOutEvaluator over the simulators' service: the same seed gives
-    the same run through either. on_iteration(algorithm) is called after every tell;
-    should_stop() true ends the run early (between iterations).
+    the same run through either. An evaluator whose evaluate() takes `seeds` gets one
+    per row (row_seeds: from the run's seed and the row's place in the run, so that a
+    noisy model's run is the same over any servers, through a resume), and one whose
+    answer carries each row's status (throw_contract.evaluate.Evaluated) has its
+    failed rows told as such. Each sample is evaluated algorithm.reevaluate times, its
+    returns and landings averaged over the rollouts that did not fail.
+    on_iteration(algorithm) is called after every tell; should_stop() true ends the
+    run early (between iterations).
 
     An evaluator with submit(thetas) -> a batch whose result() waits for it lets the
     run overlap: whatever on_iteration returns, if not None, is called once the next
@@ -71,23 +79,66 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
     simulators work. It is always called, also when the batch fails.
     """
     submit = getattr(evaluator, 'submit', None)
+    seeded = takes_seeds(submit or evaluator.evaluate)
     later = None
     try:
         while not algorithm.stop() and not (should_stop and should_stop()):
             thetas = algorithm.ask()
-            batch = submit(thetas) if submit is not None else None
+            rows = np.repeat(thetas, algorithm.reevaluate, axis=0)
+            seeds = {'seeds': row_seeds(algorithm.seed, algorithm.evaluations, len(rows))} \
+                if seeded else {}
+            batch = submit(rows, **seeds) if submit is not None else None
             if later is not None:
                 due, later = later, None
                 due()
-            rewards, ball_final = batch.result() if batch is not None \
-                else evaluator.evaluate(thetas)
-            algorithm.tell(thetas, rewards, ball_final)
+            got = batch.result() if batch is not None else evaluator.evaluate(rows, **seeds)
+            algorithm.tell(thetas, *averaged(got, algorithm.reevaluate), rollouts=len(rows))
             if on_iteration is not None:
                 later = on_iteration(algorithm)
     finally:
         if later is not None:
             later()
     return algorithm.stop()
+
+
+def takes_seeds(evaluate) -> bool:
+    """Whether an evaluator's evaluate() (or submit()) takes the rows' seeds."""
+    import inspect
+
+    try:
+        return 'seeds' in inspect.signature(evaluate).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def row_seeds(run_seed: int, first: int, count: int, stream: int = 0) -> np.ndarray:
+    """The seeds of rows first ... first + count - 1 of a run (each row's place among
+    every rollout the run asked for, streams apart: 0 the learning's, 1 the final
+    policy's evaluations): splitmix64 of the run's seed, the stream and the place, so
+    that each row's seed is its own however the run is cut into batches."""
+    index = np.arange(first, first + count, dtype=np.uint64)
+    with np.errstate(over='ignore'):
+        x = (np.uint64(run_seed) << np.uint64(32)) ^ (np.uint64(stream) << np.uint64(60)) ^ index
+        x = x + np.uint64(0x9E3779B97F4A7C15)
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return x ^ (x >> np.uint64(31))
+
+
+def averaged(got, repeats: int):
+    """(rewards, landings, failed) of N samples from their N * repeats rows: the means
+    over each sample's rollouts that did not fail (a sample fails when all did)."""
+    rewards, landings = np.asarray(got[0], dtype=float), np.asarray(got[1], dtype=float)
+    failed = np.asarray(getattr(got, 'failed', np.zeros(rewards.size, dtype=bool)))
+    if repeats == 1:
+        return rewards, landings, failed
+    ok = ~failed.reshape(-1, repeats)
+    count = np.maximum(ok.sum(axis=1), 1)
+    with np.errstate(over='ignore', invalid='ignore'):
+        mean = np.where(ok, rewards.reshape(-1, repeats), 0.0).sum(axis=1) / count
+        where = np.where(ok[:, :, None], landings.reshape(-1, repeats, landings.shape[-1]), 0.0)
+        landing = where.sum(axis=1) / count[:, None]
+    return mean, landing, ~ok.any(axis=1)
 
 
 def constructor_default(name: str, hyperparameter: str):

@@ -21,7 +21,7 @@ import numpy as np
 # gets seed + 1); the ROS parameter is an int64, so the range is set here.
 MAX_SEED = 2 ** 31 - 1
 # What every learner's constructor takes besides its own hyperparameters.
-COMMON = ('dim', 'num_samples', 'max_iterations', 'tolerance', 'seed')
+COMMON = ('dim', 'num_samples', 'max_iterations', 'tolerance', 'seed', 'noisy', 'reevaluate')
 # The longest parameter vector a learner takes: its covariance is dim x dim, and the
 # quadratic models of more, dmore and gn have (dim + 1)(dim + 2)/2 terms.
 MAX_DIM = 1000
@@ -31,9 +31,16 @@ MAX_DIM = 1000
 class IterationRecord:
     iteration: int
     evaluations: int
-    mean_return: float
+    mean_return: float  # of the samples that did not fail (NaN if every one did)
     min_return: float
     max_return: float
+    failures: int = 0  # samples the rollout of which failed or was stopped
+    spread: float = 0.0  # the standard error of mean_return
+
+
+# The columns of the iteration log in a checkpoint (one before failures were counted
+# has the first five).
+HISTORY_COLUMNS = 7
 
 
 def require_positive(**values) -> None:
@@ -95,10 +102,17 @@ class EpisodicSearch:
     # about five iterations, on its way to overflowing float64).
     DIVERGENCE_FACTOR = 1e6
 
+    # What tell() does with the samples whose rollouts failed (docs/theory.md, "Failed
+    # rollouts"): 'drop' them before _update (which is skipped when fewer than two are
+    # left), or 'keep' them for _update, each with the return -inf and no landing.
+    FAILED_ROWS = 'drop'
+
     def __init__(self, mean, cov, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
-                 *, given: dict):
+                 noisy=False, reevaluate=1, *, given: dict):
         """`given` holds the subclass's own constructor arguments as passed, so that
-        params() can hand them back (one spelling: the constructor's)."""
+        params() can hand them back (one spelling: the constructor's). noisy: the returns
+        are noisy (the stop rule then asks for confidence, and learners that can use it
+        are robust to it); reevaluate: rollouts per sample, their returns averaged."""
         self.mean = np.array(mean, dtype=float)
         self.cov = np.array(cov, dtype=float)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) \
@@ -110,6 +124,13 @@ class EpisodicSearch:
             raise ValueError(f'max_iterations must be at least 1, got {max_iterations}')
         if not tolerance >= 0:
             raise ValueError(f'tolerance must be >= 0, got {tolerance}')
+        if not isinstance(noisy, bool):
+            raise ValueError(f'noisy must be true or false, got {noisy!r}')
+        if isinstance(reevaluate, bool) or not isinstance(reevaluate, (int, np.integer)) \
+                or not 1 <= reevaluate <= 1000:
+            raise ValueError(f'reevaluate must be a whole number of rollouts 1 to 1000, got '
+                             f'{reevaluate!r}')
+        self.noisy, self.reevaluate = noisy, int(reevaluate)
         self.num_samples = int(num_samples)
         self.max_iterations = int(max_iterations)
         self.tolerance = float(tolerance)
@@ -160,24 +181,31 @@ class EpisodicSearch:
         return self.mean + self.rng.standard_normal((self.num_samples, self.dim)) @ \
             safe_cholesky(self.cov).T
 
-    def tell(self, thetas, rewards, landings=None) -> None:
+    def tell(self, thetas, rewards, landings=None, failed=None, rollouts=None) -> None:
         """landings, each rollout's final ball position, are used only by the learners
-        that model them (gn)."""
+        that model them (gn); failed (N,) says which samples' rollouts failed or were
+        stopped (their returns are not returns: FAILED_ROWS says what is done with
+        them); rollouts: how many the batch cost (N by default; N times reevaluate)."""
         thetas = np.asarray(thetas, dtype=float)
         rewards = np.asarray(rewards, dtype=float)
         if thetas.shape != (rewards.size, self.dim):
             raise ValueError(f'tell() needs thetas of shape ({rewards.size}, {self.dim}), '
                              f'got {thetas.shape}')
-        self.evaluations += rewards.size
+        failed = np.zeros(rewards.size, dtype=bool) if failed is None else np.asarray(failed, bool)
+        self.evaluations += rewards.size if rollouts is None else int(rollouts)
+        good = rewards[~failed]
         with np.errstate(over='ignore', invalid='ignore'):
-            mean_return = float(np.mean(rewards))
+            mean_return = float(np.mean(good)) if good.size else math.nan
+            spread = float(np.std(good) / math.sqrt(good.size)) if good.size > 1 else math.inf
         self.history.append(IterationRecord(
             iteration=len(self.history) + 1, evaluations=self.evaluations,
-            mean_return=mean_return, min_return=float(np.min(rewards)),
-            max_return=float(np.max(rewards))))
-        with np.errstate(over='ignore', invalid='ignore'):
-            self._update(thetas, rewards, landings)
-        first = self.history[0].mean_return
+            mean_return=mean_return, min_return=float(np.min(good)) if good.size else math.nan,
+            max_return=float(np.max(good)) if good.size else math.nan,
+            failures=int(failed.sum()), spread=spread))
+        if not good.size:
+            return  # nothing to learn from: reported (the iteration's failures), not a crash
+        self._learn(thetas, rewards, landings, failed)
+        first = next(h.mean_return for h in self.history if h.failures < self.num_samples)
         if not math.isfinite(mean_return):
             self.diverged_reason = f'the average return is {mean_return} (overflow)'
         elif first < 0 and mean_return < self.DIVERGENCE_FACTOR * first:
@@ -186,6 +214,20 @@ class EpisodicSearch:
                                     f"iteration's {first:.3g}")
         elif not (np.all(np.isfinite(self.mean)) and np.all(np.isfinite(self.cov))):
             self.diverged_reason = 'the search distribution overflowed to inf/nan'
+
+    def _learn(self, thetas, rewards, landings, failed) -> None:
+        """_update() on the batch, its failed samples dropped or kept (FAILED_ROWS)."""
+        if failed.any() and self.FAILED_ROWS == 'drop':
+            if (~failed).sum() < 2:
+                return
+            thetas, rewards = thetas[~failed], rewards[~failed]
+            landings = None if landings is None else np.asarray(landings)[~failed]
+        elif failed.any():
+            rewards = np.where(failed, -np.inf, rewards)
+            if landings is not None:
+                landings = np.where(failed[:, None], np.nan, np.asarray(landings, dtype=float))
+        with np.errstate(over='ignore', invalid='ignore'):
+            self._update(thetas, rewards, landings)
 
     def _update(self, thetas: np.ndarray, rewards: np.ndarray, landings) -> None:
         """Move the search distribution; landings as tell() got them (None if not)."""
@@ -198,7 +240,10 @@ class EpisodicSearch:
         if len(self.history) >= self.max_iterations:
             out['max_iterations'] = self.max_iterations
         if len(self.history) >= 2 and self.tolerance > 0:
-            change = abs(self.history[-1].mean_return - self.history[-2].mean_return)
+            last, before = self.history[-1], self.history[-2]
+            change = abs(last.mean_return - before.mean_return)
+            if self.noisy:  # the change must be below tolerance with 95% confidence
+                change += 2.0 * math.hypot(last.spread, before.spread)
             if change < self.tolerance:
                 out['tolerance'] = self.tolerance
         return out
@@ -211,7 +256,8 @@ class EpisodicSearch:
         """Every constructor argument but the seed, as given (sigma 0 = the default):
         make_algorithm(name, seed=seed, **params()) builds the same algorithm."""
         return {**self._given, 'num_samples': self.num_samples,
-                'max_iterations': self.max_iterations, 'tolerance': self.tolerance}
+                'max_iterations': self.max_iterations, 'tolerance': self.tolerance,
+                'noisy': self.noisy, 'reevaluate': self.reevaluate}
 
     def provenance(self) -> dict:
         """Versions of outside libraries the run depends on, for result files."""
@@ -223,7 +269,8 @@ class EpisodicSearch:
         out = {name: getattr(self, name) for name in self.STATE}
         out['rng'] = self.rng.bit_generator.state
         out['history'] = np.array([[h.iteration, h.evaluations, h.mean_return, h.min_return,
-                                    h.max_return] for h in self.history]).reshape(-1, 5)
+                                    h.max_return, h.failures, h.spread]
+                                   for h in self.history]).reshape(-1, HISTORY_COLUMNS)
         return out
 
     def state_problem(self, state: dict) -> str:
@@ -243,7 +290,9 @@ class EpisodicSearch:
         for name in self.STATE:
             setattr(self, name, state[name])
         self.rng.bit_generator.state = state['rng']
-        self.history = [IterationRecord(int(row[0]), int(row[1]), *map(float, row[2:]))
+        self.history = [IterationRecord(int(row[0]), int(row[1]), *map(float, row[2:5]),
+                                        int(row[5]) if len(row) > 5 else 0,
+                                        float(row[6]) if len(row) > 6 else 0.0)
                         for row in np.asarray(state['history'], dtype=float)]
 
 

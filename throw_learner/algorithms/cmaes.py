@@ -21,6 +21,8 @@ class CMAES(EpisodicSearch):
     """CMA-ES from the `cma` package behind the same ask/tell (it minimises -R)."""
 
     name = 'cmaes'
+    # cma is told its whole population: a failed sample ranks below every other one
+    FAILED_ROWS = 'keep'
     DEFAULT_SIGMA = 100.0
     # The cma object carries its own generator (randn) and its whole adaptation.
     STATE = {**EpisodicSearch.STATE, 'es': 'cma'}

@@ -29,6 +29,9 @@ class LandingGaussNewton(EpisodicSearch):
     """
 
     name = 'gn'
+    # its first sample is the mean, which judges the last step: failed samples stay in
+    # the batch, with the return -inf and no landing, and its models leave them out
+    FAILED_ROWS = 'keep'
     DEFAULT_SIGMA = 100.0
     DEFAULT_POOL = 4
     SHRINK, GROW = 0.5, 3.0
@@ -80,7 +83,7 @@ class LandingGaussNewton(EpisodicSearch):
         thetas[0] = self.mean
         return thetas
 
-    def tell(self, thetas, rewards, landings=None) -> None:
+    def tell(self, thetas, rewards, landings=None, failed=None, rollouts=None) -> None:
         """landings: each rollout's landing point, shape (N, k); the first row of
         thetas must be the mean, as ask() returns it."""
         if landings is None:
@@ -95,7 +98,7 @@ class LandingGaussNewton(EpisodicSearch):
             raise ValueError('gn: the first row of thetas must be the mean, as ask() returns it')
         if not len(self._landings):
             self._landings = np.zeros((0, landings.shape[1]))
-        super().tell(thetas, rewards, landings)
+        super().tell(thetas, rewards, landings, failed, rollouts)
 
     def _update(self, thetas, rewards, landings):
         finite = np.isfinite(rewards) & np.isfinite(landings).all(axis=1)
@@ -105,7 +108,7 @@ class LandingGaussNewton(EpisodicSearch):
         self._batch_sizes = np.append(self._batch_sizes, int(finite.sum()))
         at_mean = float(rewards[0]) if finite[0] else -math.inf
         if self._pending.size:
-            at_mean = self.judge_last_step(at_mean)
+            at_mean = self.judge_last_step(self.models_gain() if self.noisy else at_mean)
         if len(self._returns) < self.reward_terms() + 5:
             self._pending = np.zeros(0)  # too few samples for a model: draw again here
             return
@@ -115,7 +118,41 @@ class LandingGaussNewton(EpisodicSearch):
         self._pending = np.concatenate([[at_mean, gain, length], self.mean])
         self.mean = self.mean + step
         spread = max(self.MIN_SPREAD, min(self.sigma0, self.SPREAD_OF_STEP * length))
+        if self.noisy:
+            spread = min(self.sigma0, max(spread, self.noise_spread()))
         self.cov = spread ** 2 * np.eye(self.dim)
+
+    # Under noise, the draws' spread moves the landing by at least this many times the
+    # landing model's residual, so that its slopes stand out of the noise.
+    SIGNAL_TO_NOISE = 5.0
+
+    def noise_spread(self) -> float:
+        """The least spread of the draws under noise: the landing model's residual over
+        the pool (noise and model error), divided by how far a unit step moves the
+        landing in its least-moving direction, times SIGNAL_TO_NOISE."""
+        recent = int(self._batch_sizes[-self.pool:].sum())
+        if recent < self.dim + 2:
+            return 0.0
+        curv, jac, at = self.landing_model()
+        near, outcome = self._samples[-recent:] - self.mean, self._landings[-recent:]
+        fitted = np.einsum('ni,kij,nj->nk', near, curv, near) + near @ jac.T + at
+        residual = float(np.sqrt(np.mean((outcome - fitted) ** 2)))
+        least = float(np.linalg.svd(jac, compute_uv=False)[-1])
+        return self.SIGNAL_TO_NOISE * residual / least if least > 0 else 0.0
+
+    def models_gain(self) -> float:
+        """Under noise, what the last step gained as the models refitted with the batch
+        around it say (the return at the new mean against the old one, both models' of
+        many samples, not the one noisy rollout of the mean), as a return at the mean
+        that judge_last_step() compares with the one before it."""
+        if len(self._returns) < self.reward_terms() + 5:
+            return -math.inf
+        model = self.model()
+        back = self._pending[3:] - self.mean
+        before = float(self._pending[0])
+        if not math.isfinite(before):  # the old mean's rollout failed: the model's return there
+            before = float(model(back)[0])
+        return float(before + model(np.zeros(self.dim))[0] - model(back)[0])
 
     def judge_last_step(self, at_mean: float) -> float:
         """Update the radius from the last step's actual and predicted gain, taking the

@@ -116,3 +116,19 @@ def test_the_readmes_grid_medians_and_gn_art_hold_here_to_what_it_claims():
     art = average_runtime([trial(Entry('gn', 'gn', 'gn', {}, 25), seed, 2500, threads=1)
                            for seed in range(15)], 0.01)
     assert art.successes == 15 and int(low) <= art.art_evaluations <= int(high), art
+
+
+def test_the_readmes_landing_under_noise_holds_here():
+    """`gn` at 1 cm of landing noise (config/art_noise.yaml's robot, 15 trials): the
+    trials whose last recommendation lands within 1 cm, noise-free, at least as the
+    README says."""
+    from throw_experiments.benchmark import load_art, run_all
+
+    shown, of = readme_number(r'`gn` lands within 1 cm in (\d+) of (\d+) trials')
+    config = load_art(ROOT / 'config' / 'art_noise.yaml')
+    config = config.__class__(**{**config.__dict__, 'trials': int(of),
+                                 'entries': tuple(e for e in config.entries if e.key == 'gn'),
+                                 'robots': tuple(r for r in config.robots
+                                                 if r[0] == 'landing_1cm')})
+    traces = run_all(config, jobs=2)['landing_1cm/gn']
+    assert sum(t.miss <= 0.01 for t in traces) >= int(shown), [t.miss for t in traces]

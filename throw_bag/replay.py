@@ -385,7 +385,7 @@ def cmd_resimulate(bag: Bag, args) -> int:
 
     from throw_contract.evaluate import rows_of, seeds_of, unpack
     from throw_sim.engines import engine_for
-    from throw_sim.model import config_of
+    from throw_sim.model import NUM_PARAMS, config_of
 
     if MODEL not in bag.topics():
         raise BagError(f'{bag.path} holds no {MODEL}: the simulator that answered did not say '
@@ -405,7 +405,7 @@ def cmd_resimulate(bag: Bag, args) -> int:
         if response.message not in engines:
             engines[response.message] = engine_for(cfg, threads=1)
         engine = engines[response.message]
-        thetas = rows_of(request, int(request.num_params) or len(request.thetas), 10 ** 9)
+        thetas = rows_of(request, int(request.num_params) or NUM_PARAMS, 10 ** 9)
         got, recorded = engine.evaluate(thetas, seeds_of(request, len(thetas))), unpack(response)
         same = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(got, recorded)) \
             and np.array_equal(got.status, recorded.status)

@@ -39,6 +39,17 @@ class Verdict:
         return f'{tag}  {self.rule}: {self.evidence}'
 
 
+def seeds_of_rows(thetas) -> np.ndarray:
+    """Each row's seed, from its numbers alone: so that a noisy server is asked the same
+    rollout wherever a row goes (again, permuted, split), and a server without noise,
+    which ignores seeds, is asked as before."""
+    import hashlib
+
+    rows = np.atleast_2d(np.asarray(thetas, dtype=float))
+    return np.array([int.from_bytes(hashlib.blake2b(r.tobytes(), digest_size=8).digest(), 'little')
+                     for r in rows], dtype=np.uint64)
+
+
 class Checker:
     """The rules, run one after the other against one server."""
 
@@ -62,7 +73,7 @@ class Checker:
             request = request_type().Request(num_params=num_params or 0)
             request.thetas = [float(x) for x in raw]
         else:
-            request = request_of(thetas)
+            request = request_of(thetas, seeds=seeds_of_rows(thetas))
             if num_params is not None:
                 request.num_params = num_params
         start = time.perf_counter()

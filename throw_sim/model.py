@@ -318,8 +318,8 @@ class BatchEvaluator:
     whatever the batch size, so a vector's result does not depend on the batch
     it arrives in (no BLAS kernel selection by shape). On a robot's model (noise,
     failures, limits: throw_sim.robot) each row's draws come from its seed, and the
-    torque disturbance enters through the closed loop's response to a unit torque
-    (linear and time-invariant), so the rows still do not depend on each other.
+    torque disturbance's response is added to the weights' paths (the loop is linear),
+    so the rows still do not depend on each other.
     """
 
     def __init__(self, cfg: ThrowConfig = ThrowConfig()):
@@ -331,8 +331,8 @@ class BatchEvaluator:
         # (a sum of squares: no cancellation, unlike w^T U^T U w).
         self._maps = []
         # On a robot's model, per joint: each weight's angle, velocity and torque at
-        # every step, and the same of a unit torque at step 0.
-        self._paths, self._impulse = [], []
+        # every step.
+        self._paths = []
         unit = np.eye(NUM_BASIS)
         zero = np.zeros(NUM_BASIS)
         for j in range(NUM_JOINTS):
@@ -341,12 +341,7 @@ class BatchEvaluator:
             r = np.linalg.qr(u, mode='r')
             self._maps.append(np.column_stack([q[release], q_dot[release], r.T]))
             if not cfg.exact:
-                kick = np.zeros((cfg.steps - 1, 1))
-                kick[0] = 1.0
-                still = np.zeros((cfg.steps, 1))
                 self._paths.append((q.T, q_dot.T, u.T))
-                self._impulse.append([a[:, 0] for a in track(still, still, np.zeros(1),
-                                                             cfg.masses[j], cfg, kick)])
         self._start = np.asarray(cfg.start, dtype=float)
 
     def evaluate(self, thetas, seeds=None) -> Evaluated:
@@ -393,8 +388,8 @@ class BatchEvaluator:
     def _robot(self, thetas, seeds) -> Evaluated:
         """The rows on a robot's model. Without a torque disturbance their effort and
         landing are the exact model's (so a row that no limit stops is answered as
-        there); with one, every step's angles and torques, the disturbance added
-        through the closed loop's response to a unit torque."""
+        there); with one, every step's angles and torques, the disturbance's response
+        added."""
         from throw_sim import robot
 
         cfg = self.cfg
@@ -414,6 +409,20 @@ class BatchEvaluator:
                                      v[:, 0], v[:, 1])
         return Evaluated(*robot.outcome(cfg, drawn, control, ball, q, u))
 
+    def _response(self, disturbance, mass):
+        """The closed loop's angles, velocities and controller torques (B, steps) under
+        a torque disturbance (B, steps - 1) alone (reference and start 0): what the
+        disturbance adds to each row's path, the loop being linear. Stepped as track()
+        steps, a vector of rows at a time."""
+        cfg = self.cfg
+        rows, steps = len(disturbance), cfg.steps
+        eq, ev, eu = np.zeros((rows, steps)), np.zeros((rows, steps)), np.zeros((rows, steps))
+        for k in range(steps - 1):
+            eu[:, k] = cfg.kp * -eq[:, k] + cfg.kd * -ev[:, k]
+            ev[:, k + 1] = ev[:, k] + ((eu[:, k] + disturbance[:, k]) / mass) * cfg.dt
+            eq[:, k + 1] = eq[:, k] + ev[:, k + 1] * cfg.dt
+        return eq, ev, eu
+
     def _trajectories(self, thetas, disturbance):
         """(angles, torques) of every step, (B, steps, 2), and the joint velocities at
         the release, (B, 2), of each row under its disturbance (None: none)."""
@@ -422,7 +431,7 @@ class BatchEvaluator:
         q, u = np.empty((rows, steps, NUM_JOINTS)), np.empty((rows, steps, NUM_JOINTS))
         v = np.empty((rows, NUM_JOINTS))
         with np.errstate(over='ignore', invalid='ignore'):
-            for j, ((q_of, v_of, u_of), (hq, hv, hu)) in enumerate(zip(self._paths, self._impulse)):
+            for j, (q_of, v_of, u_of) in enumerate(self._paths):
                 qj, vj, uj = thetas[:, j, 0, None] * q_of[0], thetas[:, j, 0] * v_of[0, release], \
                     thetas[:, j, 0, None] * u_of[0]
                 for i in range(1, NUM_BASIS):
@@ -430,12 +439,8 @@ class BatchEvaluator:
                     vj = vj + thetas[:, j, i] * v_of[i, release]
                     uj = uj + thetas[:, j, i, None] * u_of[i]
                 if disturbance is not None:
-                    for k in range(steps - 1):  # a torque at step k moves steps k+1 on
-                        d = disturbance[:, k, j]
-                        qj[:, k + 1:] = qj[:, k + 1:] + d[:, None] * hq[1:steps - k]
-                        uj[:, k + 1:] = uj[:, k + 1:] + d[:, None] * hu[1:steps - k]
-                        if k < release:
-                            vj = vj + d * hv[release - k]
+                    eq, ev, eu = self._response(disturbance[:, :, j], cfg.masses[j])
+                    qj, uj, vj = qj + eq, uj + eu, vj + ev[:, release]
                 uj[:, -1] = 0.0  # no control at the last step
                 q[:, :, j], u[:, :, j], v[:, j] = qj + self._start[j], uj, vj
         return q, u, v

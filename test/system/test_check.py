@@ -27,9 +27,12 @@ def verdicts(out: str) -> dict:
             if line[:4] in ('PASS', 'FAIL', '----')}
 
 
-@pytest.mark.parametrize('server', ['hw4', 'mujoco', 'my_simulator', 'keeps'])
+@pytest.mark.parametrize('server', ['hw4', 'mujoco', 'noisy', 'my_simulator', 'keeps'])
 def test_healthy_servers_keep_every_rule(start_node, server):
-    if server in ('hw4', 'mujoco'):
+    if server == 'noisy':  # every row's noise from its seed: answered alike wherever it goes
+        start_node('throw_sim', {'landing_noise': 0.01, 'action_noise': 1.0, 'failure_rate': 0.3})
+        service, extra = '/throw_sim/evaluate', []
+    elif server in ('hw4', 'mujoco'):
         start_node('throw_sim', {'engine': server})
         service, extra = '/throw_sim/evaluate', []
     elif server == 'my_simulator':

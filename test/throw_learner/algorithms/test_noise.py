@@ -126,19 +126,6 @@ def test_an_answer_that_carries_no_status_has_none_failed():
     assert not got.failed.any() and got.why == ['', '', '']
 
 
-@pytest.mark.parametrize('seed', [7, 8])
-def test_gn_under_a_centimetre_of_landing_noise_recommends_a_throw_within_a_centimetre(seed):
-    """gn's noise mode (its ratio test on refitted models, its least spread): the final
-    policy of a noisy run, thrown noise-free, lands within 1 cm in 2500 rollouts."""
-    from throw_sim.engines import engine_for
-
-    evaluator = engine_for(ThrowConfig(landing_noise=0.01))
-    algo = make_algorithm('gn', dim=10, seed=seed, max_iterations=100, tolerance=0.0, noisy=True)
-    run(algo, evaluator, should_stop=lambda: algo.evaluations >= 2500)
-    landing = engine_for(ThrowConfig()).evaluate(algo.final_policy[None])[1][0]
-    assert np.linalg.norm(landing - np.array(ThrowConfig().target)) <= 0.01
-
-
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_every_learner_completes_and_learns_with_30_percent_of_its_rollouts_failing(name):
     from throw_sim.engines import engine_for

@@ -15,9 +15,9 @@ help:
 	@echo "make test    set up, build, lint (ruff), run the test suite"
 	@echo "make bench   set up, build, run the benchmarks"
 	@echo "make experiments  the homework grid (config/hw4.yaml, ARGS='--sweep 100' or '--backend ros'),"
-	@echo "             then the aRT benchmark (config/art.yaml): about 50 s in all on 2 cores"
+	@echo "             then the aRT benchmark (config/art.yaml): about 90 s in all on 2 cores"
 	@echo "make experiments-noise  the benchmark on a robot's model (noise, failures), both engines:"
-	@echo "             config/art_noise.yaml and art_noise_mujoco.yaml, about 45 min on 2 cores"
+	@echo "             config/art_noise.yaml and art_noise_mujoco.yaml: 23 and 88 min on 2 busy cores"
 	@echo "make docs    docs/nodes.md from the nodes' tables; the README's pictures from bags/example"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 

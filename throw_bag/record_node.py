@@ -36,7 +36,8 @@ PARAMS = (
     ParamSpec('bag_dir', 'bags', 'Folder under which the bag directory is created.',
               nonempty=True),
     ParamSpec('run_name', '', 'Name of the bag directory, a plain folder name '
-              '(empty: run_<date-time>).', plain_name=True),
+              '(empty: run_<date-time>, with -2, -3, ... when a recorder of the same second '
+              'took it).', plain_name=True),
     ParamSpec('results', '', 'The results folder of the run this bag holds (kept in the '
               'bag\'s custom_data).'),
     ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk size in bytes.', 1024, 1 << 30),
@@ -51,15 +52,7 @@ class ThrowRecordNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE, **kwargs)
         v = self.values = declare_all(self, PARAMS, read_only=True)
-        name = v['run_name'] or time.strftime('run_%Y%m%d-%H%M%S')
-        custom = {'ball_throw.run_name': name}
-        if v['results']:
-            custom['ball_throw.results'] = v['results']
-        try:
-            self.bag = BagWriter(Path(v['bag_dir']) / name, chunk_size=v['chunk_size'],
-                                 compression=v['compression'], custom_data=custom)
-        except OSError as exc:  # FileExistsError included: a bag is never overwritten
-            raise ParameterError(f'cannot create the bag: {exc}') from None
+        self.bag = self.new_bag(v)
         self.failure = ''
         self.topics = TopicFollower(self, None if v['all_topics'] else set(v['topics']),
                                     self.open_channel, self.not_recording)
@@ -71,6 +64,26 @@ class ThrowRecordNode(Node):
                 self.topics.follow(name, topic.type, [topic.qos])
         self.topics.discover()
         self.topics.report_heard(v['discovery_period'])
+
+    @staticmethod
+    def new_bag(v) -> BagWriter:
+        """The bag of run_name, never one that exists (a bag is never overwritten); with
+        no run_name, the first free one of run_<date-time>, -2, -3, ..."""
+        stamp = time.strftime('run_%Y%m%d-%H%M%S')
+        names = [v['run_name']] if v['run_name'] else [stamp] + [f'{stamp}-{i}' for i in
+                                                                 range(2, 101)]
+        for i, name in enumerate(names):
+            custom = {'ball_throw.run_name': name}
+            if v['results']:
+                custom['ball_throw.results'] = v['results']
+            try:
+                return BagWriter(Path(v['bag_dir']) / name, chunk_size=v['chunk_size'],
+                                 compression=v['compression'], custom_data=custom)
+            except FileExistsError as exc:
+                if i == len(names) - 1:
+                    raise ParameterError(f'cannot create the bag: {exc}') from None
+            except OSError as exc:
+                raise ParameterError(f'cannot create the bag: {exc}') from None
 
     def open_channel(self, topic, type_name, offered):
         """The bag channel of topic, made at its first message, and the function that

@@ -253,14 +253,20 @@ class MujocoEngine:
         with np.errstate(invalid='ignore'):
             return ~(np.abs(control[:, :, :CONTROLS - 1]) <= self.mujoco.mjMAXVAL).all(axis=(1, 2))
 
-    def _roll(self, thetas: np.ndarray, datas, disturbance=None):
+    def _draws(self, seeds, rows: int):
+        """What rows of these seeds (None: the machine's own) draw on a robot's model;
+        None on the exact model."""
+        return None if self.cfg.exact else robot.draws(self.cfg, seeds, rows)
+
+    def _roll(self, thetas: np.ndarray, datas, drawn=None):
         """(states, sensor data, diverged) of every physics step of each row, on `datas`
-        (a set of MjData and its lock); diverged: the rows MuJoCo could not follow."""
+        (a set of MjData and its lock), under its draws; diverged: the rows MuJoCo could
+        not follow."""
         from mujoco import rollout
 
         rows = len(thetas)
         data, lock = datas
-        control = self.controls(thetas, disturbance)
+        control = self.controls(thetas, None if drawn is None else drawn.disturbance)
         with lock, np.errstate(over='ignore', invalid='ignore'):
             state, sensordata = rollout.rollout(
                 self.model, data, np.tile(self.initial, (rows, 1)), control,
@@ -292,25 +298,30 @@ class MujocoEngine:
         parts = []
         for start in range(0, len(thetas), self.chunk):
             rows = thetas[start:start + self.chunk]
-            drawn = None if self.cfg.exact else robot.draws(
-                self.cfg, None if seeds is None else seeds[start:start + self.chunk], len(rows))
+            drawn = self._draws(None if seeds is None else seeds[start:start + self.chunk],
+                                len(rows))
             parts.append(self._outcome(rows, drawn, self._batch))
         return Evaluated.joined(parts)
 
     def _outcome(self, thetas, drawn, datas) -> Evaluated:
         """One roll of a chunk: the exact model's answers, or a robot's (drawn)."""
-        state, sensordata, diverged = self._roll(
-            thetas, datas, None if drawn is None else drawn.disturbance)
+        state, sensordata, diverged = self._roll(thetas, datas, drawn)
         ball = state[:, -1, self._qpos][:, self._ball:self._ball + 2]
         torques = self._torques(sensordata)
         rewards = self._returns(torques, ball, diverged)
         if drawn is None:
             return Evaluated(rewards, ball)
+        return Evaluated(*self._robot_answer(drawn, torques, ball, self._arm_angles(state),
+                                             rewards, diverged))
+
+    def _robot_answer(self, drawn, torques, ball, angles, rewards, diverged):
+        """robot.outcome() of rows rolled out (torques and angles (B, steps, 2)), a row
+        MuJoCo could not follow -inf whatever it drew."""
         with np.errstate(over='ignore', invalid='ignore'):
-            control = np.sum(torques ** 2, axis=(1, 2))
-        rewards, seen, status, why = robot.outcome(self.cfg, drawn, control, ball,
-                                                   self._arm_angles(state), torques, rewards)
-        return Evaluated(np.where(diverged, -np.inf, rewards), seen, status, why)
+            effort = np.sum(torques ** 2, axis=(1, 2))
+        rewards, seen, status, why = robot.outcome(self.cfg, drawn, effort, ball, angles,
+                                                   torques, rewards)
+        return np.where(diverged, -np.inf, rewards), seen, status, why
 
     def _arm_angles(self, state) -> np.ndarray:
         """(rows, steps, 2): the joint angles at each control step, the start's first."""
@@ -328,7 +339,7 @@ class MujocoEngine:
         `seed` (its status is the batch's: see evaluate())."""
         mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
-        drawn = None if self.cfg.exact else robot.draws(self.cfg, [seed], 1)
+        drawn = self._draws(None if seed is None else [seed], 1)
         control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1),
                                 None if drawn is None else drawn.disturbance)[0]
         sensors = np.empty((len(control), m.nsensordata))
@@ -347,12 +358,10 @@ class MujocoEngine:
         torques = self._torques(sensors[None])
         reward = self._returns(torques, ball[None], diverged)[0]
         if drawn is not None:
-            with np.errstate(over='ignore', invalid='ignore'):
-                effort = np.sum(torques ** 2, axis=(1, 2))
-            rewards, seen, _status, _why = robot.outcome(
-                self.cfg, drawn, effort, ball[None], self._arm_angles(states[None]), torques,
-                reward[None])
-            reward, ball = np.where(diverged, -np.inf, rewards)[0], seen[0]
+            rewards, seen, _status, _why = self._robot_answer(
+                drawn, torques, ball[None], self._arm_angles(states[None]), reward[None],
+                diverged)
+            reward, ball = rewards[0], seen[0]
         return float(reward), ball
 
     def rollout(self, theta, seed: int | None = None) -> Rollout:
@@ -360,9 +369,8 @@ class MujocoEngine:
         a robot's model with the draws of `seed`."""
         cfg, m = self.cfg, self.model
         theta = np.asarray(theta, dtype=float).reshape(1, -1)
-        drawn = None if cfg.exact else robot.draws(cfg, None if seed is None else [seed], 1)
-        state, sensordata, diverged = self._roll(theta, self._single,
-                                                 None if drawn is None else drawn.disturbance)
+        drawn = self._draws(None if seed is None else [seed], 1)
+        state, sensordata, diverged = self._roll(theta, self._single, drawn)
         at_steps = np.vstack([self.initial[None], state[0, cfg.substeps - 1::cfg.substeps]])
         qpos, qvel = at_steps[:, self._qpos], at_steps[:, self._qvel]
         arm = [m.jnt_qposadr[m.joint(j).id] for j in JOINTS]
@@ -375,10 +383,9 @@ class MujocoEngine:
         reward = float(self._returns(u[None], ball[-1][None], diverged)[0])
         status, why, landing = 0, '', ball[-1]
         if drawn is not None:
-            rewards, seen, statuses, whys = robot.outcome(
-                cfg, drawn, np.sum(u ** 2)[None], ball[-1][None], q[None], u[None],
-                np.array([reward]))
-            reward = float(np.where(diverged, -np.inf, rewards)[0])
+            rewards, seen, statuses, whys = self._robot_answer(
+                drawn, u[None], ball[-1][None], q[None], np.array([reward]), diverged)
+            reward = float(rewards[0])
             status, why, landing = int(statuses[0]), whys[0], seen[0]
         return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt, q=q,
                        q_dot=q_dot, u=u, ball=ball, ball_dot=ball_dot, reward=reward,

@@ -2,15 +2,16 @@
 in one way, for throw_check's tests. Run as a process:
     python test/contract_server.py MODE
 MODE: keeps (every rule kept), or the one rule it breaks (BROKEN below). It serves
-/contract/evaluate; its return is -|theta - (1, 2, 3)|^2, its landing theta[:2]."""
+/contract/evaluate; its return is -|theta - (1, 2, c)|^2, its landing theta[:2], where
+the context c (one number in [0, 10]) is the row's, or 3."""
 import sys
 
 import numpy as np
 from rclpy.node import Node
 
 from msg_utils.node_main import run_node
-from throw_contract.evaluate import (BadRequest, answer_of, is_probe, refusal, request_type,
-                                     rows_of)
+from throw_contract.evaluate import (BadRequest, answer_of, contexts_of, is_probe, refusal,
+                                     request_type, rows_of)
 
 GOAL = np.array([1.0, 2.0, 3.0])
 # each broken mode, and the rule of throw_check it breaks
@@ -30,7 +31,11 @@ BROKEN = {
     'sorted': 'answers in row order (a permuted batch gives the permuted answers)',
     'by-batch': 'a batch split in two gives the same answers',
     'fingerprints': 'the fingerprint stable across requests',
+    'any-context': 'a context outside the region refused',
+    'first-context': 'each row answered for its own context (alone as in a batch)',
+    'bad-region': 'contexts declared as a size and a region',
 }
+REGION = [0.0, 10.0]
 MODES = ('keeps', *BROKEN)
 
 
@@ -41,6 +46,8 @@ class ContractServer(Node):
         if mode != 'no-num-params':
             self.declare_parameter('num_params', len(GOAL))
         self.declare_parameter('max_batch', 50)
+        self.declare_parameter('context_size', 1)
+        self.declare_parameter('context_region', [10.0, 0.0] if mode == 'bad-region' else REGION)
         self.create_service(request_type(), '~/evaluate', self.evaluate)
 
     def rows(self, request) -> np.ndarray:
@@ -67,8 +74,16 @@ class ContractServer(Node):
             if self.mode == 'noisy-probe' and is_probe(request):
                 self.get_logger().warning(f'refused an evaluate request: {exc}')
             return refusal(str(exc))
+        try:
+            contexts = contexts_of(request, len(thetas), 1,
+                                   [-np.inf, np.inf] if self.mode == 'any-context' else REGION)
+        except BadRequest as exc:
+            return refusal(str(exc))
+        goal = np.tile(GOAL, (len(thetas), 1))
+        if contexts is not None:
+            goal[:, 2] = contexts[0, 0] if self.mode == 'first-context' else contexts[:, 0]
         self.count += 1
-        returns = -np.sum((thetas - GOAL) ** 2, axis=1)
+        returns = -np.sum((thetas - goal) ** 2, axis=1)
         landing = thetas[:, :2].copy()
         if self.mode == 'drifts':
             returns = returns + 1e-3 * self.count

@@ -153,16 +153,40 @@ class Bag:
             raise BagError(f'{self.mcap_path}: corrupt data ({describe(exc)})') from None
 
     def decoded(self, topic):
-        """(log_time_ns, message) of one topic, decoded with the installed ROS types."""
+        """(log_time_ns, message) of one topic, as the installed ROS types: a message
+        recorded under an older definition of its type has the fields that definition
+        lacks empty (throw_bag/older.py)."""
+        decode = None
+        for channel, log_time, _pub, data in self.messages([topic]):
+            if decode is None:
+                decode = self.decoder(channel)
+            try:
+                yield log_time, decode(data)
+            except Exception as exc:  # noqa: BLE001 - bytes that are not their type's
+                raise BagError(f'{self.mcap_path}: a message on {topic} cannot be decoded as '
+                               f'{channel.type} ({describe(exc)})') from None
+
+    def decoder(self, channel: Channel):
+        """data -> the installed class's message of a channel's bytes."""
         from rclpy.serialization import deserialize_message
 
-        from msg_utils.schemas import message_class
+        from msg_utils.schemas import UnknownType, message_class, message_definition
 
-        cls = None
-        for channel, log_time, _pub, data in self.messages([topic]):
-            if cls is None:
-                cls = message_class(channel.type)
-            yield log_time, deserialize_message(data, cls)
+        cls = message_class(channel.type)
+        try:
+            current = message_definition(channel.type)
+        except UnknownType:
+            current = None
+        recorded = channel.schema.decode('utf-8', 'replace')
+        if channel.schema_encoding != 'ros2msg' or current is None or recorded == current:
+            return lambda data: deserialize_message(data, cls)
+        from throw_bag.older import decoder
+
+        try:
+            return decoder(channel.type, recorded, cls)
+        except Exception as exc:  # noqa: BLE001 - a definition rosbags cannot parse
+            raise BagError(f'{self.mcap_path}: the definition of {channel.type} it carries '
+                           f'cannot be read ({describe(exc)})') from None
 
 
 def describe(exc: Exception) -> str:

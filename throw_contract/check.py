@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from throw_contract.names import FINGERPRINT, MAX_BATCH, NUM_PARAMS, server_node
+from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, FINGERPRINT, MAX_BATCH,
+                                  NUM_PARAMS, server_node)
 
 # The most vectors the checker sends to exceed a server's max_batch: past it, the rule
 # is not checked (it would cost the server more than it tells).
@@ -64,16 +65,16 @@ class Checker:
 
     # ---- talking to the server ----
 
-    def ask(self, thetas=None, num_params=None, raw=None):
+    def ask(self, thetas=None, num_params=None, raw=None, contexts=None):
         """(answer or None, seconds) of one request: rows of thetas (its num_params as
-        given, default their length), or the raw flat list."""
+        given, default their length) with their contexts if given, or the raw flat list."""
         from throw_contract.evaluate import request_of, request_type
 
         if raw is not None:
             request = request_type().Request(num_params=num_params or 0)
             request.thetas = [float(x) for x in raw]
         else:
-            request = request_of(thetas, seeds=seeds_of_rows(thetas))
+            request = request_of(thetas, seeds=seeds_of_rows(thetas), contexts=contexts)
             if num_params is not None:
                 request.num_params = num_params
         start = time.perf_counter()
@@ -86,11 +87,11 @@ class Checker:
     def batch(self, rows: int) -> np.ndarray:
         return self.rng.normal(0.0, self.scale, (rows, self.n))
 
-    def answers_of(self, thetas):
+    def answers_of(self, thetas, contexts=None):
         """(rewards, ball_final) of a batch that keeps the contract, else (None, why)."""
         from throw_contract.evaluate import answer_problem, unpack
 
-        answer, _ = self.ask(thetas)
+        answer, _ = self.ask(thetas, contexts=contexts)
         if answer is None:
             return None, 'no answer'
         if not answer.success:
@@ -106,7 +107,8 @@ class Checker:
 
     def num_params(self) -> None:
         node = server_node(self.client.service)
-        values = self.parameters.read((NUM_PARAMS, MAX_BATCH, FINGERPRINT), 10.0)
+        values = self.parameters.read((NUM_PARAMS, MAX_BATCH, FINGERPRINT, CONTEXT_SIZE,
+                                       CONTEXT_REGION), 10.0)
         if values is None:
             self.n = self.inferred_length()
             return self.verdict('num_params declared', False, f'{node} answers no parameter '
@@ -206,7 +208,7 @@ class Checker:
         return self.verdict(rule, False, f'a batch of {self.rows} sent twice: return '
                             f'{first[0][0]!r} then {second[0][0]!r} (row 0)')
 
-    def order(self) -> None:
+    def order(self) -> bool | None:
         thetas = self.batch(self.rows)
         perm = self.rng.permutation(self.rows)
         whole, permuted = self.answers_of(thetas)[0], self.answers_of(thetas[perm])[0]
@@ -220,7 +222,7 @@ class Checker:
                                 f'the first) answered {permuted[0][i]!r}, not {whole[0][perm[i]]!r}')
         return self.verdict(rule, True, f'{self.rows} rows permuted: the same answers, permuted')
 
-    def split(self) -> None:
+    def split(self) -> bool | None:
         from throw_contract.evaluate import split
 
         thetas = self.batch(self.rows)
@@ -236,6 +238,52 @@ class Checker:
                                 'same returns')
         return self.verdict(rule, False, f'{self.rows} rows as one request and as two: returns '
                             f'{sorted(whole[0])[:2]} … against {sorted(rewards)[:2]} …')
+
+    def contexts(self, rows_keep_the_rules: bool) -> None:
+        """The optional field `contexts`, for a server that declares it reads them; each
+        row's answer judged only where answers keep the rules of rows
+        (`rows_keep_the_rules`)."""
+        from throw_contract.evaluate import region_problem
+
+        size, region = self.declared.get(CONTEXT_SIZE), self.declared.get(CONTEXT_REGION)
+        rule = 'contexts declared as a size and a region'
+        if not size:
+            return self.verdict(rule, True, f'{CONTEXT_SIZE} not declared: the server reads no '
+                                'contexts, none are sent')
+        problem = 'not an integer' if not isinstance(size, int) or isinstance(size, bool) else \
+            region_problem(region if region is not None else [], size)
+        if problem:
+            return self.verdict(rule, False, f'{CONTEXT_SIZE} = {size!r}, {CONTEXT_REGION} = '
+                                f'{region!r}: {problem}')
+        self.verdict(rule, True, f'{CONTEXT_SIZE} = {size}, {CONTEXT_REGION} = {list(region)}')
+        lows, highs = np.asarray(region[:size], float), np.asarray(region[size:], float)
+        inside = self.rng.uniform(lows, highs, (self.rows, size))
+        beyond = highs + np.maximum(1.0, np.abs(highs))
+        one = self.batch(1)
+        self.refused('a context outside the region refused', self.ask(one, contexts=beyond[None])[0],
+                     f'the context {beyond.tolist()}')
+        self.refused('contexts of a wrong count refused',
+                     self.ask(one, contexts=np.concatenate([inside[0], inside[0]])[None])[0],
+                     f'{2 * size} numbers for one vector')
+        rule = 'each row answered for its own context (alone as in a batch)'
+        if not rows_keep_the_rules:
+            return self.verdict(rule, None, 'not judged: its answers break a rule of rows')
+        thetas = self.batch(self.rows)
+        whole = self.answers_of(thetas, inside)
+        alone = [self.answers_of(thetas[i:i + 1], inside[i:i + 1]) for i in range(self.rows)]
+        broken = next((why for got, why in [whole, *alone] if got is None), None)
+        if broken is not None:
+            return self.verdict(rule, False, f'an answer with contexts: {broken}')
+        wrong = [i for i, (got, _) in enumerate(alone)
+                 if not (np.array_equal(got[0], whole[0][0][i:i + 1])
+                         and np.array_equal(got[1], whole[0][1][i:i + 1], equal_nan=True))]
+        if wrong:
+            i = wrong[0]
+            return self.verdict(rule, False, f'row {i} of {self.rows}, context '
+                                f'{inside[i].tolist()}: {whole[0][0][i]!r} in the batch, '
+                                f'{alone[i][0][0][0]!r} alone')
+        return self.verdict(rule, True, f'{self.rows} rows at {self.rows} contexts: each row '
+                            'alone gives its answer in the batch')
 
     def fingerprint(self) -> None:
         seen = sorted(set(self.messages))
@@ -258,6 +306,7 @@ class Checker:
             self.verdict('the other rules', None, 'not checkable without the vector length')
             return self.verdicts
         self.refusals()
+        rows_ok = False
         if not self.answers():
             for rule in ('the same θ gives the same answer', 'answers in row order',
                          'a batch split in two gives the same answers'):
@@ -266,8 +315,8 @@ class Checker:
             for rule in ('answers in row order', 'a batch split in two gives the same answers'):
                 self.verdict(rule, None, 'not judged: the same θ does not give the same answer')
         else:
-            self.order()
-            self.split()
+            rows_ok = bool(self.order()) & bool(self.split())
+        self.contexts(rows_ok)
         self.fingerprint()
         return self.verdicts
 

@@ -32,9 +32,9 @@ class EvaluateClient:
         """On the graph (DDS says so until a dead server's lease runs out)."""
         return self.client.service_is_ready()
 
-    def send(self, thetas: np.ndarray, publish: bool = False, seeds=None):
+    def send(self, thetas: np.ndarray, publish: bool = False, seeds=None, contexts=None):
         """The future of one request (sent once: withdraw() it if it is given up)."""
-        return self.client.call_async(request_of(thetas, publish, seeds))
+        return self.client.call_async(request_of(thetas, publish, seeds, contexts))
 
     def send_request(self, request):
         """The future of a request as it is (a checker's, that may break the contract)."""
@@ -87,18 +87,19 @@ class EvaluateClient:
                             self.call_timeout if timeout is None else timeout, ONCE,
                             withdraw=self.withdraw, poll=self.spinner.poll)
 
-    def call(self, thetas: np.ndarray, publish: bool = False, seeds=None):
+    def call(self, thetas: np.ndarray, publish: bool = False, seeds=None, contexts=None):
         """The answer to one request, sent once (EvaluationError after call_timeout)."""
-        response = self.call_request(request_of(thetas, publish, seeds))
+        response = self.call_request(request_of(thetas, publish, seeds, contexts))
         if response is None:
             raise EvaluationError(f'{self.service} got no answer within {self.call_timeout} s')
         return response
 
-    def evaluate(self, thetas, publish: bool = False, seeds=None):
-        """(rewards, ball_final), with each row's status, of a batch, or EvaluationError
-        for a refusal, a broken contract or no answer."""
+    def evaluate(self, thetas, publish: bool = False, seeds=None, contexts=None):
+        """(rewards, ball_final), with each row's status, of a batch (at its rows'
+        contexts, if given), or EvaluationError for a refusal, a broken contract or no
+        answer."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        response = self.call(thetas, publish, seeds)
+        response = self.call(thetas, publish, seeds, contexts)
         if not response.success:
             raise EvaluationError(f'{self.service} refused the request: {response.message}')
         problem = answer_problem(response, len(thetas))

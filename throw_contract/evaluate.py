@@ -83,14 +83,66 @@ def is_probe(request) -> bool:
     return len(request.thetas) == 0
 
 
-def request_of(thetas, publish: bool = False, seeds=None):
-    """The request of a (B, n) batch, with its rows' seeds (B,) if given."""
+def request_of(thetas, publish: bool = False, seeds=None, contexts=None):
+    """The request of a (B, n) batch, with its rows' seeds (B,) and contexts (B, k) if
+    given."""
     thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
     request = request_type().Request(num_params=thetas.shape[1], publish=publish)
     request.thetas = to_float64_array(thetas.ravel())
     if seeds is not None:
         request.seeds = array.array('Q', np.asarray(seeds, dtype=np.uint64).tobytes())
+    if contexts is not None:
+        request.contexts = to_float64_array(np.asarray(contexts, dtype=float).ravel())
     return request
+
+
+def region_problem(region, size: int) -> str:
+    """What is wrong with a context region of contexts of `size` numbers ('' if
+    nothing): 2 * size finite numbers, the lows then the highs, each low <= its high."""
+    region = np.asarray(region, dtype=float).ravel()
+    if size < 1:
+        return f'a context has at least 1 number, not {size}'
+    if region.size != 2 * size:
+        return (f'the region of contexts of {size} numbers has {2 * size} entries (the lows, '
+                f'then the highs), not {region.size}')
+    if not np.isfinite(region).all():
+        return 'the region of contexts holds a number that is not finite'
+    if not (region[:size] <= region[size:]).all():
+        return f'a low of the region of contexts is above its high: {region.tolist()}'
+    return ''
+
+
+def outside(contexts, region) -> np.ndarray:
+    """Which of contexts (B, k) lie outside the box region [lows, highs] (NaN is)."""
+    contexts = np.atleast_2d(np.asarray(contexts, dtype=float))
+    region = np.asarray(region, dtype=float).ravel()
+    k = contexts.shape[1]
+    with np.errstate(invalid='ignore'):
+        return ~((contexts >= region[:k]) & (contexts <= region[k:])).all(axis=1)
+
+
+def contexts_of(request, rows: int, size: int, region) -> np.ndarray | None:
+    """The rows' contexts (B, size) of a request to a server that reads contexts of
+    `size` numbers in the box `region` (size 0: it reads none); None: it carries none.
+    BadRequest names what is wrong: a count other than rows * size, a number that is
+    not finite, a context outside the region."""
+    flat = from_float64_array(request.contexts)
+    if flat.size == 0:
+        return None
+    if size == 0:
+        raise BadRequest('this server reads no contexts (its context_size is 0): send none')
+    if flat.size != rows * size:
+        raise BadRequest(f'contexts has {flat.size} entries for {rows} vectors: send '
+                         f'{size} per vector (context_size), or none')
+    contexts = flat.reshape(rows, size)
+    bad = outside(contexts, region)
+    if bad.any():
+        first = int(np.argmax(bad))
+        region = np.asarray(region, dtype=float).ravel()
+        raise BadRequest(f'{int(bad.sum())} contexts are outside this server\'s context_region '
+                         f'(lows {region[:size].tolist()}, highs {region[size:].tolist()}); '
+                         f'the first is vector {first}\'s, {contexts[first].tolist()}')
+    return contexts
 
 
 def seeds_of(request, rows: int) -> np.ndarray | None:

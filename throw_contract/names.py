@@ -26,6 +26,11 @@ THROW_TOPICS = (JOINT_STATES, BALL_POSE, MARKERS)
 NUM_PARAMS = 'num_params'
 MAX_BATCH = 'max_batch'
 FINGERPRINT = 'model_fingerprint'
+# A server that reads a request's contexts declares the length of one (> 0; undeclared
+# or 0: it reads none) and the box it accepts them in, [low_1 ... low_n, high_1 ...
+# high_n].
+CONTEXT_SIZE = 'context_size'
+CONTEXT_REGION = 'context_region'
 
 
 def server_node(service: str) -> str:

@@ -3,7 +3,8 @@
     engine = engine_for(cfg)
     rewards, ball_final = engine.evaluate(thetas)   # a batch, (B, 10) -> (B,), (B, 2)
     outcome = engine.evaluate(thetas, seeds)        # ... with each row's status (.status)
-    rollout = engine.rollout(theta, seed)           # one throw, every step (model.Rollout)
+    outcome = engine.evaluate(thetas, seeds, targets)   # ... each row's return of its target
+    rollout = engine.rollout(theta, seed, target)   # one throw, every step (model.Rollout)
     engine.fingerprint                              # the model that computed an answer
     engine.chunk                                    # rows a batch is computed in at most
 
@@ -34,17 +35,18 @@ class HomeworkEngine:
         self.batch = BatchEvaluator(cfg)
         self.fingerprint = model_fingerprint(cfg)
 
-    def evaluate(self, thetas, seeds=None) -> Evaluated:
+    def evaluate(self, thetas, seeds=None, targets=None) -> Evaluated:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if len(thetas) <= self.chunk:
-            return self.batch.evaluate(thetas, seeds)
+            return self.batch.evaluate(thetas, seeds, targets)
         return Evaluated.joined(
             self.batch.evaluate(thetas[i:i + self.chunk],
-                                None if seeds is None else seeds[i:i + self.chunk])
+                                None if seeds is None else seeds[i:i + self.chunk],
+                                None if targets is None else targets[i:i + self.chunk])
             for i in range(0, len(thetas), self.chunk))
 
-    def rollout(self, theta, seed: int | None = None):
-        return simulate(theta, self.cfg, seed)
+    def rollout(self, theta, seed: int | None = None, target=None):
+        return simulate(theta, self.cfg, seed, target)
 
 
 def engine_for(cfg: ThrowConfig, threads: int | None = None):

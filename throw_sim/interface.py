@@ -5,7 +5,9 @@ from __future__ import annotations
 from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParameterError, ParamSpec
-from throw_contract.names import EVALUATE, FINGERPRINT, SERVICE_EVENTS, THROW_TOPICS
+from throw_contract.evaluate import region_problem
+from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, EVALUATE, FINGERPRINT,
+                                  SERVICE_EVENTS, THROW_TOPICS)
 from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 NODE = 'throw_sim'
@@ -17,6 +19,10 @@ MODEL = Topic('~/model', 'std_msgs/msg/String', qos.FACT)
 NAMES = NodeNames(NODE, (*THROW_TOPICS, SERVICE_EVENTS, MODEL), (EVALUATE,))
 
 INTROSPECTION = ('none', 'metadata', 'contents')
+# A request's context is the target (x, y) of its row.
+CONTEXT_LENGTH = 2
+# The targets a request may name by default: a box of 3 m x 3 m around the default target.
+DEFAULT_CONTEXT_REGION = (0.5, -0.5, 3.5, 2.5)
 
 _DEFAULT = ThrowConfig()
 
@@ -60,6 +66,13 @@ PARAMS = (
     ParamSpec(FINGERPRINT, '', 'The fingerprint of the model being served (read only, '
               'kept by the node): what each answer\'s message carries, over every constant and, '
               'on mujoco, the compiled model (every file it was built from).', read_only=True),
+    ParamSpec(CONTEXT_SIZE, CONTEXT_LENGTH, 'Length of one context of a request (read only): '
+              'a request\'s contexts are each row\'s own target (x, y), its return and ball_final '
+              'those of a simulator whose target it is.', CONTEXT_LENGTH, CONTEXT_LENGTH,
+              read_only=True),
+    ParamSpec(CONTEXT_REGION, list(DEFAULT_CONTEXT_REGION), 'The targets a request\'s contexts '
+              'may name, [x low, y low, x high, y high] in metres; a request naming one outside '
+              'is refused with the reason.'),
     ParamSpec('substeps', _DEFAULT.substeps, 'mujoco: physics steps per model step (the physics '
               'timestep is dt / substeps).', 1, 1000),
     ParamSpec('model_file', _DEFAULT.model_file, 'mujoco: the MJCF file of the arm (empty: the '
@@ -83,6 +96,18 @@ PARAMS = (
               'failed (status 3) with the joint and the step.', 0.0, 1e9),
 )
 assert set(MODEL_PARAMS) <= {spec.name for spec in PARAMS}
+
+
+def context_region_of(values: dict) -> tuple[float, ...]:
+    """The context region of a set of parameter values, or ParameterError."""
+    try:
+        region = tuple(float(v) for v in values[CONTEXT_REGION])
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f'{CONTEXT_REGION} is not a list of numbers: {exc}') from None
+    problem = region_problem(region, CONTEXT_LENGTH)
+    if problem:
+        raise ParameterError(f'{CONTEXT_REGION}: {problem}')
+    return region
 
 
 def config_from(values: dict) -> ThrowConfig:

@@ -244,10 +244,11 @@ def ball_trajectory(q: np.ndarray, q_dot: np.ndarray, cfg: ThrowConfig):
     return ball, ball_dot
 
 
-def reward_of(u: np.ndarray, ball_final: np.ndarray, cfg: ThrowConfig):
-    """R = -w_u sum u^2 - w_x ||target - b_final||^2, with NaN (from overflow) as -inf."""
+def reward_of(u: np.ndarray, ball_final: np.ndarray, cfg: ThrowConfig, targets=None):
+    """R = -w_u sum u^2 - w_x ||target - b_final||^2, with NaN (from overflow) as -inf;
+    targets (B, 2), where given, are the rows' own (a request's contexts), else cfg's."""
     with np.errstate(over='ignore', invalid='ignore'):
-        miss = np.asarray(cfg.target) - ball_final
+        miss = np.asarray(cfg.target if targets is None else targets, dtype=float) - ball_final
         r = (-cfg.control_weight * np.sum(u ** 2, axis=(-2, -1))
              - cfg.target_weight * np.sum(miss ** 2, axis=-1))
     return np.where(np.isnan(r), -np.inf, r)
@@ -281,9 +282,11 @@ class Rollout:
         return int(found[1]) if found else None
 
 
-def simulate(theta, cfg: ThrowConfig = ThrowConfig(), seed: int | None = None) -> Rollout:
+def simulate(theta, cfg: ThrowConfig = ThrowConfig(), seed: int | None = None,
+             target=None) -> Rollout:
     """The oracle: one rollout of the spec's model, step by step; on a robot's model
-    (noise, failures or limits), with what the row's seed draws (throw_sim.robot)."""
+    (noise, failures or limits), with what the row's seed draws (throw_sim.robot); its
+    return is of `target` (x, y) where given, else of cfg.target."""
     from throw_sim import robot
 
     theta = np.asarray(theta, dtype=float).reshape(NUM_JOINTS, NUM_BASIS)
@@ -296,11 +299,14 @@ def simulate(theta, cfg: ThrowConfig = ThrowConfig(), seed: int | None = None) -
                             else drawn.disturbance[0])
         ball, ball_dot = ball_trajectory(q, q_dot, cfg)
         elbow, hand = forward_kinematics(q, cfg)
-    reward, status, why, landing = float(reward_of(u, ball[-1], cfg)), 0, '', ball[-1]
+    targets = None if target is None else np.asarray(target, dtype=float).reshape(1, 2)
+    reward = float(reward_of(u, ball[-1], cfg, None if targets is None else targets[0]))
+    status, why, landing = 0, '', ball[-1]
     if drawn is not None:
         control = np.sum(u ** 2)
         rewards, seen, statuses, whys = robot.outcome(cfg, drawn, np.array([control]),
-                                                      ball[-1][None], q[None], u[None])
+                                                      ball[-1][None], q[None], u[None],
+                                                      targets=targets)
         reward, landing, status, why = float(rewards[0]), seen[0], int(statuses[0]), whys[0]
     return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt, q=q, q_dot=q_dot,
                    u=u, ball=ball, ball_dot=ball_dot, reward=reward, elbow=elbow, hand=hand,
@@ -344,13 +350,14 @@ class BatchEvaluator:
                 self._paths.append((q.T, q_dot.T, u.T))
         self._start = np.asarray(cfg.start, dtype=float)
 
-    def evaluate(self, thetas, seeds=None) -> Evaluated:
+    def evaluate(self, thetas, seeds=None, targets=None) -> Evaluated:
         """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10), and
-        each row's status; `seeds` (B,) are the rows' on a robot's model."""
+        each row's status; `seeds` (B,) are the rows' on a robot's model, `targets` (B, 2)
+        the rows' own targets (None: cfg.target for every row)."""
         thetas = np.asarray(thetas, dtype=float).reshape(-1, NUM_JOINTS, NUM_BASIS)
         if self.cfg.exact:
-            return Evaluated(*self._exact(thetas))
-        return self._robot(thetas, seeds)
+            return Evaluated(*self._exact(thetas, targets))
+        return self._robot(thetas, seeds, targets)
 
     def _landing(self, q1, q12, v1, v2) -> np.ndarray:
         """The ball at the last step, from the release's angles (q1, q1 + q2) and
@@ -364,11 +371,11 @@ class BatchEvaluator:
               - cfg.gravity * cfg.dt * cfg.dt * (n * (n - 1) / 2))
         return np.column_stack([bx, by])
 
-    def _exact(self, thetas) -> tuple[np.ndarray, np.ndarray]:
+    def _exact(self, thetas, targets=None) -> tuple[np.ndarray, np.ndarray]:
         from throw_sim.robot import returns_of
 
         control, ball = self._effort_and_landing(thetas)
-        return returns_of(self.cfg, control, ball), ball
+        return returns_of(self.cfg, control, ball, targets), ball
 
     def _effort_and_landing(self, thetas) -> tuple[np.ndarray, np.ndarray]:
         """Each row's sum of squared torques and its landing, with no disturbance."""
@@ -385,7 +392,7 @@ class BatchEvaluator:
             control = np.sum(features[0][:, 2:] ** 2, axis=1) + np.sum(features[1][:, 2:] ** 2, axis=1)
             return control, self._landing(q1, q12, v1, v2)
 
-    def _robot(self, thetas, seeds) -> Evaluated:
+    def _robot(self, thetas, seeds, targets=None) -> Evaluated:
         """The rows on a robot's model. Without a torque disturbance their effort and
         landing are the exact model's (so a row that no limit stops is answered as
         there); with one, every step's angles and torques, the disturbance's response
@@ -397,7 +404,7 @@ class BatchEvaluator:
         limited = bool(cfg.joint_limits) or cfg.torque_limit > 0
         if drawn.disturbance is None and not limited:
             control, ball = self._effort_and_landing(thetas)
-            return Evaluated(*robot.outcome(cfg, drawn, control, ball))
+            return Evaluated(*robot.outcome(cfg, drawn, control, ball, targets=targets))
         q, u, v = self._trajectories(thetas, drawn.disturbance)
         release = cfg.release_step + 1
         if drawn.disturbance is None:
@@ -407,7 +414,7 @@ class BatchEvaluator:
                 control = np.sum(u[:, :, 0] ** 2, axis=1) + np.sum(u[:, :, 1] ** 2, axis=1)
                 ball = self._landing(q[:, release, 0], q[:, release, 0] + q[:, release, 1],
                                      v[:, 0], v[:, 1])
-        return Evaluated(*robot.outcome(cfg, drawn, control, ball, q, u))
+        return Evaluated(*robot.outcome(cfg, drawn, control, ball, q, u, targets=targets))
 
     def _response(self, disturbance, mass):
         """The closed loop's angles, velocities and controller torques (B, steps) under

@@ -288,39 +288,41 @@ class MujocoEngine:
         times = np.atleast_2d(times)
         return (np.diff(times, axis=1) <= 0).any(axis=1) | ~(times[:, 0] > 0)
 
-    def _returns(self, torques, ball, diverged) -> np.ndarray:
-        return np.where(diverged, -np.inf, reward_of(torques, ball, self.cfg))
+    def _returns(self, torques, ball, diverged, targets=None) -> np.ndarray:
+        return np.where(diverged, -np.inf, reward_of(torques, ball, self.cfg, targets))
 
-    def evaluate(self, thetas, seeds=None) -> Evaluated:
+    def evaluate(self, thetas, seeds=None, targets=None) -> Evaluated:
         """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10), and
-        each row's status; `seeds` (B,) are the rows' on a robot's model."""
+        each row's status; `seeds` (B,) are the rows' on a robot's model, `targets` (B, 2)
+        the rows' own targets (None: cfg.target)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         parts = []
         for start in range(0, len(thetas), self.chunk):
             rows = thetas[start:start + self.chunk]
             drawn = self._draws(None if seeds is None else seeds[start:start + self.chunk],
                                 len(rows))
-            parts.append(self._outcome(rows, drawn, self._batch))
+            parts.append(self._outcome(rows, drawn, self._batch,
+                                       None if targets is None else targets[start:start + self.chunk]))
         return Evaluated.joined(parts)
 
-    def _outcome(self, thetas, drawn, datas) -> Evaluated:
+    def _outcome(self, thetas, drawn, datas, targets=None) -> Evaluated:
         """One roll of a chunk: the exact model's answers, or a robot's (drawn)."""
         state, sensordata, diverged = self._roll(thetas, datas, drawn)
         ball = state[:, -1, self._qpos][:, self._ball:self._ball + 2]
         torques = self._torques(sensordata)
-        rewards = self._returns(torques, ball, diverged)
+        rewards = self._returns(torques, ball, diverged, targets)
         if drawn is None:
             return Evaluated(rewards, ball)
         return Evaluated(*self._robot_answer(drawn, torques, ball, self._arm_angles(state),
-                                             rewards, diverged))
+                                             rewards, diverged, targets))
 
-    def _robot_answer(self, drawn, torques, ball, angles, rewards, diverged):
+    def _robot_answer(self, drawn, torques, ball, angles, rewards, diverged, targets=None):
         """robot.outcome() of rows rolled out (torques and angles (B, steps, 2)), a row
         MuJoCo could not follow -inf whatever it drew."""
         with np.errstate(over='ignore', invalid='ignore'):
             effort = np.sum(torques ** 2, axis=(1, 2))
         rewards, seen, status, why = robot.outcome(self.cfg, drawn, effort, ball, angles,
-                                                   torques, rewards)
+                                                   torques, rewards, targets)
         return np.where(diverged, -np.inf, rewards), seen, status, why
 
     def _arm_angles(self, state) -> np.ndarray:
@@ -331,12 +333,13 @@ class MujocoEngine:
         start = np.broadcast_to(self.initial[self._qpos][arm], (len(state), 1, len(arm)))
         return np.concatenate([start, at_steps], axis=1)
 
-    def step_by_step(self, theta, seed: int | None = None) -> tuple[float, np.ndarray]:
+    def step_by_step(self, theta, seed: int | None = None,
+                     target=None) -> tuple[float, np.ndarray]:
         """(reward, ball_final) of one theta by a Python loop of mj_step: the reference
         that the batched path is held to (bit for bit), and the baseline it is timed
         against. Each step sets the controls with mj_setState and reads the torques off
         the sensors, as mujoco.rollout does in C. On a robot's model, with the draws of
-        `seed` (its status is the batch's: see evaluate())."""
+        `seed` (its status is the batch's: see evaluate()); of `target` where given."""
         mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
         drawn = self._draws(None if seed is None else [seed], 1)
@@ -356,17 +359,18 @@ class MujocoEngine:
         ball = d.qpos[self._ball:self._ball + 2].copy()
         diverged = self.diverged(times) | self.bad_controls(control[None])
         torques = self._torques(sensors[None])
-        reward = self._returns(torques, ball[None], diverged)[0]
+        targets = None if target is None else np.asarray(target, dtype=float).reshape(1, 2)
+        reward = self._returns(torques, ball[None], diverged, targets)[0]
         if drawn is not None:
             rewards, seen, _status, _why = self._robot_answer(
                 drawn, torques, ball[None], self._arm_angles(states[None]), reward[None],
-                diverged)
+                diverged, targets)
             reward, ball = rewards[0], seen[0]
         return float(reward), ball
 
-    def rollout(self, theta, seed: int | None = None) -> Rollout:
+    def rollout(self, theta, seed: int | None = None, target=None) -> Rollout:
         """One throw, every quantity at each control step, in the spec's conventions; on
-        a robot's model with the draws of `seed`."""
+        a robot's model with the draws of `seed`; its return of `target` where given."""
         cfg, m = self.cfg, self.model
         theta = np.asarray(theta, dtype=float).reshape(1, -1)
         drawn = self._draws(None if seed is None else [seed], 1)
@@ -380,11 +384,12 @@ class MujocoEngine:
         ball = qpos[:, self._ball:self._ball + 2]
         ball_dot = qvel[:, self._ball_dof:self._ball_dof + 2]
         elbow, hand = forward_kinematics(q, cfg)
-        reward = float(self._returns(u[None], ball[-1][None], diverged)[0])
+        targets = None if target is None else np.asarray(target, dtype=float).reshape(1, 2)
+        reward = float(self._returns(u[None], ball[-1][None], diverged, targets)[0])
         status, why, landing = 0, '', ball[-1]
         if drawn is not None:
             rewards, seen, statuses, whys = self._robot_answer(
-                drawn, u[None], ball[-1][None], q[None], np.array([reward]), diverged)
+                drawn, u[None], ball[-1][None], q[None], np.array([reward]), diverged, targets)
             reward = float(rewards[0])
             status, why, landing = int(statuses[0]), whys[0], seen[0]
         return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt, q=q,

@@ -95,23 +95,26 @@ def stops(cfg, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, list[str]]:
 FAILURE = 'the rollout failed for a reason θ does not control (failure_rate)'
 
 
-def returns_of(cfg, control, ball):
+def returns_of(cfg, control, ball, targets=None):
     """R = -w_u sum u^2 - w_x |target - b|^2 from the effort sum_k sum_j u_kj^2 and the
     landing b (B, 2), with NaN (from overflow) as -inf: the homework engine's formula,
-    element by element."""
+    element by element; targets (B, 2) are the rows' own where given (else cfg's), the
+    same operations on them, so a row's return is a simulator's of that target."""
+    tx, ty = (cfg.target[0], cfg.target[1]) if targets is None else \
+        (np.asarray(targets, dtype=float)[:, 0], np.asarray(targets, dtype=float)[:, 1])
     with np.errstate(over='ignore', invalid='ignore'):
         r = (-cfg.control_weight * control - cfg.target_weight
-             * ((cfg.target[0] - ball[:, 0]) ** 2 + (cfg.target[1] - ball[:, 1]) ** 2))
+             * ((tx - ball[:, 0]) ** 2 + (ty - ball[:, 1]) ** 2))
     return np.where(np.isnan(r), -np.inf, r)
 
 
-def outcome(cfg, drawn: Draws, control, ball, q=None, u=None, rewards=None):
+def outcome(cfg, drawn: Draws, control, ball, q=None, u=None, rewards=None, targets=None):
     """(rewards, observed landings, status, why) of a batch of efforts (B,) and true
     landings (B, 2): the landing seen with its noise and the return of what is seen
     (`rewards`, where given, are those of the true landing, used as they are when there
     is no landing noise), and each row that failed or was stopped (q, u: its angles
     and torques, (B, steps, 2), where limits are set) answered with -inf and no landing
-    (NaN)."""
+    (NaN); targets (B, 2): the rows' own, as returns_of() takes them."""
     rows = len(control)
     status, why = np.full(rows, OK, dtype=np.uint8), [''] * rows
     if q is not None and (cfg.joint_limits or cfg.torque_limit > 0):
@@ -120,6 +123,6 @@ def outcome(cfg, drawn: Draws, control, ball, q=None, u=None, rewards=None):
         status[i], why[i] = FAILED, FAILURE
     seen = ball + drawn.landing if drawn.landing is not None else ball
     if rewards is None or drawn.landing is not None:
-        rewards = returns_of(cfg, control, seen)
+        rewards = returns_of(cfg, control, seen, targets)
     bad = status != OK
     return np.where(bad, -np.inf, rewards), np.where(bad[:, None], np.nan, seen), status, why

@@ -34,6 +34,7 @@ class Job:
     finish: Callable[['Job'], None]
     publish: bool = False
     seeds: np.ndarray | None = None  # each row's, if the request carried them
+    targets: np.ndarray | None = None  # each row's own target, if the request named them
     parts: list = field(default_factory=list)
     done: int = 0  # rows computed so far
     error: str = ''  # why it could not be computed
@@ -91,8 +92,10 @@ class Evaluations:
         """Compute the job's next slice; True once it is finished (computed or failed)."""
         stop = job.done + max(1, int(getattr(job.engine, 'chunk', len(job.thetas))))
         seeds = None if job.seeds is None else job.seeds[job.done:stop]
+        # an engine that predates contexts is handed none: a request without them is as before
+        targets = () if job.targets is None else (job.targets[job.done:stop],)
         try:
-            got = job.engine.evaluate(job.thetas[job.done:stop], seeds)
+            got = job.engine.evaluate(job.thetas[job.done:stop], seeds, *targets)
         except Exception as exc:  # noqa: BLE001 - one request's failure is its own
             job.error = f'{type(exc).__name__}: {exc}'
             self.warn(f'could not compute a request of {len(job.thetas)} vectors: {job.error}')

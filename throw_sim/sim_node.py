@@ -25,8 +25,8 @@ from visualization_msgs.msg import MarkerArray
 
 from ball_throw_interfaces.srv import EvaluatePolicy
 from msg_utils import qos
-from throw_contract.evaluate import (BadRequest, answer_of, is_probe, refusal, rows_of,
-                                     seeds_of)
+from throw_contract.evaluate import (BadRequest, answer_of, contexts_of, is_probe, refusal,
+                                     rows_of, seeds_of)
 from msg_utils.node_main import run_node
 from msg_utils.off_executor import ThreadedService
 from msg_utils.params import ParameterError, declare_all, given, keep, problems
@@ -34,7 +34,8 @@ from throw_sim import interface
 from throw_sim.engines import engine_for
 from throw_contract.names import (BALL_POSE, EVALUATE, FINGERPRINT, JOINT_STATES, MARKERS,
                                   SERVICE_EVENTS)
-from throw_sim.interface import MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from
+from throw_sim.interface import (CONTEXT_LENGTH, MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from,
+                                 context_region_of)
 from throw_sim.messages import rollout_messages
 from throw_sim.model import NUM_PARAMS, ThrowConfig
 from throw_sim.serving import Evaluations, Job, StreamQuota
@@ -98,6 +99,7 @@ class ThrowSimNode(Node):
         if wrong:
             raise ParameterError(f'{", ".join(wrong)} applies only to engine mujoco (this '
                                  f'simulator runs engine {values["engine"]})')
+        context_region_of(values)
         return config_from(values)
 
     def _set_model(self, cfg: ThrowConfig) -> None:
@@ -156,6 +158,8 @@ class ThrowSimNode(Node):
         try:
             thetas = rows_of(request, NUM_PARAMS, self._values['max_batch'])
             seeds = seeds_of(request, len(thetas))
+            targets = contexts_of(request, len(thetas), CONTEXT_LENGTH,
+                                  context_region_of(self._values))
             if request.publish and len(thetas) > self._values['max_publish_batch']:
                 raise BadRequest(f'publish=true with {len(thetas)} vectors is over '
                                  f'max_publish_batch={self._values["max_publish_batch"]}')
@@ -189,13 +193,15 @@ class ThrowSimNode(Node):
             got = job.result()
             response = answer_of(got[0], got[1], engine.fingerprint, got.status, got.why)
             if job.publish:
-                self._streams.put((engine, thetas, seeds, step_s, start, lambda: reply(response)))
+                self._streams.put((engine, thetas, seeds, targets, step_s, start,
+                                   lambda: reply(response)))
             elif rate > 0:
                 self.evaluate_service.later(end, lambda: reply(response))
             else:
                 reply(response)
 
-        self.evaluations.submit(Job(engine, thetas, finish, publish=request.publish, seeds=seeds))
+        self.evaluations.submit(Job(engine, thetas, finish, publish=request.publish, seeds=seeds,
+                                    targets=targets))
 
     def _stream_worker(self) -> None:
         """Stream the published requests' throws in order, each from its start on, and
@@ -204,13 +210,14 @@ class ThrowSimNode(Node):
             job = self._streams.get()
             if job is None:
                 return
-            engine, thetas, seeds, step_s, start, answer = job
+            engine, thetas, seeds, targets, step_s, start, answer = job
             if self._stopping.wait(start - time.monotonic()):
                 return
             for i, theta in enumerate(thetas):
                 if self._stopping.is_set():
                     return  # a node going away answers no more
-                self.publish_rollout(theta, step_s, engine, None if seeds is None else int(seeds[i]))
+                self.publish_rollout(theta, step_s, engine, None if seeds is None else int(seeds[i]),
+                                     None if targets is None else targets[i])
             self._stream_quota.give_back()
             answer()
 
@@ -224,9 +231,11 @@ class ThrowSimNode(Node):
         self.evaluations.close()
         return super().destroy_node()
 
-    def publish_rollout(self, theta, step_s: float = 0.0, engine=None, seed=None) -> None:
+    def publish_rollout(self, theta, step_s: float = 0.0, engine=None, seed=None,
+                        target=None) -> None:
         """Stream one throw, one message per model step, stamped in model time; one that
-        a safety stop ended, up to its stop.
+        a safety stop ended, up to its stop; its markers show its own target (None: the
+        model's).
 
         Each throw starts after the previous one ended, so stamps only increase
         even when throws are published faster than real time.
@@ -235,8 +244,10 @@ class ThrowSimNode(Node):
         cfg = engine.cfg
         now_ns = self.get_clock().now().nanoseconds
         start_ns = max(now_ns, self._next_stamp_ns)
-        rollout = engine.rollout(theta, seed)
-        stamps, joints, poses, markers = rollout_messages(rollout, start_ns, cfg.dt, cfg.target)
+        rollout = engine.rollout(theta, seed) if target is None else \
+            engine.rollout(theta, seed, target)
+        stamps, joints, poses, markers = rollout_messages(
+            rollout, start_ns, cfg.dt, cfg.target if target is None else tuple(target))
         if rollout.stopped_at is not None:
             shown = rollout.stopped_at + 1
             stamps, joints, poses, markers = (stamps[:shown], joints[:shown], poses[:shown],

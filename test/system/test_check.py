@@ -44,7 +44,9 @@ def test_healthy_servers_keep_every_rule(start_node, server):
     done = check(service, *extra)
     assert done.returncode == 0, done.stdout + done.stderr
     seen = verdicts(done.stdout)
-    assert set(seen.values()) == {'PASS'} and len(seen) == 12, done.stdout
+    # a server that reads contexts is checked by 3 rules more
+    contextual = server in ('hw4', 'mujoco', 'noisy', 'keeps')
+    assert set(seen.values()) == {'PASS'} and len(seen) == 13 + 3 * contextual, done.stdout
     assert 'INFO  round trip of one vector' in done.stdout and 'INFO  throughput' in done.stdout
 
 

@@ -51,3 +51,38 @@ def test_zero_filled_file_behind_the_magic_is_refused_without_a_scan(tmp_path):
     with pytest.raises(BagError, match='unfinished'):
         Bag(path)
     assert time.monotonic() - start < 5.0  # a scan took 0.75 s per MB: 150 s here
+
+
+def test_a_bag_recorded_before_a_field_existed_reads_it_empty(tmp_path, monkeypatch):
+    """A service event recorded under the definition that had no `contexts` (an older
+    bag) reads as the installed type with contexts empty, its other fields intact."""
+    import numpy as np
+
+    from msg_utils.schemas import message_definition
+    from throw_bag import writer
+    from throw_bag.older import typestore_of
+    from throw_bag.reader import Bag
+
+    event = 'ball_throw_interfaces/srv/EvaluatePolicy_Event'
+    old = message_definition(event).replace('float64[] contexts\n', '')
+    assert old != message_definition(event)
+    store = typestore_of(event, old)
+    types = store.types
+    Time = types['builtin_interfaces/msg/Time']
+    info = types['service_msgs/msg/ServiceEventInfo'](
+        event_type=0, stamp=Time(sec=5, nanosec=7), client_gid=np.arange(16, dtype=np.uint8),
+        sequence_number=3)
+    thetas = np.linspace(-1.0, 1.0, 20)
+    request = types['ball_throw_interfaces/msg/EvaluatePolicy_Request'](
+        thetas=thetas, num_params=10, publish=False, seeds=np.array([4, 5], dtype=np.uint64))
+    data = store.serialize_cdr(types[event](info=info, request=[request], response=[]), event)
+    monkeypatch.setattr(writer, 'message_definition', lambda name: old)
+    bag = writer.BagWriter(tmp_path / 'old')
+    topic = bag.add_topic('/throw_sim/evaluate/_service_event', event, [])
+    bag.write(topic, bytes(data), 10, 10)
+    bag.close()
+    [(_, msg)] = list(Bag(tmp_path / 'old').decoded('/throw_sim/evaluate/_service_event'))
+    [got] = msg.request
+    assert list(got.thetas) == thetas.tolist() and list(got.seeds) == [4, 5]
+    assert len(got.contexts) == 0 and got.num_params == 10
+    assert msg.info.sequence_number == 3 and msg.info.stamp.nanosec == 7

@@ -6,8 +6,9 @@ import pytest
 from ball_throw_interfaces.srv import EvaluatePolicy
 
 from msg_utils.arrays import to_float64_array
-from throw_contract.evaluate import (BadRequest, answer_of, answer_problem, fingerprint_of,
-                                     is_probe, probe, request_of, rows_of, split, unpack)
+from throw_contract.evaluate import (BadRequest, answer_of, answer_problem, contexts_of,
+                                     fingerprint_of, is_probe, outside, probe, region_problem,
+                                     request_of, rows_of, split, unpack)
 from throw_contract.names import server_node
 
 
@@ -120,3 +121,42 @@ def test_an_answers_status_breaking_the_contract_is_named(status, failures, rewa
     response.status = array.array('B', status)
     response.failures = failures
     assert says in answer_problem(response, 2)
+
+
+REGION = (0.5, -0.5, 3.5, 2.5)
+
+
+def test_contexts_travel_bit_for_bit_one_per_row_or_none():
+    thetas = np.zeros((3, 10))
+    contexts = np.random.default_rng(1).uniform([0.5, -0.5], [3.5, 2.5], (3, 2))
+    assert np.array_equal(contexts_of(request_of(thetas, contexts=contexts), 3, 2, REGION),
+                          contexts)
+    assert contexts_of(request_of(thetas), 3, 2, REGION) is None
+    # the region's own edges are inside it
+    edges = np.array([[0.5, -0.5], [3.5, 2.5], [0.5, 2.5]])
+    assert np.array_equal(contexts_of(request_of(thetas, contexts=edges), 3, 2, REGION), edges)
+
+
+@pytest.mark.parametrize('contexts, size, says', [
+    ([[2.0, 1.0]] * 2, 2, 'contexts has 4 entries for 3 vectors: send 2 per vector'),
+    ([[2.0, 1.0], [2.0, 1.0], [9.0, 1.0]], 2, "1 contexts are outside.*vector 2's, \\[9.0, 1.0\\]"),
+    ([[2.0, 1.0], [np.nan, 1.0], [2.0, 1.0]], 2, 'outside'),
+    ([[2.0, 1.0]] * 3, 0, 'reads no contexts'),
+])
+def test_bad_contexts_are_refused_naming_the_problem(contexts, size, says):
+    request = request_of(np.zeros((3, 10)), contexts=np.array(contexts))
+    with pytest.raises(BadRequest, match=says):
+        contexts_of(request, 3, size, REGION)
+
+
+@pytest.mark.parametrize('region, size, says', [
+    ((0.0, 0.0, 1.0), 2, 'has 4 entries'), ((0.0, 0.0, math.inf, 1.0), 2, 'not finite'),
+    ((1.0, 0.0, 0.0, 1.0), 2, 'above its high'), ((), 0, 'at least 1')])
+def test_a_bad_region_is_named(region, size, says):
+    assert says in region_problem(region, size)
+    assert region_problem(REGION, 2) == ''
+
+
+def test_outside_is_the_box_with_nan_outside():
+    assert outside([[0.5, 2.5], [0.49, 0.0], [np.nan, 0.0], [3.5, -0.5]], REGION).tolist() == \
+        [False, True, True, False]

@@ -1,0 +1,132 @@
+"""Contextual policy search in-process (throw_learner/algorithms/contextual.py): the
+features, contextual REPS's dual and its weighted fit against their formulas, cgn's
+shared models against the return's known form, and cgn's policy on held-out targets."""
+import math
+
+import numpy as np
+import pytest
+
+from throw_learner.algorithms.contextual import (ContextualGN, ContextualREPS,
+                                                 context_features, creps_dual, grid,
+                                                 held_out_errors, make_contextual,
+                                                 run_contextual)
+from throw_sim.model import BatchEvaluator
+
+REGION = [1.5, 0.5, 2.5, 1.5]
+
+
+@pytest.mark.parametrize('kind, count', [('linear', 3), ('quadratic', 6), ('cubic', 10)])
+def test_features_are_the_monomials_of_the_context_scaled_to_the_box(kind, count):
+    corners = np.array([[1.5, 0.5], [2.5, 1.5], [2.0, 1.0]])
+    phi = context_features(corners, REGION, kind)
+    assert phi.shape == (3, count) and (phi[:, 0] == 1).all()
+    assert phi[0, 1:3].tolist() == [-1.0, -1.0] and phi[1, 1:3].tolist() == [1.0, 1.0]
+    assert (phi[2, 1:] == 0).all()
+    if kind != 'linear':  # x^2, x y, y^2 at (1, 1) and (-1, -1)
+        assert phi[0, 3:6].tolist() == [1.0, 1.0, 1.0]
+
+
+def test_the_creps_dual_gradient_is_its_derivative_and_its_optimum_keeps_the_bounds():
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(0)
+    contexts = rng.uniform([1.5, 0.5], [2.5, 1.5], (200, 2))
+    psi = context_features(contexts, REGION, 'quadratic')
+    rewards = -np.sum((contexts - 2.0) ** 2, axis=1) - rng.exponential(1.0, 200)
+    point = np.array([0.7, 0.1, -0.2, 0.3, 0.0, 0.1, -0.1])
+    _, gradient = creps_dual(point, rewards, psi, 0.5)
+    for i in range(len(point)):
+        h = np.zeros(len(point))
+        h[i] = 1e-6
+        numeric = (creps_dual(point + h, rewards, psi, 0.5)[0]
+                   - creps_dual(point - h, rewards, psi, 0.5)[0]) / 2e-6
+        assert numeric == pytest.approx(gradient[i], rel=1e-5, abs=1e-7)
+    found = minimize(creps_dual, np.r_[1.0, np.zeros(6)], args=(rewards, psi, 0.5), jac=True,
+                     method='L-BFGS-B', bounds=[(1e-6, None)] + [(None, None)] * 6)
+    eta, v = found.x[0], found.x[1:]
+    p = np.exp((rewards - psi @ v) / eta)
+    p /= p.sum()
+    kl = float(np.sum(p * np.log(p * len(p))))
+    assert kl == pytest.approx(0.5, abs=1e-3)  # the KL bound, active
+    assert np.allclose(p @ psi, psi.mean(axis=0), atol=1e-4)  # the contexts' features kept
+
+
+def test_creps_fits_w_and_sigma_by_weighted_least_squares():
+    learner = ContextualREPS(dim=3, region=REGION, features='linear', num_samples=50, seed=1)
+    thetas, contexts = learner.ask()
+    rewards = -np.sum(thetas ** 2, axis=1) * 1e-6
+    learner.tell(thetas, contexts, rewards)
+    w = learner.weights(rewards, contexts)
+    phi = context_features(contexts, REGION, 'linear')
+    expected = np.linalg.solve((phi * w[:, None]).T @ phi + learner.RIDGE * np.eye(3),
+                               (phi * w[:, None]).T @ thetas).T
+    assert np.allclose(learner.W, expected, rtol=1e-10, atol=1e-12)
+    residual = thetas - phi @ expected.T
+    assert np.allclose(learner.cov, (residual * w[:, None]).T @ residual, rtol=1e-6)
+
+
+def test_cgns_shared_reward_model_finds_the_returns_own_constants():
+    """On the exact model R = -E(theta) - w |c - b|^2 with E quadratic: alpha = -w,
+    gamma = 2 w, beta = 0, to rounding."""
+    learner = ContextualGN(dim=10, region=REGION, seed=0)
+    evaluator = BatchEvaluator()
+    rng = np.random.default_rng(3)
+    thetas = rng.normal(0, 100, (300, 10))
+    contexts = rng.uniform([1.5, 0.5], [2.5, 1.5], (300, 2))
+    got = evaluator.evaluate(thetas, targets=contexts)
+    learner._samples, learner._contexts = thetas, contexts
+    learner._returns, learner._landings = got.rewards, got.ball_final
+    _, _, _, alpha, beta, gamma = learner.reward_fit()
+    w = evaluator.cfg.target_weight
+    assert alpha == pytest.approx(-w, rel=1e-6) and gamma == pytest.approx(2 * w, rel=1e-6)
+    assert np.allclose(beta, 0.0, atol=1e-6 * w)
+
+
+def test_cgn_lands_within_1_cm_of_held_out_targets_in_a_few_hundred_rollouts():
+    evaluator = BatchEvaluator()
+    held_out = grid(REGION, 5) * 0.8 + np.array([2.0, 1.0]) * 0.2  # off the anchors
+    learner = make_contextual('cgn', dim=10, region=REGION, seed=4, max_iterations=14)
+    curve = []
+    run_contextual(learner, evaluator, lambda it: curve.append(
+        (it.evaluations, held_out_errors(it, evaluator, held_out).mean())))
+    assert learner.evaluations == 14 * 48 <= 2500
+    assert curve[-1][1] < 0.01, curve
+    assert curve[0][1] > 0.5  # it learnt it: the first policy misses by metres
+
+
+def test_a_contextual_run_is_the_same_for_the_same_seed():
+    evaluator = BatchEvaluator()
+    runs = []
+    for _ in range(2):
+        learner = make_contextual('cgn', dim=10, region=REGION, seed=7, max_iterations=5)
+        run_contextual(learner, evaluator)
+        runs.append(learner.W)
+    assert np.array_equal(runs[0], runs[1])
+    other = make_contextual('cgn', dim=10, region=REGION, seed=8, max_iterations=5)
+    run_contextual(other, evaluator)
+    assert not np.array_equal(runs[0], other.W)
+
+
+@pytest.mark.parametrize('params, says', [
+    (dict(region=[1.0, 2.0, 3.0]), 'even count'),
+    (dict(region=[2.0, 0.0, 1.0, 1.0]), 'above its high'),
+    (dict(region=[1.0, 0.0, 1.0, 1.0]), 'below its high'),
+    (dict(region=REGION, features='quartic'), 'features must be one of'),
+    (dict(region=REGION, features='cubic', anchors=3), 'cannot fit 10 cubic'),
+    (dict(region=REGION, anchors=1), 'anchors must be'),
+    (dict(region=REGION, seed=-1), 'seed must be'),
+    (dict(region=REGION, num_samples=30), 'cgn takes no num_samples'),
+])
+def test_bad_settings_are_refused_naming_them(params, says):
+    with pytest.raises(ValueError, match=says):
+        make_contextual('cgn', dim=10, **params)
+    with pytest.raises(ValueError, match='unknown contextual algorithm'):
+        make_contextual('ccmaes', dim=10, region=REGION)
+
+
+def test_the_result_holds_the_policy():
+    learner = make_contextual('creps', dim=10, region=REGION, seed=0, max_iterations=2)
+    run_contextual(learner, BatchEvaluator())
+    result = learner.result()
+    assert np.array_equal(np.array(result['W']), learner.W) and result['features'] == 'quadratic'
+    assert result['region'] == REGION and math.isfinite(np.array(result['cov']).sum())

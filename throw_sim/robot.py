@@ -100,8 +100,7 @@ def returns_of(cfg, control, ball, targets=None):
     landing b (B, 2), with NaN (from overflow) as -inf: the homework engine's formula,
     element by element; targets (B, 2) are the rows' own where given (else cfg's), the
     same operations on them, so a row's return is a simulator's of that target."""
-    tx, ty = (cfg.target[0], cfg.target[1]) if targets is None else \
-        (np.asarray(targets, dtype=float)[:, 0], np.asarray(targets, dtype=float)[:, 1])
+    tx, ty = cfg.target if targets is None else np.asarray(targets, dtype=float).T
     with np.errstate(over='ignore', invalid='ignore'):
         r = (-cfg.control_weight * control - cfg.target_weight
              * ((tx - ball[:, 0]) ** 2 + (ty - ball[:, 1]) ** 2))

@@ -244,8 +244,7 @@ class ThrowSimNode(Node):
         cfg = engine.cfg
         now_ns = self.get_clock().now().nanoseconds
         start_ns = max(now_ns, self._next_stamp_ns)
-        rollout = engine.rollout(theta, seed) if target is None else \
-            engine.rollout(theta, seed, target)
+        rollout = engine.rollout(theta, seed, target)
         stamps, joints, poses, markers = rollout_messages(
             rollout, start_ns, cfg.dt, cfg.target if target is None else tuple(target))
         if rollout.stopped_at is not None:

@@ -312,7 +312,6 @@ class ContextualGN(ContextualSearch):
             self.shared_reward, self.shared_landing = self.reward_fit(), self.landing_fit(recent)
         for j, anchor in enumerate(self.anchors):
             rows = slice(j * self.per_anchor, (j + 1) * self.per_anchor)
-            anchor.evaluations += self.per_anchor
             self.step(anchor, thetas[rows], rewards[rows], failed[rows], ready)
         self.W = np.linalg.lstsq(self.phi(self.contexts),
                                  np.array([a.final_policy for a in self.anchors]), rcond=None)[0].T
@@ -326,12 +325,7 @@ class ContextualGN(ContextualSearch):
         if not ready:
             anchor._pending = np.zeros(0)
             return
-        step, gain = anchor.best_step(anchor.model())
-        length = float(np.linalg.norm(step))
-        anchor._pending = np.concatenate([[at_mean, gain, length], anchor.mean])
-        anchor.mean = anchor.mean + step
-        spread = max(anchor.MIN_SPREAD, min(anchor.sigma0, anchor.SPREAD_OF_STEP * length))
-        anchor.cov = spread ** 2 * np.eye(self.dim)
+        anchor.take_step(at_mean)
 
     def reward_fit(self):
         """(A, a, centre, alpha, beta, gamma) of R ~ z^T A z + a^T z + alpha |b|^2 + beta . b

@@ -112,8 +112,13 @@ class LandingGaussNewton(EpisodicSearch):
         if len(self._returns) < self.reward_terms() + 5:
             self._pending = np.zeros(0)  # too few samples for a model: draw again here
             return
-        model = self.model()
-        step, gain = self.best_step(model)
+        self.take_step(at_mean)
+
+    def take_step(self, at_mean: float) -> None:
+        """The models' best step within the radius, kept pending until the next batch's
+        mean judges it (at_mean: the return at the mean it leaves); the draws' spread
+        follows its length."""
+        step, gain = self.best_step(self.model())
         length = float(np.linalg.norm(step))
         self._pending = np.concatenate([[at_mean, gain, length], self.mean])
         self.mean = self.mean + step

@@ -14,6 +14,19 @@ from throw_sim.model import simulate
 SIM_EVALUATE = sim.NAMES.resolved_service(EVALUATE)
 ROOT = Path(__file__).resolve().parent.parent
 
+# A region of targets 1 m x 1 m around the default target, and what the contextual
+# learners take besides the settings every learner takes, so that tests of every
+# learner run them too (linear features and 2 x 2 anchors: a batch of 6 rows works).
+REGION = [1.5, 0.5, 2.5, 1.5]
+CONTEXTUAL = {'creps': dict(region=REGION, features='linear', value_features='quadratic'),
+              'ccmaes': dict(region=REGION, features='linear'),
+              'cgn': dict(region=REGION, features='linear', anchors=2)}
+
+
+def own(name: str) -> dict:
+    """The settings a learner needs besides every learner's: a contextual one's region."""
+    return dict(CONTEXTUAL.get(name, {}))
+
 
 def demo(tmp_path, *args, **kw):
     """`make demo ARGS=...` with its results and bags under tmp_path, as a Popen."""
@@ -21,6 +34,27 @@ def demo(tmp_path, *args, **kw):
                              str(tmp_path / 'results'), '--bags', str(tmp_path / 'bags'), *args],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             stdin=subprocess.DEVNULL, **kw)
+
+
+def sims_in_namespaces(start_node, k, params) -> list:
+    """k simulators of `params`, in the namespaces /sim_0 ... /sim_{k-1}."""
+    return [start_node('throw_sim', dict(params), extra_args=['-r', f'__ns:=/sim_{i}'])
+            for i in range(k)]
+
+
+def learner_over(start_node, tmp_path, k, name, settings, **params):
+    """A one-shot throw_learner of `settings` over the simulators of sims_in_namespaces,
+    its run folder tmp_path/name."""
+    return start_node('throw_learner', {
+        'output_dir': str(tmp_path), 'run_name': name, 'call_timeout': 3.0, **settings,
+        'evaluate_services': [f'/sim_{i}/throw_sim/evaluate' for i in range(k)], **params})
+
+
+def resume_to_the_end(start_node, tmp_path, name) -> None:
+    """Resume run folder tmp_path/name on /sim_0 alone, and wait for it to end well."""
+    again = start_node('throw_learner', {'output_dir': str(tmp_path), 'resume': name,
+                                         'evaluate_services': ['/sim_0/throw_sim/evaluate']})
+    assert again.wait(timeout=120) == 0, output_of(again)
 
 
 def wait_for_iteration(proc, n, timeout=120):

@@ -28,7 +28,8 @@ import numpy as np
 
 from throw_experiments.art import R_STAR, TARGETS, Trace, average_runtime, ecdf, format_art
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
-                                           refuse_unknown_keys, setting, text_value)
+                                           refuse_unknown_keys, setting, single_target_learner,
+                                           text_value)
 from throw_experiments.grid import worker_count
 from throw_experiments.trials import BASELINE_SIGMA, BASELINES, trial
 from throw_learner.algorithms import MAX_SEED, make_algorithm
@@ -112,6 +113,7 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
         if not isinstance(params, dict):
             raise ConfigError(f'{where}.params must be a mapping')
         num_samples = setting(where, c, 'num_samples', 2, 100_000, 25)
+        single_target_learner(where, algorithm)
         if algorithm in BASELINES:
             bad = sorted(set(params) - {'sigma'})
             if bad:

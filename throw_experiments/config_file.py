@@ -103,3 +103,13 @@ def folder_name(where: str, value) -> str:
     if problem:
         raise ConfigError(f'{where}: `name` {problem}')
     return name
+
+
+def single_target_learner(where: str, algorithm) -> None:
+    """A grid or benchmark of one target runs the learners of one target: a contextual
+    one is benchmarked on held-out targets (throw_experiments.contextual)."""
+    from throw_learner.algorithms import CONTEXTUAL_NAMES
+
+    if algorithm in CONTEXTUAL_NAMES:
+        raise ConfigError(f'{where}: {algorithm} is a contextual learner, benchmarked on '
+                          'held-out targets (a contextual benchmark config), not on one target')

@@ -22,7 +22,8 @@ from pathlib import Path
 
 from msg_utils.params import plain_name_problem
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
-                                           refuse_unknown_keys, setting, text_value)
+                                           refuse_unknown_keys, setting, single_target_learner,
+                                           text_value)
 from throw_learner.algorithms import ALGORITHMS, MAX_SEED, make_algorithm
 from throw_sim.model import ENGINES, NUM_PARAMS
 
@@ -111,6 +112,7 @@ def load_grid(path) -> Grid:
         if not isinstance(algorithm, str) or algorithm not in ALGORITHMS:
             raise ConfigError(f'{where}: algorithm {algorithm!r} is not one of '
                               f'{", ".join(sorted(ALGORITHMS))}')
+        single_target_learner(where, algorithm)
         params = c.get('params') or {}
         if not isinstance(params, dict):
             raise ConfigError(f'{where}: `params` must be a mapping')

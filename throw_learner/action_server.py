@@ -31,7 +31,7 @@ from msg_utils.node_main import EXIT_OK
 from throw_learner import interface
 from throw_learner.checkpoint import CheckpointError
 from msg_utils.params import defaults
-from throw_learner.interface import GOAL_PARAMS, PLUGIN_PARAMS, with_params
+from throw_learner.interface import GOAL_PARAMS, PLUGIN_PARAMS, goal_value, with_params
 from throw_learner.run import PROBED, Outcome, Wiring, job_from, run_job
 
 
@@ -108,7 +108,7 @@ class LearnServer:
                 return Outcome('rejected', f'goal {self.busy} is running, and this server runs '
                                'one goal at a time: send this one again when it has ended')
             values = {**defaults(PLUGIN_PARAMS),
-                      **{spec.name: getattr(request, spec.name) for spec in GOAL_PARAMS}}
+                      **{spec.name: goal_value(request, spec) for spec in GOAL_PARAMS}}
             problems = [p for p in (spec.check(values[spec.name]) for spec in GOAL_PARAMS) if p]
             if problems:
                 return Outcome('rejected', '; '.join(problems))

@@ -201,6 +201,9 @@ def _kind_problem(kind: str, value, dim: int) -> str:
     elif kind in ('row_list', 'value_list'):
         part = 'rows' if kind == 'row_list' else 'values'
         ok = isinstance(value, list) and not any(_kind_problem(part, v, dim) for v in value)
+    elif kind == 'generators':  # {place: a PCG64 state}, in the meta
+        ok = isinstance(value, dict) and all(isinstance(k, str) and not _generator_problem(v)
+                                             for k, v in value.items())
     elif kind == 'cma':
         import cma
 
@@ -226,7 +229,8 @@ KIND_TEXT = {'vector': 'a finite float vector of length {dim}',
              'values': 'a finite float vector', 'pending': 'a float vector of length 0 or {dim} + 3',
              'table': 'a finite float table', 'counts': 'a vector of whole numbers >= 0',
              'row_list': 'a list of finite float rows of length {dim}',
-             'value_list': 'a list of finite float vectors', 'cma': "cma's CMAEvolutionStrategy"}
+             'value_list': 'a list of finite float vectors',
+             'generators': 'a mapping of PCG64 generator states', 'cma': "cma's CMAEvolutionStrategy"}
 
 # numpy's PCG64 state: a 128-bit state and increment, and one buffered 32-bit draw.
 _BITS128 = 2 ** 128

@@ -43,20 +43,22 @@ class FanOutEvaluator:
     def close(self) -> None:
         self.pool.close()
 
-    def evaluate(self, thetas, publish: bool = False, seeds=None):
+    def evaluate(self, thetas, publish: bool = False, seeds=None, targets=None):
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if publish:
-            return self.publish(thetas, seeds)
-        return self.submit(thetas, seeds).result()
+            return self.publish(thetas, seeds, targets)
+        return self.submit(thetas, seeds, targets).result()
 
-    def submit(self, thetas, seeds=None) -> AloneBatch | ScheduledBatch:
-        """A batch sent out (with its rows' seeds, if any): its result() waits for it
-        (algorithms.run overlaps the writing of a checkpoint with that wait)."""
+    def submit(self, thetas, seeds=None, targets=None) -> AloneBatch | ScheduledBatch:
+        """A batch sent out (with its rows' seeds and targets, if any): its result()
+        waits for it (algorithms.run overlaps the writing of a checkpoint with that wait)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
+        rows = {'seeds': seeds, 'contexts': None if targets is None else
+                np.asarray(targets, dtype=float).reshape(len(thetas), -1)}
         alone = self.alone(len(thetas))
         if alone is not None:
-            return AloneBatch(self, alone, thetas, seeds)
-        return ScheduledBatch(self, thetas, seeds)
+            return AloneBatch(self, alone, thetas, rows)
+        return ScheduledBatch(self, thetas, rows)
 
     def alone(self, rows: int) -> Server | None:
         """The server of a run that has no other (listed or to be found), when it is
@@ -129,12 +131,13 @@ class FanOutEvaluator:
             by_client[client].client.take_waiting()
         return [by_client[client] for client in ready]
 
-    def publish(self, thetas, seeds=None):
+    def publish(self, thetas, seeds=None, targets=None):
         """Stream a throw: on one server, the first usable one."""
         usable = self.pool.usable() or list(self.pool.servers)
         if not usable:
             raise EvaluationError('no simulator to stream the throw')
-        return self.pool.servers[usable[0]].client.evaluate(thetas, publish=True, seeds=seeds)
+        return self.pool.servers[usable[0]].client.evaluate(thetas, publish=True, seeds=seeds,
+                                                             contexts=targets)
 
     def nobody_answered(self) -> EvaluationError:
         return EvaluationError(
@@ -148,9 +151,9 @@ class AloneBatch:
     the scheduler takes the batch over, with the same rules."""
 
     def __init__(self, evaluator: FanOutEvaluator, server: Server, thetas: np.ndarray,
-                 seeds=None):
-        self.evaluator, self.server, self.thetas, self.seeds = evaluator, server, thetas, seeds
-        self.future = server.client.send(thetas, seeds=seeds)
+                 rows: dict):
+        self.evaluator, self.server, self.thetas, self.rows = evaluator, server, thetas, rows
+        self.future = server.client.send(thetas, **rows)
         self.sent = time.monotonic()
 
     def result(self):
@@ -162,14 +165,14 @@ class AloneBatch:
                 if left <= 0:
                     server.client.withdraw(self.future)
                     ev.pool.vetting.forget(server.name)  # vet it again: it may have restarted
-                    return ScheduledBatch(ev, self.thetas, self.seeds).result()
+                    return ScheduledBatch(ev, self.thetas, self.rows).result()
                 ev.wait(min(left, 0.5), [server])
         except BaseException:
             server.client.withdraw(self.future)
             raise
         answer = ev.pool.take(server, self.future.result(), len(self.thetas))
         if answer is None:
-            return ScheduledBatch(ev, self.thetas, self.seeds).result()
+            return ScheduledBatch(ev, self.thetas, self.rows).result()
         ev.pool.gave(server, len(self.thetas))
         return answer
 
@@ -178,9 +181,11 @@ class ScheduledBatch:
     """A batch in chunks over every usable server (fanout.FanOut decides who does
     what); the first chunks are sent when it is made."""
 
-    def __init__(self, evaluator: FanOutEvaluator, thetas: np.ndarray, seeds=None):
+    def __init__(self, evaluator: FanOutEvaluator, thetas: np.ndarray, rows: dict):
         ev = evaluator
-        self.evaluator, self.thetas, self.seeds = ev, thetas, seeds
+        # rows: what each row carries besides its vector ({'seeds': ..., 'contexts': ...},
+        # None where not given), cut with it into chunks
+        self.evaluator, self.thetas, self.rows = ev, thetas, rows
         size, count = ev.chunking(len(thetas), ev.pool.usable())
         self.fan = FanOut(len(thetas), size, ev.seconds_per_row, first_deadline=ev.call_timeout,
                           count=count)
@@ -202,8 +207,8 @@ class ScheduledBatch:
                 if index is not None:
                     chunk = fan.chunks[index]
                     rows = slice(chunk.start, chunk.stop)
-                    server.out = Request(server.client.send(
-                        self.thetas[rows], seeds=None if self.seeds is None else self.seeds[rows]),
+                    server.out = Request(server.client.send(self.thetas[rows], **{
+                        k: None if v is None else v[rows] for k, v in self.rows.items()}),
                         self.batch, index, now)
                     fan.sent(index, name, now)
 

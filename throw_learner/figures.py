@@ -75,9 +75,13 @@ def run_files(record: dict, mean_policy, model: ThrowConfig | None) -> list:
         shown = record.get('final_policy_return')
         said = f'R = {shown:.4g}' if shown is not None else 'R not known'
 
+        # a contextual policy's final policy is its mean at its region's centre
+        region = record.get('policy', {}).get('region')
+        target = tuple(np.mean(np.reshape(region, (2, -1)), axis=0)) if region else model.target
+
         def throw(f):
-            rollout = engine.rollout(theta)
-            five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target, f,
+            rollout = engine.rollout(theta, None, target)
+            five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, target, f,
                               f'final policy: {said}  ({label})')
         files.append((THROW_FILE, throw))
     return files

@@ -11,6 +11,7 @@ from __future__ import annotations
 from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParamSpec
+from throw_learner.algorithms.contextual import FEATURES
 from throw_learner.algorithms import (ALGORITHMS, BUILT_IN, COMMON, MAX_SEED, PLUGINS, REFUSED,
                                       PolicyGradient, constructor_default, hyperparameters,
                                       make_algorithm, owners)
@@ -96,6 +97,15 @@ HYPERPARAMS = (
     _hyper('fit_width', 'radius of the model fit\'s sample weights, in units of sqrt(dim) '
            'standard deviations of the search distribution.', 1e-6, 1e6),
     _hyper('ridge', 'ridge penalty of the quadratic fit.', 0.0, 1e6),
+    ParamSpec('region', [], f'{", ".join(owners("region"))}: the box of contexts (targets) the '
+              'policy serves, [x lo, y lo, x hi, y hi] (empty: the simulators\' '
+              'context_region).', any_list=True),
+    _hyper('features', 'the features phi(c) of the policy\'s mean W phi(c): the monomials '
+           'of the context up to this degree.', choices=tuple(FEATURES)),
+    _hyper('value_features', 'the features of the baseline V(c) the returns are compared '
+           'with (of at least twice the degree of features).', choices=tuple(FEATURES)),
+    _hyper('anchors', 'anchor targets per side of the region, each with a trust region of '
+           'its own (num_samples rows each).', 2, 100),
 )
 
 def setting_name(algorithm: str, hyperparameter: str) -> str:
@@ -154,6 +164,12 @@ GOAL_PARAMS = RUN_PARAMS + HYPERPARAMS + tuple(p for p in NODE_PARAMS if p.name 
                                                ('run_name', 'resume', 'final_evaluations'))
 # Every setting of a run, by its node parameter's name.
 SETTINGS = {spec.name: spec for spec in GOAL_PARAMS + PLUGIN_PARAMS}
+
+
+def goal_value(goal, spec: ParamSpec):
+    """A Learn goal's field as its parameter's value: an array field as a list."""
+    value = getattr(goal, spec.name)
+    return [float(v) for v in value] if isinstance(spec.default, list) else value
 
 
 def services_of(values: dict) -> list[str]:

@@ -24,7 +24,7 @@ from msg_utils.arrays import to_float64_array
 from msg_utils.spinner import Interrupted
 from throw_contract.client import EvaluationError
 from throw_learner import checkpoint
-from throw_learner.algorithms import EpisodicSearch, averaged, row_seeds, run
+from throw_learner.algorithms import ContextualSearch, EpisodicSearch, averaged, row_seeds, run
 from throw_learner.fanout_evaluator import FanOutEvaluator
 from throw_learner.figures import run_files
 from throw_learner.interface import NOISE, algorithm_from, services_of
@@ -49,6 +49,14 @@ CHECKPOINT_EVERY = 0.01
 
 # The default model's facts as a checkpoint reads them back (JSON: tuples become lists).
 DEFAULT_FACTS = json.loads(json.dumps(asdict(ThrowConfig())))
+
+
+def at_centre(algo: EpisodicSearch, count: int) -> dict:
+    """The targets of `count` rows of a contextual policy's mean (the policy at its
+    region's centre: what a run streams and reports), none for any other learner."""
+    if isinstance(algo, ContextualSearch):
+        return {'targets': np.repeat(algo.centre[None], count, axis=0)}
+    return {}
 
 
 class RecorderGone(EvaluationError):
@@ -325,12 +333,28 @@ class LearningRun:
         if dim != algo.dim and job.resumed:
             return Outcome('failed', f'the checkpoint of {job.run_name} is of a {algo.dim}-'
                            f'parameter policy; {self.services()} takes {dim}')
-        if job.resumed:
-            return algo
-        model = self.pool.model_config()
-        noisy = NOISE.get(job.settings['noise'], model is not None and model.noisy)
-        if dim != algo.dim or noisy != algo.noisy:
-            return algorithm_from(job.settings, dim, noisy)
+        if not job.resumed:
+            model = self.pool.model_config()
+            noisy = NOISE.get(job.settings['noise'], model is not None and model.noisy)
+            settings = job.settings
+            if isinstance(algo, ContextualSearch) and algo.region is None:
+                region = self.pool.vetting.declared_region()
+                if region is None:
+                    return Outcome('failed', f'{algo.name} needs a region of targets: '
+                                   f'{self.services()} declares no context_region, so give '
+                                   'the run its region')
+                settings = {**settings, 'region': region}
+            if dim != algo.dim or noisy != algo.noisy or settings is not job.settings:
+                try:
+                    algo = algorithm_from(settings, dim, noisy)
+                except ValueError as exc:
+                    return Outcome('failed', f'{algo.name} cannot run on the servers\' '
+                                   f'region of targets: {exc}')
+        if isinstance(algo, ContextualSearch):
+            self.pool.vetting.require_region(algo.region)
+            if not self.pool.usable():
+                return Outcome('failed', 'no simulator takes the run\'s targets: ' + '; '.join(
+                    f'{n}: {why}' for n, why in self.pool.vetting.verdicts.items() if why))
         return algo
 
     def resume_problem(self, earlier: dict, facts: dict | None, fingerprint: str | None) -> str:
@@ -410,7 +434,8 @@ class LearningRun:
             return write
         write()  # a streamed throw is a request of its own: not beside a batch
         self.evaluator.evaluate(algo.mean, publish=True,
-                                seeds=row_seeds(algo.seed, len(algo.history), 1, STREAMS))
+                                seeds=row_seeds(algo.seed, len(algo.history), 1, STREAMS),
+                                **at_centre(algo, 1))
         return None
 
     def say(self, said: list) -> None:
@@ -438,6 +463,8 @@ class LearningRun:
                  'bags': p.bags, 'resumed_at': p.resumed_at, 'run_dir': str(p.run_dir)}
         if p.renamed:
             extra['renamed'] = p.renamed
+        if isinstance(algo, ContextualSearch) and algo.region is not None:
+            extra['policy'] = algo.result()
         record = result_record(algo, backend='ros', model=p.model, wall_time=p.wall_time(),
                                final_policy_return=final.pop('final_policy_return'),
                                interrupted=interrupted or failure, extra=extra)
@@ -466,7 +493,8 @@ class LearningRun:
             return out
         try:
             got = self.evaluator.evaluate(np.repeat(policy[None], count, axis=0),
-                                          seeds=row_seeds(algo.seed, 0, count, FINAL))
+                                          seeds=row_seeds(algo.seed, 0, count, FINAL),
+                                          **at_centre(algo, count))
         except (EvaluationError, Interrupted):
             return out
         rewards, landing, failed = averaged(got, count)

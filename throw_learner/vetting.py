@@ -11,13 +11,15 @@ that breaks the service's contract (a wrong count, a NaN) is not used again.
 """
 from __future__ import annotations
 
-from throw_contract.names import FINGERPRINT, MAX_BATCH, NUM_PARAMS
+import numpy as np
+
+from throw_contract.names import CONTEXT_REGION, CONTEXT_SIZE, FINGERPRINT, MAX_BATCH, NUM_PARAMS
 from throw_sim.interface import MODEL_PARAMS
 
 # What every server a run uses must agree on, and what else a vetting reads (the
 # fingerprint is compared where two servers declare one).
 SERVER_MODEL = (NUM_PARAMS, *MODEL_PARAMS)
-READ = (*SERVER_MODEL, MAX_BATCH, FINGERPRINT)
+READ = (*SERVER_MODEL, MAX_BATCH, FINGERPRINT, CONTEXT_SIZE, CONTEXT_REGION)
 
 
 class VettingAttempt:
@@ -110,7 +112,42 @@ class ModelVetting:
         self.declared_fingerprint: str | None = None
         self.verdicts: dict[str, str] = {}
         self.values: dict[str, dict] = {}
+        self.region: np.ndarray | None = None  # the contexts a contextual run sends
 
+    def require_region(self, region) -> None:
+        """A contextual run's servers must take contexts of its region: those judged
+        already that do not are taken out, and so is every later one that does not."""
+        self.region = np.asarray(region, dtype=float).reshape(2, -1)
+        for server in [s for s, why in self.verdicts.items() if not why]:
+            why = self.region_problem(self.values.get(server, {}))
+            if why:
+                self.exclude(server, why)
+
+    def declared_region(self) -> list | None:
+        """The region of contexts the first usable server declares (None if none does)."""
+        first = next((s for s, why in self.verdicts.items() if not why), None)
+        try:
+            return [float(v) for v in self.values[first][CONTEXT_REGION]] or None
+        except (KeyError, TypeError, ValueError):
+            return None
+
+    def region_problem(self, values: dict) -> str:
+        """Why a server whose parameters read `values` cannot take the run's contexts."""
+        if self.region is None:
+            return ''
+        size, declared = values.get(CONTEXT_SIZE), values.get(CONTEXT_REGION)
+        k = self.region.shape[1]
+        if size != k:
+            return (f'it takes no contexts of {k} numbers ({CONTEXT_SIZE} is {size!r}), and '
+                    'the run is contextual')
+        try:
+            box = np.asarray(declared, dtype=float).reshape(2, k)
+        except (TypeError, ValueError):
+            return f'its {CONTEXT_REGION} {declared!r} is not a region of {k}-number contexts'
+        if (self.region[0] < box[0]).any() or (self.region[1] > box[1]).any():
+            return (f'its {CONTEXT_REGION} {box.ravel().tolist()} does not hold the run\'s '
+                    f'region {self.region.ravel().tolist()}')
+        return ''
     def usable(self, server) -> bool:
         return self.verdicts.get(server) == ''
 
@@ -134,6 +171,8 @@ class ModelVetting:
             self.declared_fingerprint = declared
         if differ:
             self.exclude(server, 'it serves another model: ' + ', '.join(differ))
+        elif self.region_problem(values):
+            self.exclude(server, self.region_problem(values))
         else:
             self.verdicts[server] = ''
         return self.verdicts[server]

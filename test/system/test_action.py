@@ -8,23 +8,11 @@ import time
 
 import pytest
 
-from support import output_of
+from support import output_of, own
 from throw_learner import checkpoint
-from throw_learner.interface import GOAL_PARAMS, PARAMS
+from throw_learner.interface import PARAMS
 
 pytestmark = pytest.mark.ros
-
-
-def test_the_goal_fields_are_the_parameters_with_their_defaults():
-    from ball_throw_interfaces.action import Learn
-
-    goal = Learn.Goal()
-    assert sorted(goal.get_fields_and_field_types()) == sorted(
-        [p.name for p in GOAL_PARAMS] + ['params'])
-    for spec in GOAL_PARAMS:
-        assert getattr(goal, spec.name) == spec.default, spec.name
-        assert spec.check(getattr(goal, spec.name)) == '', spec.name
-    assert {p.name for p in GOAL_PARAMS} <= {p.name for p in PARAMS}
 
 
 class Client:
@@ -256,7 +244,9 @@ def slow_sim(tmp_path_factory):
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_sigkill_at_a_random_iteration_then_resume_is_bit_identical(start_node, tmp_path, name,
                                                                     slow_sim):
-    settings = dict(seed=7, max_iterations=14, num_samples=6, tolerance=0.0)  # 60 ms an iteration
+    # 60 ms an iteration (cgn: 4 anchors of 6 rows); a contextual learner's region inside
+    # the simulator's
+    settings = dict(seed=7, max_iterations=14, num_samples=6, tolerance=0.0, **own(name))
     out = str(tmp_path / 'out')
     learner = start_node('throw_learner', {'output_dir': out, 'run_name': 'r', 'algorithm': name,
                                            **settings})

@@ -7,7 +7,7 @@ import signal
 import numpy as np
 import pytest
 
-from support import output_of, wait_for_iteration
+from support import learner_over, output_of, resume_to_the_end, sims_in_namespaces, wait_for_iteration
 
 pytestmark = pytest.mark.ros
 ROBOT = {'landing_noise': 0.01, 'action_noise': 1.0, 'failure_rate': 0.2}
@@ -23,17 +23,6 @@ def in_process():
     return algo
 
 
-def sims(start_node, k, **params):
-    return [start_node('throw_sim', {**ROBOT, **params}, extra_args=['-r', f'__ns:=/sim_{i}'])
-            for i in range(k)]
-
-
-def learner(start_node, tmp_path, k, name, **params):
-    return start_node('throw_learner', {
-        'output_dir': str(tmp_path), 'run_name': name, 'call_timeout': 3.0, **SETTINGS,
-        'evaluate_services': [f'/sim_{i}/throw_sim/evaluate' for i in range(k)], **params})
-
-
 def assert_is_the_run(run_dir, algo):
     result = json.loads((run_dir / 'result.json').read_text())
     assert result['mean_returns'] == [h.mean_return for h in algo.history]
@@ -46,8 +35,8 @@ def assert_is_the_run(run_dir, algo):
 
 @pytest.mark.parametrize('k', [1, 3])
 def test_a_noisy_run_is_its_in_process_run_over_1_and_3_simulators(start_node, tmp_path, k):
-    sims(start_node, k)
-    proc = learner(start_node, tmp_path, k, f'n{k}')
+    sims_in_namespaces(start_node, k, ROBOT)
+    proc = learner_over(start_node, tmp_path, k, f'n{k}', SETTINGS)
     assert proc.wait(timeout=120) == 0, output_of(proc)
     assert 'failures ' in output_of(proc)  # said on the iterations' lines
     assert_is_the_run(tmp_path / f'n{k}', in_process())
@@ -55,16 +44,14 @@ def test_a_noisy_run_is_its_in_process_run_over_1_and_3_simulators(start_node, t
 
 def test_a_noisy_run_is_the_same_through_a_simulators_kill_and_restart_and_a_resume(
         start_node, tmp_path):
-    running = sims(start_node, 3, real_time_factor=100.0)
-    proc = learner(start_node, tmp_path, 3, 'faults')
+    running = sims_in_namespaces(start_node, 3, {**ROBOT, 'real_time_factor': 100.0})
+    proc = learner_over(start_node, tmp_path, 3, 'faults', SETTINGS)
     wait_for_iteration(proc, 4)
     running[1].end(signal.SIGKILL)
     start_node('throw_sim', {**ROBOT, 'real_time_factor': 100.0}, extra_args=['-r', '__ns:=/sim_1'])
     wait_for_iteration(proc, 8)
     proc.end(signal.SIGKILL)
-    again = start_node('throw_learner', {'output_dir': str(tmp_path), 'resume': 'faults',
-                                         'evaluate_services': ['/sim_0/throw_sim/evaluate']})
-    assert again.wait(timeout=120) == 0, output_of(again)
+    resume_to_the_end(start_node, tmp_path, 'faults')
     assert_is_the_run(tmp_path / 'faults', in_process())
 
 

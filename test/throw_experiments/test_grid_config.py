@@ -5,7 +5,7 @@ import pytest
 
 from throw_experiments.config_file import ConfigError
 from throw_experiments.grid_config import load_grid
-from throw_learner.algorithms import ALGORITHMS
+from throw_learner.algorithms import ALGORITHMS, CONTEXTUAL_NAMES
 from support import ROOT, TINY, write_config
 
 
@@ -22,7 +22,7 @@ def test_the_homework_grid_runs_ten_seeds_of_each_learner_and_its_findings_hold(
         by_learner.setdefault(grid.configurations[r['configuration']].algorithm, set()).add(
             r['seed'])
         assert r['evaluations'] == 25 * r['iterations'] and r['iterations'] <= 100
-    assert set(by_learner) == set(ALGORITHMS) - {'dmore', 'gn'}
+    assert set(by_learner) == set(ALGORITHMS) - {'dmore', 'gn'} - CONTEXTUAL_NAMES
     assert all(seeds == set(range(10)) for seeds in by_learner.values())
     verdicts = check_results(grid, summary_rows(grid, results))
     assert [text for text, passed in verdicts if passed is False] == []
@@ -32,7 +32,8 @@ def test_the_benchmark_config_runs_every_learner_and_every_baseline():
     from throw_experiments.benchmark import BASELINES, load_art, trial
 
     art = load_art(ROOT / 'config' / 'art.yaml')
-    assert set(ALGORITHMS) | set(BASELINES) == {e.algorithm for e in art.entries}
+    assert (set(ALGORITHMS) - CONTEXTUAL_NAMES) | set(BASELINES) == \
+        {e.algorithm for e in art.entries}
     for entry in art.entries:
         trace = trial(entry, seed=art.seed, budget=60)
         assert 60 <= trace.evaluations[-1] < 60 + 25, entry.key
@@ -40,6 +41,7 @@ def test_the_benchmark_config_runs_every_learner_and_every_baseline():
 
 @pytest.mark.parametrize('change, words', [
     (lambda d: d['configurations']['em'].update(algorithm='sgd'), "algorithm 'sgd' is not one of"),
+    (lambda d: d['configurations']['em'].update(algorithm='cgn'), 'cgn is a contextual learner'),
     (lambda d: d['configurations']['em']['params'].update(lamda=3), 'takes no parameter(s) lamda'),
     (lambda d: d['configurations']['em']['params'].update(lam=-1.0), 'lam must be positive'),
     (lambda d: d['configurations']['em'].update(tolerance=-1), '`tolerance` must be'),

@@ -7,6 +7,7 @@ import pytest
 
 from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
 from throw_sim.model import BatchEvaluator
+from support import own
 
 
 @pytest.mark.parametrize('kwargs', [
@@ -22,12 +23,15 @@ def test_bad_hyperparameters_are_refused(kwargs):
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_every_algorithm_shapes_determinism_stop_rules_and_rebuild(name):
     ev = BatchEvaluator()
-    a, b = (make_algorithm(name, dim=10, seed=11, max_iterations=5, tolerance=0.0) for _ in range(2))
+    a, b = (make_algorithm(name, dim=10, seed=11, max_iterations=5, tolerance=0.0, **own(name))
+            for _ in range(2))
     thetas = a.ask()
-    assert thetas.shape == (25, 10) and np.all(np.isfinite(thetas))
-    a.tell(thetas, *ev.evaluate(thetas))
+    rows = a.num_samples  # 25 but for cgn, whose 25 are per anchor
+    assert thetas.shape == (rows, 10) and np.all(np.isfinite(thetas))
+    # a contextual learner's rows at their contexts, as run() evaluates them
+    a.tell(thetas, *ev.evaluate(thetas, **({'targets': a.asked_contexts} if own(name) else {})))
     assert a.mean.shape == (10,) and a.cov.shape == (10, 10) and a.std.shape == (10,)
-    assert run(a, ev) == {'max_iterations': 5} and a.evaluations == 125
+    assert run(a, ev) == {'max_iterations': 5} and a.evaluations == 5 * rows
     run(b, ev)
     assert [h.mean_return for h in a.history] == [h.mean_return for h in b.history]
     assert np.array_equal(a.mean, b.mean)

@@ -10,6 +10,7 @@ from throw_learner import checkpoint
 from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
 from throw_learner.checkpoint import CheckpointError
 from throw_sim.model import BatchEvaluator, ThrowConfig
+from support import own
 
 ITERATIONS = 7
 
@@ -30,7 +31,8 @@ def assert_same_run(a, b):
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_resume_at_every_iteration_is_bit_identical(name, tmp_path):
     evaluator = BatchEvaluator(ThrowConfig())
-    settings = dict(dim=10, seed=5, num_samples=6, max_iterations=ITERATIONS, tolerance=0.0)
+    settings = dict(dim=10, seed=5, num_samples=6, max_iterations=ITERATIONS, tolerance=0.0,
+                    **own(name))
     whole = make_algorithm(name, **settings)
     run(whole, evaluator)
     assert len(whole.history) == ITERATIONS
@@ -210,7 +212,7 @@ def resumes_or_is_refused(path, evaluator, where):
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_every_edit_of_every_member_and_setting_is_refused_or_harmless(tmp_path, name):
     evaluator = BatchEvaluator(ThrowConfig())
-    algo = make_algorithm(name, dim=10, num_samples=6, seed=1, tolerance=0.0)
+    algo = make_algorithm(name, dim=10, num_samples=6, seed=1, tolerance=0.0, **own(name))
     run(algo, evaluator, should_stop=lambda: len(algo.history) >= 3)
     path = checkpoint.save(tmp_path, algo, {'model': {'kp': 1.0}, 'resumed_at': [2],
                                             'bags': ['b'], 'wall_time_s': 1.5})

@@ -8,6 +8,7 @@ from throw_learner import interface as learner
 from throw_learner.algorithms import (ALGORITHMS, COMMON, constructor_default, hyperparameters,
                                       make_algorithm, owners, run)
 from throw_sim.model import NUM_PARAMS, BatchEvaluator
+from support import own
 
 
 def test_every_hyperparameter_has_one_spelling_in_node_and_constructors():
@@ -23,7 +24,8 @@ def test_every_hyperparameter_has_one_spelling_in_node_and_constructors():
                                   if s.name != 'noise'], ids=lambda s: s.name)
 def test_every_default_is_the_constructors_of_every_algorithm_that_takes_it(spec):
     for name in owners(spec.name) or ALGORITHMS:
-        assert constructor_default(name, spec.name) == spec.default, name
+        default = constructor_default(name, spec.name)
+        assert (list(default) if isinstance(default, tuple) else default) == spec.default, name
 
 
 def test_a_shared_name_whose_defaults_differ_is_0_and_the_description_says_what_0_is():
@@ -39,9 +41,10 @@ def test_a_shared_name_whose_defaults_differ_is_0_and_the_description_says_what_
 def test_the_node_given_only_algorithm_and_seed_runs_what_make_algorithm_runs(name):
     """What the node does with its declared values (all defaults but these two), against
     the factory with nothing but the name and the seed: the same settings, the same run."""
-    values = {**defaults(learner.PARAMS), 'algorithm': name, 'seed': 3}
+    region = {'region': own(name)['region']} if own(name) else {}  # a contextual one's
+    values = {**defaults(learner.PARAMS), 'algorithm': name, 'seed': 3, **region}
     from_node = learner.algorithm_from(values, NUM_PARAMS)
-    from_factory = make_algorithm(name, dim=10, seed=3)
+    from_factory = make_algorithm(name, dim=10, seed=3, **region)
     assert from_node.params() == from_factory.params()
     for algo in (from_node, from_factory):
         algo.max_iterations = 4
@@ -58,6 +61,6 @@ def test_the_goal_fields_are_the_parameters_with_their_defaults():
     assert sorted(goal.get_fields_and_field_types()) == sorted(
         [p.name for p in learner.GOAL_PARAMS] + ['params'])
     for spec in learner.GOAL_PARAMS:
-        assert getattr(goal, spec.name) == spec.default, spec.name
-        assert spec.check(getattr(goal, spec.name)) == '', spec.name
+        assert learner.goal_value(goal, spec) == spec.default, spec.name
+        assert spec.check(learner.goal_value(goal, spec)) == '', spec.name
     assert {p.name for p in learner.GOAL_PARAMS} <= {p.name for p in learner.PARAMS}

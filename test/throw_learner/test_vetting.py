@@ -150,3 +150,22 @@ def test_two_servers_declaring_other_fingerprints_are_two_models_and_an_undeclar
     why = vetting.judge('/c', {**model(), 'model_fingerprint': 'model 2'})
     assert "model_fingerprint 'model 2' (not 'model 1')" in why and vetting.excluded('/c')
     assert vetting.judge('/d', {**model(), 'model_fingerprint': 'model 1'}) == ''
+
+
+def test_a_contextual_run_uses_only_servers_that_take_its_region():
+    warned = []
+    vetting = ModelVetting(warn=warned.append)
+    wide = {'context_size': 2, 'context_region': [0.5, -0.5, 3.5, 2.5]}
+    assert vetting.judge('/a', model(**wide)) == ''
+    assert vetting.judge('/b', model()) == ''  # judged before the run's region is known
+    assert vetting.judge('/c', model(context_size=2, context_region=[1.8, 0.8, 2.2, 1.2])) == ''
+    assert vetting.declared_region() == [0.5, -0.5, 3.5, 2.5]
+    vetting.require_region([1.5, 0.5, 2.5, 1.5])
+    assert vetting.usable('/a')
+    assert 'takes no contexts of 2 numbers (context_size is None)' in vetting.verdicts['/b']
+    assert 'its context_region [1.8, 0.8, 2.2, 1.2] does not hold the run\'s region ' \
+        '[1.5, 0.5, 2.5, 1.5]' in vetting.verdicts['/c']
+    # one judged later is held to it too
+    assert 'takes no contexts of 2 numbers (context_size is 3)' in \
+        vetting.judge('/d', model(context_size=3, context_region=[0] * 6))
+    assert vetting.judge('/e', model(**wide)) == '' and len(warned) == 3

@@ -1,9 +1,10 @@
 """Episodic policy-search algorithms as ask/tell objects, in the style of pycma, by
 family (docs/theory.md): weighted maximum likelihood (em, reps), policy gradients (pg,
 pg_sigma, npg), CMA-ES (cmaes), model-based relative entropy search (more, dmore) and
-Gauss-Newton on the landing point (gn), and those other packages install
-(plugins.py). This module holds the registry, the one factory and the loop that drives
-any of them; base.py says what they share.
+Gauss-Newton on the landing point (gn), their contextual forms (creps, ccmaes, cgn:
+one policy over a region of targets), and those other packages install (plugins.py).
+This module holds the registry, the one factory and the loop that drives any of them;
+base.py says what they share.
 """
 from __future__ import annotations
 
@@ -13,19 +14,23 @@ from throw_learner.algorithms import plugins
 from throw_learner.algorithms.base import (COMMON, MAX_DIM, MAX_SEED, EpisodicSearch,
                                            IterationRecord, safe_cholesky)
 from throw_learner.algorithms.cmaes import CMAES, cma_seeding
+from throw_learner.algorithms.contextual import CONTEXTUAL, ContextualSearch
 from throw_learner.algorithms.gn import LandingGaussNewton
 from throw_learner.algorithms.gradients import LearnedSigmaPG, NaturalPG, PolicyGradient
 from throw_learner.algorithms.more import MORE, DecoupledMORE
 from throw_learner.algorithms.weighted_ml import EM, REPS
 
-__all__ = ['ALGORITHMS', 'BUILT_IN', 'CMAES', 'COMMON', 'EM', 'MAX_DIM', 'MAX_SEED', 'MORE',
-           'PLUGINS', 'REFUSED', 'REPS', 'DecoupledMORE', 'EpisodicSearch', 'IterationRecord',
-           'LandingGaussNewton', 'LearnedSigmaPG', 'NaturalPG', 'PolicyGradient', 'cma_seeding',
-           'constructor_default', 'hyperparameters', 'make_algorithm', 'owners', 'row_seeds',
-           'run', 'safe_cholesky']
+__all__ = ['ALGORITHMS', 'BUILT_IN', 'CMAES', 'COMMON', 'CONTEXTUAL_NAMES', 'ContextualSearch',
+           'DecoupledMORE', 'EM', 'EpisodicSearch', 'IterationRecord', 'LandingGaussNewton',
+           'LearnedSigmaPG', 'MAX_DIM', 'MAX_SEED', 'MORE', 'NaturalPG', 'PLUGINS',
+           'PolicyGradient', 'REFUSED', 'REPS', 'cma_seeding', 'constructor_default',
+           'hyperparameters', 'make_algorithm', 'owners', 'row_seeds', 'run', 'safe_cholesky']
 
 BUILT_IN = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
-                                      MORE, DecoupledMORE, LandingGaussNewton)}
+                                      MORE, DecoupledMORE, LandingGaussNewton, *CONTEXTUAL)}
+# The contextual learners: one policy over a region of targets (a run of one of them
+# asks each row's target), benchmarked on held-out targets, not in a single-target grid.
+CONTEXTUAL_NAMES = frozenset(cls.name for cls in CONTEXTUAL)
 # Learners installed by other packages (plugins.py), and why others were refused.
 PLUGINS, REFUSED = plugins.load(BUILT_IN)
 ALGORITHMS = {**BUILT_IN, **PLUGINS}
@@ -67,8 +72,9 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
     per row (row_seeds: from the run's seed and the row's place in the run, so that a
     noisy model's run is the same over any servers, through a resume), and one whose
     answer carries each row's status (throw_contract.evaluate.Evaluated) has its
-    failed rows told as such. Each sample is evaluated algorithm.reevaluate times, its
-    returns and landings averaged over the rollouts that did not fail.
+    failed rows told as such. A contextual learner's rows go with their contexts
+    (evaluate(thetas, targets=...)). Each sample is evaluated algorithm.reevaluate
+    times, its returns and landings averaged over the rollouts that did not fail.
     on_iteration(algorithm) is called after every tell; should_stop() true ends the
     run early (between iterations).
 
@@ -85,13 +91,16 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
         while not algorithm.stop() and not (should_stop and should_stop()):
             thetas = algorithm.ask()
             rows = np.repeat(thetas, algorithm.reevaluate, axis=0)
-            seeds = {'seeds': row_seeds(algorithm.seed, algorithm.evaluations, len(rows))} \
+            extra = {'seeds': row_seeds(algorithm.seed, algorithm.evaluations, len(rows))} \
                 if seeded else {}
-            batch = submit(rows, **seeds) if submit is not None else None
+            contexts = getattr(algorithm, 'asked_contexts', None)
+            if contexts is not None:
+                extra['targets'] = np.repeat(contexts, algorithm.reevaluate, axis=0)
+            batch = submit(rows, **extra) if submit is not None else None
             if later is not None:
                 due, later = later, None
                 due()
-            got = batch.result() if batch is not None else evaluator.evaluate(rows, **seeds)
+            got = batch.result() if batch is not None else evaluator.evaluate(rows, **extra)
             algorithm.tell(thetas, *averaged(got, algorithm.reevaluate), rollouts=len(rows))
             if on_iteration is not None:
                 later = on_iteration(algorithm)

@@ -266,12 +266,20 @@ class EpisodicSearch:
     def state(self) -> dict:
         """Everything the rest of the run depends on, beyond the constructor's arguments:
         the STATE attributes, the generator's state and the iteration log."""
-        out = {name: getattr(self, name) for name in self.STATE}
+        out = self.state_values()
         out['rng'] = self.rng.bit_generator.state
         out['history'] = np.array([[h.iteration, h.evaluations, h.mean_return, h.min_return,
                                     h.max_return, h.failures, h.spread]
                                    for h in self.history]).reshape(-1, HISTORY_COLUMNS)
         return out
+
+    def state_values(self) -> dict:
+        """The STATE entries as they are now."""
+        return {name: getattr(self, name) for name in self.STATE}
+
+    def set_state_values(self, state: dict) -> None:
+        for name in self.STATE:
+            setattr(self, name, state[name])
 
     def state_problem(self, state: dict) -> str:
         """What is inconsistent in a state() read back, each entry already of its kind
@@ -287,8 +295,7 @@ class EpisodicSearch:
         missing = sorted(set(self.STATE) - set(state))
         if missing:
             raise ValueError(f'the state of {self.name} lacks {", ".join(missing)}')
-        for name in self.STATE:
-            setattr(self, name, state[name])
+        self.set_state_values(state)
         self.rng.bit_generator.state = state['rng']
         self.history = [IterationRecord(int(row[0]), int(row[1]), *map(float, row[2:5]),
                                         int(row[5]) if len(row) > 5 else 0,

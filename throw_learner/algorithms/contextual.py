@@ -2,21 +2,20 @@
 theta ~ N(W phi(c), Sigma) for every context c (for the throw, the target) in a box
 region, learned from rollouts at many contexts, then asked for any.
 
-The learners are ask/tell objects like the others, with contexts beside the
-parameter vectors:
+The learners are ask/tell objects like the others (algorithms.run drives them), with
+the contexts of each batch beside its parameter vectors:
 
-    thetas, contexts = learner.ask()          # (N, dim), (N, k)
-    learner.tell(thetas, contexts, rewards, landings, failed)
+    thetas = learner.ask()                    # (N, dim); learner.asked_contexts (N, k)
+    learner.tell(thetas, rewards, landings, failed)   # at the contexts asked
     learner.policy(targets)                   # the policy's mean theta of each context
 
-`creps` is contextual REPS with a context-dependent baseline (Kupcsik et al.): contexts
-drawn from the region by the run's generator, weights from the dual of a KL bound,
-W and Sigma by weighted least squares. `cgn` is the contextual form of `gn`: its models
-of the effort and of the landing do not depend on the target, so one pair of models,
-fitted to every rollout whatever its context, serves a grid of anchor contexts, each of
-which takes gn's trust-region steps; the policy is the least-squares fit of the
-anchors' means over the features. run_contextual() drives either against any
-evaluator whose evaluate() takes each row's target.
+`creps` is contextual REPS with a context-dependent baseline (Kupcsik et al.) and
+`ccmaes` contextual CMA-ES (Abdolmaleki et al.): contexts drawn from the region by the
+run's generator, W and Sigma from the samples' weights. `cgn` is the contextual form of
+`gn`: its models of the effort and of the landing do not depend on the target, so one
+pair of models, fitted to every rollout whatever its context, serves a grid of anchor
+contexts, each of which takes gn's trust-region steps; the policy is the least-squares
+fit of the anchors' means over the features.
 """
 from __future__ import annotations
 
@@ -25,13 +24,13 @@ import math
 
 import numpy as np
 
-from throw_learner.algorithms.base import (MAX_SEED, IterationRecord, initial_sigma,
-                                           require_positive, safe_cholesky)
+from throw_learner.algorithms.base import (MAX_SEED, EpisodicSearch, initial_sigma,
+                                           pool_iterations, require_positive, safe_cholesky)
 from throw_learner.algorithms.gn import LandingGaussNewton
 from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
 
 # The features phi(c) of a policy, by the highest degree of their monomials.
-FEATURES = {'linear': 1, 'quadratic': 2, 'cubic': 3}
+FEATURES = {'linear': 1, 'quadratic': 2, 'cubic': 3, 'quartic': 4}
 
 
 def check_region(region) -> np.ndarray:
@@ -70,31 +69,28 @@ def grid(region, per_side: int) -> np.ndarray:
     return np.array(list(itertools.product(*axes)))
 
 
-class ContextualSearch:
+class ContextualSearch(EpisodicSearch):
     """What contextual learners share: the region, the features, the policy's mean
-    W phi(c), the generator, the iteration log and the stopping rules."""
+    W phi(c), the contexts of the batch asked last, and the iteration log and stopping
+    rules of every learner. ask() returns the parameter vectors, as every learner's
+    does, and keeps their contexts in asked_contexts, which the run evaluates them at
+    and tell() takes unless given others. An empty region is the servers' own: the
+    learner is built again with theirs before it asks (run.py)."""
 
     name = 'contextual'
+    STATE = {**EpisodicSearch.STATE, 'W': 'table'}
+    # gn's first rows judge the last step; the others' failed rows are left out
+    FAILED_ROWS = 'drop'
 
-    def __init__(self, dim, region, features='quadratic', num_samples=25, max_iterations=100,
-                 tolerance=0.0, seed=0):
-        if isinstance(dim, bool) or not isinstance(dim, int) or dim < 1:
-            raise ValueError(f'dim must be a whole number >= 1, got {dim!r}')
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) \
-                or not 0 <= seed <= MAX_SEED:
-            raise ValueError(f'seed must be an integer in [0, {MAX_SEED}], got {seed!r}')
-        if num_samples < 2 or max_iterations < 1 or not tolerance >= 0:
-            raise ValueError(f'num_samples must be >= 2, max_iterations >= 1 and tolerance '
-                             f'>= 0, got {num_samples}, {max_iterations}, {tolerance}')
-        self.region = check_region(region)
-        context_features(self.region[:1], self.region, features)  # the name checked
+    def __init__(self, dim, region=(), features='quadratic', *, cov, given, **kw):
+        super().__init__(np.zeros(dim), cov, given={'region': [float(v) for v in region],
+                                                    'features': features, **given}, **kw)
+        if features not in FEATURES:
+            raise ValueError(f'features must be one of {", ".join(FEATURES)}, got {features!r}')
         self.features = features
-        self.dim, self.num_samples = dim, int(num_samples)
-        self.max_iterations, self.tolerance, self.seed = int(max_iterations), float(tolerance), int(seed)
-        self.rng = np.random.default_rng(seed)
-        self.W = np.zeros((dim, self.feature_count))
-        self.history: list[IterationRecord] = []
-        self.evaluations = 0
+        self.region = check_region(region) if len(region) else None
+        self.W = np.zeros((dim, self.feature_count if self.region is not None else 0))
+        self.asked_contexts = None
 
     @property
     def context_size(self) -> int:
@@ -103,6 +99,12 @@ class ContextualSearch:
     @property
     def feature_count(self) -> int:
         return context_features(self.region[:1], self.region, self.features).shape[1]
+
+    @property
+    def centre(self) -> np.ndarray:
+        """The region's centre: the context of the policy's `mean`, which a run streams
+        and reports as its final policy."""
+        return self.region.mean(axis=0)
 
     def phi(self, contexts) -> np.ndarray:
         return context_features(contexts, self.region, self.features)
@@ -116,40 +118,47 @@ class ContextualSearch:
         low, high = self.region
         return low + (high - low) * self.rng.random((count, self.context_size))
 
-    def ask(self) -> tuple[np.ndarray, np.ndarray]:
+    def ask(self) -> np.ndarray:
+        if self.region is None:
+            raise ValueError(f'{self.name} has no region of contexts: give one, or run it on '
+                             'simulators that declare context_region')
+        thetas, self.asked_contexts = self._ask()
+        return thetas
+
+    def _ask(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def tell(self, thetas, contexts, rewards, landings=None, failed=None) -> None:
-        thetas, contexts = np.asarray(thetas, dtype=float), np.asarray(contexts, dtype=float)
-        rewards = np.asarray(rewards, dtype=float)
-        if thetas.shape != (rewards.size, self.dim) or contexts.shape != (rewards.size,
-                                                                           self.context_size):
-            raise ValueError(f'tell() needs thetas ({rewards.size}, {self.dim}) and contexts '
-                             f'({rewards.size}, {self.context_size}), got {thetas.shape} and '
-                             f'{contexts.shape}')
-        failed = np.zeros(rewards.size, bool) if failed is None else np.asarray(failed, bool)
-        failed = failed | ~np.isfinite(rewards)
-        self.evaluations += rewards.size
-        good = rewards[~failed]
-        self.history.append(IterationRecord(
-            len(self.history) + 1, self.evaluations,
-            float(np.mean(good)) if good.size else math.nan,
-            float(np.min(good)) if good.size else math.nan,
-            float(np.max(good)) if good.size else math.nan, int(failed.sum())))
-        if good.size >= 2:
-            with np.errstate(over='ignore', invalid='ignore'):
-                self._update(thetas, contexts, rewards, landings, failed)
+    def tell(self, thetas, rewards, landings=None, failed=None, rollouts=None,
+             contexts=None) -> None:
+        """contexts (N, k): each row's, by default those of the batch asked last."""
+        contexts = self.asked_contexts if contexts is None else contexts
+        contexts = np.asarray(contexts, dtype=float)
+        if contexts.shape != (np.size(rewards), self.context_size):
+            raise ValueError(f'tell() needs one context of {self.context_size} numbers per '
+                             f'return, got an array of shape {contexts.shape} for '
+                             f'{np.size(rewards)} returns')
+        self._told = contexts
+        super().tell(thetas, rewards, landings,
+                     np.zeros(np.size(rewards), bool) if failed is None else failed, rollouts)
 
-    def _update(self, thetas, contexts, rewards, landings, failed) -> None:
+    def _learn(self, thetas, rewards, landings, failed) -> None:
+        failed = np.asarray(failed, bool) | ~np.isfinite(rewards)
+        if self.FAILED_ROWS == 'drop' and (~failed).sum() < 2:
+            return
+        with np.errstate(over='ignore', invalid='ignore'):
+            self._update_at(thetas, self._told, rewards, landings, failed)
+            self.mean = self.policy(self.centre[None])[0]
+
+    def _update_at(self, thetas, contexts, rewards, landings, failed) -> None:
+        """Move the policy from a batch: each row's context, and which rows failed."""
         raise NotImplementedError
 
-    def stop(self) -> dict:
-        out = {}
-        if len(self.history) >= self.max_iterations:
-            out['max_iterations'] = self.max_iterations
-        if not np.isfinite(self.W).all():
-            out['diverged'] = 'the policy overflowed to inf/nan'
-        return out
+    def state_problem(self, state) -> str:
+        if self.region is None:
+            return 'its region of contexts is empty: a run of it has one'
+        if np.shape(state['W']) != self.W.shape:
+            return f'its W must be of shape {self.W.shape}, got {np.shape(state["W"])}'
+        return super().state_problem(state)
 
     def result(self) -> dict:
         """The learned policy, as a run's result holds it."""
@@ -176,23 +185,28 @@ def creps_dual(params, rewards, psi, epsilon):
 class ContextualREPS(ContextualSearch):
     """Contextual REPS (docs/theory.md 9a): contexts drawn from the region, each sample
     weighted by exp((R_i - V(c_i)) / eta), where the baseline V(c) = v . psi(c) (psi: the
-    quadratic features of c) and eta minimise the dual of the bound KL <= epsilon; then
-    W and Sigma by weighted maximum likelihood, a ridge on W."""
+    value_features of c) and eta minimise the dual of the bound KL <= epsilon; then W
+    and Sigma by weighted maximum likelihood, a ridge on W."""
 
     name = 'creps'
     DEFAULT_SIGMA = 1000.0
     RIDGE = 1e-8
+    STATE = {**ContextualSearch.STATE, 'eta': 'number'}
 
-    def __init__(self, dim, region, features='quadratic', epsilon=0.5, sigma=0.0,
-                 baseline='quadratic', **kw):
-        super().__init__(dim, region, features, **kw)
+    def __init__(self, dim, region=(), features='quadratic', epsilon=0.5, sigma=0.0,
+                 value_features='quartic', **kw):
         require_positive(epsilon=epsilon)
-        context_features(self.region[:1], self.region, baseline)
-        self.epsilon, self.baseline = float(epsilon), baseline
-        self.cov = initial_sigma(sigma, self.DEFAULT_SIGMA) ** 2 * np.eye(dim)
+        if value_features not in FEATURES:
+            raise ValueError(f'value_features must be one of {", ".join(FEATURES)}, got '
+                             f'{value_features!r}')
+        super().__init__(dim, region, features,
+                         cov=initial_sigma(sigma, self.DEFAULT_SIGMA) ** 2 * np.eye(dim),
+                         given=dict(dim=dim, epsilon=epsilon, sigma=sigma,
+                                    value_features=value_features), **kw)
+        self.epsilon, self.value_features = float(epsilon), value_features
         self.eta = math.nan
 
-    def ask(self):
+    def _ask(self):
         contexts = self.draw_contexts(self.num_samples)
         noise = self.rng.standard_normal((self.num_samples, self.dim)) @ safe_cholesky(self.cov).T
         return self.policy(contexts) + noise, contexts
@@ -201,7 +215,7 @@ class ContextualREPS(ContextualSearch):
         """Each sample's weight (summing to 1), eta and v from the dual (L-BFGS-B)."""
         from scipy.optimize import minimize
 
-        psi = context_features(contexts, self.region, self.baseline)
+        psi = context_features(contexts, self.region, self.value_features)
         scale = max(float(np.std(rewards)), 1e-300)
         r = (rewards - rewards.max()) / scale  # the dual in units of the returns' spread
         start = np.concatenate([[1.0], np.zeros(psi.shape[1])])
@@ -213,17 +227,135 @@ class ContextualREPS(ContextualSearch):
         w = np.exp(log_w - log_w.max())
         return w / w.sum()
 
-    def _update(self, thetas, contexts, rewards, landings, failed):
+    def _update_at(self, thetas, contexts, rewards, landings, failed):
         keep = ~failed
         thetas, contexts, rewards = thetas[keep], contexts[keep], rewards[keep]
         w = self.weights(rewards, contexts)
-        phi = self.phi(contexts)
-        gram = (phi * w[:, None]).T @ phi + self.RIDGE * np.eye(phi.shape[1])
-        self.W = np.linalg.solve(gram, (phi * w[:, None]).T @ thetas).T
-        residual = thetas - phi @ self.W.T
+        self.W = weighted_fit(self.phi(contexts), thetas, w, self.RIDGE)
+        residual = thetas - self.phi(contexts) @ self.W.T
         cov = (residual * w[:, None]).T @ residual
         cov = 0.5 * (cov + cov.T)
         self.cov = cov + 1e-10 * max(np.trace(cov) / self.dim, 1e-12) * np.eye(self.dim)
+
+
+def weighted_fit(phi, thetas, weights, ridge) -> np.ndarray:
+    """W (dim, F) of theta ~ W phi by least squares, each row's error counted `weights`
+    times, a ridge on W."""
+    gram = (phi * weights[:, None]).T @ phi + ridge * np.eye(phi.shape[1])
+    return np.linalg.solve(gram, (phi * weights[:, None]).T @ thetas).T
+
+
+def value_baseline(psi, rewards, ridge) -> np.ndarray:
+    """The returns less their least-squares fit v . psi(c) over the contexts' features:
+    each sample's advantage over what its context alone predicts."""
+    v = np.linalg.solve(psi.T @ psi + ridge * np.eye(psi.shape[1]), psi.T @ rewards)
+    return rewards - psi @ v
+
+
+class ContextualCMAES(ContextualSearch):
+    """Contextual CMA-ES (docs/theory.md 9c, after Abdolmaleki et al.): theta = W phi(c)
+    + sigma B D z at contexts drawn from the region; the samples ranked by their
+    advantage over a least-squares baseline of the return on the contexts'
+    value_features; W the weighted least-squares fit of the better half; the
+    evolution paths, rank-one and rank-mu updates of CMA-ES driven by the shift of the
+    mean at the batch's average features and by each sample's deviation from its own
+    context's old mean, with the learning rates of a search in dim + k dimensions."""
+
+    name = 'ccmaes'
+    DEFAULT_SIGMA = 100.0
+    RIDGE = 1e-8
+    STATE = {**ContextualSearch.STATE, 'step_size': 'number', 'shape': 'matrix',
+             'path_sigma': 'values', 'path_c': 'values'}
+
+    def __init__(self, dim, region=(), features='quadratic', sigma=0.0,
+                 value_features='quartic', **kw):
+        if value_features not in FEATURES:
+            raise ValueError(f'value_features must be one of {", ".join(FEATURES)}, got '
+                             f'{value_features!r}')
+        sigma0 = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        super().__init__(dim, region, features, cov=sigma0 ** 2 * np.eye(dim),
+                         given=dict(dim=dim, sigma=sigma, value_features=value_features), **kw)
+        self.value_features = value_features
+        self.step_size, self.shape = sigma0, np.eye(dim)
+        self.path_c = np.zeros(dim)
+        self.path_sigma = np.zeros(dim * self.W.shape[1])
+        mu = self.num_samples // 2
+        if self.region is not None and mu < self.feature_count:
+            raise ValueError(f'ccmaes fits W to the better half of a batch: num_samples must '
+                             f'be at least {2 * self.feature_count} for {self.feature_count} '
+                             f'{features} features, got {self.num_samples}')
+        w = math.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
+        self.ranked = w / w.sum()
+        self.mu_eff = 1.0 / float(np.sum(self.ranked ** 2))
+        d = dim + (self.context_size if self.region is not None else 0)
+        m = self.mu_eff
+        self.c_sigma = (m + 2.0) / (d + m + 5.0)
+        self.d_sigma = 1.0 + 2.0 * max(0.0, math.sqrt((m - 1.0) / (d + 1.0)) - 1.0) + self.c_sigma
+        self.c_c = (4.0 + m / d) / (d + 4.0 + 2.0 * m / d)
+        self.c_1 = 2.0 / ((d + 1.3) ** 2 + m)
+        self.c_mu = min(1.0 - self.c_1, 2.0 * (m - 2.0 + 1.0 / m) / ((d + 2.0) ** 2 + m))
+
+    def state_problem(self, state) -> str:
+        if np.shape(state['path_sigma']) != self.path_sigma.shape or \
+                np.shape(state['path_c']) != (self.dim,):
+            return (f'its evolution paths must be of {self.path_sigma.size} and {self.dim} '
+                    'numbers')
+        try:
+            initial_sigma(float(state['step_size']), 1.0)
+        except ValueError:
+            return f'its step size must square to a normal float, got {state["step_size"]}'
+        return super().state_problem(state)
+
+    def _ask(self):
+        contexts = self.draw_contexts(self.num_samples)
+        z = self.rng.standard_normal((self.num_samples, self.dim))
+        return self.policy(contexts) + self.step_size * z @ safe_cholesky(self.shape).T, contexts
+
+    def _update_at(self, thetas, contexts, rewards, landings, failed):
+        keep = ~failed
+        thetas, contexts, rewards = thetas[keep], contexts[keep], rewards[keep]
+        mu = min(len(self.ranked), len(rewards))
+        advantage = value_baseline(context_features(contexts, self.region, self.value_features),
+                                   rewards, self.RIDGE)
+        best = np.argsort(-advantage, kind='stable')[:mu]
+        w = self.ranked[:mu] / self.ranked[:mu].sum()
+        phi = self.phi(contexts[best])
+        old = self.W
+        self.W = weighted_fit(phi, thetas[best], w, self.RIDGE)
+        # In units of the step size, the samples' deviations y_i from their contexts' old
+        # means, and the fit's move of W, y^T H with H = diag(w) Phi G^-1: under random
+        # selection its columns are N(0, C (H^T H)), whitened below, so the step size
+        # follows the whole policy's move (dim x F numbers); the rank-one path follows
+        # the move of the mean at the batch's average features, sum_i h_i y_i
+        deviations = (thetas[best] - phi @ old.T) / self.step_size
+        gram = (phi * w[:, None]).T @ phi + self.RIDGE * np.eye(phi.shape[1])
+        spread = np.linalg.solve(gram, (phi * (w ** 2)[:, None]).T @ phi) @ np.linalg.inv(gram)
+        move = (self.W - old) / self.step_size
+        h = w * (phi @ np.linalg.solve(gram, self.phi(contexts).mean(axis=0)))
+        shift = h @ deviations
+        cs, cc, c1, cmu = self.c_sigma, self.c_c, self.c_1, self.c_mu
+        whitened = inverse_root(self.shape) @ move @ inverse_root(spread)
+        self.path_sigma = (1 - cs) * self.path_sigma + math.sqrt(cs * (2 - cs)) * whitened.ravel()
+        generation = max(1, len(self.history))
+        n = self.path_sigma.size
+        chi = math.sqrt(n) * (1.0 - 1.0 / (4.0 * n) + 1.0 / (21.0 * n ** 2))
+        norm = float(np.linalg.norm(self.path_sigma))
+        held = norm / math.sqrt(1 - (1 - cs) ** (2 * generation)) < (1.4 + 2.0 / (n + 1)) * chi
+        self.path_c = (1 - cc) * self.path_c + \
+            held * math.sqrt(cc * (2 - cc) / float(h @ h)) * shift
+        rank_mu = (deviations * w[:, None]).T @ deviations
+        self.shape = (1 - c1 - cmu) * self.shape + cmu * rank_mu + c1 * (
+            np.outer(self.path_c, self.path_c) + (not held) * cc * (2 - cc) * self.shape)
+        self.shape = 0.5 * (self.shape + self.shape.T)
+        self.step_size *= math.exp(min(1.0, cs / self.d_sigma * (norm / chi - 1)))
+        self.cov = self.step_size ** 2 * self.shape
+
+
+def inverse_root(matrix) -> np.ndarray:
+    """M^(-1/2) of a symmetric positive semi-definite M (its null space left at 0)."""
+    values, vectors = np.linalg.eigh(0.5 * (matrix + matrix.T))
+    keep = values > values.max() * 1e-14
+    return (vectors[:, keep] / np.sqrt(values[keep])) @ vectors[:, keep].T
 
 
 class _Anchor(LandingGaussNewton):
@@ -254,50 +386,98 @@ class ContextualGN(ContextualSearch):
     beta . b + delta |c|^2 + kappa . c, fitted to every rollout so far, and one quadratic
     landing model, fitted to the last `pool` iterations' rollouts, serve every context.
     A grid of `anchors` per side of the region holds one gn trust region each (its mean
-    and `per_anchor` - 1 draws a batch); the policy W is the least-squares fit of the
-    anchors' judged means over the features."""
+    and num_samples - 1 draws a batch: num_samples is per anchor); the policy W is the
+    least-squares fit of the anchors' judged means over the features."""
 
     name = 'cgn'
+    FAILED_ROWS = 'keep'
     DEFAULT_SIGMA = LandingGaussNewton.DEFAULT_SIGMA
     DEFAULT_POOL = LandingGaussNewton.DEFAULT_POOL
+    STATE = {**ContextualSearch.STATE, '_samples': 'rows', '_contexts': 'table',
+             '_returns': 'values', '_landings': 'table', '_batch_sizes': 'counts',
+             'anchor_means': 'rows', 'anchor_covs': 'row_list', 'anchor_radii': 'values',
+             'anchor_pending': 'value_list', 'anchor_generators': 'generators'}
 
-    def __init__(self, dim, region, features='quadratic', anchors=4, per_anchor=3, pool=0,
-                 sigma=0.0, **kw):
-        if 'num_samples' in kw:
-            raise ValueError('cgn takes no num_samples: its batch is anchors^k x per_anchor rows')
-        super().__init__(dim, region, features, num_samples=2, **kw)
+    def __init__(self, dim, region=(), features='quadratic', anchors=4, pool=0, sigma=0.0,
+                 **kw):
         if isinstance(anchors, bool) or not isinstance(anchors, int) or anchors < 2:
             raise ValueError(f'anchors must be a whole number >= 2 per side, got {anchors!r}')
-        if isinstance(per_anchor, bool) or not isinstance(per_anchor, int) or per_anchor < 2:
-            raise ValueError(f'per_anchor must be a whole number >= 2, got {per_anchor!r}')
+        sigma0 = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        super().__init__(dim, region, features, cov=sigma0 ** 2 * np.eye(dim),
+                         given=dict(dim=dim, anchors=anchors, pool=pool, sigma=sigma), **kw)
+        self.pool = pool_iterations(pool, self.DEFAULT_POOL)
+        self.per_anchor = self.num_samples
+        self.anchors = []
+        self._samples, self._returns = np.zeros((0, dim)), np.zeros(0)
+        self._landings = np.zeros((0, 2))
+        self._batch_sizes = np.zeros(0, dtype=int)
+        self.shared_reward = self.shared_landing = None
+        if self.region is None:
+            self._contexts = np.zeros((0, 0))
+            return
         self.contexts = grid(self.region, anchors)
         if len(self.contexts) < self.feature_count:
             raise ValueError(f'{len(self.contexts)} anchors cannot fit {self.feature_count} '
                              f'{features} features: take more anchors per side')
-        self.per_anchor = per_anchor
-        self.num_samples = per_anchor * len(self.contexts)
-        self.pool = pool or self.DEFAULT_POOL
-        sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
+        self.num_samples = self.per_anchor * len(self.contexts)
         seeds = np.random.SeedSequence(self.seed).spawn(len(self.contexts))
-        self.anchors = [_Anchor(self, c, dim=dim, sigma=sigma, num_samples=per_anchor,
+        self.anchors = [_Anchor(self, c, dim=dim, sigma=sigma0, num_samples=self.per_anchor,
                                 max_iterations=10 ** 9, tolerance=0.0,
                                 seed=int(s.generate_state(1)[0] % MAX_SEED))
                         for c, s in zip(self.contexts, seeds)]
-        self.cov = sigma ** 2 * np.eye(dim)
-        self._samples = np.zeros((0, dim))
         self._contexts = np.zeros((0, self.context_size))
-        self._returns, self._landings = np.zeros(0), np.zeros((0, 2))
-        self._batch_sizes = np.zeros(0, dtype=int)
-        self.shared_reward = self.shared_landing = None
 
-    def ask(self):
+    def params(self) -> dict:
+        return {**super().params(), 'num_samples': self.per_anchor}
+
+    def _ask(self):
         parts = [a.ask() for a in self.anchors]
         return np.vstack(parts), np.repeat(self.contexts, self.per_anchor, axis=0)
+
+    def state_values(self) -> dict:
+        anchors = self.anchors
+        return {**{n: getattr(self, n) for n in self.STATE if not n.startswith('anchor_')},
+                'anchor_means': np.array([a.mean for a in anchors]).reshape(-1, self.dim),
+                'anchor_covs': [a.cov for a in anchors],
+                'anchor_radii': np.array([a.radius for a in anchors], dtype=float),
+                'anchor_pending': [a._pending for a in anchors],
+                'anchor_generators': {str(j): a.rng.bit_generator.state
+                                      for j, a in enumerate(anchors)}}
+
+    def set_state_values(self, state: dict) -> None:
+        for name in self.STATE:
+            if not name.startswith('anchor_'):
+                setattr(self, name, state[name])
+        for j, a in enumerate(self.anchors):
+            a.mean = np.array(state['anchor_means'][j], dtype=float)
+            a.cov = np.array(state['anchor_covs'][j], dtype=float)
+            a.radius = float(state['anchor_radii'][j])
+            a._pending = np.array(state['anchor_pending'][j], dtype=float)
+            a.rng.bit_generator.state = state['anchor_generators'][str(j)]
+
+    def state_problem(self, state) -> str:
+        count, rows = len(self.anchors), len(state['_samples'])
+        if not (len(state['anchor_means']) == len(state['anchor_covs']) == len(state['anchor_radii'])
+                == len(state['anchor_pending']) == len(state['anchor_generators']) == count):
+            return f'it must hold the state of each of its {count} anchors'
+        if sorted(state['anchor_generators']) != sorted(str(j) for j in range(count)):
+            return 'its anchor_generators must be keyed by the anchors\' places'
+        if not (len(state['_returns']) == len(state['_landings']) == len(state['_contexts'])
+                == rows == int(np.sum(state['_batch_sizes']))
+                and len(state['_batch_sizes']) == len(state['history'])):
+            return 'its sample pool does not hold one return, landing and context per sample'
+        if not (np.asarray(state['anchor_radii']) > 0).all():
+            return 'its trust radii must be positive'
+        if any(np.shape(c) != (self.dim, self.dim) for c in state['anchor_covs']) or \
+                any(np.size(p) not in (0, self.dim + 3) for p in state['anchor_pending']):
+            return (f'each anchor\'s covariance must be {self.dim} x {self.dim}, and its '
+                    f'pending step 0 or {self.dim + 3} numbers')
+        return super().state_problem(state)
 
     def reward_terms(self) -> int:
         return quadratic_size(self.dim) + 1 + 1 + self._landings.shape[1] + 1 + self.context_size
 
-    def _update(self, thetas, contexts, rewards, landings, failed):
+    def _update_at(self, thetas, contexts, rewards, landings, failed):
         landings = np.asarray(landings, dtype=float)
         finite = ~failed & np.isfinite(landings).all(axis=1)
         self._samples = np.vstack([self._samples, thetas[finite]])
@@ -312,11 +492,12 @@ class ContextualGN(ContextualSearch):
             self.shared_reward, self.shared_landing = self.reward_fit(), self.landing_fit(recent)
         for j, anchor in enumerate(self.anchors):
             rows = slice(j * self.per_anchor, (j + 1) * self.per_anchor)
-            self.step(anchor, thetas[rows], rewards[rows], failed[rows], ready)
+            self.step(anchor, rewards[rows], failed[rows], ready)
         self.W = np.linalg.lstsq(self.phi(self.contexts),
                                  np.array([a.final_policy for a in self.anchors]), rcond=None)[0].T
+        self.cov = np.mean([a.cov for a in self.anchors], axis=0)
 
-    def step(self, anchor, thetas, rewards, failed, ready) -> None:
+    def step(self, anchor, rewards, failed, ready) -> None:
         """gn's step of one anchor: judge the last one by the mean's rollout, then the
         shared models' best step within its radius."""
         at_mean = float(rewards[0]) if not failed[0] else -math.inf
@@ -353,33 +534,7 @@ class ContextualGN(ContextualSearch):
                 np.array([p[2] for p in parts]), centre, width)
 
 
-CONTEXTUAL = {cls.name: cls for cls in (ContextualREPS, ContextualGN)}
-
-
-def make_contextual(name: str, **params) -> ContextualSearch:
-    if name not in CONTEXTUAL:
-        raise ValueError(f'unknown contextual algorithm {name!r}; choose one of '
-                         f'{", ".join(CONTEXTUAL)}')
-    return CONTEXTUAL[name](**params)
-
-
-def run_contextual(learner: ContextualSearch, evaluator, on_iteration=None) -> dict:
-    """Drive a contextual learner until it stops: each batch evaluated at its rows'
-    targets (evaluator.evaluate(thetas, targets=contexts)), with each row's seed from
-    the run's seed and its place (row_seeds) where the evaluator takes seeds."""
-    from throw_learner.algorithms import row_seeds, takes_seeds
-
-    seeded = takes_seeds(evaluator.evaluate)
-    while not learner.stop():
-        thetas, contexts = learner.ask()
-        seeds = {'seeds': row_seeds(learner.seed, learner.evaluations, len(thetas))} \
-            if seeded else {}
-        got = evaluator.evaluate(thetas, targets=contexts, **seeds)
-        learner.tell(thetas, contexts, got[0], got[1],
-                     getattr(got, 'failed', np.zeros(len(thetas), bool)))
-        if on_iteration is not None:
-            on_iteration(learner)
-    return learner.stop()
+CONTEXTUAL = (ContextualREPS, ContextualCMAES, ContextualGN)
 
 
 def held_out_errors(learner: ContextualSearch, evaluator, targets) -> np.ndarray:

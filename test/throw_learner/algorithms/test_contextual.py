@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
+from throw_learner.algorithms import make_algorithm, run
 from throw_learner.algorithms.contextual import (ContextualGN, ContextualREPS,
                                                  context_features, creps_dual, grid,
-                                                 held_out_errors, make_contextual,
-                                                 run_contextual)
+                                                 held_out_errors)
 from throw_sim.model import BatchEvaluator
 
 REGION = [1.5, 0.5, 2.5, 1.5]
@@ -53,9 +53,10 @@ def test_the_creps_dual_gradient_is_its_derivative_and_its_optimum_keeps_the_bou
 
 def test_creps_fits_w_and_sigma_by_weighted_least_squares():
     learner = ContextualREPS(dim=3, region=REGION, features='linear', num_samples=50, seed=1)
-    thetas, contexts = learner.ask()
+    thetas = learner.ask()
+    contexts = learner.asked_contexts
     rewards = -np.sum(thetas ** 2, axis=1) * 1e-6
-    learner.tell(thetas, contexts, rewards)
+    learner.tell(thetas, rewards)
     w = learner.weights(rewards, contexts)
     phi = context_features(contexts, REGION, 'linear')
     expected = np.linalg.solve((phi * w[:, None]).T @ phi + learner.RIDGE * np.eye(3),
@@ -85,9 +86,10 @@ def test_cgns_shared_reward_model_finds_the_returns_own_constants():
 def test_cgn_lands_within_1_cm_of_held_out_targets_in_a_few_hundred_rollouts():
     evaluator = BatchEvaluator()
     held_out = grid(REGION, 5) * 0.8 + np.array([2.0, 1.0]) * 0.2  # off the anchors
-    learner = make_contextual('cgn', dim=10, region=REGION, seed=4, max_iterations=14)
+    learner = make_algorithm('cgn', dim=10, region=REGION, seed=4, max_iterations=14, num_samples=3,
+                             tolerance=0.0)
     curve = []
-    run_contextual(learner, evaluator, lambda it: curve.append(
+    run(learner, evaluator, lambda it: curve.append(
         (it.evaluations, held_out_errors(it, evaluator, held_out).mean())))
     assert learner.evaluations == 14 * 48 <= 2500
     assert curve[-1][1] < 0.01, curve
@@ -98,12 +100,12 @@ def test_a_contextual_run_is_the_same_for_the_same_seed():
     evaluator = BatchEvaluator()
     runs = []
     for _ in range(2):
-        learner = make_contextual('cgn', dim=10, region=REGION, seed=7, max_iterations=5)
-        run_contextual(learner, evaluator)
+        learner = make_algorithm('cgn', dim=10, region=REGION, seed=7, max_iterations=5, num_samples=3)
+        run(learner, evaluator)
         runs.append(learner.W)
     assert np.array_equal(runs[0], runs[1])
-    other = make_contextual('cgn', dim=10, region=REGION, seed=8, max_iterations=5)
-    run_contextual(other, evaluator)
+    other = make_algorithm('cgn', dim=10, region=REGION, seed=8, max_iterations=5, num_samples=3)
+    run(other, evaluator)
     assert not np.array_equal(runs[0], other.W)
 
 
@@ -111,22 +113,80 @@ def test_a_contextual_run_is_the_same_for_the_same_seed():
     (dict(region=[1.0, 2.0, 3.0]), 'even count'),
     (dict(region=[2.0, 0.0, 1.0, 1.0]), 'above its high'),
     (dict(region=[1.0, 0.0, 1.0, 1.0]), 'below its high'),
-    (dict(region=REGION, features='quartic'), 'features must be one of'),
+    (dict(region=REGION, features='quintic'), 'features must be one of'),
     (dict(region=REGION, features='cubic', anchors=3), 'cannot fit 10 cubic'),
     (dict(region=REGION, anchors=1), 'anchors must be'),
     (dict(region=REGION, seed=-1), 'seed must be'),
-    (dict(region=REGION, num_samples=30), 'cgn takes no num_samples'),
+    (dict(region=REGION, per_anchor=3), 'takes no parameter'),
 ])
 def test_bad_settings_are_refused_naming_them(params, says):
     with pytest.raises(ValueError, match=says):
-        make_contextual('cgn', dim=10, **params)
-    with pytest.raises(ValueError, match='unknown contextual algorithm'):
-        make_contextual('ccmaes', dim=10, region=REGION)
+        make_algorithm('cgn', dim=10, **params)
 
 
 def test_the_result_holds_the_policy():
-    learner = make_contextual('creps', dim=10, region=REGION, seed=0, max_iterations=2)
-    run_contextual(learner, BatchEvaluator())
+    learner = make_algorithm('creps', dim=10, region=REGION, seed=0, max_iterations=2)
+    run(learner, BatchEvaluator())
     result = learner.result()
     assert np.array_equal(np.array(result['W']), learner.W) and result['features'] == 'quadratic'
     assert result['region'] == REGION and math.isfinite(np.array(result['cov']).sum())
+
+
+def bowl(seed=5):
+    """An evaluator of -|theta - A c|^2: the best theta of context c is A c, linear in c."""
+    a = np.random.default_rng(seed).normal(0.0, 1.0, (10, 2))
+
+    class Bowl:
+        def evaluate(self, thetas, targets=None):
+            rewards = -np.sum((thetas - targets @ a.T) ** 2, axis=1)
+            return rewards, np.zeros((len(rewards), 2))
+    return a, Bowl()
+
+
+def test_ccmaes_fits_w_to_the_better_half_by_advantage_over_the_context_baseline():
+    from throw_learner.algorithms.contextual import value_baseline
+
+    learner = make_algorithm('ccmaes', dim=10, region=REGION, features='linear', num_samples=20,
+                             seed=2, value_features='quadratic')
+    thetas = learner.ask()
+    contexts = learner.asked_contexts
+    rewards = -np.sum((thetas - 50.0) ** 2, axis=1) + 1e3 * contexts[:, 0]
+    learner.tell(thetas, rewards)
+    advantage = value_baseline(context_features(contexts, REGION, 'quadratic'), rewards,
+                               learner.RIDGE)
+    best = np.argsort(-advantage)[:10]
+    w = np.log(10.5) - np.log(np.arange(1, 11))
+    w /= w.sum()
+    phi = context_features(contexts[best], REGION, 'linear')
+    expected = np.linalg.solve((phi * w[:, None]).T @ phi + learner.RIDGE * np.eye(3),
+                               (phi * w[:, None]).T @ thetas[best]).T
+    assert np.allclose(learner.W, expected, rtol=1e-10, atol=1e-10)
+    # the baseline takes the context's own share of the return out of the ranking
+    assert abs(np.corrcoef(advantage, contexts[:, 0])[0, 1]) < 1e-6
+
+
+@pytest.mark.parametrize('features', ['linear', 'quadratic'])
+def test_ccmaes_step_size_path_is_standard_normal_under_random_selection(features):
+    """Whitened by the fit's spread, the path of W's moves has E |p|^2 = its length when
+    the returns say nothing (docs/theory.md 9c): the step size neither grows nor
+    shrinks on its own."""
+    learner = make_algorithm('ccmaes', dim=10, region=[0, 0, 1, 1], features=features,
+                             num_samples=30, seed=0, sigma=1.0, max_iterations=10 ** 6)
+    rng = np.random.default_rng(1)
+    seen = []
+    for i in range(400):
+        thetas = learner.ask()
+        learner.tell(thetas, rng.standard_normal(len(thetas)))
+        if i >= 100:
+            seen.append(np.sum(learner.path_sigma ** 2) / learner.path_sigma.size)
+    assert 0.85 < np.mean(seen) < 1.15
+
+
+def test_ccmaes_learns_a_policy_linear_in_the_context():
+    a, evaluator = bowl()
+    learner = make_algorithm('ccmaes', dim=10, region=[0, 0, 1, 1], features='linear',
+                             num_samples=30, seed=0, sigma=1.0, max_iterations=150,
+                             tolerance=0.0)
+    run(learner, evaluator)
+    contexts = grid([0, 0, 1, 1], 5)
+    assert np.abs(learner.policy(contexts) - contexts @ a.T).max() < 1e-2

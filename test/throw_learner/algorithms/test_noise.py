@@ -9,13 +9,14 @@ import pytest
 from throw_contract.evaluate import Evaluated
 from throw_learner.algorithms import ALGORITHMS, make_algorithm, row_seeds, run
 from throw_sim.model import BatchEvaluator, ThrowConfig
+from support import own
 
 FAILING = [1, 4, 9, 16]
 
 
 def told(name, failed_rows, seed=3):
     """The algorithm after one tell of a batch whose failed_rows failed."""
-    algo = make_algorithm(name, dim=10, seed=seed, num_samples=25)
+    algo = make_algorithm(name, dim=10, seed=seed, num_samples=25, **own(name))
     thetas = algo.ask()
     rewards, landings = BatchEvaluator().evaluate(thetas)
     failed = np.isin(np.arange(25), failed_rows)
@@ -27,8 +28,10 @@ def told(name, failed_rows, seed=3):
 @pytest.mark.parametrize('name', sorted(n for n in ALGORITHMS if ALGORITHMS[n].FAILED_ROWS == 'drop'))
 def test_a_dropping_learner_learns_from_a_batch_as_if_its_failed_samples_were_not_in_it(name):
     algo, thetas, rewards, landings, failed = told(name, FAILING)
-    alone = make_algorithm(name, dim=10, seed=3, num_samples=25)
+    alone = make_algorithm(name, dim=10, seed=3, num_samples=25, **own(name))
     alone.ask()
+    if own(name):  # a contextual learner learns at the contexts of the rows it is told
+        alone._told = alone.asked_contexts[~failed]
     alone._learn(thetas[~failed], rewards[~failed], landings[~failed], np.zeros(21, bool))
     assert np.array_equal(algo.mean, alone.mean) and np.array_equal(algo.cov, alone.cov)
     h = algo.history[-1]
@@ -39,7 +42,7 @@ def test_a_dropping_learner_learns_from_a_batch_as_if_its_failed_samples_were_no
 @pytest.mark.parametrize('name', ['cmaes', 'gn'])
 def test_a_keeping_learner_ranks_a_failed_sample_below_every_other(name):
     algo, thetas, rewards, _landings, failed = told(name, FAILING)
-    worst = make_algorithm(name, dim=10, seed=3, num_samples=25)
+    worst = make_algorithm(name, dim=10, seed=3, num_samples=25, **own(name))
     worst.ask()
     # the same as a batch whose failed samples returned -inf (an overflow) with no landing
     worst.tell(thetas, np.where(failed, -np.inf, rewards), np.full((25, 2), np.nan) * failed[:, None]
@@ -50,12 +53,13 @@ def test_a_keeping_learner_ranks_a_failed_sample_below_every_other(name):
 
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))
 def test_a_batch_where_every_sample_failed_is_counted_and_reported_and_changes_nothing(name):
-    algo = make_algorithm(name, dim=10, seed=1, num_samples=6)
+    algo = make_algorithm(name, dim=10, seed=1, num_samples=6, **own(name))
     thetas = algo.ask()
+    rows = len(thetas)  # 6 but for cgn, whose 6 are per anchor
     before = (algo.mean.copy(), algo.cov.copy())
-    algo.tell(thetas, np.full(6, -np.inf), np.full((6, 2), np.nan), np.ones(6, bool))
+    algo.tell(thetas, np.full(rows, -np.inf), np.full((rows, 2), np.nan), np.ones(rows, bool))
     h = algo.history[-1]
-    assert math.isnan(h.mean_return) and h.failures == 6 and algo.evaluations == 6
+    assert math.isnan(h.mean_return) and h.failures == rows and algo.evaluations == rows
     assert np.array_equal(algo.mean, before[0]) and np.array_equal(algo.cov, before[1])
     assert not algo.diverged_reason and algo.stop() == {}
 
@@ -130,7 +134,8 @@ def test_an_answer_that_carries_no_status_has_none_failed():
 def test_every_learner_completes_and_learns_with_30_percent_of_its_rollouts_failing(name):
     from throw_sim.engines import engine_for
 
-    algo = make_algorithm(name, dim=10, seed=2, max_iterations=30, tolerance=0.0, noisy=True)
+    algo = make_algorithm(name, dim=10, seed=2, max_iterations=30, tolerance=0.0, noisy=True,
+                          **own(name))
     stopped = run(algo, engine_for(ThrowConfig(failure_rate=0.3)))
     assert stopped == {'max_iterations': 30} and algo.evaluations == 30 * algo.num_samples
     share = sum(h.failures for h in algo.history) / algo.evaluations

@@ -26,6 +26,7 @@ setup(
         'console_scripts': [
             'throw_sim = throw_sim:main',
             'throw_learner = throw_learner:main',
+            'throw_policy = throw_learner:policy_main',
             'throw_record = throw_bag:main',
             'throw_viz = throw_viz:main',
             'throw_replay = throw_bag.replay:main',

@@ -8,6 +8,7 @@ find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/EvaluatePolicy.srv"
+  "srv/ThrowAt.srv"
   "msg/LearningProgress.msg"
   "action/Learn.action"
   DEPENDENCIES std_msgs action_msgs

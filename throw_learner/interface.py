@@ -214,3 +214,20 @@ def with_params(values: dict, text: str) -> dict:
             raise ValueError(f'params: {problem}')
         out[spec.name] = float(value) if isinstance(spec.default, float) else value
     return out
+
+
+# The node that serves a run's learned contextual policy (policy_node.py).
+POLICY_NODE = 'throw_policy'
+THROW_AT = '~/throw_at'
+THROW_AT_TYPE = 'ball_throw_interfaces/srv/ThrowAt'
+POLICY_NAMES = NodeNames(POLICY_NODE, (), (THROW_AT,))
+POLICY_PARAMS = (
+    ParamSpec('output_dir', 'results', 'Folder that holds the run folder.', nonempty=True),
+    ParamSpec('run', '', 'The run folder under output_dir (a plain folder name) of a '
+              'contextual learner (creps, ccmaes, cgn), whose result.json holds its policy.',
+              plain_name=True, nonempty=True),
+    ParamSpec('evaluate_service', sim.NAMES.resolved_service(EVALUATE), 'The EvaluatePolicy '
+              'service a request with throw_on_simulator=true throws on, at its target.'),
+    ParamSpec('call_timeout', 10.0, 'Seconds to wait for the simulator to answer a throw.',
+              0.01, 3600.0),
+)

@@ -30,7 +30,7 @@ from throw_learner.figures import run_files
 from throw_learner.interface import NOISE, algorithm_from, services_of
 from throw_learner.record import json_array, json_number, result_record, status_of
 from throw_learner.run_folder import (RESULT_FILE, RunFolder, WriteError, default_run_name,
-                                      new_run_dir, write_files)
+                                      folder_in, new_run_dir, write_files)
 from throw_sim.model import NUM_PARAMS, ThrowConfig
 
 # The seed streams (algorithms.row_seeds) of the final policy's evaluations and of the
@@ -112,23 +112,11 @@ def job_from(values: dict, output_dir: str) -> Job:
     folder another learner holds is FolderTaken, a ValueError). A resumed folder is
     held from here on: release() the job if it is not run."""
     if values['resume']:
-        path = resume_folder(output_dir, values['resume'])
+        path = folder_in(output_dir, values['resume'], 'resume')
         algo, meta = checkpoint.load(path)  # first: a refused resume writes nothing
         return Job(algo, values['resume'], resumed=meta, folder=RunFolder(path))
     algo = algorithm_from(values, NUM_PARAMS)
     return Job(algo, values['run_name'] or default_run_name(algo.name, algo.seed), values)
-
-
-def resume_folder(output_dir: str, name: str) -> Path:
-    """output_dir/name, which must be a folder inside output_dir (name is a plain name,
-    checked by its ParamSpec; a symbolic link out of output_dir is refused too)."""
-    parent = Path(output_dir).resolve()
-    path = parent / name
-    if not path.is_dir():
-        raise ValueError(f'resume: there is no run folder {name!r} in {output_dir}')
-    if path.resolve().parent != parent:
-        raise ValueError(f'resume: {path} leads out of {output_dir}')
-    return path
 
 
 def progress_message(algo: EpisodicSearch, stamp) -> LearningProgress:

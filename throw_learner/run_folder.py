@@ -193,3 +193,16 @@ def write_files(run_dir: Path, files) -> list[str]:
                              written) from None
         written.append(name)
     return written
+
+
+def folder_in(output_dir: str, name: str, what: str) -> Path:
+    """output_dir/name, which must be a run folder inside output_dir (name is a plain
+    name, checked by its ParamSpec; a symbolic link out of output_dir is refused too);
+    ValueError naming `what` (the parameter that named it) if not."""
+    parent = Path(output_dir).resolve()
+    path = parent / name
+    if not path.is_dir():
+        raise ValueError(f'{what}: there is no run folder {name!r} in {output_dir}')
+    if path.resolve().parent != parent:
+        raise ValueError(f'{what}: {path} leads out of {output_dir}')
+    return path

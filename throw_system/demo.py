@@ -42,6 +42,13 @@ from throw_viz.viz_node import VIEWERS
 
 
 
+# --contextual: cgn over the region 1 m x 1 m around the default target, and the targets
+# the served policy then throws at: none of them one of its 4 x 4 anchors.
+CONTEXTUAL_RUN = {'algorithm': 'cgn', 'num_samples': 3, 'region': [1.5, 0.5, 2.5, 1.5],
+                  'max_iterations': 40, 'tolerance': 0.0}
+HELD_OUT = ('1.62,0.71', '2.13,0.87', '2.38,1.29', '1.87,1.42')
+
+
 class DemoError(RuntimeError):
     """A demo that cannot go on; the text is the whole story."""
 
@@ -80,6 +87,10 @@ def parse_args(argv):
     parser.add_argument('--wait-for-viewer', action='store_true',
                         help='with --live: start the run once a viewer has subscribed to '
                              'something, so that it sees every iteration')
+    parser.add_argument('--contextual', action='store_true',
+                        help='learn one policy for every target of a 1 m x 1 m region (cgn), '
+                             'then serve it (throw_policy) and throw at targets it never '
+                             'trained on, printing each landing error')
     parser.add_argument('--compression', default='none', choices=('none', 'zstd', 'lz4'),
                         help='MCAP chunk compression of the bag (default none, as rosbag2)')
     args = parser.parse_args(argv)
@@ -307,6 +318,8 @@ def main(argv=None) -> int:
         if servers and server_list_problem(servers):
             raise DemoError(f'{SERVER_VARIABLE}={servers}: {server_list_problem(servers)}')
         overrides = checked_learner_params(args.params)
+        if args.contextual:
+            overrides = {**CONTEXTUAL_RUN, **overrides}
         sim_overrides = checked_sim_params(args.sim_params, args.engine)
         name = overrides.get('run_name') or default_run_name(
             overrides.get('algorithm', 'em'), overrides.get('seed', 0))
@@ -341,6 +354,20 @@ def main(argv=None) -> int:
     except MissingExecutable as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return EXIT_FAILED
+
+
+def throw_held_out(args, name: str, children: list) -> dict:
+    """Serve the run's policy and throw it at the HELD_OUT targets (recorded by the bag
+    as any throw); the exit codes of the policy node and of the client."""
+    policy = NodeProcess('throw_policy', {'output_dir': args.results, 'run': name})
+    children.append(policy)
+    print('demo: the learnt policy, thrown at targets it never trained on:', flush=True)
+    try:
+        client = subprocess.run([sys.executable, '-m', 'throw_learner.policy_client',
+                                 *HELD_OUT], timeout=180).returncode
+    except subprocess.TimeoutExpired:
+        client = EXIT_FAILED
+    return {'throw_policy': policy.end(signal.SIGINT), 'policy_client': client}
 
 
 def discard_bag(path: Path) -> None:
@@ -405,6 +432,8 @@ def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
                   'stopped the learner', file=sys.stderr)
         time.sleep(0.05)
     codes['throw_learner'] = learner.proc.returncode
+    if args.contextual and codes['throw_learner'] == 0 and not interrupted:
+        codes.update(throw_held_out(args, name, children))
     if recorder is not None:
         codes.setdefault('throw_record', recorder.end(signal.SIGINT, timeout=30))
     if args.live:

@@ -11,12 +11,13 @@ from pathlib import Path
 from msg_utils.schemas import share_dir
 from throw_bag import record_node
 from throw_learner import interface as learner
-from throw_learner import learner_node
+from throw_learner import learner_node, policy_node
 from throw_sim import interface as sim
 from throw_sim import sim_node
 from throw_viz import viz_node
 
-INTERFACES = ('srv/EvaluatePolicy.srv', 'msg/LearningProgress.msg', 'action/Learn.action')
+INTERFACES = ('srv/EvaluatePolicy.srv', 'srv/ThrowAt.srv', 'msg/LearningProgress.msg',
+              'action/Learn.action')
 
 
 def cell(text: str) -> str:
@@ -59,6 +60,8 @@ def nodes_markdown() -> str:
         ('throw_learner', learner_node, learner.PARAMS,
          topics_of(learner.NAMES) + [f'- `{learner.NAMES.resolved_service(learner.LEARN)}` '
                                      f'({learner.LEARN_TYPE}): action, with `serve:=true`']),
+        ('throw_policy', policy_node, policy_node.PARAMS,
+         topics_of(learner.POLICY_NAMES)),
         ('throw_record', record_node, record_node.PARAMS,
          topics_of(record_node.NAMES)
          + ['- subscribes to `topics` (or every topic), writes the bag']),

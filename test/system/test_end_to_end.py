@@ -9,9 +9,10 @@ from ball_throw_interfaces.msg import LearningProgress
 from msg_utils import qos
 from msg_utils.params import defaults
 from support import output_of
-from throw_learner.algorithms import ALGORITHMS, make_algorithm, run
+from throw_learner.algorithms import ALGORITHMS, CONTEXTUAL_NAMES, make_algorithm, run
 from throw_learner.interface import PARAMS, algorithm_from
 from throw_learner.run_folder import CURVE_FILE, RESULT_FILE, THROW_FILE
+from throw_sim.interface import DEFAULT_CONTEXT_REGION
 from throw_sim.model import BatchEvaluator
 
 pytestmark = pytest.mark.ros
@@ -177,8 +178,10 @@ def test_every_algorithm_runs_from_the_learner_node(start_node, tmp_path, algori
     assert code == 0, output_of(proc)
     result = read_result(run_dir)
     assert result['algorithm'] == algorithm and result['iterations'] == 4
+    # a contextual learner's region is the simulator's, as it declares it
+    region = list(DEFAULT_CONTEXT_REGION) if algorithm in CONTEXTUAL_NAMES else []
     local = algorithm_from({**defaults(PARAMS), 'algorithm': algorithm, 'max_iterations': 4,
-                            'tolerance': 0.0}, 10)
+                            'tolerance': 0.0, 'region': region}, 10)
     run(local, BatchEvaluator())
     assert [h.mean_return for h in local.history] == result['mean_returns']
 

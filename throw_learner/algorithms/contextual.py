@@ -62,6 +62,12 @@ def context_features(contexts, region, kind: str) -> np.ndarray:
     return np.column_stack(columns)
 
 
+def policy_mean(W, phi) -> np.ndarray:
+    """W phi of each row of phi, W laid out in C order first: the product's rounding
+    depends on its operands' layout, and a policy read back from JSON is in C order."""
+    return phi @ np.ascontiguousarray(W, dtype=float).T
+
+
 def grid(region, per_side: int) -> np.ndarray:
     """per_side^k contexts on a regular grid over the box, its edges included."""
     box = np.asarray(region, dtype=float).reshape(2, -1)
@@ -111,7 +117,7 @@ class ContextualSearch(EpisodicSearch):
 
     def policy(self, contexts) -> np.ndarray:
         """The policy's mean theta of each context (N, k) -> (N, dim)."""
-        return self.phi(contexts) @ self.W.T
+        return policy_mean(self.W, self.phi(contexts))
 
     def draw_contexts(self, count: int) -> np.ndarray:
         """Contexts drawn uniformly from the region by the run's generator."""

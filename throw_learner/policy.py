@@ -1,0 +1,130 @@
+"""A learned contextual policy as a run folder keeps it, with no ROS in it: read from the
+run's result.json (its `policy`: W, Sigma, the features and the region; its `model`),
+checked, and asked for a target: the policy's mean theta = W phi(target) there, and
+where the run's model throws it, noise-free (policy_node.py serves both).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from throw_learner.algorithms.contextual import (FEATURES, check_region, context_features,
+                                                 policy_mean)
+from throw_learner.run_folder import RESULT_FILE, folder_in
+from throw_sim.model import ThrowConfig, config_of
+
+# A result.json is a few hundred kilobytes at most (one row per iteration).
+MAX_RESULT_BYTES = 64 * 2 ** 20
+
+
+class PolicyError(ValueError):
+    """A run folder that holds no usable policy, or a target it cannot be asked for."""
+
+
+@dataclass
+class LearnedPolicy:
+    W: np.ndarray  # (dim, F)
+    cov: np.ndarray  # (dim, dim)
+    features: str
+    region: np.ndarray  # (2, k): the lows, then the highs
+    algorithm: str
+    model: ThrowConfig | None  # the model it was learned on, if the run had one
+
+    @property
+    def context_size(self) -> int:
+        return self.region.shape[1]
+
+    def target_problem(self, target) -> str:
+        """Why the policy cannot be asked for `target` ('' if it can)."""
+        target = np.asarray(target, dtype=float).ravel()
+        if target.size != self.context_size:
+            return (f'a target has {self.context_size} numbers (the policy\'s contexts), '
+                    f'got {target.size}')
+        if not np.isfinite(target).all():
+            return f'a target must be finite, got {target.tolist()}'
+        low, high = self.region
+        if (target < low).any() or (target > high).any():
+            return (f'the target {target.tolist()} is outside the region the policy was '
+                    f'learned over, {self.region.ravel().tolist()}')
+        return ''
+
+    def theta(self, target) -> np.ndarray:
+        """The policy's mean parameter vector for `target` (PolicyError if it cannot)."""
+        problem = self.target_problem(target)
+        if problem:
+            raise PolicyError(problem)
+        phi = context_features(np.asarray(target, dtype=float)[None], self.region, self.features)
+        return policy_mean(self.W, phi)[0]
+
+    def predicted_landing(self, theta, target) -> np.ndarray | None:
+        """Where the run's model throws theta at `target`, without noise or failures
+        (limits kept: they stop a rollout whatever its seed); None where the run had no
+        model, or its model cannot be computed here (a MuJoCo file on another host)."""
+        if self.model is None:
+            return None
+        from throw_sim.engines import engine_for
+
+        exact = dataclasses.replace(self.model, landing_noise=0.0, action_noise=0.0,
+                                    failure_rate=0.0)
+        try:
+            engine = engine_for(exact, threads=1)
+        except ValueError:
+            return None
+        got = engine.evaluate(np.asarray(theta, dtype=float)[None],
+                              targets=np.asarray(target, dtype=float)[None])
+        return np.asarray(got[1], dtype=float)[0]
+
+
+def load_policy(output_dir: str, run: str) -> LearnedPolicy:
+    """The policy of run folder output_dir/run (PolicyError naming the first problem)."""
+    try:
+        path = folder_in(output_dir, run, 'run') / RESULT_FILE
+    except ValueError as exc:
+        raise PolicyError(str(exc)) from None
+    if path.is_symlink() or not path.is_file():
+        raise PolicyError(f'{path.parent} has no {RESULT_FILE}: a run that has not ended')
+    try:
+        with open(path, 'rb') as f:
+            text = f.read(MAX_RESULT_BYTES + 1)
+        if len(text) > MAX_RESULT_BYTES:
+            raise PolicyError(f'{path} is over {MAX_RESULT_BYTES >> 20} MiB: not a result file')
+        record = json.loads(text)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise PolicyError(f'{path} cannot be read as JSON: {exc}') from None
+    if not isinstance(record, dict):
+        raise PolicyError(f'{path} is not a result record (a JSON mapping)')
+    return policy_of(record, str(path))
+
+
+def policy_of(record: dict, where: str) -> LearnedPolicy:
+    """The policy a result record holds, each part checked."""
+    policy = record.get('policy')
+    if not isinstance(policy, dict):
+        raise PolicyError(f'{where} holds no contextual policy: {record.get("algorithm")!r} '
+                          'learns one target (a contextual learner is creps, ccmaes or cgn)')
+    try:
+        region = check_region(policy.get('region'))
+        features = policy.get('features')
+        if features not in FEATURES:
+            raise ValueError(f'its features must be one of {", ".join(FEATURES)}, got '
+                             f'{features!r}')
+        w = np.asarray(policy.get('W'), dtype=float)
+        cov = np.asarray(policy.get('cov'), dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise PolicyError(f'{where}: its policy is not sound: {exc}') from None
+    count = context_features(region[:1], region, features).shape[1]
+    if w.ndim != 2 or w.shape[1] != count or not np.isfinite(w).all():
+        raise PolicyError(f'{where}: its policy\'s W must be finite, of {count} columns for '
+                          f'{features} features, got shape {w.shape}')
+    if cov.shape != (w.shape[0], w.shape[0]) or not np.isfinite(cov).all():
+        raise PolicyError(f'{where}: its policy\'s cov must be a finite {w.shape[0]} x '
+                          f'{w.shape[0]} matrix, got shape {cov.shape}')
+    model = record.get('model')
+    try:
+        model = config_of(model).validated() if isinstance(model, dict) else None
+    except (TypeError, ValueError) as exc:
+        raise PolicyError(f'{where}: its model is not a throw model: {exc}') from None
+    return LearnedPolicy(w, cov, features, region, str(policy.get('algorithm', '')), model)

@@ -8,7 +8,7 @@ SOURCES := $(shell find msg_utils throw_contract throw_sim throw_learner throw_e
              ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
-.PHONY: demo test bench setup build clean help example-bag experiments experiments-noise docs
+.PHONY: demo test bench setup build clean help example-bag experiments experiments-noise experiments-contextual docs
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
@@ -35,6 +35,10 @@ experiments: build
 experiments-noise: build
 	$(RUN) python -m throw_experiments config/art_noise.yaml $(ARGS)
 	$(RUN) python -m throw_experiments config/art_noise_mujoco.yaml $(ARGS)
+
+experiments-contextual: build
+	$(RUN) python -m throw_experiments config/contextual.yaml $(ARGS)
+	$(RUN) python -m throw_experiments config/contextual_mujoco.yaml $(ARGS)
 
 bench: build
 	$(RUN) python -m bench.run_all $(ARGS)

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from throw_experiments import benchmark
+from throw_experiments import benchmark, contextual
 from throw_experiments.config_file import ConfigError, read_yaml
 from throw_experiments.grid import run_grid, worker_count
 from throw_experiments.grid_config import check_seeds, load_grid
@@ -80,8 +80,11 @@ def main(argv=None) -> int:
     try:
         if not 1 <= args.jobs <= MAX_JOBS:
             raise ConfigError(f'--jobs must be 1 to {MAX_JOBS}, got {args.jobs}')
-        if benchmark.is_benchmark(read_yaml(Path(args.config))):
-            return run_benchmark(args)
+        raw = read_yaml(Path(args.config))
+        if contextual.is_contextual(raw):
+            return run_benchmark(args, contextual.load_contextual, contextual)
+        if benchmark.is_benchmark(raw):
+            return run_benchmark(args, benchmark.load_art, benchmark)
         grid = load_grid(args.config)
         if args.trials is not None or args.sweep is not None:
             grid.trials = args.sweep if args.sweep is not None else args.trials
@@ -125,8 +128,9 @@ def main(argv=None) -> int:
     return 0
 
 
-def run_benchmark(args) -> int:
-    """main() for a benchmark config: in-process only, the budget its stopping rule."""
+def run_benchmark(args, load, kind) -> int:
+    """main() for a benchmark config (an aRT one or a contextual one: `kind`, the module
+    with its run_all and write_report): in-process only, the budget its stopping rule."""
     refused = [flag for flag, given in (('--backend ros', args.backend == 'ros'),
                                         ('--sweep', args.sweep is not None),
                                         ('--max-iterations', args.max_iterations is not None))
@@ -134,12 +138,11 @@ def run_benchmark(args) -> int:
     if refused:
         raise ConfigError(f'{args.config} is a benchmark config (it has a budget): '
                           f'{", ".join(refused)} do not apply to it')
-    config = benchmark.load_art(args.config, trials=args.trials)
+    config = load(args.config, trials=args.trials)
     out = writable_folder(Path(args.out) / config.name)
     start = time.perf_counter()
     jobs = workers_for(args.jobs, len(config.entries) * config.trials)
-    report = benchmark.write_report(config, benchmark.run_all(config, jobs,
-                                                              progress=not args.quiet), out)
+    report = kind.write_report(config, kind.run_all(config, jobs, progress=not args.quiet), out)
     print(report.read_text(), end='')
     print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s')
     return 0

@@ -38,6 +38,7 @@ experiments-noise: build
 
 experiments-contextual: build
 	$(RUN) python -m throw_experiments config/contextual.yaml $(ARGS)
+	$(RUN) python -m throw_experiments config/contextual_noise.yaml $(ARGS)
 	$(RUN) python -m throw_experiments config/contextual_mujoco.yaml $(ARGS)
 
 bench: build

@@ -175,9 +175,10 @@ THETAS = np.array([[0, -200, -900, -1400, -2700, 0, -150, -750, -1050, -2050],
                    np.arange(10, 101, 10)], dtype=float)
 
 
-def write_throws(directory, thetas=THETAS, start_ns=10**18, compression='none'):
-    """A bag of the throws of thetas, written the way the recorder writes: CDR bytes of
-    the simulator's own messages, each topic with its system QoS."""
+def write_throws(directory, thetas=THETAS, start_ns=10**18, compression='none', targets=None):
+    """A bag of the throws of thetas (each at its target of `targets`, by default the
+    model's), written the way the recorder writes: CDR bytes of the simulator's own
+    messages, each topic with its system QoS."""
     from rclpy.serialization import serialize_message
 
     from msg_utils import qos
@@ -192,8 +193,9 @@ def write_throws(directory, thetas=THETAS, start_ns=10**18, compression='none'):
                                    [qos.to_dict(SYSTEM_TOPICS[name].qos)])
                for name in ('/joint_states', '/ball_pose', MARKERS)}
     t = start_ns
-    for theta in thetas:
-        stamps, joints, poses, markers = rollout_messages(simulate(theta), t, cfg.dt, cfg.target)
+    for i, theta in enumerate(thetas):
+        target = cfg.target if targets is None else targets[i]
+        stamps, joints, poses, markers = rollout_messages(simulate(theta), t, cfg.dt, target)
         for stamp, *messages in zip(stamps, joints, poses, markers):
             for name, msg in zip(('/joint_states', '/ball_pose', MARKERS), messages):
                 bag.write(records[name], serialize_message(msg), stamp, stamp)

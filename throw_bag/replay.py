@@ -139,6 +139,14 @@ def cmd_render(bag: Bag, args) -> int:
     png = out / f'throw_{name}_panels.png'
     five_panel_figure(elbow, hand, ball, last.target, png, f'iteration {last.iteration}')
     print(f'wrote {png}')
+    at_targets = last_at_each_target(throws)
+    if len(at_targets) > 1:  # a contextual run's: its policy thrown at several targets
+        from throw_sim.render import targets_figure
+
+        png = out / 'throws_at_targets.png'
+        targets_figure([(t.arrays()[2], t.target) for t in at_targets], png,
+                       f'the last throw at each of {len(at_targets)} targets')
+        print(f'wrote {png}')
     if progress:
         curve = out / 'learning_curve.png'
         learning_curve_figure([m.mean_return for _t, m in progress], curve,
@@ -146,6 +154,16 @@ def cmd_render(bag: Bag, args) -> int:
                               recorded_optimum(bag))
         print(f'wrote {curve}')
     return 0
+
+
+def last_at_each_target(throws) -> list[Throw]:
+    """The last recorded throw at each target (in the order the targets were first
+    thrown at), targets not recorded left out."""
+    last = {}
+    for throw in throws:
+        if np.all(np.isfinite(throw.target)):
+            last[tuple(float(v) for v in throw.target)] = throw
+    return list(last.values())
 
 
 def recorded_optimum(bag: Bag) -> float | None:

@@ -43,7 +43,7 @@ from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
 
 BASELINES = ('gn', 'lq_cma')
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'baseline_budget', 'region', 'held_out',
-            'errors', 'engine', 'configurations', 'baselines'}
+            'errors', 'engine', 'configurations', 'baselines', 'robot'}
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
 
 
@@ -69,6 +69,12 @@ class ContextualConfig:
     entries: tuple[Entry, ...]
     baselines: tuple[str, ...]
     engine: str = 'hw4'
+    # a robot's settings (throw_sim.robot) the training rollouts meet; the held-out
+    # scoring is noise-free
+    robot: tuple = ()
+
+    def model(self, noisy: bool = True) -> ThrowConfig:
+        return ThrowConfig(engine=self.engine, **(dict(self.robot) if noisy else {}))
 
     @property
     def targets(self) -> np.ndarray:
@@ -132,8 +138,14 @@ def load_contextual(path, trials: int | None = None) -> ContextualConfig:
             raise ConfigError(f'{where}: configurations.{entry.key} trains at held-out target '
                               f'{trained} (one of its anchors): take an even number of '
                               'anchors per side, or of held_out')
+    robot = ()
+    if raw.get('robot') is not None:
+        from throw_experiments.benchmark import robots_of
+
+        robot = robots_of(where, {'robot': raw['robot']}, engine)[0][1]
     return ContextualConfig(name, trials, seed, budget, baseline_budget, region, held_out,
-                            tuple(float(e) for e in errors), entries, tuple(baselines), engine)
+                            tuple(float(e) for e in errors), entries, tuple(baselines), engine,
+                            robot)
 
 
 def entry_of(where: str, key, c, region) -> Entry:
@@ -185,29 +197,36 @@ class Curve:
 
 
 class Counting:
-    """An engine's evaluate() that counts the rollouts asked of it."""
+    """An engine's evaluate() that counts the rollouts asked of it; on a robot's model,
+    rows asked without seeds (a baseline's) get seeds of the trial's own."""
 
-    def __init__(self, engine, target=None):
-        self.engine, self.target, self.spent = engine, target, 0
+    def __init__(self, engine, target=None, seed: int = 0):
+        self.engine, self.target, self.seed, self.spent = engine, target, seed, 0
 
-    def evaluate(self, thetas, targets=None):
+    def evaluate(self, thetas, seeds=None, targets=None):
+        from throw_experiments.trials import BASELINE_STREAM
+        from throw_learner.algorithms import row_seeds
+
         thetas = np.atleast_2d(thetas)
         if targets is None and self.target is not None:
             targets = np.repeat(self.target[None], len(thetas), axis=0)
+        if seeds is None and self.engine.cfg.noisy:
+            seeds = row_seeds(self.seed, self.spent, len(thetas), BASELINE_STREAM)
         self.spent += len(thetas)
-        return self.engine.evaluate(thetas, targets=targets)
+        return self.engine.evaluate(thetas, seeds, targets)
 
 
 def contextual_trial(entry: Entry, seed: int, config: ContextualConfig, threads=None) -> Curve:
     """One training of a contextual learner for the config's budget."""
-    engine = engine_for(ThrowConfig(engine=config.engine), threads)
-    evaluator, curve, targets = Counting(engine), Curve(), config.targets
+    clean = engine_for(config.model(noisy=False), threads)
+    engine = engine_for(config.model(), threads) if config.robot else clean
+    evaluator, curve, targets = Counting(engine, seed=seed), Curve(), config.targets
     algo = make_algorithm(entry.algorithm, dim=NUM_PARAMS, seed=seed, num_samples=entry.num_samples,
                           region=list(config.region), max_iterations=10 ** 9, tolerance=0.0,
-                          **entry.params)
+                          noisy=bool(config.robot), **entry.params)
 
     def scored(learner):
-        errors = held_out_errors(learner, engine, targets)
+        errors = held_out_errors(learner, clean, targets)
         curve.points.append((evaluator.spent, float(errors.mean()), float(errors.max())))
     run(algo, evaluator, scored, should_stop=lambda: evaluator.spent >= config.budget)
     return curve
@@ -217,20 +236,21 @@ class Recommendations:
     """A single-target trial's evaluator: its rollouts at its target, and the landing
     error of each recommendation, noise-free, with the rollouts spent before it."""
 
-    def __init__(self, engine, target):
-        self.counting, self.target = Counting(engine, target), np.asarray(target, dtype=float)
+    def __init__(self, engine, clean, target, seed: int):
+        self.counting = Counting(engine, np.asarray(target, dtype=float), seed)
+        self.clean, self.target = clean, np.asarray(target, dtype=float)
         self.steps: list[tuple[int, float]] = []
 
     @property
     def spent(self) -> int:
         return self.counting.spent
 
-    def evaluate(self, thetas, targets=None):
-        return self.counting.evaluate(thetas, targets)
+    def evaluate(self, thetas, seeds=None, targets=None):
+        return self.counting.evaluate(thetas, seeds, targets)
 
     def recommend(self, theta) -> None:
-        got = self.counting.engine.evaluate(np.asarray(theta, dtype=float)[None],
-                                            targets=self.target[None])
+        got = self.clean.evaluate(np.asarray(theta, dtype=float)[None],
+                                  targets=self.target[None])
         self.steps.append((self.spent, float(np.linalg.norm(got[1][0] - self.target))))
 
 
@@ -238,13 +258,14 @@ def per_target_trial(baseline: str, seed: int, config: ContextualConfig, threads
     """One single-target trial per held-out target, scored as if they took turns."""
     from throw_experiments.trials import BASELINE_SIGMA, lq_cma
 
-    engine = engine_for(ThrowConfig(engine=config.engine), threads)
+    clean = engine_for(config.model(noisy=False), threads)
+    engine = engine_for(config.model(), threads) if config.robot else clean
     runs = []
     for target in config.targets:
-        rec = Recommendations(engine, target)
+        rec = Recommendations(engine, clean, target, seed)
         if baseline == 'gn':
             algo = make_algorithm('gn', dim=NUM_PARAMS, seed=seed, max_iterations=10 ** 9,
-                                  tolerance=0.0)
+                                  tolerance=0.0, noisy=bool(config.robot))
             run(algo, rec, lambda a, rec=rec: rec.recommend(a.final_policy),
                 should_stop=lambda rec=rec: rec.spent >= config.baseline_budget)
         else:
@@ -319,7 +340,9 @@ def write_report(config: ContextualConfig, curves: dict, out_dir: Path) -> Path:
     lines = [f'# Held-out targets: {config.trials} trials (seeds {config.seed}–'
              f'{config.seed + config.trials - 1}), engine {config.engine}, region '
              f'[{r0[0]:g}, {r1[0]:g}] x [{r0[1]:g}, {r1[1]:g}] m, {config.held_out ** 2} held-out '
-             f'targets (cell centres), training budget {config.budget} rollouts', '',
+             f'targets (cell centres), training budget {config.budget} rollouts'
+             + (', trained on a robot: ' + ', '.join(f'{k} {v}' for k, v in config.robot)
+                + ' (scored noise-free)' if config.robot else ''), '',
              'aRT in rollouts to a mean landing error over the held-out targets (the policy\'s '
              'mean, noise-free, not counted), with the trials that reached it:', '',
              '| configuration | ' + ' | '.join(f'{1000 * e:g} mm' for e in config.errors)

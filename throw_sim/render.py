@@ -70,3 +70,26 @@ def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, tar
         fig.savefig(path, dpi=90, format='png')
     finally:
         plt.close(fig)
+
+
+def targets_figure(throws, path, suptitle: str = '') -> None:
+    """One picture of throws at several targets: each (ball path, target) pair's ball
+    path, its landing and its target in a colour of its own, with how far it missed."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 6))
+    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    for i, (ball, target) in enumerate(throws):
+        ball, colour = np.asarray(ball), colours[i % len(colours)]
+        miss = float(np.linalg.norm(ball[-1] - np.asarray(target)))
+        ax.plot(ball[:, 0], ball[:, 1], '-', color=colour, lw=1)
+        ax.plot(*ball[-1], 'o', color=colour, ms=5)
+        ax.plot(*target, 'x', color=colour, ms=10, mew=2,
+                label=f'({target[0]:.2f}, {target[1]:.2f}): {1000 * miss:.1f} mm off')
+    ax.set(xlabel='x (m)', ylabel='y (m)', aspect='equal', title=suptitle)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, title='target: landing error', title_fontsize=8)
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=90, format='png')
+    finally:
+        plt.close(fig)

@@ -58,8 +58,8 @@ def test_the_learner_is_wired_as_the_demo_wires_it_and_takes_every_parameter(des
     declared = {a.args[0]: a.kwargs['default_value'] for a in actions
                 if type(a).__name__ == 'DeclareLaunchArgument'}
     for name, default in defaults(LEARNER_PARAMS).items():
-        if name in ('publish_mean', 'recorder', 'bag', 'evaluate_services', 'run_name'):
-            continue
+        if name in ('publish_mean', 'recorder', 'bag', 'run_name') or isinstance(default, list):
+            continue  # wired by the demo, or a list (a launch argument is text)
         text = str(default).lower() if isinstance(default, bool) else str(default)
         assert declared[name] == text, name  # the learner's own default, as text
         assert params[name].args == (name,)  # passed through from its launch argument

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from support import ROOT, demo, finish, output_of, wait_for_iteration
+from support import ROOT, demo, finish, output_of, own, wait_for_iteration
 
 pytestmark = pytest.mark.ros
 MUJOCO = {'engine': 'mujoco'}
@@ -48,12 +48,13 @@ def test_every_learner_as_a_goal_is_its_in_process_run_on_mujoco(start_node, tmp
         assert client.ready(30), output_of(server)
         for name in sorted(ALGORITHMS):
             handle = client.send(Learn.Goal(algorithm=name, seed=2, max_iterations=3,
-                                            num_samples=6, tolerance=0.0, run_name=name))
+                                            num_samples=6, tolerance=0.0, run_name=name,
+                                            **own(name)))  # a contextual one's region
             result = client.result(handle, timeout=120).result
             assert result.status == 'max_iterations', (name, result.message)
             record = json.loads((tmp_path / name / 'result.json').read_text())
             assert_is_the_run(record, *in_process(name, seed=2, max_iterations=3,
-                                                  num_samples=6, tolerance=0.0))
+                                                  num_samples=6, tolerance=0.0, **own(name)))
     finally:
         client.close()
         node.destroy_node()

@@ -165,7 +165,7 @@ def test_help_and_the_reference_list_a_plugins_parameters_and_a_broken_one_is_re
 
     shown = subprocess.run([executable('throw_learner'), '--help'], env=plugin_env,
                            capture_output=True, text=True, timeout=60).stdout
-    assert 'cem.elite (number, default 0.25)' in shown and 'One of: cem, cmaes' in shown, shown
+    assert 'cem.elite (number, default 0.25)' in shown and 'One of: ccmaes, cem, cgn' in shown, shown
     done = subprocess.run([sys.executable, '-m', 'throw_system.reference', str(tmp_path / 'n.md')],
                           env=plugin_env, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and '`cem.elite`' in (tmp_path / 'n.md').read_text(), done.stderr

@@ -52,6 +52,23 @@ def test_render_from_a_written_bag(tmp_path):
     assert (tmp_path / 'r' / 'throw_all.gif').read_bytes()[:6] == b'GIF89a'
 
 
+def test_render_draws_throws_at_several_targets_in_one_picture(tmp_path):
+    from throw_bag.replay import last_at_each_target
+
+    targets = [(2.0, 1.0), (1.6, 0.7), (2.0, 1.0), (2.3, 1.2)]
+    path = write_throws(tmp_path / 'b', [THETAS[0], THETAS[1], THETAS[1], THETAS[0]],
+                        targets=targets)
+    at = last_at_each_target(throws_of(Bag(path), []))
+    assert [t.target for t in at] == [(2.0, 1.0), (1.6, 0.7), (2.3, 1.2)]
+    np.testing.assert_array_equal(at[0].arrays()[2], simulate(THETAS[1]).ball)  # the last
+    done = replay('render', str(path), '--out', str(tmp_path / 'r'))
+    assert done.returncode == 0 and 'throws_at_targets.png' in done.stdout, done.stderr
+    assert (tmp_path / 'r' / 'throws_at_targets.png').stat().st_size > 1000
+    one = write_throws(tmp_path / 'one')  # every throw at the model's target: no such picture
+    assert 'throws_at_targets' not in replay('render', str(one), '--out',
+                                             str(tmp_path / 'r1')).stdout
+
+
 EXAMPLE = ROOT / 'bags' / 'example'
 
 

@@ -16,7 +16,7 @@ region: [1.5, 0.5, 2.5, 1.5]
 held_out: 2
 errors: [0.5, 0.05]
 configurations:
-  cgn: {label: cgn, algorithm: cgn, params: {anchors: 2, features: linear}}
+  cgn: {label: cgn, algorithm: cgn, params: {anchors: 4, features: linear}}
   ccmaes: {label: ccmaes, algorithm: ccmaes, num_samples: 10, params: {features: linear}}
 '''
 
@@ -56,7 +56,7 @@ def test_a_small_contextual_benchmark_is_deterministic_and_writes_its_report(tmp
         {k: [c.points for c in cs] for k, cs in again.items()}
     assert set(once) == {'cgn', 'ccmaes', 'gn per target', 'lq_cma per target'}
     # cgn's curve is its policy's held-out errors after each iteration, as recomputed here
-    algo = make_algorithm('cgn', dim=10, seed=0, num_samples=3, region=REGION, anchors=2,
+    algo = make_algorithm('cgn', dim=10, seed=0, num_samples=3, region=REGION, anchors=4,
                           features='linear', max_iterations=10 ** 9, tolerance=0.0)
     seen = []
     run(algo, BatchEvaluator(), lambda a: seen.append(held_out_errors(a, BatchEvaluator(),
@@ -81,13 +81,13 @@ def test_a_small_contextual_benchmark_is_deterministic_and_writes_its_report(tmp
     (SMALL.replace('[1.5, 0.5, 2.5, 1.5]', '[1.5, 0.5, 2.5]'), '`region` must be [x lo'),
     (SMALL.replace('[1.5, 0.5, 2.5, 1.5]', '[2.5, 0.5, 1.5, 1.5]'), 'is above its high'),
     (SMALL.replace('algorithm: cgn,', 'algorithm: gn,'), "algorithm 'gn' is not a contextual"),
-    (SMALL.replace('{anchors: 2, features: linear}', '{region: [0, 0, 1, 1]}'),
+    (SMALL.replace('{anchors: 4, features: linear}', '{region: [0, 0, 1, 1]}'),
      'the region is the config'),
-    (SMALL.replace('{anchors: 2, features: linear}', '{anchors: 1}'), 'anchors must be'),
+    (SMALL.replace('{anchors: 4, features: linear}', '{anchors: 1}'), 'anchors must be'),
     (SMALL + 'baselines: [pycma]\n', '`baselines` must be a list of gn, lq_cma'),
     (SMALL.replace('errors: [0.5, 0.05]', 'errors: [0.5, -1]'), '`errors` must be a list'),
     (SMALL.replace('held_out: 2', 'held_out: 0'), '`held_out` must be an integer in [1, 100]'),
-    (SMALL.replace('held_out: 2', 'held_out: 3').replace('anchors: 2,', 'anchors: 3,'),
+    (SMALL.replace('held_out: 2', 'held_out: 3').replace('anchors: 4,', 'anchors: 3,'),
      'configurations.cgn trains at held-out target (2.0, 1.0)'),
 ])
 def test_bad_contextual_configs_are_refused_by_name(tmp_path, capsys, text, says):
@@ -97,3 +97,25 @@ def test_bad_contextual_configs_are_refused_by_name(tmp_path, capsys, text, says
     err = capsys.readouterr().err
     assert says in err and err.count('\n') == 1, err
     assert not (tmp_path / 'out').exists()
+
+
+def test_a_contextual_benchmark_on_a_robot_trains_noisy_and_scores_noise_free(tmp_path):
+    from throw_experiments.contextual import load_contextual, run_all, write_report
+
+    text = SMALL.replace('baseline_budget: 60', 'baseline_budget: 60\nbaselines: [gn]') + \
+        'robot: {landing_noise: 0.01}\n'
+    config = load_contextual(write_config(tmp_path, text))
+    assert config.robot == (('landing_noise', 0.01),) and config.model().noisy
+    once, again = run_all(config, jobs=1), run_all(config, jobs=1)
+    assert {k: [c.points for c in cs] for k, cs in once.items()} == \
+        {k: [c.points for c in cs] for k, cs in again.items()}
+    exact = run_all(load_contextual(write_config(tmp_path, SMALL, 'exact.yaml')), jobs=1)
+    assert once['cgn'][0].points != exact['cgn'][0].points  # the noise reached the training
+    assert once['cgn'][0].points[-1][1] < once['cgn'][0].points[0][1]  # and cgn learnt
+    table = write_report(config, once, tmp_path / 'out').read_text()
+    assert 'trained on a robot: landing_noise 0.01 (scored noise-free)' in table
+    bad = write_config(tmp_path, SMALL + 'robot: {landing_nose: 0.01}\n', 'bad.yaml')
+    from throw_experiments.config_file import ConfigError
+
+    with pytest.raises(ConfigError, match='unknown key'):
+        load_contextual(bad)

@@ -26,7 +26,7 @@ import numpy as np
 
 from throw_learner.algorithms.base import (MAX_SEED, EpisodicSearch, initial_sigma,
                                            pool_iterations, require_positive, safe_cholesky)
-from throw_learner.algorithms.gn import LandingGaussNewton
+from throw_learner.algorithms.gn import LandingGaussNewton, last_pool
 from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
 
 # The features phi(c) of a policy, by the highest degree of their monomials.
@@ -376,6 +376,12 @@ class _Anchor(LandingGaussNewton):
         quad, lin, centre, alpha, beta, gamma = self.owner.shared_reward
         return quad, 2.0 * quad @ (self.mean - centre) + lin, alpha, beta + gamma * self.context
 
+    def has_models(self) -> bool:
+        return self.owner.shared_reward is not None
+
+    def recent_samples(self):
+        return self.owner.recent_samples()
+
     def landing_model(self):
         quads, lins, consts, centre, width = self.owner.shared_landing
         z = (self.mean - centre) / width
@@ -428,7 +434,7 @@ class ContextualGN(ContextualSearch):
         self.num_samples = self.per_anchor * len(self.contexts)
         seeds = np.random.SeedSequence(self.seed).spawn(len(self.contexts))
         self.anchors = [_Anchor(self, c, dim=dim, sigma=sigma0, num_samples=self.per_anchor,
-                                max_iterations=10 ** 9, tolerance=0.0,
+                                max_iterations=10 ** 9, tolerance=0.0, noisy=self.noisy,
                                 seed=int(s.generate_state(1)[0] % MAX_SEED))
                         for c, s in zip(self.contexts, seeds)]
         self._contexts = np.zeros((0, self.context_size))
@@ -483,6 +489,10 @@ class ContextualGN(ContextualSearch):
     def reward_terms(self) -> int:
         return quadratic_size(self.dim) + 1 + 1 + self._landings.shape[1] + 1 + self.context_size
 
+    def recent_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The samples and their landings of the last `pool` iterations, every anchor's."""
+        return last_pool(self._samples, self._landings, self._batch_sizes, self.pool)
+
     def _update_at(self, thetas, contexts, rewards, landings, failed):
         landings = np.asarray(landings, dtype=float)
         finite = ~failed & np.isfinite(landings).all(axis=1)
@@ -491,11 +501,11 @@ class ContextualGN(ContextualSearch):
         self._returns = np.concatenate([self._returns, rewards[finite]])
         self._landings = np.vstack([self._landings, landings[finite]])
         self._batch_sizes = np.append(self._batch_sizes, int(finite.sum()))
-        recent = int(self._batch_sizes[-self.pool:].sum())
+        recent = len(self.recent_samples()[0])
         ready = len(self._returns) >= self.reward_terms() + 5 and \
             recent >= 1.2 * quadratic_size(self.dim)
         if ready:
-            self.shared_reward, self.shared_landing = self.reward_fit(), self.landing_fit(recent)
+            self.shared_reward, self.shared_landing = self.reward_fit(), self.landing_fit()
         for j, anchor in enumerate(self.anchors):
             rows = slice(j * self.per_anchor, (j + 1) * self.per_anchor)
             self.step(anchor, rewards[rows], failed[rows], ready)
@@ -508,7 +518,8 @@ class ContextualGN(ContextualSearch):
         shared models' best step within its radius."""
         at_mean = float(rewards[0]) if not failed[0] else -math.inf
         if anchor._pending.size:
-            at_mean = anchor.judge_last_step(at_mean)
+            # under noise, gn's judge: the gain the refitted models see, not one rollout's
+            at_mean = anchor.judge_last_step(anchor.models_gain() if self.noisy else at_mean)
         if not ready:
             anchor._pending = np.zeros(0)
             return
@@ -528,10 +539,10 @@ class ContextualGN(ContextualSearch):
                                                        np.full(self.dim, scale), 1.0], self.dim)
         return quad, lin, centre, coef[k], coef[k + 1:k + 1 + n], coef[k + 1 + n]
 
-    def landing_fit(self, recent: int):
+    def landing_fit(self):
         """(A_k, a_k, c_k, centre, width) of b_k ~ z^T A_k z + a_k . z + c_k, z = (theta -
         centre) / width, over the last `pool` iterations' rollouts."""
-        x, b = self._samples[-recent:], self._landings[-recent:]
+        x, b = self.recent_samples()
         centre = x.mean(axis=0)
         width = max(float(np.sqrt(np.mean((x - centre) ** 2))), 1e-300)
         coef = np.linalg.lstsq(quadratic_features((x - centre) / width), b, rcond=None)[0]

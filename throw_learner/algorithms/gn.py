@@ -10,6 +10,12 @@ from throw_learner.algorithms.base import EpisodicSearch, initial_sigma, pool_it
 from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
 
 
+def last_pool(samples, landings, batch_sizes, pool: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of samples and landings of the last `pool` batches (of batch_sizes)."""
+    recent = int(batch_sizes[-pool:].sum())
+    return samples[len(samples) - recent:], landings[len(landings) - recent:]
+
+
 class LandingGaussNewton(EpisodicSearch):
     """Gauss-Newton on the ball's landing point: a gray-box learner (docs/theory.md, 6c).
 
@@ -135,22 +141,30 @@ class LandingGaussNewton(EpisodicSearch):
         """The least spread of the draws under noise: the landing model's residual over
         the pool (noise and model error), divided by how far a unit step moves the
         landing in its least-moving direction, times SIGNAL_TO_NOISE."""
-        recent = int(self._batch_sizes[-self.pool:].sum())
-        if recent < self.dim + 2:
+        samples, outcome = self.recent_samples()
+        if len(samples) < self.dim + 2:
             return 0.0
         curv, jac, at = self.landing_model()
-        near, outcome = self._samples[-recent:] - self.mean, self._landings[-recent:]
+        near = samples - self.mean
         fitted = np.einsum('ni,kij,nj->nk', near, curv, near) + near @ jac.T + at
         residual = float(np.sqrt(np.mean((outcome - fitted) ** 2)))
         least = float(np.linalg.svd(jac, compute_uv=False)[-1])
         return self.SIGNAL_TO_NOISE * residual / least if least > 0 else 0.0
+
+    def recent_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The samples and their landings of the last `pool` iterations."""
+        return last_pool(self._samples, self._landings, self._batch_sizes, self.pool)
+
+    def has_models(self) -> bool:
+        """Whether there are samples enough for the reward model."""
+        return len(self._returns) >= self.reward_terms() + 5
 
     def models_gain(self) -> float:
         """Under noise, what the last step gained as the models refitted with the batch
         around it say (the return at the new mean against the old one, both models' of
         many samples, not the one noisy rollout of the mean), as a return at the mean
         that judge_last_step() compares with the one before it."""
-        if len(self._returns) < self.reward_terms() + 5:
+        if not self.has_models():
             return -math.inf
         model = self.model()
         back = self._pending[3:] - self.mean

@@ -19,8 +19,6 @@ import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: trials
 import csv
 import json
 import math
-import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +28,7 @@ from throw_experiments.art import R_STAR, TARGETS, Trace, average_runtime, ecdf,
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, single_target_learner,
                                            text_value)
-from throw_experiments.grid import worker_count
+from throw_experiments.grid import progress_map, worker_count
 from throw_experiments.trials import BASELINE_SIGMA, BASELINES, trial
 from throw_learner.algorithms import MAX_SEED, make_algorithm
 from throw_learner.algorithms.base import initial_sigma
@@ -176,8 +174,6 @@ def key_of(entry_key: str, robot: str) -> str:
 
 def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[str, list[Trace]]:
     """Every trial's trace, by configuration; progress: a bar on stderr, as a grid's."""
-    from tqdm import tqdm
-
     workers = worker_count(jobs, config.trials * len(config.entries) * len(config.robots))
     # in parallel, each worker rolls out on one thread: the trials share the cores
     threads = 1 if workers > 1 else None
@@ -186,22 +182,7 @@ def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[st
             for i in range(config.trials)]
     keys = [key_of(e.key, name) for name, _settings in config.robots for e in config.entries
             for _i in range(config.trials)]
-    bar = tqdm(total=len(work), desc=f'{config.name} (aRT)', unit='run', disable=not progress,
-               file=sys.stderr, dynamic_ncols=True)
-    try:
-        if workers > 1:
-            with ProcessPoolExecutor(workers) as pool:
-                traces = []
-                for trace in pool.map(_trial_args, work, chunksize=1):
-                    traces.append(trace)
-                    bar.update()
-        else:
-            traces = []
-            for w in work:
-                traces.append(trial(*w))
-                bar.update()
-    finally:
-        bar.close()
+    traces = progress_map(_trial_args, work, workers, f'{config.name} (aRT)', 'run', progress)
     out = {}
     for key, trace in zip(keys, traces):
         out.setdefault(key, []).append(trace)

@@ -25,17 +25,16 @@ import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: trials
 import csv
 import json
 import math
-import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from throw_experiments.art import Trace, average_runtime, format_art
+from throw_experiments.benchmark import Entry
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, text_value)
-from throw_experiments.grid import worker_count
+from throw_experiments.grid import progress_map, worker_count
 from throw_learner.algorithms import CONTEXTUAL_NAMES, MAX_SEED, make_algorithm, run
 from throw_learner.algorithms.contextual import check_region, held_out_errors
 from throw_sim.engines import engine_for
@@ -45,15 +44,6 @@ BASELINES = ('gn', 'lq_cma')
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'baseline_budget', 'region', 'held_out',
             'errors', 'engine', 'configurations', 'baselines', 'robot'}
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
-
-
-@dataclass(frozen=True)
-class Entry:
-    key: str
-    label: str
-    algorithm: str
-    params: dict
-    num_samples: int
 
 
 @dataclass(frozen=True)
@@ -296,8 +286,6 @@ def _work(args):
 
 def run_all(config: ContextualConfig, jobs: int = 1, progress: bool = False) -> dict:
     """Every trial's curve, by configuration key (a baseline's key is its name)."""
-    from tqdm import tqdm
-
     work = [('learner', e, config.seed + i, config) for e in config.entries
             for i in range(config.trials)]
     work += [('baseline', b, config.seed + i, config) for b in config.baselines
@@ -306,21 +294,7 @@ def run_all(config: ContextualConfig, jobs: int = 1, progress: bool = False) -> 
     workers = worker_count(jobs, len(work))
     threads = 1 if workers > 1 else None
     work = [(*w, threads) for w in work]
-    bar = tqdm(total=len(work), desc=f'{config.name} (held-out)', unit='trial',
-               disable=not progress, file=sys.stderr, dynamic_ncols=True)
-    curves = []
-    try:
-        if workers > 1:
-            with ProcessPoolExecutor(workers) as pool:
-                for curve in pool.map(_work, work, chunksize=1):
-                    curves.append(curve)
-                    bar.update()
-        else:
-            for w in work:
-                curves.append(_work(w))
-                bar.update()
-    finally:
-        bar.close()
+    curves = progress_map(_work, work, workers, f'{config.name} (held-out)', 'trial', progress)
     out: dict[str, list[Curve]] = {}
     for key, curve in zip(keys, curves):
         out.setdefault(key, []).append(curve)

@@ -62,28 +62,33 @@ def run_grid(grid: Grid, jobs: int = 1, evaluator=None, progress=True,
              backend: str = 'in-process') -> list[dict]:
     """Every trial of the grid, in order: through `evaluator` one after the other if
     given (the ROS backend), else in-process on `jobs` worker processes."""
-    from tqdm import tqdm
-
     workers = worker_count(jobs, len(grid.configurations) * grid.trials)
     # in parallel, each worker rolls out on one thread: the trials share the cores
     threads = 1 if workers > 1 else None
     tasks = [(grid, key, t, threads) for key in grid.configurations for t in range(grid.trials)]
-    bar = tqdm(total=len(tasks), desc=f'{grid.name} ({backend})', unit='run',
-               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    if evaluator is not None:
+        return progress_map(lambda task: run_trial(*task[:3], evaluator=evaluator), tasks, 1,
+                            f'{grid.name} ({backend})', 'run', progress)
+    return progress_map(_run_task, tasks, workers, f'{grid.name} ({backend})', 'run', progress)
+
+
+def progress_map(fn, tasks: list, workers: int, desc: str, unit: str, progress: bool) -> list:
+    """[fn(task) for task in tasks], in order, on `workers` processes (fn then a module's
+    function) or in this one, with a progress bar on stderr."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(tasks), desc=desc, unit=unit, disable=not progress, file=sys.stderr,
+               dynamic_ncols=True)
     results = []
     try:
-        if evaluator is not None:
-            for grid_, key, trial, _threads in tasks:
-                results.append(run_trial(grid_, key, trial, evaluator=evaluator))
-                bar.update()
-        elif workers > 1:
+        if workers > 1:
             with ProcessPoolExecutor(max_workers=workers) as pool:
-                for result in pool.map(_run_task, tasks, chunksize=1):
+                for result in pool.map(fn, tasks, chunksize=1):
                     results.append(result)
                     bar.update()
         else:
             for task in tasks:
-                results.append(_run_task(task))
+                results.append(fn(task))
                 bar.update()
     finally:
         bar.close()

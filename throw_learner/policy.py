@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from throw_learner.algorithms.contextual import (FEATURES, check_region, context_features,
-                                                 policy_mean)
+from throw_learner.algorithms.contextual import (check_features, check_region,
+                                                 context_features, policy_mean)
 from throw_learner.run_folder import RESULT_FILE, folder_in
 from throw_sim.model import ThrowConfig, config_of
 
@@ -108,9 +108,7 @@ def policy_of(record: dict, where: str) -> LearnedPolicy:
     try:
         region = check_region(policy.get('region'))
         features = policy.get('features')
-        if features not in FEATURES:
-            raise ValueError(f'its features must be one of {", ".join(FEATURES)}, got '
-                             f'{features!r}')
+        check_features(features)
         w = np.asarray(policy.get('W'), dtype=float)
         cov = np.asarray(policy.get('cov'), dtype=float)
     except (TypeError, ValueError) as exc:

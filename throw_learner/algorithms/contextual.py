@@ -47,11 +47,16 @@ def check_region(region) -> np.ndarray:
     return flat.reshape(2, -1)
 
 
+def check_features(kind, what: str = 'features') -> None:
+    """ValueError naming `what` unless kind is one of FEATURES."""
+    if kind not in FEATURES:
+        raise ValueError(f'{what} must be one of {", ".join(FEATURES)}, got {kind!r}')
+
+
 def context_features(contexts, region, kind: str) -> np.ndarray:
     """phi(c) of each context (N, k): every monomial of degree <= FEATURES[kind] of the
     context scaled to [-1, 1] over the region, the constant first."""
-    if kind not in FEATURES:
-        raise ValueError(f'features must be one of {", ".join(FEATURES)}, got {kind!r}')
+    check_features(kind)
     box = np.asarray(region, dtype=float).reshape(2, -1)
     z = (2.0 * np.atleast_2d(np.asarray(contexts, dtype=float)) - (box[0] + box[1])) \
         / (box[1] - box[0])
@@ -91,8 +96,7 @@ class ContextualSearch(EpisodicSearch):
     def __init__(self, dim, region=(), features='quadratic', *, cov, given, **kw):
         super().__init__(np.zeros(dim), cov, given={'region': [float(v) for v in region],
                                                     'features': features, **given}, **kw)
-        if features not in FEATURES:
-            raise ValueError(f'features must be one of {", ".join(FEATURES)}, got {features!r}')
+        check_features(features)
         self.features = features
         self.region = check_region(region) if len(region) else None
         self.W = np.zeros((dim, self.feature_count if self.region is not None else 0))
@@ -202,9 +206,7 @@ class ContextualREPS(ContextualSearch):
     def __init__(self, dim, region=(), features='quadratic', epsilon=0.5, sigma=0.0,
                  value_features='quartic', **kw):
         require_positive(epsilon=epsilon)
-        if value_features not in FEATURES:
-            raise ValueError(f'value_features must be one of {", ".join(FEATURES)}, got '
-                             f'{value_features!r}')
+        check_features(value_features, 'value_features')
         super().__init__(dim, region, features,
                          cov=initial_sigma(sigma, self.DEFAULT_SIGMA) ** 2 * np.eye(dim),
                          given=dict(dim=dim, epsilon=epsilon, sigma=sigma,
@@ -237,8 +239,9 @@ class ContextualREPS(ContextualSearch):
         keep = ~failed
         thetas, contexts, rewards = thetas[keep], contexts[keep], rewards[keep]
         w = self.weights(rewards, contexts)
-        self.W = weighted_fit(self.phi(contexts), thetas, w, self.RIDGE)
-        residual = thetas - self.phi(contexts) @ self.W.T
+        phi = self.phi(contexts)
+        self.W = weighted_fit(phi, thetas, w, self.RIDGE)
+        residual = thetas - phi @ self.W.T
         cov = (residual * w[:, None]).T @ residual
         cov = 0.5 * (cov + cov.T)
         self.cov = cov + 1e-10 * max(np.trace(cov) / self.dim, 1e-12) * np.eye(self.dim)
@@ -275,9 +278,7 @@ class ContextualCMAES(ContextualSearch):
 
     def __init__(self, dim, region=(), features='quadratic', sigma=0.0,
                  value_features='quartic', **kw):
-        if value_features not in FEATURES:
-            raise ValueError(f'value_features must be one of {", ".join(FEATURES)}, got '
-                             f'{value_features!r}')
+        check_features(value_features, 'value_features')
         sigma0 = initial_sigma(sigma, self.DEFAULT_SIGMA)
         super().__init__(dim, region, features, cov=sigma0 ** 2 * np.eye(dim),
                          given=dict(dim=dim, sigma=sigma, value_features=value_features), **kw)

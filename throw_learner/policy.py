@@ -13,6 +13,7 @@ import numpy as np
 
 from throw_learner.algorithms.contextual import (check_features, check_region,
                                                  context_features, policy_mean)
+from throw_contract.evaluate import outside
 from throw_learner.run_folder import RESULT_FILE, folder_in
 from throw_sim.model import ThrowConfig, config_of
 
@@ -45,8 +46,7 @@ class LearnedPolicy:
                     f'got {target.size}')
         if not np.isfinite(target).all():
             return f'a target must be finite, got {target.tolist()}'
-        low, high = self.region
-        if (target < low).any() or (target > high).any():
+        if outside(target, self.region).any():
             return (f'the target {target.tolist()} is outside the region the policy was '
                     f'learned over, {self.region.ravel().tolist()}')
         return ''

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from throw_contract.evaluate import outside
 from throw_contract.names import CONTEXT_REGION, CONTEXT_SIZE, FINGERPRINT, MAX_BATCH, NUM_PARAMS
 from throw_sim.interface import MODEL_PARAMS
 
@@ -144,7 +145,7 @@ class ModelVetting:
             box = np.asarray(declared, dtype=float).reshape(2, k)
         except (TypeError, ValueError):
             return f'its {CONTEXT_REGION} {declared!r} is not a region of {k}-number contexts'
-        if (self.region[0] < box[0]).any() or (self.region[1] > box[1]).any():
+        if outside(self.region, box).any():  # its corners, as contexts
             return (f'its {CONTEXT_REGION} {box.ravel().tolist()} does not hold the run\'s '
                     f'region {self.region.ravel().tolist()}')
         return ''

@@ -1,11 +1,12 @@
-# config/contextual.yaml on the MuJoCo arm: its region, held-out targets and learners, a
-# budget of 10 000 rollouts (MuJoCo's throw is not the homework's quadratic landing).
+# config/contextual.yaml on the MuJoCo arm: its region and held-out targets, cgn, and one gn
+# per held-out target; a budget of 5000 rollouts (MuJoCo's throw is not the homework's
+# quadratic landing, and each rollout costs milliseconds).
 # throw_experiments config/contextual_mujoco.yaml (make experiments-contextual runs it)
 name: contextual_mujoco
 engine: mujoco
 trials: 15
 seed: 0
-budget: 10000
+budget: 5000
 baseline_budget: 1000
 region: [1.5, 0.5, 2.5, 1.5]
 held_out: 5
@@ -15,4 +16,3 @@ baselines: [gn]
 configurations:
   cgn:       {label: "cgn (quadratic features, 4 x 4 anchors of 3 rows)", algorithm: cgn}
   cgn_cubic: {label: "cgn (cubic features, 6 x 6 anchors of 3 rows)", algorithm: cgn, params: {features: cubic, anchors: 6}}
-  ccmaes:    {label: "ccmaes (quadratic features, N = 40, σ0 = 100)", algorithm: ccmaes, num_samples: 40}

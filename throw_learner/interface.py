@@ -104,8 +104,8 @@ HYPERPARAMS = (
            'of the context up to this degree.', choices=tuple(FEATURES)),
     _hyper('value_features', 'the features of the baseline V(c) the returns are compared '
            'with (of at least twice the degree of features).', choices=tuple(FEATURES)),
-    _hyper('anchors', 'anchor targets per side of the region, each with a trust region of '
-           'its own (num_samples rows each).', 2, 100),
+    _hyper('anchors', 'anchor targets per side of the region, a batch\'s contexts '
+           '(num_samples rows at each).', 2, 100),
 )
 
 def setting_name(algorithm: str, hyperparameter: str) -> str:

@@ -14,8 +14,8 @@ the contexts of each batch beside its parameter vectors:
 run's generator, W and Sigma from the samples' weights. `cgn` is the contextual form of
 `gn`: its models of the effort and of the landing do not depend on the target, so one
 pair of models, fitted to every rollout whatever its context, serves a grid of anchor
-contexts, each of which takes gn's trust-region steps; the policy is the least-squares
-fit of the anchors' means over the features.
+contexts, and W itself takes gn's trust-region steps on the models' return summed over
+the anchors.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from throw_learner.algorithms.base import (MAX_SEED, EpisodicSearch, initial_sigma,
+from throw_learner.algorithms.base import (EpisodicSearch, initial_sigma,
                                            pool_iterations, require_positive, safe_cholesky)
 from throw_learner.algorithms.gn import LandingGaussNewton, last_pool
 from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
@@ -365,31 +365,26 @@ def inverse_root(matrix) -> np.ndarray:
     return (vectors[:, keep] / np.sqrt(values[keep])) @ vectors[:, keep].T
 
 
-class _Anchor(LandingGaussNewton):
-    """One anchor context of cgn: gn's trust region and its judging of steps, its
-    models the shared ones (ContextualGN.models) seen from its context."""
+class _PolicyStep(LandingGaussNewton):
+    """cgn's one trust region, over the policy's W (its mean is W's numbers, C order):
+    gn's step, its judging and its radius, with the model the sum over the anchor
+    contexts of the shared models' return at each anchor's theta = W phi(c)."""
 
-    def __init__(self, owner, context, **kw):
+    def __init__(self, owner, **kw):
         super().__init__(**kw)
-        self.owner, self.context = owner, context
-
-    def reward_model(self):
-        quad, lin, centre, alpha, beta, gamma = self.owner.shared_reward
-        return quad, 2.0 * quad @ (self.mean - centre) + lin, alpha, beta + gamma * self.context
+        self.owner = owner
 
     def has_models(self) -> bool:
         return self.owner.shared_reward is not None
 
-    def recent_samples(self):
-        return self.owner.recent_samples()
+    def model(self):
+        return self.owner.policy_model(self.mean.reshape(self.owner.W.shape))
 
-    def landing_model(self):
-        quads, lins, consts, centre, width = self.owner.shared_landing
-        z = (self.mean - centre) / width
-        curv = quads / width ** 2
-        jac = (2.0 * np.einsum('kij,j->ki', quads, z) + lins) / width
-        at = np.einsum('i,kij,j->k', z, quads, z) + lins @ z + consts
-        return curv, jac, at
+    def noise_spread(self) -> float:
+        return self.owner.noise_spread()
+
+    def set_spread(self, spread: float) -> None:
+        self.owner.spread = spread
 
 
 class ContextualGN(ContextualSearch):
@@ -398,9 +393,12 @@ class ContextualGN(ContextualSearch):
     R = -E - w |c - b|^2, so one reward model R ~ q(theta) + alpha |b|^2 + gamma b . c +
     beta . b + delta |c|^2 + kappa . c, fitted to every rollout so far, and one quadratic
     landing model, fitted to the last `pool` iterations' rollouts, serve every context.
-    A grid of `anchors` per side of the region holds one gn trust region each (its mean
-    and num_samples - 1 draws a batch: num_samples is per anchor); the policy W is the
-    least-squares fit of the anchors' judged means over the features."""
+    A batch is, at each of a grid of `anchors` per side of the region, the policy's
+    theta = W phi(c) and num_samples - 1 draws around it (num_samples is per anchor); W
+    takes gn's trust-region steps on the models' return summed over the anchors, judged
+    by the sum of the returns at the anchors' policy thetas. One trust region over W,
+    not one per anchor: anchors stepping on their own end in different basins of the
+    return, and no smooth W fits their means."""
 
     name = 'cgn'
     FAILED_ROWS = 'keep'
@@ -408,8 +406,7 @@ class ContextualGN(ContextualSearch):
     DEFAULT_POOL = LandingGaussNewton.DEFAULT_POOL
     STATE = {**ContextualSearch.STATE, '_samples': 'rows', '_contexts': 'table',
              '_returns': 'values', '_landings': 'table', '_batch_sizes': 'counts',
-             'anchor_means': 'rows', 'anchor_covs': 'row_list', 'anchor_radii': 'values',
-             'anchor_pending': 'value_list', 'anchor_generators': 'generators'}
+             'radius': 'number', 'spread': 'number', 'asked_W': 'table', '_pending': 'values'}
 
     def __init__(self, dim, region=(), features='quadratic', anchors=4, pool=0, sigma=0.0,
                  **kw):
@@ -420,11 +417,12 @@ class ContextualGN(ContextualSearch):
                          given=dict(dim=dim, anchors=anchors, pool=pool, sigma=sigma), **kw)
         self.pool = pool_iterations(pool, self.DEFAULT_POOL)
         self.per_anchor = self.num_samples
-        self.anchors = []
+        self.spread = sigma0
         self._samples, self._returns = np.zeros((0, dim)), np.zeros(0)
         self._landings = np.zeros((0, 2))
         self._batch_sizes = np.zeros(0, dtype=int)
         self.shared_reward = self.shared_landing = None
+        self.step_of_W = None
         if self.region is None:
             self._contexts = np.zeros((0, 0))
             return
@@ -433,65 +431,68 @@ class ContextualGN(ContextualSearch):
             raise ValueError(f'{len(self.contexts)} anchors cannot fit {self.feature_count} '
                              f'{features} features: take more anchors per side')
         self.num_samples = self.per_anchor * len(self.contexts)
-        seeds = np.random.SeedSequence(self.seed).spawn(len(self.contexts))
-        self.anchors = [_Anchor(self, c, dim=dim, sigma=sigma0, num_samples=self.per_anchor,
-                                max_iterations=10 ** 9, tolerance=0.0, noisy=self.noisy,
-                                seed=int(s.generate_state(1)[0] % MAX_SEED))
-                        for c, s in zip(self.contexts, seeds)]
         self._contexts = np.zeros((0, self.context_size))
+        self.step_of_W = _PolicyStep(self, dim=self.W.size, sigma=sigma0, num_samples=2,
+                                     max_iterations=10 ** 9, tolerance=0.0, noisy=self.noisy)
 
     def params(self) -> dict:
         return {**super().params(), 'num_samples': self.per_anchor}
 
     def _ask(self):
-        parts = [a.ask() for a in self.anchors]
-        return np.vstack(parts), np.repeat(self.contexts, self.per_anchor, axis=0)
+        means = self.phi(self.contexts) @ self.asked_W.T
+        draws = self.rng.standard_normal((len(means), self.per_anchor - 1, self.dim)) * self.spread
+        thetas = np.concatenate([means[:, None], means[:, None] + draws], axis=1)
+        return thetas.reshape(-1, self.dim), np.repeat(self.contexts, self.per_anchor, axis=0)
 
-    def state_values(self) -> dict:
-        anchors = self.anchors
-        return {**{n: getattr(self, n) for n in self.STATE if not n.startswith('anchor_')},
-                'anchor_means': np.array([a.mean for a in anchors]).reshape(-1, self.dim),
-                'anchor_covs': [a.cov for a in anchors],
-                'anchor_radii': np.array([a.radius for a in anchors], dtype=float),
-                'anchor_pending': [a._pending for a in anchors],
-                'anchor_generators': {str(j): a.rng.bit_generator.state
-                                      for j, a in enumerate(anchors)}}
+    # The trust region's state lives in its step; a checkpoint holds it under these names.
+    @property
+    def asked_W(self) -> np.ndarray:
+        """The W the next batch is asked at: W, or W and the step not yet judged."""
+        return self.step_of_W.mean.reshape(self.W.shape)
 
-    def set_state_values(self, state: dict) -> None:
-        for name in self.STATE:
-            if not name.startswith('anchor_'):
-                setattr(self, name, state[name])
-        for j, a in enumerate(self.anchors):
-            a.mean = np.array(state['anchor_means'][j], dtype=float)
-            a.cov = np.array(state['anchor_covs'][j], dtype=float)
-            a.radius = float(state['anchor_radii'][j])
-            a._pending = np.array(state['anchor_pending'][j], dtype=float)
-            a.rng.bit_generator.state = state['anchor_generators'][str(j)]
+    @asked_W.setter
+    def asked_W(self, value) -> None:
+        self.step_of_W.mean = np.asarray(value, dtype=float).ravel().copy()
+
+    @property
+    def radius(self) -> float:
+        return self.step_of_W.radius
+
+    @radius.setter
+    def radius(self, value) -> None:
+        self.step_of_W.radius = float(value)
+
+    @property
+    def _pending(self) -> np.ndarray:
+        return self.step_of_W._pending
+
+    @_pending.setter
+    def _pending(self, value) -> None:
+        self.step_of_W._pending = np.asarray(value, dtype=float)
 
     def state_problem(self, state) -> str:
-        count, rows = len(self.anchors), len(state['_samples'])
-        if not (len(state['anchor_means']) == len(state['anchor_covs']) == len(state['anchor_radii'])
-                == len(state['anchor_pending']) == len(state['anchor_generators']) == count):
-            return f'it must hold the state of each of its {count} anchors'
-        if sorted(state['anchor_generators']) != sorted(str(j) for j in range(count)):
-            return 'its anchor_generators must be keyed by the anchors\' places'
+        rows = len(state['_samples'])
         if not (len(state['_returns']) == len(state['_landings']) == len(state['_contexts'])
                 == rows == int(np.sum(state['_batch_sizes']))
                 and len(state['_batch_sizes']) == len(state['history'])):
             return 'its sample pool does not hold one return, landing and context per sample'
-        if not (np.asarray(state['anchor_radii']) > 0).all():
-            return 'its trust radii must be positive'
-        if any(np.shape(c) != (self.dim, self.dim) for c in state['anchor_covs']) or \
-                any(np.size(p) not in (0, self.dim + 3) for p in state['anchor_pending']):
-            return (f'each anchor\'s covariance must be {self.dim} x {self.dim}, and its '
-                    f'pending step 0 or {self.dim + 3} numbers')
+        if not state['radius'] > 0:
+            return f'its trust radius must be positive, got {state["radius"]}'
+        try:
+            initial_sigma(float(state['spread']), 1.0)
+        except ValueError:
+            return f'its draws\' spread must square to a normal float, got {state["spread"]}'
+        if np.shape(state['asked_W']) != self.W.shape or \
+                np.size(state['_pending']) not in (0, self.W.size + 3):
+            return (f'its asked_W must be of shape {self.W.shape}, and its pending step 0 or '
+                    f'{self.W.size + 3} numbers')
         return super().state_problem(state)
 
     def reward_terms(self) -> int:
         return quadratic_size(self.dim) + 1 + 1 + self._landings.shape[1] + 1 + self.context_size
 
     def recent_samples(self) -> tuple[np.ndarray, np.ndarray]:
-        """The samples and their landings of the last `pool` iterations, every anchor's."""
+        """The samples and their landings of the last `pool` iterations."""
         return last_pool(self._samples, self._landings, self._batch_sizes, self.pool)
 
     def _update_at(self, thetas, contexts, rewards, landings, failed):
@@ -507,24 +508,64 @@ class ContextualGN(ContextualSearch):
             recent >= 1.2 * quadratic_size(self.dim)
         if ready:
             self.shared_reward, self.shared_landing = self.reward_fit(), self.landing_fit()
-        for j, anchor in enumerate(self.anchors):
-            rows = slice(j * self.per_anchor, (j + 1) * self.per_anchor)
-            self.step(anchor, rewards[rows], failed[rows], ready)
-        self.W = np.linalg.lstsq(self.phi(self.contexts),
-                                 np.array([a.final_policy for a in self.anchors]), rcond=None)[0].T
-        self.cov = np.mean([a.cov for a in self.anchors], axis=0)
+        firsts = np.arange(len(self.contexts)) * self.per_anchor
+        at_mean = -math.inf if failed[firsts].any() else float(np.sum(rewards[firsts]))
+        step = self.step_of_W
+        if step._pending.size:
+            # under noise, gn's judge: the gain the refitted models see, not the rollouts'
+            at_mean = step.judge_last_step(step.models_gain() if self.noisy else at_mean)
+        if ready:
+            step.take_step(at_mean)
+        else:
+            step._pending = np.zeros(0)
+        self.W = step.final_policy.reshape(self.W.shape).copy()
+        self.cov = self.spread ** 2 * np.eye(self.dim)
 
-    def step(self, anchor, rewards, failed, ready) -> None:
-        """gn's step of one anchor: judge the last one by the mean's rollout, then the
-        shared models' best step within its radius."""
-        at_mean = float(rewards[0]) if not failed[0] else -math.inf
-        if anchor._pending.size:
-            # under noise, gn's judge: the gain the refitted models see, not one rollout's
-            at_mean = anchor.judge_last_step(anchor.models_gain() if self.noisy else at_mean)
-        if not ready:
-            anchor._pending = np.zeros(0)
-            return
-        anchor.take_step(at_mean)
+    def landing_at(self, thetas):
+        """(C, J, b0) of the shared landing model at each theta: its curvature (k, dim,
+        dim), its Jacobian (N, k, dim) and its value (N, k)."""
+        quads, lins, consts, centre, width = self.shared_landing
+        z = (thetas - centre) / width
+        jac = (2.0 * np.einsum('kij,nj->nki', quads, z) + lins[None]) / width
+        at = np.einsum('ni,kij,nj->nk', z, quads, z) + z @ lins.T + consts
+        return quads / width ** 2, jac, at
+
+    def policy_model(self, W):
+        """The models' return summed over the anchors for a step dW from W, and its
+        gradient, both over dW's numbers (C order): theta_j = W phi_j + dW phi_j."""
+        phi = self.phi(self.contexts)
+        thetas = phi @ W.T
+        quad, lin, centre, alpha, beta, gamma = self.shared_reward
+        grad_q = 2.0 * (thetas - centre) @ quad + lin
+        betas = beta + gamma * self.contexts
+        curv, jac, at = self.landing_at(thetas)
+
+        def value_and_gradient(step):
+            s = phi @ step.reshape(W.shape).T
+            bent = np.einsum('ni,kij->nkj', s, curv)
+            landing = np.einsum('nkj,nj->nk', bent, s) + np.einsum('nki,ni->nk', jac, s) + at
+            pull = 2.0 * alpha * landing + betas
+            value = np.sum((s @ quad) * s) + np.sum(grad_q * s) + alpha * np.sum(landing ** 2) \
+                + np.sum(betas * landing)
+            gradient = 2.0 * s @ quad + grad_q + np.einsum('nki,nk->ni', 2.0 * bent + jac, pull)
+            return value, (gradient.T @ phi).ravel()
+
+        return value_and_gradient
+
+    # Under noise, the draws' spread moves the landing by at least this many times the
+    # landing model's residual (as gn's: LandingGaussNewton.noise_spread).
+    def noise_spread(self) -> float:
+        """gn's least spread under noise over the pool, the landing model's least slope
+        the median over the anchors' policy thetas."""
+        samples, outcome = self.recent_samples()
+        if len(samples) < self.dim + 2:
+            return 0.0
+        fitted = self.landing_at(samples)[2]
+        residual = float(np.sqrt(np.mean((outcome - fitted) ** 2)))
+        jac = self.landing_at(self.policy(self.contexts))[1]
+        least = float(np.median(np.linalg.svd(jac, compute_uv=False)[:, -1]))
+        signal = LandingGaussNewton.SIGNAL_TO_NOISE
+        return signal * residual / least if least > 0 else 0.0
 
     def reward_fit(self):
         """(A, a, centre, alpha, beta, gamma) of R ~ z^T A z + a^T z + alpha |b|^2 + beta . b

@@ -131,6 +131,10 @@ class LandingGaussNewton(EpisodicSearch):
         spread = max(self.MIN_SPREAD, min(self.sigma0, self.SPREAD_OF_STEP * length))
         if self.noisy:
             spread = min(self.sigma0, max(spread, self.noise_spread()))
+        self.set_spread(spread)
+
+    def set_spread(self, spread: float) -> None:
+        """The next draws' spread around the mean."""
         self.cov = spread ** 2 * np.eye(self.dim)
 
     # Under noise, the draws' spread moves the landing by at least this many times the

@@ -83,6 +83,70 @@ def test_cgns_shared_reward_model_finds_the_returns_own_constants():
     assert np.allclose(beta, 0.0, atol=1e-6 * w)
 
 
+def _cgn_with_models(seed=2, iterations=6):
+    learner = make_algorithm('cgn', dim=10, region=REGION, seed=seed, num_samples=3,
+                             max_iterations=iterations, tolerance=0.0)
+    run(learner, BatchEvaluator())
+    assert learner.shared_reward is not None
+    return learner
+
+
+def test_cgns_policy_model_is_the_shared_models_return_summed_over_the_anchors():
+    """Its value for a step dW from W, less its value at 0, is the sum over the anchors
+    of the reward model (with the landing model's b) at W phi_j + dW phi_j less at
+    W phi_j, written out here from the fits; its gradient is that of its value."""
+    learner = _cgn_with_models()
+    W = learner.asked_W
+    quad, lin, centre, alpha, beta, gamma = learner.shared_reward
+    quads, lins, consts, l_centre, width = learner.shared_landing
+
+    def reward_model(theta, c):
+        z = (theta - l_centre) / width
+        b = np.array([z @ q @ z for q in quads]) + lins @ z + consts
+        x = theta - centre
+        return x @ quad @ x + lin @ x + alpha * b @ b + (beta + gamma * c) @ b
+
+    phi = learner.phi(learner.contexts)
+    model = learner.policy_model(W)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        step = rng.normal(0.0, 1.0, W.size)
+        dW = step.reshape(W.shape)
+        want = sum(reward_model((W + dW) @ p, c) - reward_model(W @ p, c)
+                   for p, c in zip(phi, learner.contexts))
+        got = model(step)[0] - model(np.zeros(W.size))[0]
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-9 * abs(want))
+        gradient, h = model(step)[1], 1e-4
+        numeric = [(model(step + h * e)[0] - model(step - h * e)[0]) / (2 * h)
+                   for e in np.eye(W.size)[:12]]
+        assert np.allclose(gradient[:12], numeric, rtol=1e-6, atol=1e-6 * np.abs(gradient).max())
+
+
+def test_cgns_batch_is_the_policy_at_each_anchor_and_draws_around_it():
+    learner = _cgn_with_models()
+    thetas = learner.ask()
+    means = learner.phi(learner.contexts) @ learner.asked_W.T
+    rows = thetas.reshape(len(learner.contexts), 3, 10)
+    assert np.array_equal(rows[:, 0], means)
+    assert np.array_equal(learner.asked_contexts, np.repeat(learner.contexts, 3, axis=0))
+    spread = np.abs(rows[:, 1:] - means[:, None]).std()
+    assert 0.5 * learner.spread < spread < 2.0 * learner.spread
+
+
+def test_cgn_takes_back_a_step_that_lost_return_and_shrinks_its_radius():
+    """gn's ratio test on the summed return at the anchors' policy thetas."""
+    learner = _cgn_with_models()
+    assert learner._pending.size  # a step was taken after the last batch
+    before, radius = learner._pending[3:].copy(), learner.radius
+    thetas = learner.ask()
+    got = BatchEvaluator().evaluate(thetas, targets=learner.asked_contexts)
+    worse = got.rewards.copy()
+    worse[::3] = learner._pending[0] / len(learner.contexts) - 1.0  # each first row lost
+    learner.tell(thetas, worse, got.ball_final)
+    assert learner.radius < radius
+    assert np.array_equal(learner.W.ravel(), before)  # the policy is the one before
+
+
 def test_cgn_lands_within_1_cm_of_held_out_targets_in_a_few_hundred_rollouts():
     evaluator = BatchEvaluator()
     held_out = grid(REGION, 5) * 0.8 + np.array([2.0, 1.0]) * 0.2  # off the anchors

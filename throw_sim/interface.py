@@ -8,7 +8,7 @@ from msg_utils.params import ParameterError, ParamSpec
 from throw_contract.evaluate import region_problem
 from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, EVALUATE, FINGERPRINT,
                                   SERVICE_EVENTS, THROW_TOPICS)
-from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
+from throw_sim.model import ENGINES, MAX_BASIS, NUM_JOINTS, ThrowConfig
 
 NODE = 'throw_sim'
 # The model being served, as JSON ({"model": its ThrowConfig, "fingerprint": ...}),
@@ -27,7 +27,7 @@ DEFAULT_CONTEXT_REGION = (0.5, -0.5, 3.5, 2.5)
 _DEFAULT = ThrowConfig()
 
 # The parameters that define the model (a learner compares them across simulators).
-MODEL_PARAMS = ('engine', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
+MODEL_PARAMS = ('engine', 'basis', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
                 'model_file', 'landing_noise', 'action_noise', 'failure_rate', 'joint_limits',
                 'torque_limit')
 # Those that only the MuJoCo engine takes: set for another engine, they are refused.
@@ -37,6 +37,10 @@ PARAMS = (
     ParamSpec('engine', _DEFAULT.engine, 'What computes the throw: hw4, the homework\'s model, '
               'exact; or mujoco, the same DMP and PD controller driving a rigid-body arm in '
               'MuJoCo (read only: set at start).', choices=ENGINES, read_only=True),
+    ParamSpec('basis', _DEFAULT.basis, 'Gaussian basis functions of each joint\'s DMP '
+              '(docs/task.md): theta holds basis weights a joint, joint-major, so num_params '
+              'is 2 x basis (read only: set at start; the homework\'s 5 the default).', 2,
+              MAX_BASIS, read_only=True),
     ParamSpec('target', list(_DEFAULT.target), 'Target (x, y) in metres that the ball should hit '
               'at the last step.'),
     ParamSpec('release_step', _DEFAULT.release_step, 'The ball stays in the hand for steps '
@@ -56,9 +60,9 @@ PARAMS = (
               'allows; r > 0 makes each rollout take steps * dt / r seconds of wall time, one '
               'after the other (publish=true streams each step at that pace), to stand in for an '
               'expensive simulator or a robot.', 0.0, 1e6),
-    ParamSpec('num_params', NUM_PARAMS, 'Length of one parameter vector (read only): what a '
-              'learner reads to size its search distribution.', NUM_PARAMS, NUM_PARAMS,
-              read_only=True),
+    ParamSpec('num_params', _DEFAULT.num_params, 'Length of one parameter vector (read only, '
+              'kept by the node: 2 x basis): what a learner reads to size its search '
+              'distribution.', NUM_JOINTS * 2, NUM_JOINTS * MAX_BASIS, read_only=True),
     ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
               '(each streams one message per model step on every topic).', 1, 100_000),
     ParamSpec('max_queued_streams', 20, 'Most requests with publish=true waiting to stream or '
@@ -118,6 +122,7 @@ def config_from(values: dict) -> ThrowConfig:
             raise ParameterError(f'target must have 2 entries (x, y), got {len(target)}')
         engine = values.get('engine') or 'hw4'
         cfg = ThrowConfig(target=target, release_step=int(values['release_step']),
+                          basis=int(values.get('basis') or _DEFAULT.basis),
                           kp=float(values['kp']), kd=float(values['kd']),
                           dt=float(values['dt']), steps=int(values['steps']), engine=engine,
                           substeps=int(values.get('substeps') or _DEFAULT.substeps),

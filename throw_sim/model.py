@@ -22,9 +22,11 @@ import numpy as np
 from throw_contract.evaluate import Evaluated, fingerprint_of
 
 NUM_JOINTS = 2
+# The homework's basis functions per joint, and its theta's length; `basis` sets others.
 NUM_BASIS = 5
 ENGINES = ('hw4', 'mujoco')
 NUM_PARAMS = NUM_JOINTS * NUM_BASIS
+MAX_BASIS = 100
 # The best return of the default model (the spec: about -1.598), and a policy that
 # reaches it: python -m throw_experiments.optimum (gn polished by BFGS and Nelder-Mead on
 # the exact evaluator).
@@ -53,6 +55,9 @@ class ThrowConfig:
     alpha: float = 25.0
     beta: float = 25.0 / 4.0
     tau: float = 1.0
+    # Gaussian basis functions of each joint's DMP (docs/task.md): theta holds `basis`
+    # weights a joint, joint-major.
+    basis: int = NUM_BASIS
     control_weight: float = 1e-4
     target_weight: float = 1e4
     # Which physics computes the throw (throw_sim.engines): the equations above, exact
@@ -71,6 +76,11 @@ class ThrowConfig:
     failure_rate: float = 0.0
     joint_limits: tuple = ()
     torque_limit: float = 0.0
+
+    @property
+    def num_params(self) -> int:
+        """The length of theta: `basis` weights for each joint."""
+        return NUM_JOINTS * self.basis
 
     @property
     def noisy(self) -> bool:
@@ -94,6 +104,9 @@ class ThrowConfig:
                 out.append(f'{f.name} must be finite, got {value!r}')
         if self.engine not in ENGINES:
             out.append(f'engine must be one of {", ".join(ENGINES)}, got {self.engine!r}')
+        if isinstance(self.basis, bool) or not isinstance(self.basis, int) \
+                or not 2 <= self.basis <= MAX_BASIS:
+            out.append(f'basis must be a whole number from 2 to {MAX_BASIS}, got {self.basis!r}')
         if not 1 <= self.substeps <= 1000:
             out.append(f'substeps must be 1 to 1000, got {self.substeps}')
         if self.steps < 3:
@@ -133,10 +146,19 @@ def config_of(facts: dict) -> ThrowConfig:
                           if k in names})
 
 
+# Constants added after fingerprints were first given out, and their defaults: at the
+# default a constant is left out of the fingerprint, so a model that predates it keeps
+# its fingerprint (and its checkpoints and bags theirs).
+LATER_CONSTANTS = {'basis': NUM_BASIS}
+
+
 def model_fingerprint(cfg: ThrowConfig, extra: str = '') -> str:
     """What a successful evaluate answer carries in `message`: the model that computed
     it (its every constant, and what else identifies it, such as a compiled model's hash)."""
-    return fingerprint_of(repr(cfg) + extra)
+    shown = ', '.join(f'{f.name}={getattr(cfg, f.name)!r}' for f in fields(cfg)
+                      if not (f.name in LATER_CONSTANTS
+                              and getattr(cfg, f.name) == LATER_CONSTANTS[f.name]))
+    return fingerprint_of(f'{type(cfg).__qualname__}({shown})' + extra)  # as repr() shows it
 
 
 # ----------------------------------------------------------------------------
@@ -153,10 +175,12 @@ def dmp_phase(cfg: ThrowConfig) -> np.ndarray:
 
 
 def dmp_basis(cfg: ThrowConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Centres c_i = exp(-alpha_z i / 4) and widths h_i (h_4 = h_3, the spec's quirk)."""
-    centres = np.exp(-cfg.alpha_z * np.arange(NUM_BASIS) / (NUM_BASIS - 1))
-    widths = np.empty(NUM_BASIS)
-    for i in range(NUM_BASIS - 1):
+    """Centres c_i = exp(-alpha_z i / (B - 1)) and widths h_i (h_{B-1} = h_{B-2}, the
+    spec's quirk), B = cfg.basis."""
+    count = cfg.basis
+    centres = np.exp(-cfg.alpha_z * np.arange(count) / (count - 1))
+    widths = np.empty(count)
+    for i in range(count - 1):
         widths[i] = 0.5 / (0.65 * (centres[i + 1] - centres[i]) ** 2)
     widths[-1] = widths[-2]
     return centres, widths
@@ -289,7 +313,7 @@ def simulate(theta, cfg: ThrowConfig = ThrowConfig(), seed: int | None = None,
     return is of `target` (x, y) where given, else of cfg.target."""
     from throw_sim import robot
 
-    theta = np.asarray(theta, dtype=float).reshape(NUM_JOINTS, NUM_BASIS)
+    theta = np.asarray(theta, dtype=float).reshape(NUM_JOINTS, cfg.basis)
     start = np.asarray(cfg.start, dtype=float)
     drawn = robot.draws(cfg, None if seed is None else [seed], 1) if not cfg.exact else None
     with np.errstate(over='ignore', invalid='ignore'):
@@ -339,8 +363,8 @@ class BatchEvaluator:
         # On a robot's model, per joint: each weight's angle, velocity and torque at
         # every step.
         self._paths = []
-        unit = np.eye(NUM_BASIS)
-        zero = np.zeros(NUM_BASIS)
+        unit = np.eye(cfg.basis)
+        zero = np.zeros(cfg.basis)
         for j in range(NUM_JOINTS):
             qd, qd_dot = desired_trajectory(unit, zero, cfg)
             q, q_dot, u = track(qd, qd_dot, zero, cfg.masses[j], cfg)
@@ -354,7 +378,7 @@ class BatchEvaluator:
         """Rewards (B,) and final ball positions (B, 2) of thetas with shape (B, 10), and
         each row's status; `seeds` (B,) are the rows' on a robot's model, `targets` (B, 2)
         the rows' own targets (None: cfg.target for every row)."""
-        thetas = np.asarray(thetas, dtype=float).reshape(-1, NUM_JOINTS, NUM_BASIS)
+        thetas = np.asarray(thetas, dtype=float).reshape(-1, NUM_JOINTS, self.cfg.basis)
         if self.cfg.exact:
             return Evaluated(*self._exact(thetas, targets))
         return self._robot(thetas, seeds, targets)
@@ -383,7 +407,7 @@ class BatchEvaluator:
             features = []
             for j, m in enumerate(self._maps):
                 acc = thetas[:, j, 0, None] * m[0]
-                for i in range(1, NUM_BASIS):
+                for i in range(1, self.cfg.basis):
                     acc = acc + thetas[:, j, i, None] * m[i]
                 features.append(acc)
             q1 = self._start[0] + features[0][:, 0]
@@ -441,7 +465,7 @@ class BatchEvaluator:
             for j, (q_of, v_of, u_of) in enumerate(self._paths):
                 qj, vj, uj = thetas[:, j, 0, None] * q_of[0], thetas[:, j, 0] * v_of[0, release], \
                     thetas[:, j, 0, None] * u_of[0]
-                for i in range(1, NUM_BASIS):
+                for i in range(1, self.cfg.basis):
                     qj = qj + thetas[:, j, i, None] * q_of[i]
                     vj = vj + thetas[:, j, i] * v_of[i, release]
                     uj = uj + thetas[:, j, i, None] * u_of[i]

@@ -35,7 +35,7 @@ import numpy as np
 
 from throw_contract.evaluate import Evaluated
 from throw_sim import robot
-from throw_sim.model import (NUM_BASIS, NUM_JOINTS, Rollout, ThrowConfig, desired_trajectory,
+from throw_sim.model import (NUM_JOINTS, Rollout, ThrowConfig, desired_trajectory,
                              forward_kinematics, model_fingerprint, reward_of)
 
 MODEL_FILE = Path(__file__).resolve().parent / 'arm.xml'
@@ -174,7 +174,7 @@ class MujocoEngine:
             self.control_spec |= mujoco.mjtState.mjSTATE_QFRC_APPLIED
         self.initial = self._initial_state()
         # the DMP's desired angle and velocity for each unit weight, from rest at 0
-        self._dmp = desired_trajectory(np.eye(NUM_BASIS), np.zeros(NUM_BASIS), cfg)
+        self._dmp = desired_trajectory(np.eye(cfg.basis), np.zeros(cfg.basis), cfg)
         # one set of MjData per kind of call, each used by one call at a time
         self._batch = ([mujoco.MjData(self.model) for _ in range(threads or os.cpu_count() or 1)],
                        threading.Lock())
@@ -227,14 +227,14 @@ class MujocoEngine:
         element-wise operations only: a row's controls do not depend on its batch (a
         matrix product would pick its kernel, and its rounding, by the batch's shape)."""
         cfg, m = self.cfg, self.model
-        weights = thetas.reshape(-1, NUM_JOINTS, NUM_BASIS)
+        weights = thetas.reshape(-1, NUM_JOINTS, cfg.basis)
         rows, steps = len(weights), cfg.steps - 1
         control = np.empty((rows, steps, CONTROLS))
         with np.errstate(over='ignore', invalid='ignore'):
             for j, joint in enumerate(JOINTS):
                 for kind, response in (('p', self._dmp[0]), ('v', self._dmp[1])):
                     acc = weights[:, j, 0, None] * response[:steps, 0]
-                    for i in range(1, NUM_BASIS):
+                    for i in range(1, cfg.basis):
                         acc = acc + weights[:, j, i, None] * response[:steps, i]
                     column = m.actuator(f'{joint}_{kind}').id
                     control[:, :, column] = acc + (cfg.start[j] if kind == 'p' else 0.0)

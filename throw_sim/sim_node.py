@@ -33,11 +33,11 @@ from msg_utils.params import ParameterError, declare_all, given, keep, problems
 from throw_sim import interface
 from throw_sim.engines import engine_for
 from throw_contract.names import (BALL_POSE, EVALUATE, FINGERPRINT, JOINT_STATES, MARKERS,
-                                  SERVICE_EVENTS)
+                                  NUM_PARAMS, SERVICE_EVENTS)
 from throw_sim.interface import (CONTEXT_LENGTH, MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from,
                                  context_region_of)
 from throw_sim.messages import rollout_messages
-from throw_sim.model import NUM_PARAMS, ThrowConfig
+from throw_sim.model import ThrowConfig
 from throw_sim.serving import Evaluations, Job, StreamQuota
 
 INTROSPECTION_STATES = {'none': ServiceIntrospectionState.OFF,
@@ -49,8 +49,8 @@ class ThrowSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(interface.NODE, **kwargs)
         self._values = declare_all(self, PARAMS)
-        if FINGERPRINT in given(self):
-            raise ParameterError(f'{FINGERPRINT} is computed by the node from its model, '
+        for computed in sorted({FINGERPRINT, NUM_PARAMS} & set(given(self))):
+            raise ParameterError(f'{computed} is computed by the node from its model, '
                                  'not given')
         try:
             self._set_model(self.model_of(self._values, given(self)))
@@ -88,7 +88,7 @@ class ThrowSimNode(Node):
         self._set_introspection(self._values['introspection'])
         self.get_logger().info(
             f'serving {self.resolve_service_name(EVALUATE)} on engine {self.cfg.engine}: '
-            f'{NUM_PARAMS} parameters per vector, target {self.cfg.target}, {self.cfg.steps} '
+            f'{self.cfg.num_params} parameters per vector, target {self.cfg.target}, {self.cfg.steps} '
             f'steps of {self.cfg.dt} s')
 
     @staticmethod
@@ -106,6 +106,7 @@ class ThrowSimNode(Node):
         # one attribute holds the engine (and its fingerprint): a request reads it once
         self.cfg, self.evaluator = cfg, engine_for(cfg)
         keep(self, FINGERPRINT, self.evaluator.fingerprint)
+        keep(self, NUM_PARAMS, cfg.num_params)
 
     def _publish_model(self) -> None:
         engine = self.evaluator
@@ -156,7 +157,7 @@ class ThrowSimNode(Node):
         """
         engine = self.evaluator  # once: the request is this model's throughout
         try:
-            thetas = rows_of(request, NUM_PARAMS, self._values['max_batch'])
+            thetas = rows_of(request, engine.cfg.num_params, self._values['max_batch'])
             seeds = seeds_of(request, len(thetas))
             targets = contexts_of(request, len(thetas), CONTEXT_LENGTH,
                                   context_region_of(self._values))

@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 
+from throw_contract.evaluate import fingerprint_of
 from throw_sim.model import (NUM_PARAMS, BatchEvaluator, ThrowConfig, dmp_basis, dmp_phase,
-                             forward_kinematics, hand_jacobian, simulate)
+                             forward_kinematics, hand_jacobian, model_fingerprint, simulate)
 
 # (theta, R, b_99): the original implementation's test vectors (docs/task.md)
 SPEC_VECTORS = [
@@ -91,6 +92,43 @@ def test_dmp_phase_and_basis_follow_the_spec():
     assert h[4] == h[3]
 
 
+@pytest.mark.parametrize('count', [2, 3, 15, 35])
+def test_the_basis_of_another_count_follows_the_specs_rule(count):
+    """c_i = exp(-alpha_z i / (B - 1)), h_i from the next centre, h_{B-1} = h_{B-2}."""
+    cfg = ThrowConfig(basis=count)
+    c, h = dmp_basis(cfg)
+    assert len(c) == len(h) == count and cfg.num_params == 2 * count
+    np.testing.assert_allclose(c, np.exp(-cfg.alpha_z * np.arange(count) / (count - 1)), rtol=1e-15)
+    np.testing.assert_allclose(h[:-1], 0.5 / (0.65 * np.diff(c) ** 2), rtol=1e-15)
+    assert h[-1] == h[-2] and c[0] == 1.0
+
+
+@pytest.mark.parametrize('count', [2, 15, 35])
+def test_the_fast_evaluator_is_the_oracle_at_every_basis_count(count):
+    cfg = ThrowConfig(basis=count)
+    thetas = np.random.default_rng(count).normal(0.0, 300.0, size=(12, cfg.num_params))
+    rewards, final = BatchEvaluator(cfg).evaluate(thetas)
+    for theta, r, b in zip(thetas, rewards, final):
+        ref = simulate(theta, cfg)
+        assert abs(r - ref.reward) <= 1e-9 * abs(ref.reward)
+        np.testing.assert_allclose(b, ref.ball[-1], rtol=1e-9, atol=1e-9)
+    alone = BatchEvaluator(cfg).evaluate(thetas[3:4])
+    assert alone.rewards[0] == rewards[3]  # bit for bit, whatever the batch
+
+
+def test_the_homeworks_basis_count_is_the_default_and_keeps_its_fingerprint():
+    """A model that predates `basis` is the default one: same answers, same fingerprint."""
+    cfg = ThrowConfig()
+    assert cfg.basis == 5 and cfg.num_params == NUM_PARAMS == 10
+    assert model_fingerprint(cfg) == fingerprint_of(repr(cfg).replace(', basis=5', ''))
+    assert model_fingerprint(ThrowConfig(basis=6)) != model_fingerprint(cfg)
+
+
+def test_a_theta_of_another_length_than_the_basis_count_says_is_refused():
+    with pytest.raises(ValueError):
+        simulate(np.zeros(10), ThrowConfig(basis=15))
+
+
 def test_trajectory_is_linear_in_theta():
     rng = np.random.default_rng(3)
     a, b = rng.normal(0, 100, size=(2, 10))
@@ -147,6 +185,7 @@ def test_reward_terms():
 @pytest.mark.parametrize('kwargs, word', [
     ({'steps': 2}, 'steps'), ({'release_step': 99}, 'release_step'), ({'dt': 0.0}, 'dt'),
     ({'kp': -1.0}, 'gains'), ({'kd': math.nan}, 'kd'), ({'target': (2.0, math.inf)}, 'target'),
+    ({'basis': 1}, 'basis'), ({'basis': 101}, 'basis'), ({'basis': 5.0}, 'basis'),
 ])
 def test_bad_configs_are_refused_with_a_reason(kwargs, word):
     cfg = ThrowConfig(**kwargs)

@@ -26,6 +26,17 @@ def test_a_batch_is_the_step_by_step_loop_bit_for_bit(engine):
         assert reward == ref_reward and np.array_equal(ball, ref_ball)
 
 
+def test_a_batch_of_another_basis_count_is_its_step_by_step_loop_bit_for_bit():
+    cfg = ThrowConfig(engine='mujoco', basis=15)
+    engine = engine_for(cfg)
+    thetas = np.random.default_rng(15).normal(0, 300, (3, cfg.num_params))
+    rewards, balls = engine.evaluate(thetas)
+    for theta, reward, ball in zip(thetas, rewards, balls):
+        ref_reward, ref_ball = engine.step_by_step(theta)
+        assert reward == ref_reward and np.array_equal(ball, ref_ball)
+    assert engine.fingerprint != engine_for(CFG).fingerprint
+
+
 def test_a_rows_answer_does_not_depend_on_its_batch_its_split_or_the_threads(engine):
     whole = engine.evaluate(THETAS)
     one_thread = engine_for(CFG, threads=1)

@@ -1,8 +1,13 @@
 """An estimate of a model's best return R*, by long runs: gn from several seeds, each
 polished by BFGS on central-difference gradients and then Nelder-Mead, all on the
-engine's exact evaluate(). A benchmark config's r_star is such an estimate.
+engine's exact evaluate(). A benchmark config's r_star is such an estimate. With more
+basis functions a joint (--basis), the homework's best policy carried over to them (the
+weights whose forcing is nearest its forcing at every step's phase) is polished too: gn
+builds its models from as many rollouts as a quadratic of theta has terms, which at
+70 parameters is more than its runs here take.
 
     python -m throw_experiments.optimum --engine mujoco --seeds 3
+    python -m throw_experiments.optimum --basis 35 --seeds 1
 
 Prints, for each seed, the return and the landing miss after gn and after the polish,
 and the best: R*, its miss, and its θ.
@@ -18,7 +23,23 @@ import numpy as np
 
 from throw_learner.algorithms import make_algorithm, run
 from throw_sim.engines import engine_for
-from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
+from throw_sim.model import (BEST_POLICY, ENGINES, MAX_BASIS, NUM_BASIS, NUM_JOINTS, ThrowConfig,
+                             dmp_basis, dmp_phase)
+
+
+def carried_over(theta, cfg_from: ThrowConfig, cfg_to: ThrowConfig) -> np.ndarray:
+    """The weights of cfg_to's basis whose forcing term is nearest (least squares over
+    every step's phase) that of theta on cfg_from's, joint by joint."""
+    x = dmp_phase(cfg_from)
+
+    def normalised(cfg):
+        centres, widths = dmp_basis(cfg)
+        psi = np.exp(-widths * (x[:, None] - centres) ** 2)
+        return x[:, None] * psi / psi.sum(axis=1, keepdims=True)
+
+    forcing = normalised(cfg_from) @ np.asarray(theta, dtype=float).reshape(NUM_JOINTS, -1).T
+    weights = np.linalg.lstsq(normalised(cfg_to), forcing, rcond=None)[0]
+    return weights.T.ravel()
 
 
 def polish(engine, theta, step: float = 1e-2):
@@ -46,10 +67,16 @@ def main(argv=None) -> int:
     p.add_argument('--engine', choices=ENGINES, default='hw4')
     p.add_argument('--seeds', type=int, default=3, help='gn runs, seeds 0 ... (default 3)')
     p.add_argument('--iterations', type=int, default=100, help='each gn run (default 100)')
+    p.add_argument('--basis', type=int, default=NUM_BASIS,
+                   help=f'basis functions a joint (default {NUM_BASIS}, the homework\'s)')
     args = p.parse_args(argv)
-    if not 1 <= args.seeds <= 100 or not 1 <= args.iterations <= 10_000:
-        p.error('--seeds must be 1 to 100 and --iterations 1 to 10000')
-    cfg = ThrowConfig(engine=args.engine)
+    if not 0 <= args.seeds <= 100 or not 1 <= args.iterations <= 10_000:
+        p.error('--seeds must be 0 to 100 and --iterations 1 to 10000')
+    if not 2 <= args.basis <= MAX_BASIS:
+        p.error(f'--basis must be 2 to {MAX_BASIS}')
+    if args.seeds == 0 and args.basis == NUM_BASIS:
+        p.error('--seeds 0 leaves nothing to polish at the homework\'s basis count')
+    cfg = ThrowConfig(engine=args.engine, basis=args.basis)
     engine = engine_for(cfg)
 
     def report(label, theta):
@@ -60,14 +87,21 @@ def main(argv=None) -> int:
 
     found = []
     for seed in range(args.seeds):
-        algo = make_algorithm('gn', dim=NUM_PARAMS, seed=seed, max_iterations=args.iterations, tolerance=0.0)
+        algo = make_algorithm('gn', dim=cfg.num_params, seed=seed, max_iterations=args.iterations,
+                              tolerance=0.0)
         run(algo, engine)
         print(f'seed {seed}:')
         report(f'gn, {args.iterations} iterations', algo.final_policy)
         theta = polish(engine, algo.final_policy)
         found.append((*report('polished', theta), theta))
+    if args.basis != NUM_BASIS:
+        start = carried_over(BEST_POLICY, ThrowConfig(engine=args.engine), cfg)
+        print('the homework\'s best policy, carried over:')
+        report('carried over', start)
+        theta = polish(engine, start)
+        found.append((*report('polished', theta), theta))
     reward, miss, theta = max(found, key=lambda f: f[0])
-    print(f'R* = {reward:.10g} (engine {args.engine}), miss {miss * 1000:.3g} mm, '
+    print(f'R* = {reward:.10g} (engine {args.engine}, basis {args.basis}), miss {miss * 1000:.3g} mm, '
           f'theta = {np.array2string(theta, precision=6, separator=", ", max_line_width=200)}')
     return 0
 

@@ -16,6 +16,7 @@ import numpy as np
 from throw_contract.evaluate import outside
 from throw_contract.names import CONTEXT_REGION, CONTEXT_SIZE, FINGERPRINT, MAX_BATCH, NUM_PARAMS
 from throw_sim.interface import MODEL_PARAMS
+from throw_sim.model import LATER_CONSTANTS
 
 # What every server a run uses must agree on, and what else a vetting reads (the
 # fingerprint is compared where two servers declare one).
@@ -158,7 +159,9 @@ class ModelVetting:
     def judge(self, server, values: dict) -> str:
         """The verdict on a server whose parameters read `values` ({name: value or None}).
         The first server judged sets the run's reference."""
-        model = {k: values.get(k) for k in SERVER_MODEL}
+        # a server that predates a model constant serves its default
+        model = {k: LATER_CONSTANTS[k] if values.get(k) is None and k in LATER_CONSTANTS
+                 else values.get(k) for k in SERVER_MODEL}
         if self.reference is None:
             self.reference = model
         self.values[server] = dict(values)

@@ -106,7 +106,10 @@ def test_the_first_server_judged_sets_the_model_and_another_model_is_excluded_by
     assert 'target [1.5, 0.5] (not [2.0, 1.0])' in why and vetting.excluded('/c')
     assert "engine 'mujoco' (not 'hw4')" in vetting.judge('/d', model(engine='mujoco'))
     assert warned == [f'not using /c: {why}', f'not using /d: {vetting.verdicts["/d"]}']
-    assert vetting.reference == {k: model()[k] for k in SERVER_MODEL}
+    # basis: the default of a constant a server predates
+    assert vetting.reference == {k: model().get(k, 5) for k in SERVER_MODEL}
+    assert vetting.judge('/e', model(basis=5)) == ''
+    assert 'basis 15 (not 5)' in vetting.judge('/f', model(basis=15))
     assert (vetting.max_batch('/a'), vetting.max_batch('/b'), vetting.max_batch('/x')) == \
         (10_000, 5, None)
 

@@ -81,35 +81,57 @@ class MORE(EpisodicSearch):
 
     def dual(self, quad, lin):
         """(eta, omega) minimising MORE's dual for an old distribution N(0, I)."""
-        from scipy.optimize import minimize
-
-        d = self.dim
-        # In the eigenbasis of the model's quadratic term every matrix below is
-        # diagonal, so the dual costs O(d) to evaluate.
+        # In the eigenbasis of the model's quadratic term every matrix of the dual is
+        # diagonal, so it costs O(d) to evaluate.
         lam, vecs = np.linalg.eigh(quad)
-        lin2 = (vecs.T @ lin) ** 2
-        eta_min = max(0.0, 2.0 * float(lam.max())) + 1e-6
-        beta = 0.5 * d * math.log(2 * math.pi * math.e) - self.entropy_loss
-        log2pi = math.log(2 * math.pi)
+        return more_dual(lam, (vecs.T @ lin) ** 2, self.epsilon,
+                         0.5 * self.dim * math.log(2 * math.pi * math.e) - self.entropy_loss)
 
-        def g(x):
-            """The dual and its gradient in x = (log(eta - eta_min), log omega)."""
-            eta, omega = eta_min + math.exp(x[0]), math.exp(x[1])
-            m = eta - 2.0 * lam  # eigenvalues of eta I - 2 A, all > 0 by eta_min
-            logdet_new = d * (log2pi + math.log(eta + omega)) - np.log(m).sum()
-            value = (eta * self.epsilon - omega * beta
-                     + 0.5 * (float((lin2 / m).sum()) - eta * d * log2pi
-                              + (eta + omega) * logdet_new))
-            d_eta = self.epsilon + 0.5 * (-float((lin2 / m ** 2).sum()) - d * log2pi + logdet_new
-                                          + (eta + omega) * (d / (eta + omega)
-                                                             - float((1.0 / m).sum())))
-            d_omega = -beta + 0.5 * (logdet_new + d)
-            return value, np.array([d_eta * (eta - eta_min), d_omega * omega])
 
-        best = minimize(g, np.array([0.0, -3.0]), jac=True, method='L-BFGS-B',
-                        bounds=[(-30.0, 30.0), (-30.0, 30.0)])
-        return eta_min + math.exp(best.x[0]), math.exp(best.x[1])
+# The bounds the dual's variables are searched within: eta - 2 max(lambda) (eta I - 2A
+# positive definite) and omega (the entropy bound's multiplier, at its floor where that
+# bound is slack) from e^-30 to e^30.
+ETA_MARGIN, LOG_RANGE = 1e-6, 30.0
 
+
+def more_dual(lam, lin2, epsilon: float, beta: float) -> tuple[float, float]:
+    """(eta, omega) minimising MORE's dual (docs/theory.md 6) given the eigenvalues lam of
+    the model's A and the squared components lin2 of its a in their eigenbasis; beta is
+    the least entropy allowed. The dual g is convex; for a given eta its best omega is in
+    closed form (dg/domega = 0 fixes eta + omega), so what is left is the root of the
+    convex h(eta) = min_omega g's slope, found by Brent's method in log(eta - eta_min):
+    O(d) a step, where a general-purpose solver of both spent most of MORE's update in
+    its own overhead."""
+    from scipy.optimize import brentq
+
+    d = lam.size
+    log2pi = math.log(2 * math.pi)
+    eta_min = max(0.0, 2.0 * float(lam.max())) + ETA_MARGIN
+    omega_floor, omega_top = math.exp(-LOG_RANGE), math.exp(LOG_RANGE)
+
+    def at(u):
+        """eta = eta_min + e^u, its best omega, and dg/deta there."""
+        eta = eta_min + math.exp(u)
+        m = eta - 2.0 * lam
+        log_sum = float(np.log(m).sum())
+        # dg/domega = 0: d (log 2 pi + log(eta + omega)) - sum log m = 2 beta - d
+        log_s = (2.0 * beta - d + log_sum) / d - log2pi
+        omega = min(omega_top, max(omega_floor, math.exp(min(log_s, 700.0)) - eta))
+        s = eta + omega
+        logdet_new = d * (log2pi + math.log(s)) - log_sum
+        slope = epsilon + 0.5 * (-float((lin2 / m ** 2).sum()) - d * log2pi + logdet_new + d
+                                 - s * float((1.0 / m).sum()))
+        return eta, omega, slope
+
+    low, high = -LOG_RANGE, LOG_RANGE
+    if at(low)[2] >= 0:
+        u = low
+    elif at(high)[2] <= 0:
+        u = high
+    else:
+        u = brentq(lambda v: at(v)[2], low, high, xtol=1e-12, rtol=4 * np.finfo(float).eps)
+    eta, omega, _ = at(u)
+    return eta, omega
 
 
 def eta_for_bound(kl_of, bound: float, eta_min: float) -> float:

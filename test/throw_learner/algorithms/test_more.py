@@ -144,3 +144,41 @@ def test_dmore_weighted_fit_is_better_where_the_next_gaussian_samples():
         plain = error(fit_quadratic(pool, y, 1e-6), test)
         wins += weighted < plain
     assert wins >= 9
+
+
+def more_dual_value(eta, omega, lam, lin2, epsilon, beta):
+    """MORE's dual (docs/theory.md 6), written out."""
+    import math
+
+    d = lam.size
+    m, s = eta - 2.0 * lam, eta + omega
+    logdet = d * (math.log(2 * math.pi) + math.log(s)) - np.log(m).sum()
+    return eta * epsilon - omega * beta + 0.5 * (
+        (lin2 / m).sum() - eta * d * math.log(2 * math.pi) + s * logdet)
+
+
+def test_mores_dual_solver_is_never_worse_than_a_general_one():
+    """more_dual (Brent on eta, omega in closed form) against L-BFGS-B on both variables:
+    its dual value is never above the general solver's, on models of every curvature."""
+    import math
+
+    from scipy.optimize import minimize
+
+    from throw_learner.algorithms.more import more_dual
+
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        d = int(rng.choice([2, 10, 70]))
+        lam = rng.normal(size=d) * 10 ** rng.uniform(-3, 3)
+        lin2 = (rng.normal(size=d) * 10 ** rng.uniform(-3, 3)) ** 2
+        epsilon = rng.uniform(0.05, 1.0)
+        beta = 0.5 * d * math.log(2 * math.pi * math.e) - rng.uniform(0.1, 2.0)
+        eta_min = max(0.0, 2.0 * lam.max()) + 1e-6
+        problem = (lam, lin2, epsilon, beta)
+        general = minimize(lambda x, e=eta_min, p=problem: more_dual_value(
+            e + math.exp(x[0]), math.exp(x[1]), *p), np.array([0.0, -3.0]), method='L-BFGS-B',
+            bounds=[(-30.0, 30.0), (-30.0, 30.0)])
+        eta, omega = more_dual(*problem)
+        assert eta > eta_min - 1e-6 and omega > 0
+        found = more_dual_value(eta, omega, *problem)
+        assert found <= general.fun + 1e-9 * max(1.0, abs(general.fun))

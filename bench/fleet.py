@@ -75,9 +75,9 @@ def bench_fanout(quick):
 
 
 def loop_seconds(services, rows, iterations, repeats, warmup=0, timeout=120, **run) -> float:
-    """Median seconds per iteration of the learning loop of one-shot EM learners (seed 0,
-    batches of `rows`) over `services`, after `warmup` runs not counted; `run`: more of
-    one_shot_run's arguments."""
+    """Median seconds per iteration of the learning loop of one-shot learners (EM unless
+    `run` names another algorithm; seed 0, batches of `rows`) over `services`, after
+    `warmup` runs not counted; `run`: more of one_shot_run's arguments."""
     times = []
     with tempfile.TemporaryDirectory() as out:
         for i in range(warmup + repeats):
@@ -91,24 +91,33 @@ def loop_seconds(services, rows, iterations, repeats, warmup=0, timeout=120, **r
 
 def bench_loop(quick):
     """The learning loop's time per iteration against its floor, ceil(N/K) rollouts of
-    4 ms each (simulators at real_time_factor 250), for EM over K simulators."""
-    rollout = 1.0 / 250  # the model's 1 s throw at real_time_factor 250
+    4 ms each (simulators at real_time_factor 250): EM over K simulators, and gn and dmore
+    (whose own update is part of every iteration) over 8."""
     repeats = 3 if quick else 5
     for rows, fleet in ((25, (1, 2, 4, 8)), (100, (32,))):
         for k in fleet:
-            sims = paced_simulators(f'loop_{k}', k)
-            try:
-                services = [SIM.resolved_service(EVALUATE, f'/loop_{k}_{i}') for i in range(k)]
-                seconds = loop_seconds(services, rows, 10 if k == 1 else ITERATIONS, repeats)
-            finally:
-                for sim in sims:
-                    sim.end()
-            ideal = math.ceil(rows / k) * rollout
-            need = {4: 0.85, 8: 0.8, 32: 0.6}.get(k)
-            report(f'EM iteration, N = {rows} over {k} simulator{"s" if k > 1 else ""}, 4 ms a '
-                   'rollout (learning loop)', seconds * 1e3, 'ms',
-                   'the ideal ceil(N/K) x 4 ms', ideal * 1e3,
-                   target=ideal * 1e3 / need if need else None, higher_is_better=False)
+            loop_figure('em', rows, k, 10 if k == 1 else ITERATIONS, repeats,
+                        {4: 0.85, 8: 0.8, 32: 0.6}.get(k))
+    for algorithm in ('gn', 'dmore'):
+        loop_figure(algorithm, 25, 8, ITERATIONS, repeats, 0.8)
+
+
+def loop_figure(algorithm, rows, k, iterations, repeats, need) -> None:
+    """One learner's loop over k paced simulators against the ideal ceil(N/K) x 4 ms, its
+    target that ideal over `need` (None: none)."""
+    rollout = 1.0 / 250  # the model's 1 s throw at real_time_factor 250
+    sims = paced_simulators(f'loop_{algorithm}_{k}', k)
+    try:
+        services = [SIM.resolved_service(EVALUATE, f'/loop_{algorithm}_{k}_{i}') for i in range(k)]
+        seconds = loop_seconds(services, rows, iterations, repeats, algorithm=algorithm)
+    finally:
+        for sim in sims:
+            sim.end()
+    ideal = math.ceil(rows / k) * rollout
+    report(f'{"EM" if algorithm == "em" else algorithm} iteration, N = {rows} over {k} '
+           f'simulator{"s" if k > 1 else ""}, 4 ms a rollout (learning loop)', seconds * 1e3, 'ms',
+           'the ideal ceil(N/K) x 4 ms', ideal * 1e3,
+           target=ideal * 1e3 / need if need else None, higher_is_better=False)
 
 
 def bench_fleet(quick):

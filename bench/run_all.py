@@ -24,6 +24,7 @@ from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
 from bench.common import ROOT, ROWS, median_time, one_shot_run, report
 from bench.fleet import bench_fanout, bench_fleet, bench_loop
+from bench.learners import bench_learner_cost
 from throw_system.processes import NodeProcess
 
 def bench_evaluator(quick):
@@ -498,6 +499,7 @@ def main(argv=None):
     parser.add_argument('--quick', action='store_true', help='fewer repeats')
     args = parser.parse_args(argv)
     bench_evaluator(args.quick)
+    bench_learner_cost(args.quick)
     bench_mujoco(args.quick)
     bench_noise(args.quick)
     bench_experiments(args.quick)

@@ -14,11 +14,14 @@ from throw_learner.algorithms import plugins
 from throw_learner.algorithms.base import (COMMON, MAX_DIM, MAX_SEED, EpisodicSearch,
                                            IterationRecord, safe_cholesky)
 from throw_learner.algorithms.cmaes import CMAES, cma_seeding
-from throw_learner.algorithms.contextual import CONTEXTUAL, ContextualSearch
+from throw_learner.algorithms.cgn import ContextualGN
+from throw_learner.algorithms.contextual import ContextualCMAES, ContextualREPS, ContextualSearch
 from throw_learner.algorithms.gn import LandingGaussNewton
 from throw_learner.algorithms.gradients import LearnedSigmaPG, NaturalPG, PolicyGradient
 from throw_learner.algorithms.more import MORE, DecoupledMORE
 from throw_learner.algorithms.weighted_ml import EM, REPS
+
+CONTEXTUAL = (ContextualREPS, ContextualCMAES, ContextualGN)
 
 __all__ = ['ALGORITHMS', 'BUILT_IN', 'CMAES', 'COMMON', 'CONTEXTUAL_NAMES', 'ContextualSearch',
            'DecoupledMORE', 'EM', 'EpisodicSearch', 'IterationRecord', 'LandingGaussNewton',

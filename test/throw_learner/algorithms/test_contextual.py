@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from throw_learner.algorithms import make_algorithm, run
-from throw_learner.algorithms.contextual import (ContextualGN, ContextualREPS,
-                                                 context_features, creps_dual, grid,
-                                                 held_out_errors)
+from throw_learner.algorithms.cgn import ContextualGN
+from throw_learner.algorithms.contextual import (ContextualREPS, context_features, creps_dual,
+                                                 grid, held_out_errors)
 from throw_sim.model import BatchEvaluator
 
 REGION = [1.5, 0.5, 2.5, 1.5]

@@ -1,0 +1,102 @@
+"""`make bench`'s figures of the learners' own cost: each learner's work per iteration
+(ask and tell of a batch of 25, the rollouts left out) at d = 10, 30, 70 and 200, beside
+pycma's at the same d, and the growth exponent of each over d."""
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from bench.common import ROWS, report
+
+DIMENSIONS = (10, 30, 70, 200)
+BATCH = 25
+LEARNERS = ('em', 'pg', 'pg_sigma', 'npg', 'reps', 'cmaes', 'more', 'dmore', 'gn')
+# The issue's targets: every learner's update at 70 dimensions, and those of the
+# model-based learners at the homework's 10.
+TARGET_MS = {70: 10.0}
+TARGET_AT_10_MS = {'more': 2.0, 'dmore': 2.0, 'gn': 2.0}
+
+
+class Bowl:
+    """A return the learners can work on at any d: R = -(theta - t)^T H (theta - t) / 1000
+    with H well conditioned, and a landing (for gn) b = the first two coordinates of
+    (theta - t) / 1000, so that gn's models fit it as they fit the throw's."""
+
+    def __init__(self, d: int):
+        rng = np.random.default_rng(d)
+        a = rng.normal(size=(d, d))
+        self.hessian = a @ a.T / d + np.eye(d)
+        self.target = rng.normal(0.0, 50.0, d)
+
+    def evaluate(self, thetas):
+        z = np.asarray(thetas) - self.target
+        return -np.einsum('ni,ij,nj->n', z, self.hessian, z) * 1e-3, z[:, :2] * 1e-3
+
+
+def iteration_seconds(name: str, d: int, iterations: int, warm: int) -> float:
+    """The median over iterations (after `warm` of them) of one ask and tell."""
+    from throw_learner.algorithms import make_algorithm
+
+    bowl = Bowl(d)
+    algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH, max_iterations=10 ** 9,
+                          tolerance=0.0)
+    times = []
+    for i in range(warm + iterations):
+        start = time.perf_counter()
+        thetas = algo.ask()
+        asked = time.perf_counter()
+        rewards, landings = bowl.evaluate(thetas)
+        told = time.perf_counter()
+        algo.tell(thetas, rewards, landings)
+        if i >= warm:
+            times.append((asked - start) + (time.perf_counter() - told))
+    return statistics.median(times)
+
+
+def pycma_seconds(d: int, iterations: int, warm: int) -> float:
+    """pycma's ask and tell of a population of 25 at d, the same bowl."""
+    import cma
+
+    bowl = Bowl(d)
+    es = cma.CMAEvolutionStrategy(np.zeros(d), 100.0,
+                                  {'popsize': BATCH, 'seed': 1, 'verbose': -9})
+    times = []
+    for i in range(warm + iterations):
+        start = time.perf_counter()
+        xs = es.ask()
+        asked = time.perf_counter()
+        rewards = bowl.evaluate(np.array(xs))[0]
+        told = time.perf_counter()
+        es.tell(xs, list(-rewards))
+        if i >= warm:
+            times.append((asked - start) + (time.perf_counter() - told))
+    return statistics.median(times)
+
+
+def growth(seconds: dict) -> float:
+    """The exponent k of t ~ d^k, by least squares over log t and log d."""
+    d = np.log(np.array(list(seconds)))
+    t = np.log(np.array(list(seconds.values())))
+    return float(np.polyfit(d, t, 1)[0])
+
+
+def bench_learner_cost(quick):
+    # gn's models start once its pool holds a quadratic's terms (66 at d = 10): warm up
+    # past that, so that the update timed is the one it runs from then on
+    iterations, warm = (5, 8) if quick else (15, 12)
+    pycma = {d: pycma_seconds(d, iterations, warm) for d in DIMENSIONS}
+    for name in LEARNERS:
+        seconds = {}
+        for d in DIMENSIONS:
+            seconds[d] = iteration_seconds(name, d, iterations, warm)
+            target = TARGET_MS.get(d)
+            if d == 10 and name in TARGET_AT_10_MS:
+                target = TARGET_AT_10_MS[name]
+            report(f'{name} update at d = {d}, batch {BATCH}, rollouts left out', seconds[d] * 1e3,
+                   'ms', f'pycma\'s ask and tell at d = {d}', pycma[d] * 1e3, target=target,
+                   higher_is_better=False)
+        ROWS.append((f'{name} update: growth exponent over d = {", ".join(map(str, DIMENSIONS))}',
+                     f'd^{growth(seconds):.2f}', 'pycma\'s', f'd^{growth(pycma):.2f}', '', ''))
+        print(f'{name}: time ~ d^{growth(seconds):.2f} (pycma d^{growth(pycma):.2f})', flush=True)

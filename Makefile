@@ -19,7 +19,7 @@ help:
 	@echo "make experiments-noise  the benchmark on a robot's model (noise, failures), both engines:"
 	@echo "             config/art_noise.yaml and art_noise_mujoco.yaml: 23 and 88 min on 2 busy cores"
 	@echo "make experiments-contextual  one policy for every target, scored on held-out targets:"
-	@echo "             config/contextual.yaml, contextual_noise.yaml, contextual_mujoco.yaml (20 and 19 min on 2 cores; MuJoCo's cgn alone 20 min)"
+	@echo "             config/contextual.yaml, contextual_noise.yaml, contextual_mujoco.yaml (20, 19 and 78 min on 2 shared cores)"
 	@echo "make docs    docs/nodes.md from the nodes' tables; the README's pictures from bags/example"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 

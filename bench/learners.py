@@ -35,44 +35,40 @@ class Bowl:
         return -np.einsum('ni,ij,nj->n', z, self.hessian, z) * 1e-3, z[:, :2] * 1e-3
 
 
-def iteration_seconds(name: str, d: int, iterations: int, warm: int) -> float:
-    """The median over iterations (after `warm` of them) of one ask and tell."""
-    from throw_learner.algorithms import make_algorithm
-
+def timed(ask, tell, d: int, iterations: int, warm: int) -> float:
+    """The median over iterations (after `warm` of them) of one ask() and tell(thetas,
+    rewards, landings) on the bowl of d dimensions, its rollouts left out."""
     bowl = Bowl(d)
-    algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH, max_iterations=10 ** 9,
-                          tolerance=0.0)
     times = []
     for i in range(warm + iterations):
         start = time.perf_counter()
-        thetas = algo.ask()
+        thetas = ask()
         asked = time.perf_counter()
         rewards, landings = bowl.evaluate(thetas)
         told = time.perf_counter()
-        algo.tell(thetas, rewards, landings)
+        tell(thetas, rewards, landings)
         if i >= warm:
             times.append((asked - start) + (time.perf_counter() - told))
     return statistics.median(times)
+
+
+def iteration_seconds(name: str, d: int, iterations: int, warm: int) -> float:
+    """One of the project's learners, a batch of 25."""
+    from throw_learner.algorithms import make_algorithm
+
+    algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH, max_iterations=10 ** 9,
+                          tolerance=0.0)
+    return timed(algo.ask, algo.tell, d, iterations, warm)
 
 
 def pycma_seconds(d: int, iterations: int, warm: int) -> float:
-    """pycma's ask and tell of a population of 25 at d, the same bowl."""
+    """pycma's ask and tell of a population of 25 (it minimises: the negative return)."""
     import cma
 
-    bowl = Bowl(d)
     es = cma.CMAEvolutionStrategy(np.zeros(d), 100.0,
                                   {'popsize': BATCH, 'seed': 1, 'verbose': -9})
-    times = []
-    for i in range(warm + iterations):
-        start = time.perf_counter()
-        xs = es.ask()
-        asked = time.perf_counter()
-        rewards = bowl.evaluate(np.array(xs))[0]
-        told = time.perf_counter()
-        es.tell(xs, list(-rewards))
-        if i >= warm:
-            times.append((asked - start) + (time.perf_counter() - told))
-    return statistics.median(times)
+    return timed(lambda: np.array(es.ask()), lambda xs, rewards, _b: es.tell(list(xs), list(-rewards)),
+                 d, iterations, warm)
 
 
 def growth(seconds: dict) -> float:
@@ -87,6 +83,7 @@ def bench_learner_cost(quick):
     # past that, so that the update timed is the one it runs from then on
     iterations, warm = (5, 8) if quick else (15, 12)
     pycma = {d: pycma_seconds(d, iterations, warm) for d in DIMENSIONS}
+    pycma_growth = growth(pycma)
     for name in LEARNERS:
         seconds = {}
         for d in DIMENSIONS:
@@ -97,6 +94,7 @@ def bench_learner_cost(quick):
             report(f'{name} update at d = {d}, batch {BATCH}, rollouts left out', seconds[d] * 1e3,
                    'ms', f'pycma\'s ask and tell at d = {d}', pycma[d] * 1e3, target=target,
                    higher_is_better=False)
+        exponent = growth(seconds)
         ROWS.append((f'{name} update: growth exponent over d = {", ".join(map(str, DIMENSIONS))}',
-                     f'd^{growth(seconds):.2f}', 'pycma\'s', f'd^{growth(pycma):.2f}', '', ''))
-        print(f'{name}: time ~ d^{growth(seconds):.2f} (pycma d^{growth(pycma):.2f})', flush=True)
+                     f'd^{exponent:.2f}', 'pycma\'s', f'd^{pycma_growth:.2f}', '', ''))
+        print(f'{name}: time ~ d^{exponent:.2f} (pycma d^{pycma_growth:.2f})', flush=True)

@@ -49,9 +49,10 @@ class ThrowSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(interface.NODE, **kwargs)
         self._values = declare_all(self, PARAMS)
-        for computed in sorted({FINGERPRINT, NUM_PARAMS} & set(given(self))):
-            raise ParameterError(f'{computed} is computed by the node from its model, '
-                                 'not given')
+        computed = sorted({FINGERPRINT, NUM_PARAMS} & set(given(self)))
+        if computed:
+            raise ParameterError(f'{", ".join(computed)}: computed by the node from its '
+                                 'model, not given')
         try:
             self._set_model(self.model_of(self._values, given(self)))
         except ValueError as exc:  # MujocoError included: the model file cannot be used

@@ -150,7 +150,9 @@ def test_demo_fans_out_over_several_simulators_and_records_every_namespace(tmp_p
 @pytest.mark.ros
 def test_a_discovered_runs_result_names_every_server_that_served_it_and_each_dropped(
         start_node, tmp_path):
-    sims(start_node, 3, real_time_factor=200.0)
+    # 40 ms a rollout: the run lasts seconds, so discovery has found all three before
+    # its end even on a loaded machine (at 5 ms the run could end before the third joined)
+    sims(start_node, 3, real_time_factor=25.0)
     start_node('throw_sim', {'kp': 900.0}, extra_args=['-r', '__ns:=/other'])
     proc = learn_over(start_node, tmp_path, 1, 'found', max_iterations=12,
                       discover_simulators=True)

@@ -8,9 +8,12 @@ its trace is the best return so far after each batch (throw_experiments.trials).
 config's `robots` (named settings of throw_sim's robot parameters: landing_noise,
 action_noise, failure_rate, joint_limits, torque_limit) runs every configuration on
 each of them, where a trace is the noise-free quality of the learner's
-recommendation after each iteration. Output, in <out>/<name>/: summary.md and
-summary.csv (aRT per configuration and target, in evaluations and in iterations, for
-each robot), ecdf.png, and traces.json.
+recommendation after each iteration. A config's `sizes` (named throws of more basis
+functions a joint, each with its own budget and R*: `basis`, `budget`, `r_star`, and
+`skip`, the configurations it leaves out) runs every configuration at each of them.
+Output, in <out>/<name>/: summary.md and summary.csv (aRT per configuration and target,
+in evaluations and in iterations, for each robot and size), an ECDF picture of each,
+and traces.json.
 """
 from __future__ import annotations
 
@@ -32,7 +35,7 @@ from throw_experiments.grid import progress_map, worker_count
 from throw_experiments.trials import BASELINE_SIGMA, BASELINES, trial
 from throw_learner.algorithms import MAX_SEED, make_algorithm
 from throw_learner.algorithms.base import initial_sigma
-from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
+from throw_sim.model import ENGINES, MAX_BASIS, NUM_BASIS, NUM_PARAMS, ThrowConfig
 
 # Baselines: outside optimisers run through the same evaluator and budget, with their
 # initial step size (sigma, 0 for this default) their one setting.
@@ -50,6 +53,17 @@ class Entry:
 
 
 @dataclass(frozen=True)
+class Size:
+    """One throw of the benchmark: its basis functions a joint, budget and best return,
+    and the configurations it leaves out (by key)."""
+    name: str
+    basis: int
+    budget: int
+    r_star: float
+    skip: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class ArtConfig:
     name: str
     trials: int
@@ -61,11 +75,26 @@ class ArtConfig:
     engine: str = 'hw4'
     # (name, settings) of the robots a config runs on; ('', {}): the exact model alone
     robots: tuple = (('', ()),)
+    # the throws it runs at; (): the homework's alone, of the config's budget and r_star
+    sizes: tuple[Size, ...] = ()
+
+    @property
+    def throws(self) -> tuple[Size, ...]:
+        return self.sizes or (Size('', NUM_BASIS, self.budget, self.r_star),)
+
+    def sections(self):
+        """(robot name, its settings, size) of every part the report has, in order."""
+        return [(name, settings, size) for name, settings in self.robots for size in self.throws]
+
+    def keys(self, robot: str, size: Size) -> list[str]:
+        """The trace keys of one part: its configurations that size does not skip."""
+        return [key_of(e.key, robot, size.name) for e in self.entries if e.key not in size.skip]
 
 
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations', 'engine',
-            'robots'}
+            'robots', 'sizes'}
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples', 'start'}
+SIZE_KEYS = {'basis', 'budget', 'r_star', 'skip'}
 
 
 def is_benchmark(raw) -> bool:
@@ -132,14 +161,59 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
                 raise ConfigError(f'{where}: {exc}') from None
         start = c.get('start')
         if start is not None:
-            if not isinstance(start, list) or len(start) != NUM_PARAMS:
+            if not isinstance(start, list) or ('sizes' not in raw and len(start) != NUM_PARAMS):
                 raise ConfigError(f'{where}.start must be a list of {NUM_PARAMS} numbers')
             start = tuple(finite_number(where, v, 'start') for v in start)
         entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
                              dict(params), num_samples, start))
+    sizes = sizes_of(str(path), raw, budget, r_star, engine, entries)
+    for e in entries:
+        if e.start is not None and any(len(e.start) != 2 * s.basis for s in sizes or ()):
+            raise ConfigError(f'{path}: configurations.{e.key}.start has {len(e.start)} numbers, '
+                              'not two for each basis function of every size')
     return ArtConfig(name, trials, seed, budget, r_star,
                      tuple(float(t) for t in targets), tuple(entries), engine,
-                     robots_of(str(path), raw.get('robots'), engine))
+                     robots_of(str(path), raw.get('robots'), engine), sizes)
+
+
+def sizes_of(where: str, raw: dict, budget: int, r_star: float, engine: str,
+             entries: list) -> tuple[Size, ...]:
+    """The config's sizes (ConfigError naming the first that is not one): each a basis
+    count, a budget (the config's unless it says) and a best return (the config's only
+    at the homework's basis count: another throw's R* is its own)."""
+    if raw.get('sizes') is None:
+        return ()
+    keys = {e.key for e in entries}
+    out = []
+    for name, place, c in named_parts(where, raw['sizes'], 'sizes', SIZE_KEYS):
+        basis = setting(place, c, 'basis', 2, MAX_BASIS)
+        if (basis != NUM_BASIS or engine != 'hw4') and 'r_star' not in c:
+            raise ConfigError(f'{place}: `r_star` must be given: the config\'s is the best '
+                              'return of one throw (throw_experiments.optimum --basis finds '
+                              'another\'s)')
+        skip = c.get('skip', [])
+        if not isinstance(skip, list) or not set(skip) <= keys or set(skip) == keys:
+            raise ConfigError(f'{place}.skip must be a list of some of the configurations '
+                              f'({", ".join(sorted(keys))}), not all, got {skip!r}')
+        out.append(Size(name, basis, setting(place, c, 'budget', 2, 10_000_000, budget),
+                        finite_number(place, c.get('r_star', r_star), 'r_star'),
+                        tuple(skip)))
+    return tuple(out)
+
+
+def named_parts(where: str, raw, what: str, allowed: set):
+    """(name, its place in the config, its mapping) of each entry of a config's mapping
+    of named parts (robots, sizes), ConfigError naming the first that is not one."""
+    if not isinstance(raw, dict) or not raw:
+        raise ConfigError(f'{where}: {what} must be a non-empty mapping of names to '
+                          f'{", ".join(sorted(allowed))}')
+    for name, c in raw.items():
+        place = f'{where}: {what}.{name}'
+        folder_name(place, str(name))
+        if not isinstance(c, dict):
+            raise ConfigError(f'{place} must be a mapping of {", ".join(sorted(allowed))}')
+        refuse_unknown_keys(place, c, allowed)
+        yield str(name), place, c
 
 
 def robots_of(where: str, raw, engine: str) -> tuple:
@@ -147,15 +221,8 @@ def robots_of(where: str, raw, engine: str) -> tuple:
     simulator makes (ConfigError naming the first that is not)."""
     if raw is None:
         return (('', ()),)
-    if not isinstance(raw, dict) or not raw:
-        raise ConfigError(f'{where}: robots must be a non-empty mapping of names to settings')
     out = []
-    for name, settings in raw.items():
-        place = f'{where}: robots.{name}'
-        folder_name(place, str(name))
-        if not isinstance(settings, dict):
-            raise ConfigError(f'{place} must be a mapping of {", ".join(ROBOT_KEYS)}')
-        refuse_unknown_keys(place, settings, set(ROBOT_KEYS))
+    for name, place, settings in named_parts(where, raw, 'robots', set(ROBOT_KEYS)):
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in settings.items()}
         try:
             problems = ThrowConfig(engine=engine, **values).problems()
@@ -163,24 +230,26 @@ def robots_of(where: str, raw, engine: str) -> tuple:
             problems = [str(exc)]
         if problems:
             raise ConfigError(f'{place}: {"; ".join(problems)}')
-        out.append((str(name), tuple(sorted(values.items()))))
+        out.append((name, tuple(sorted(values.items()))))
     return tuple(out)
 
 
-def key_of(entry_key: str, robot: str) -> str:
-    """A trace's key: its configuration's, on a named robot robot/configuration."""
-    return f'{robot}/{entry_key}' if robot else entry_key
+def key_of(entry_key: str, robot: str, size: str = '') -> str:
+    """A trace's key: its configuration's, after its robot's and its size's names where
+    they have one (robot/size/configuration)."""
+    return '/'.join(part for part in (robot, size, entry_key) if part)
 
 
 def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[str, list[Trace]]:
     """Every trial's trace, by configuration; progress: a bar on stderr, as a grid's."""
-    workers = worker_count(jobs, config.trials * len(config.entries) * len(config.robots))
+    parts = [(e, name, settings, size) for name, settings, size in config.sections()
+             for e in config.entries if e.key not in size.skip]
+    workers = worker_count(jobs, config.trials * len(parts))
     # in parallel, each worker rolls out on one thread: the trials share the cores
     threads = 1 if workers > 1 else None
-    work = [(e, config.seed + i, config.budget, config.engine, threads, dict(settings))
-            for _name, settings in config.robots for e in config.entries
-            for i in range(config.trials)]
-    keys = [key_of(e.key, name) for name, _settings in config.robots for e in config.entries
+    work = [(e, config.seed + i, size.budget, config.engine, threads, dict(settings), size.basis)
+            for e, _name, settings, size in parts for i in range(config.trials)]
+    keys = [key_of(e.key, name, size.name) for e, name, _settings, size in parts
             for _i in range(config.trials)]
     traces = progress_map(_trial_args, work, workers, f'{config.name} (aRT)', 'run', progress)
     out = {}
@@ -195,20 +264,30 @@ def _trial_args(args):
 
 def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
-    labels = {key_of(e.key, name): e.label for name, _s in config.robots for e in config.entries}
-    table = {key: [average_runtime(traces[key], t, config.r_star) for t in config.targets]
-             for key in traces}
+    labels, table = {}, {}
+    for name, _settings, size in config.sections():
+        for e in config.entries:
+            key = key_of(e.key, name, size.name)
+            labels[key] = e.label
+            if key in traces:
+                table[key] = [average_runtime(traces[key], t, size.r_star)
+                              for t in config.targets]
     starts = ' (θ0 = 0 unless a configuration names its start)' if any(
         e.start is not None for e in config.entries) else ', θ0 = 0'
     lines = [f'# aRT, {config.trials} trials (seeds {config.seed}–{config.seed + config.trials - 1}), '
-             f'budget {config.budget} evaluations{starts}, engine {config.engine}, '
-             f'R* = {config.r_star}']
-    for name, settings in config.robots:
-        keys = [key_of(e.key, name) for e in config.entries]
+             + (f'budget {config.budget} evaluations{starts}, engine {config.engine}, '
+                f'R* = {config.r_star}' if not config.sizes
+                else f'engine {config.engine}{starts}')]
+    for name, settings, size in config.sections():
+        keys = config.keys(name, size)
         if name:
             lines += ['', f'## {name}: ' + ', '.join(f'{k} {v}' for k, v in settings), '',
                       'The noise-free return of each iteration\'s recommendation (a learner\'s '
                       'final policy, a baseline\'s mean), not counted as a rollout.']
+        if size.name:
+            lines += ['', f'{"###" if name else "##"} {size.name}: {size.basis} basis functions '
+                      f'a joint (θ ∈ ℝ^{2 * size.basis}), budget {size.budget} evaluations, '
+                      f'R* = {size.r_star}']
         lines += report_tables(config, {k: table[k] for k in keys if k in table},
                                {k: traces[k] for k in keys if k in traces}, labels,
                                'the last recommendation landed (noise-free)' if name
@@ -223,10 +302,12 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
                 w.writerow([key, r.target, r.successes, r.trials,
                             '' if math.isinf(r.art_evaluations) else f'{r.art_evaluations:.1f}',
                             '' if math.isinf(r.art_batches) else f'{r.art_batches:.2f}'])
-    for name, _settings in config.robots:  # one picture a robot: ecdf.png, ecdf_<robot>.png
-        keys = [key_of(e.key, name) for e in config.entries]
+    # one picture a part: ecdf.png, or ecdf_<robot>.png, ecdf_<size>.png, ecdf_<robot>_<size>.png
+    for name, _settings, size in config.sections():
+        keys = config.keys(name, size)
+        stem = '_'.join(part for part in ('ecdf', name, size.name) if part)
         ecdf_figure(config, {k: table[k] for k in keys if k in table}, labels,
-                    out_dir / (f'ecdf_{name}.png' if name else 'ecdf.png'), name)
+                    out_dir / f'{stem}.png', name, size)
     (out_dir / 'traces.json').write_text(json.dumps(
         {k: [{'evaluations': list(t.evaluations),
               'best': [b if math.isfinite(b) else None for b in t.best],
@@ -262,7 +343,7 @@ def report_tables(config: ArtConfig, table: dict, traces: dict, labels: dict,
 
 
 def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path,
-                robot: str = '') -> list[str]:
+                robot: str = '', size: Size | None = None) -> list[str]:
     """COCO's runtime ECDF: fraction of (trial, target) pairs reached, evaluations on a
     log axis from the decade of the first pair reached, one line per configuration, each
     its own colour and, past ten, its own dash; the legend beside the plot, inside the
@@ -271,10 +352,11 @@ def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path,
     from throw_sim.render import pyplot
 
     plt = pyplot()
-    budgets = np.unique(np.geomspace(1, config.budget, 400).round())
+    budget = size.budget if size else config.budget
+    budgets = np.unique(np.geomspace(1, budget, 400).round())
     fig, ax = plt.subplots(figsize=(9.0, 4.4))
     colours = plt.get_cmap('tab20').colors
-    first = config.budget
+    first = budget
     for i, (key, rows) in enumerate(table.items()):
         fractions = ecdf(rows, budgets)
         style = dict(color=colours[(2 * i) % 20 if i < 10 else (2 * i + 1) % 20],
@@ -285,13 +367,14 @@ def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path,
         first = min(first, budgets[np.argmax(fractions > 0)])
         ax.step(budgets, fractions, where='post', label=labels[key], **style)
     ax.set_xscale('log')
-    ax.set_xlim(10 ** math.floor(math.log10(max(1, first))), config.budget)
+    ax.set_xlim(10 ** math.floor(math.log10(max(1, first))), budget)
     ax.set_ylim(0, 1)
     ax.set_xlabel('evaluations (rollouts)')
     ax.set_ylabel('fraction of (trial, target) pairs reached')
     ax.set_title(f'runtime ECDF, targets Δ ∈ {{{", ".join(f"{t:g}" for t in config.targets)}}}, '
                  f'{config.trials} trials' + (f', robot {robot} (noise-free quality)'
-                                              if robot else ''), fontsize=9)
+                                              if robot else '')
+                 + (f', θ ∈ ℝ^{2 * size.basis}' if size and size.name else ''), fontsize=9)
     ax.grid(alpha=0.3, which='both')
     legend = ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()

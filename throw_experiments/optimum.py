@@ -1,7 +1,7 @@
 """An estimate of a model's best return R*, by long runs: gn from several seeds, each
-polished by BFGS on central-difference gradients and then Nelder-Mead, all on the
-engine's exact evaluate(). A benchmark config's r_star is such an estimate. With more
-basis functions a joint (--basis), the homework's best policy carried over to them (the
+polished by Newton steps on central-difference gradients and Hessians, then
+Nelder-Mead, all on the engine's exact evaluate(). A benchmark config's r_star is such
+an estimate. With more basis functions a joint (--basis), the homework's best policy carried over to them (the
 weights whose forcing is nearest its forcing at every step's phase) is polished too: gn
 builds its models from as many rollouts as a quadratic of theta has terms, which at
 70 parameters is more than its runs here take.
@@ -43,20 +43,36 @@ def carried_over(theta, cfg_from: ThrowConfig, cfg_to: ThrowConfig) -> np.ndarra
 
 
 def polish(engine, theta, step: float = 1e-2):
-    """theta moved uphill: BFGS on central differences, then Nelder-Mead."""
+    """theta moved uphill: Newton in a trust region (scipy's trust-exact) on the return's
+    central-difference gradient and Hessian (1 + 2d + d(d-1)/2 rows, one batch), then
+    Nelder-Mead. At 30 and 70 parameters the Hessian's condition is 10^7 to 10^9 (the
+    neighbouring basis functions overlap), where BFGS from the carried-over weights
+    stopped far short of what Newton reaches."""
     from scipy.optimize import minimize
 
-    def cost(x):
-        return -float(engine.evaluate(x[None])[0][0])
+    n = theta.size
+    upper = np.triu_indices(n, 1)
+    shifts = step * np.eye(n)
+    last = {}
 
-    def gradient(x):
-        rows = np.vstack([x + step * np.eye(x.size), x - step * np.eye(x.size)])
-        values = -engine.evaluate(rows)[0]
-        return (values[:x.size] - values[x.size:]) / (2 * step)
+    def value_gradient_hessian(x):
+        if last.get('x') is None or not np.array_equal(last['x'], x):
+            rows = np.vstack([x[None], x + shifts, x - shifts,
+                              x + shifts[upper[0]] + shifts[upper[1]]])
+            v = -engine.evaluate(rows)[0]
+            at, up, down, both = v[0], v[1:n + 1], v[n + 1:2 * n + 1], v[2 * n + 1:]
+            hessian = np.diag((up - 2 * at + down) / step ** 2)
+            hessian[upper] = (both - up[upper[0]] - up[upper[1]] + at) / step ** 2
+            hessian = np.triu(hessian) + np.triu(hessian, 1).T
+            last.update(x=x.copy(), found=(at, (up - down) / (2 * step), hessian))
+        return last['found']
 
-    best = minimize(cost, theta, jac=gradient, method='BFGS', options={'gtol': 1e-9,
-                                                                        'maxiter': 400})
-    best = minimize(cost, best.x, method='Nelder-Mead',
+    best = minimize(lambda x: value_gradient_hessian(x)[0], theta,
+                    jac=lambda x: value_gradient_hessian(x)[1],
+                    hess=lambda x: value_gradient_hessian(x)[2], method='trust-exact',
+                    options={'gtol': 1e-10, 'maxiter': 500})
+    best = minimize(lambda x: -float(engine.evaluate(x[None])[0][0]), best.x,
+                    method='Nelder-Mead',
                     options={'xatol': 1e-6, 'fatol': 1e-10, 'maxfev': 4000})
     return best.x
 

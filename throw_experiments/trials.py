@@ -16,7 +16,7 @@ import numpy as np
 from throw_experiments.art import Trace
 from throw_learner.algorithms import cma_seeding, make_algorithm, row_seeds, run
 from throw_sim.engines import engine_for
-from throw_sim.model import NUM_PARAMS, ThrowConfig
+from throw_sim.model import NUM_BASIS, ThrowConfig
 
 # The baselines that are pycma's, not the learner registry's, and their spread's default.
 BASELINES = ('pycma', 'lq_cma', 'uh_cma')
@@ -28,8 +28,8 @@ BASELINE_STREAM = 3
 class RecordingEvaluator:
     """An engine's evaluate(), keeping each batch's size and best return: a trace."""
 
-    def __init__(self, engine: str = 'hw4', threads: int | None = None):
-        self.model = engine_for(ThrowConfig(engine=engine), threads)
+    def __init__(self, engine: str = 'hw4', threads: int | None = None, basis: int = NUM_BASIS):
+        self.model = engine_for(ThrowConfig(engine=engine, basis=basis), threads)
         self.sizes, self.best = [], []
         self.best_ball = None  # where the best throw so far landed
 
@@ -59,9 +59,10 @@ class RobotEvaluator:
     """An engine's evaluate() on a robot's model (each row's seed the learner's, or a
     baseline's own), and the noise-free quality of each recommendation, as a trace."""
 
-    def __init__(self, engine: str, robot: dict, seed: int, threads: int | None = None):
-        self.model = engine_for(ThrowConfig(engine=engine, **robot), threads)
-        self.clean = engine_for(ThrowConfig(engine=engine), threads)
+    def __init__(self, engine: str, robot: dict, seed: int, threads: int | None = None,
+                 basis: int = NUM_BASIS):
+        self.model = engine_for(ThrowConfig(engine=engine, basis=basis, **robot), threads)
+        self.clean = engine_for(ThrowConfig(engine=engine, basis=basis), threads)
         self.seed = seed
         self.spent, self.sizes, self.quality, self.miss = 0, [], [], None
         self._since = 0  # rollouts since the last recommendation
@@ -93,17 +94,19 @@ class RobotEvaluator:
 
 
 def trial(entry, seed: int, budget: int, engine: str = 'hw4', threads: int | None = None,
-          robot: dict | None = None) -> Trace:
+          robot: dict | None = None, basis: int = NUM_BASIS) -> Trace:
     """One trial of entry from its θ0 (0 unless it says), on `engine` (its rollouts on
-    `threads` threads; None: one per core), on a robot's model where `robot` sets one."""
-    evaluator = RobotEvaluator(engine, robot, seed, threads) if robot \
-        else RecordingEvaluator(engine, threads)
-    start = np.asarray(entry.start if entry.start is not None else np.zeros(NUM_PARAMS))
+    `threads` threads; None: one per core), on a robot's model where `robot` sets one,
+    with `basis` functions a joint."""
+    evaluator = RobotEvaluator(engine, robot, seed, threads, basis) if robot \
+        else RecordingEvaluator(engine, threads, basis)
+    dim = evaluator.model.cfg.num_params
+    start = np.asarray(entry.start if entry.start is not None else np.zeros(dim))
     if entry.algorithm in BASELINES:
         {'pycma': pycma_default, 'lq_cma': lq_cma, 'uh_cma': uh_cma}[entry.algorithm](
             evaluator, seed, budget, entry.params['sigma'], start)
     else:
-        algo = make_algorithm(entry.algorithm, dim=NUM_PARAMS, seed=seed, num_samples=entry.num_samples,
+        algo = make_algorithm(entry.algorithm, dim=dim, seed=seed, num_samples=entry.num_samples,
                               max_iterations=10 ** 9, tolerance=0.0, noisy=bool(robot),
                               **entry.params)
         algo.start_at(start)

@@ -172,11 +172,57 @@ def test_a_benchmark_on_robots_runs_every_configuration_on_each_and_measures_noi
     ('robots: {"../a": {failure_rate: 0.1}}\n', 'plain folder name'),
     ('robots: []\n', 'robots must be a non-empty mapping'),
     ('robots: {a: 3}\n', 'robots.a must be a mapping'),
+    ('sizes: {a: {basis: 8}}\n', 'sizes.a: `r_star` must be given'),
+    ('sizes: {a: {basis: 1, r_star: -1.0}}\n', '`basis` must be an integer in [2,'),
+    ('sizes: {a: {basis: 5, skip: [nope]}}\n', 'sizes.a.skip must be a list of some'),
+    ('sizes: {a: {basis: 5, skip: [dmore, pycma, lq]}}\n', 'not all'),
+    ('sizes: {a: {basis: 5, wide: 2}}\n', 'sizes.a: unknown key(s) wide'),
+    ('sizes: {"../a": {basis: 5}}\n', 'plain folder name'),
+    ('sizes: {}\n', 'sizes must be a non-empty mapping'),
+    ('sizes: {a: 3}\n', 'sizes.a must be a mapping'),
 ])
-def test_bad_robots_in_a_benchmark_are_refused_by_name(tmp_path, capsys, robots, says):
+def test_bad_robots_and_sizes_in_a_benchmark_are_refused_by_name(tmp_path, capsys, robots, says):
     from throw_experiments.cli import main
 
     assert main([str(write_config(tmp_path, SMALL_BENCHMARK + robots)), '--out',
                  str(tmp_path / 'out')]) == 2
     err = capsys.readouterr().err
     assert says in err and err.count('\n') == 1, err
+
+
+SIZES = '''sizes:
+  small5: {basis: 5}
+  small8: {basis: 8, budget: 40, r_star: -0.5, skip: [lq]}
+'''
+
+
+def test_a_benchmark_at_sizes_runs_each_configuration_at_each_throw_with_its_own_budget(tmp_path):
+    from throw_experiments.benchmark import load_art, run_all, write_report
+    from throw_experiments.trials import trial
+
+    config = load_art(write_config(tmp_path, SMALL_BENCHMARK + SIZES))
+    assert [(s.name, s.basis, s.budget, s.r_star) for s in config.sizes] == [
+        ('small5', 5, 60, config.r_star), ('small8', 8, 40, -0.5)]
+    traces = run_all(config, jobs=2)
+    assert set(traces) == {'small5/dmore', 'small5/pycma', 'small5/lq',
+                           'small8/dmore', 'small8/pycma'}
+    assert all(t.spent <= 40 for t in traces['small8/dmore'])
+    # the homework's size is the run without sizes, trial for trial
+    plain = load_art(write_config(tmp_path, SMALL_BENCHMARK, 'plain.yaml'))
+    assert traces['small5/dmore'] == run_all(plain, jobs=1)['dmore']
+    dmore = config.entries[0]
+    assert trial(dmore, 3, 40, basis=8) != trial(dmore, 3, 40, basis=5)
+    summary = write_report(config, traces, tmp_path / 'out').read_text()
+    assert '## small8: 8 basis functions a joint (θ ∈ ℝ^16), budget 40 evaluations, R* = -0.5' \
+        in summary
+    assert '| lq |' in summary.split('## small8')[0] and '| lq |' not in summary.split('## small8')[1]
+    assert (tmp_path / 'out' / 'ecdf_small8.png').stat().st_size > 1000
+
+
+def test_a_start_at_sizes_has_two_numbers_for_each_basis_function_of_every_size(tmp_path, capsys):
+    from throw_experiments.cli import main
+
+    text = SMALL_BENCHMARK.replace('num_samples: 10', f'num_samples: 10, start: {[0.0] * 10}')
+    assert main([str(write_config(tmp_path, text + 'sizes: {a: {basis: 5}, b: {basis: 6, '
+                                  'r_star: -1.0}}\n')), '--out', str(tmp_path / 'out')]) == 2
+    assert 'start has 10 numbers, not two for each basis function' in capsys.readouterr().err

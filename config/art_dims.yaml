@@ -1,22 +1,26 @@
 # The throw at more DMP weights: 5, 15 and 35 basis functions a joint (θ ∈ ℝ¹⁰, ℝ³⁰, ℝ⁷⁰),
 # every learner and two pycma baselines through the same in-process evaluator, from θ0 = 0,
-# for a budget of 250 rollouts a parameter.
+# for a budget of 250 rollouts a parameter. A trace is the noise-free return of each
+# iteration's recommendation (a learner's final policy, a baseline's mean): at 30 and 70
+# parameters the best rollout of a still-wide search is far worse than its mean.
 # throw_experiments config/art_dims.yaml
 #   ->  results/experiments/art_dims/{summary.md, summary.csv, ecdf_d10.png, ..., traces.json}
 #
 # Each size's R* is throw_experiments.optimum --basis B --seeds 0 (the homework's best
 # policy carried over and polished by Newton steps). At ℝ⁷⁰, gn's quadratic model has
 # 2559 terms and needs as many rollouts before its first step, and lq-CMA-ES's surrogate
-# as many; both are left out there.
+# as many; both are left out there. lq-CMA-ES is left out at ℝ³⁰ too: one of its trials
+# there took 499 s on one core (2026-12-23, this machine), against 64 s for gn's.
 name: art_dims
 trials: 15
 seed: 0
+quality: policy
 budget: 2500
 targets: [100, 10, 1, 0.1, 0.01]
 
 sizes:
   d10: {basis: 5}
-  d30: {basis: 15, budget: 7500, r_star: -0.3632724983}
+  d30: {basis: 15, budget: 7500, r_star: -0.3632724983, skip: [lq_cma]}
   d70: {basis: 35, budget: 17500, r_star: -0.3502135876, skip: [gn, lq_cma]}
 
 configurations:

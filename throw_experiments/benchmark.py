@@ -11,6 +11,8 @@ each of them, where a trace is the noise-free quality of the learner's
 recommendation after each iteration. A config's `sizes` (named throws of more basis
 functions a joint, each with its own budget and R*: `basis`, `budget`, `r_star`, and
 `skip`, the configurations it leaves out) runs every configuration at each of them.
+`quality: policy` measures, on the exact model too, each iteration's recommendation
+rather than the best rollout so far.
 Output, in <out>/<name>/: summary.md and summary.csv (aRT per configuration and target,
 in evaluations and in iterations, for each robot and size), an ECDF picture of each,
 and traces.json.
@@ -77,6 +79,9 @@ class ArtConfig:
     robots: tuple = (('', ()),)
     # the throws it runs at; (): the homework's alone, of the config's budget and r_star
     sizes: tuple[Size, ...] = ()
+    # what a trace measures on the exact model: 'samples', the best rollout so far, or
+    # 'policy', the return of each iteration's recommendation (always, on a robot)
+    quality: str = 'samples'
 
     @property
     def throws(self) -> tuple[Size, ...]:
@@ -92,7 +97,8 @@ class ArtConfig:
 
 
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations', 'engine',
-            'robots', 'sizes'}
+            'robots', 'sizes', 'quality'}
+QUALITIES = ('samples', 'policy')
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples', 'start'}
 SIZE_KEYS = {'basis', 'budget', 'r_star', 'skip'}
 
@@ -167,13 +173,20 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
         entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
                              dict(params), num_samples, start))
     sizes = sizes_of(str(path), raw, budget, r_star, engine, entries)
+    quality = raw.get('quality', 'samples')
+    if quality not in QUALITIES or (quality == 'samples' and 'robots' in raw
+                                    and 'quality' in raw):
+        raise ConfigError(f'{path}: quality must be samples (the best rollout so far, on the '
+                          'exact model alone) or policy (the noise-free return of each '
+                          f'iteration\'s recommendation), got {quality!r}')
     for e in entries:
         if e.start is not None and any(len(e.start) != 2 * s.basis for s in sizes or ()):
             raise ConfigError(f'{path}: configurations.{e.key}.start has {len(e.start)} numbers, '
                               'not two for each basis function of every size')
     return ArtConfig(name, trials, seed, budget, r_star,
                      tuple(float(t) for t in targets), tuple(entries), engine,
-                     robots_of(str(path), raw.get('robots'), engine), sizes)
+                     robots_of(str(path), raw.get('robots'), engine), sizes,
+                     'policy' if 'robots' in raw else quality)
 
 
 def sizes_of(where: str, raw: dict, budget: int, r_star: float, engine: str,
@@ -247,8 +260,9 @@ def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[st
     workers = worker_count(jobs, config.trials * len(parts))
     # in parallel, each worker rolls out on one thread: the trials share the cores
     threads = 1 if workers > 1 else None
-    work = [(e, config.seed + i, size.budget, config.engine, threads, dict(settings), size.basis)
-            for e, _name, settings, size in parts for i in range(config.trials)]
+    work = [(e, config.seed + i, size.budget, config.engine, threads, dict(settings), size.basis,
+             config.quality == 'policy') for e, _name, settings, size in parts
+            for i in range(config.trials)]
     keys = [key_of(e.key, name, size.name) for e, name, _settings, size in parts
             for _i in range(config.trials)]
     traces = progress_map(_trial_args, work, workers, f'{config.name} (aRT)', 'run', progress)
@@ -281,8 +295,9 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
     for name, settings, size in config.sections():
         keys = config.keys(name, size)
         if name:
-            lines += ['', f'## {name}: ' + ', '.join(f'{k} {v}' for k, v in settings), '',
-                      'The noise-free return of each iteration\'s recommendation (a learner\'s '
+            lines += ['', f'## {name}: ' + ', '.join(f'{k} {v}' for k, v in settings)]
+        if name or (config.quality == 'policy' and size is config.throws[0]):
+            lines += ['', 'The noise-free return of each iteration\'s recommendation (a learner\'s '
                       'final policy, a baseline\'s mean), not counted as a rollout.']
         if size.name:
             lines += ['', f'{"###" if name else "##"} {size.name}: {size.basis} basis functions '
@@ -290,8 +305,8 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
                       f'R* = {size.r_star}']
         lines += report_tables(config, {k: table[k] for k in keys if k in table},
                                {k: traces[k] for k in keys if k in traces}, labels,
-                               'the last recommendation landed (noise-free)' if name
-                               else 'each trial\'s best throw landed')
+                               'the last recommendation landed (noise-free)'
+                               if config.quality == 'policy' else 'each trial\'s best throw landed')
     (out_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
     with open(out_dir / 'summary.csv', 'w', newline='') as f:
         w = csv.writer(f)

@@ -1,11 +1,12 @@
 """One benchmark trial: a learner or one of pycma's baselines against an engine, for a
 budget of rollouts, recorded as a trace (throw_experiments.art).
 
-On the exact model a trace is the best return so far after each batch. On a robot's
-model (noise, failures, limits: throw_sim.robot) what a trial evaluated is noisy, so
-its quality is measured as COCO measures it on noisy functions: after each iteration,
-the noise-free return and landing of the learner's current recommendation (its final
-policy; a baseline's mean), evaluated in-process and not counted as a rollout.
+On the exact model a trace is the best return so far after each batch, unless it is
+asked for the policy's. On a robot's model (noise, failures, limits: throw_sim.robot)
+what a trial evaluated is noisy, so its quality is measured as COCO measures it on
+noisy functions: after each iteration, the noise-free return and landing of the
+learner's current recommendation (its final policy; a baseline's mean), evaluated
+in-process and not counted as a rollout. That is the policy's quality, on any model.
 """
 from __future__ import annotations
 
@@ -94,11 +95,12 @@ class RobotEvaluator:
 
 
 def trial(entry, seed: int, budget: int, engine: str = 'hw4', threads: int | None = None,
-          robot: dict | None = None, basis: int = NUM_BASIS) -> Trace:
+          robot: dict | None = None, basis: int = NUM_BASIS, policy: bool = False) -> Trace:
     """One trial of entry from its θ0 (0 unless it says), on `engine` (its rollouts on
     `threads` threads; None: one per core), on a robot's model where `robot` sets one,
-    with `basis` functions a joint."""
-    evaluator = RobotEvaluator(engine, robot, seed, threads, basis) if robot \
+    with `basis` functions a joint; its trace the quality of each recommendation where
+    `policy` or a robot says, else of the best rollout so far."""
+    evaluator = RobotEvaluator(engine, robot or {}, seed, threads, basis) if robot or policy \
         else RecordingEvaluator(engine, threads, basis)
     dim = evaluator.model.cfg.num_params
     start = np.asarray(entry.start if entry.start is not None else np.zeros(dim))

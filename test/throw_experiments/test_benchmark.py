@@ -226,3 +226,37 @@ def test_a_start_at_sizes_has_two_numbers_for_each_basis_function_of_every_size(
     assert main([str(write_config(tmp_path, text + 'sizes: {a: {basis: 5}, b: {basis: 6, '
                                   'r_star: -1.0}}\n')), '--out', str(tmp_path / 'out')]) == 2
     assert 'start has 10 numbers, not two for each basis function' in capsys.readouterr().err
+
+
+def test_a_benchmark_of_the_policys_quality_measures_each_recommendation_noise_free(tmp_path):
+    import numpy as np
+
+    from throw_experiments.benchmark import load_art, run_all, write_report
+    from throw_learner.algorithms import make_algorithm, run
+    from throw_sim.engines import engine_for
+    from throw_sim.model import ThrowConfig
+
+    config = load_art(write_config(tmp_path, SMALL_BENCHMARK + 'quality: policy\n'))
+    samples = run_all(load_art(write_config(tmp_path, SMALL_BENCHMARK, 'samples.yaml')))
+    traces = run_all(config, jobs=2)
+    assert traces.keys() == samples.keys() and traces['dmore'] != samples['dmore']
+    # a learner's trace ends at its final policy's landing, as the same run in-process gives
+    algo = make_algorithm('dmore', dim=10, seed=3, num_samples=10, max_iterations=6,
+                          tolerance=0.0)
+    engine = engine_for(ThrowConfig())
+    run(algo, engine)
+    reward, ball = engine.evaluate(algo.final_policy[None])
+    trace = traces['dmore'][0]
+    assert trace.evaluations[-1] == 60 and trace.best[-1] >= float(reward[0])
+    assert trace.miss == float(np.linalg.norm(ball[0] - np.array([2.0, 1.0])))
+    summary = write_report(config, traces, tmp_path / 'out').read_text()
+    assert 'the last recommendation landed (noise-free)' in summary
+
+
+@pytest.mark.parametrize('text', ['quality: best\n', 'quality: samples\nrobots: {a: {}}\n'])
+def test_a_quality_is_one_a_benchmark_measures(tmp_path, capsys, text):
+    from throw_experiments.cli import main
+
+    assert main([str(write_config(tmp_path, SMALL_BENCHMARK + text)), '--out',
+                 str(tmp_path / 'out')]) == 2
+    assert 'quality must be samples' in capsys.readouterr().err

@@ -17,6 +17,8 @@ LEARNERS = ('em', 'pg', 'pg_sigma', 'npg', 'reps', 'cmaes', 'more', 'dmore', 'gn
 # model-based learners at the homework's 10.
 TARGET_MS = {70: 10.0}
 TARGET_AT_10_MS = {'more': 2.0, 'dmore': 2.0, 'gn': 2.0}
+# A learner whose update starts later than this many batches is not timed there.
+MAX_WARM = 30
 
 
 class Bowl:
@@ -78,23 +80,41 @@ def growth(seconds: dict) -> float:
     return float(np.polyfit(d, t, 1)[0])
 
 
+def model_start(name: str, d: int) -> int:
+    """The batches of 25 before a learner's update is the one it runs from then on: gn
+    draws around its mean until its pool holds its reward model's terms (and 5 more)."""
+    from throw_learner.algorithms import make_algorithm
+
+    if name != 'gn':
+        return 0
+    algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH)
+    return -(-(algo.reward_terms() + 5) // BATCH)
+
+
 def bench_learner_cost(quick):
-    # gn's models start once its pool holds a quadratic's terms (66 at d = 10): warm up
-    # past that, so that the update timed is the one it runs from then on
     iterations, warm = (5, 8) if quick else (15, 12)
     pycma = {d: pycma_seconds(d, iterations, warm) for d in DIMENSIONS}
     pycma_growth = growth(pycma)
     for name in LEARNERS:
         seconds = {}
         for d in DIMENSIONS:
-            seconds[d] = iteration_seconds(name, d, iterations, warm)
             target = TARGET_MS.get(d)
             if d == 10 and name in TARGET_AT_10_MS:
                 target = TARGET_AT_10_MS[name]
+            start = model_start(name, d)
+            if start > MAX_WARM:
+                # timed before its first model, its update would be a draw and look free
+                ROWS.append((f'{name} update at d = {d}: not timed, its first model needs '
+                             f'{start * BATCH} rollouts', '', '', '', '',
+                             f'MISSES target (<= {target:g} ms)' if target else ''))
+                print(f'{name} at d = {d}: not timed (its first model after {start} batches)',
+                      flush=True)
+                continue
+            seconds[d] = iteration_seconds(name, d, iterations, max(warm, start + 2))
             report(f'{name} update at d = {d}, batch {BATCH}, rollouts left out', seconds[d] * 1e3,
                    'ms', f'pycma\'s ask and tell at d = {d}', pycma[d] * 1e3, target=target,
                    higher_is_better=False)
         exponent = growth(seconds)
-        ROWS.append((f'{name} update: growth exponent over d = {", ".join(map(str, DIMENSIONS))}',
+        ROWS.append((f'{name} update: growth exponent over d = {", ".join(map(str, seconds))}',
                      f'd^{exponent:.2f}', 'pycma\'s', f'd^{pycma_growth:.2f}', '', ''))
         print(f'{name}: time ~ d^{exponent:.2f} (pycma d^{pycma_growth:.2f})', flush=True)

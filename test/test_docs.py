@@ -57,7 +57,8 @@ def test_every_test_and_throw_check_rule_the_contract_names_exists():
 
 
 def readme_number(pattern: str):
-    found = re.search(pattern, (ROOT / 'README.md').read_text())
+    # the README's line breaks fall where its prose does: match it as one line
+    found = re.search(pattern, ' '.join((ROOT / 'README.md').read_text().split()))
     assert found, pattern
     return found.groups()
 

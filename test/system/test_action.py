@@ -63,10 +63,11 @@ class Client:
     def cancel(self, handle):
         return self.answered(self.learn.cancel(handle))
 
-    def spin_until(self, condition, timeout=30):
+    def spin_until(self, condition, timeout=30, server=None):
+        """Spin until condition(); on a timeout, fail with the server's output."""
         deadline = time.monotonic() + timeout
         while not condition():
-            assert time.monotonic() < deadline
+            assert time.monotonic() < deadline, output_of(server) if server else 'timed out'
             self.learn.spin(0.05)
 
 
@@ -137,10 +138,10 @@ def test_cancel_a_second_goal_and_resume_through_goals(start_node, tmp_path, cli
     from action_msgs.msg import GoalStatus
 
     start_node('throw_sim', {'real_time_factor': 200.0})  # 5 ms a rollout
-    serve(start_node, tmp_path)
+    server = serve(start_node, tmp_path)
     settings = dict(algorithm='cmaes', seed=9, max_iterations=60, num_samples=8, tolerance=0.0)
     first = client.send(run_name='long', **settings)
-    client.spin_until(lambda: len(client.feedback[first.key]) >= 3)
+    client.spin_until(lambda: len(client.feedback[first.key]) >= 3, server=server)
 
     status, second, feedback = client.result(client.send(run_name='other'), timeout=10)
     assert status == GoalStatus.STATUS_ABORTED and second.status == 'rejected'
@@ -174,7 +175,7 @@ def test_a_goal_whose_simulator_dies_is_aborted_and_the_server_serves_the_next(
     sim = start_node('throw_sim', {'real_time_factor': 200.0})
     server = serve(start_node, tmp_path, call_timeout=1.0, reconnect_timeout=0.5)
     handle = client.send(run_name='orphan', max_iterations=500, tolerance=0.0)
-    client.spin_until(lambda: len(client.feedback[handle.key]) >= 2)
+    client.spin_until(lambda: len(client.feedback[handle.key]) >= 2, server=server)
     sim.end(signal.SIGKILL)
     status, result, feedback = client.result(handle, timeout=30)
     assert status == GoalStatus.STATUS_ABORTED
@@ -319,7 +320,7 @@ def test_a_server_stopped_mid_goal_aborts_it_with_the_reason_and_exits_0(start_n
     start_node('throw_sim', {'real_time_factor': 200.0})
     server = serve(start_node, tmp_path)
     handle = client.send(run_name='stopped', max_iterations=500, tolerance=0.0)
-    client.spin_until(lambda: len(client.feedback[handle.key]) >= 2)
+    client.spin_until(lambda: len(client.feedback[handle.key]) >= 2, server=server)
     result_future = handle.get_result_async()
     server.proc.send_signal(signal.SIGINT)
     answer = client.wait(result_future, 20)

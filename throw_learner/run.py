@@ -18,9 +18,6 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-# The solvers the algorithms import on first use (a third of a second): loaded with the
-# learner, so that a run's first iteration, and its wall time, do not pay for them.
-import scipy.optimize  # noqa: F401
 
 from ball_throw_interfaces.msg import LearningProgress
 from msg_utils.arrays import to_float64_array

@@ -173,20 +173,19 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
         entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
                              dict(params), num_samples, start))
     sizes = sizes_of(str(path), raw, budget, r_star, engine, entries)
-    quality = raw.get('quality', 'samples')
-    if quality not in QUALITIES or (quality == 'samples' and 'robots' in raw
-                                    and 'quality' in raw):
+    # on a robot a rollout is noisy: only the policy's noise-free quality measures it
+    quality = raw.get('quality', 'policy' if 'robots' in raw else 'samples')
+    if quality not in QUALITIES or ('robots' in raw and quality != 'policy'):
         raise ConfigError(f'{path}: quality must be samples (the best rollout so far, on the '
                           'exact model alone) or policy (the noise-free return of each '
                           f'iteration\'s recommendation), got {quality!r}')
     for e in entries:
-        if e.start is not None and any(len(e.start) != 2 * s.basis for s in sizes or ()):
+        if e.start is not None and any(len(e.start) != 2 * s.basis for s in sizes):
             raise ConfigError(f'{path}: configurations.{e.key}.start has {len(e.start)} numbers, '
                               'not two for each basis function of every size')
     return ArtConfig(name, trials, seed, budget, r_star,
                      tuple(float(t) for t in targets), tuple(entries), engine,
-                     robots_of(str(path), raw.get('robots'), engine), sizes,
-                     'policy' if 'robots' in raw else quality)
+                     robots_of(str(path), raw.get('robots'), engine), sizes, quality)
 
 
 def sizes_of(where: str, raw: dict, budget: int, r_star: float, engine: str,

@@ -63,7 +63,9 @@ class RobotEvaluator:
     def __init__(self, engine: str, robot: dict, seed: int, threads: int | None = None,
                  basis: int = NUM_BASIS):
         self.model = engine_for(ThrowConfig(engine=engine, basis=basis, **robot), threads)
-        self.clean = engine_for(ThrowConfig(engine=engine, basis=basis), threads)
+        # no robot settings: the model is already the noise-free one
+        self.clean = engine_for(ThrowConfig(engine=engine, basis=basis), threads) if robot \
+            else self.model
         self.seed = seed
         self.spent, self.sizes, self.quality, self.miss = 0, [], [], None
         self._since = 0  # rollouts since the last recommendation

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from throw_learner.algorithms.base import EpisodicSearch, initial_sigma, pool_iterations
-from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
+from throw_learner.algorithms.quadratic import (ball_maximum, least_squares, quadratic_features, quadratic_of,
+                                                 quadratic_size, solve_factor)
 
 
 def last_pool(samples, landings, batch_sizes, pool: int) -> tuple[np.ndarray, np.ndarray]:
@@ -63,6 +64,7 @@ class LandingGaussNewton(EpisodicSearch):
         # (return at the mean, predicted gain, step length, the mean before it) of the
         # step taken last, until the next batch's first row has judged it
         self._pending = np.zeros(0)
+        self._fit = None  # the reward model's least squares so far (_reward_fit)
 
     @property
     def final_policy(self) -> np.ndarray:
@@ -196,15 +198,51 @@ class LandingGaussNewton(EpisodicSearch):
     def reward_model(self):
         """(A, a, alpha, beta) of R ~ s^T A s + a^T s + alpha |b|^2 + beta^T b + const, with
         s the step from the mean, by least squares over every sample so far."""
-        x, r, b = self._samples, self._returns, self._landings
-        centre, scale = x.mean(axis=0), max(float(x.std()), 1e-300)
-        z = (x - centre) / scale
-        terms = np.hstack([quadratic_features(z), np.einsum('ij,ij->i', b, b)[:, None], b])
-        coef = np.linalg.lstsq(terms, r, rcond=None)[0]
+        scale, centre, factor = self._reward_fit()
+        coef = solve_factor(factor, factor.shape[1] - 1)[:, 0]
         k = quadratic_size(self.dim)
         quad, lin, _ = quadratic_of(coef[:k] / np.r_[np.full(k - self.dim - 1, scale ** 2),
                                                        np.full(self.dim, scale), 1.0], self.dim)
         return quad, 2.0 * quad @ (self.mean - centre) + lin, coef[k], coef[k + 1:]
+
+    def _reward_fit(self):
+        """The least squares of the reward model kept as the R factor of the QR of
+        [terms | returns], one batch folded in at a time (a (p + N) x p QR, not a QR of
+        every sample each iteration). Its frame (centre, scale) is fixed by the batches
+        up to the first with samples enough for a model: a quadratic in any frame spans
+        the same functions, so the fit is the same; the folds follow the batches, not
+        the calls, so a run restored from its state refits it bit for bit."""
+        sizes, rows = self._batch_sizes, len(self._samples)
+        if int(np.sum(sizes)) != rows:  # samples set by hand: one batch
+            sizes = np.array([rows])
+        first = min(int(np.searchsorted(np.cumsum(sizes), self.reward_terms() + 5)) + 1,
+                    len(sizes))
+        fit = self._fit
+        if fit is None or fit['first'] != first or fit['rows'] > rows:
+            head = int(sizes[:first].sum())
+            x = self._samples[:head]
+            fit = {'first': first, 'batches': first, 'rows': head, 'centre': x.mean(axis=0),
+                   'scale': max(float(x.std()), 1e-300)}
+            fit['factor'] = np.linalg.qr(self._reward_rows(fit, 0, head), mode='r')
+        while fit['batches'] < len(sizes):
+            end = fit['rows'] + int(sizes[fit['batches']])
+            fit['factor'] = np.linalg.qr(np.vstack([fit['factor'],
+                                                    self._reward_rows(fit, fit['rows'], end)]),
+                                         mode='r')
+            fit['batches'], fit['rows'] = fit['batches'] + 1, end
+        self._fit = fit
+        return fit['scale'], fit['centre'], fit['factor']
+
+    def _reward_rows(self, fit, start, end):
+        """[quadratic terms of z, |b|^2, b, R] of samples start..end, z in fit's frame."""
+        z = (self._samples[start:end] - fit['centre']) / fit['scale']
+        b = self._landings[start:end]
+        return np.hstack([quadratic_features(z), np.einsum('ij,ij->i', b, b)[:, None], b,
+                          self._returns[start:end, None]])
+
+    def set_state_values(self, state: dict) -> None:
+        super().set_state_values(state)
+        self._fit = None
 
     def landing_model(self):
         """(C, J, b0) of b ~ (s^T C_i s)_i + J s + b0, s the step from the mean, by least
@@ -215,34 +253,33 @@ class LandingGaussNewton(EpisodicSearch):
         width = max(float(np.sqrt(np.mean(near ** 2))), 1e-300)
         w = near / width
         if recent >= 1.2 * quadratic_size(self.dim):
-            coef = np.linalg.lstsq(quadratic_features(w), outcome, rcond=None)[0]
+            coef = least_squares(quadratic_features(w), outcome)
             parts = [quadratic_of(c, self.dim) for c in coef.T]
             return (np.array([p[0] for p in parts]) / width ** 2,
                     np.array([p[1] for p in parts]) / width, np.array([p[2] for p in parts]))
-        coef = np.linalg.lstsq(np.hstack([w, np.ones((recent, 1))]), outcome, rcond=None)[0]
+        coef = least_squares(np.hstack([w, np.ones((recent, 1))]), outcome)
         return np.zeros((outcome.shape[1], self.dim, self.dim)), coef[:-1].T / width, coef[-1]
 
     def model(self):
-        """The model return of a step s from the mean, and its gradient: the reward model
-        with the landing model in place of b."""
-        quad, grad_q, alpha, beta = self.reward_model()
-        curv, jac, at = self.landing_model()
+        """The model return of a step s from the mean, its gradient and its Hessian: the
+        reward model with the landing model in place of b."""
+        return ModelReturn(*self.reward_model(), *self.landing_model())
 
-        def value_and_gradient(step):
-            landing = np.einsum('i,kij,j->k', step, curv, step) + jac @ step + at
-            d_landing = 2.0 * np.einsum('kij,j->ki', curv, step) + jac
-            value = step @ quad @ step + grad_q @ step + alpha * landing @ landing \
-                + beta @ landing
-            gradient = 2.0 * quad @ step + grad_q + d_landing.T @ (2.0 * alpha * landing + beta)
-            return value, gradient
-
-        return value_and_gradient
+    # SLSQP's iterations before Newton's method takes over (a model with a Hessian)
+    SEARCH_ITERATIONS = 15
 
     def best_step(self, model):
-        """(step, predicted gain): the model's best step of length <= radius (SLSQP on the
-        step in units of the radius); no step if the model promises no gain."""
+        """(step, predicted gain): the model's best step of length <= radius; no step if
+        the model promises no gain. SLSQP on the step in units of the radius, from the
+        mean. The model has many maxima in the ball, nearly level, and SLSQP's path from
+        the mean picks the one the samples bear out best (Newton's method from the mean
+        alone finds maxima as high by the model that lose 10 % in aRT), so on a model
+        with a Hessian (gn's own) SLSQP runs SEARCH_ITERATIONS iterations and Newton's
+        method in the ball (newton_in_ball) converges from there, at a quarter of
+        SLSQP's cost to the end; a model without one (cgn's) is SLSQP's to the end."""
         from scipy.optimize import minimize
 
+        exact = hasattr(model, 'hessian')
         base = model(np.zeros(self.dim))[0]
 
         def loss(x):
@@ -252,9 +289,72 @@ class LandingGaussNewton(EpisodicSearch):
         best = minimize(loss, np.zeros(self.dim), jac=True, method='SLSQP',
                         constraints=[{'type': 'ineq', 'fun': lambda x: 1.0 - x @ x,
                                       'jac': lambda x: -2.0 * x}],
-                        options={'ftol': 1e-14, 'maxiter': 200})
-        x = best.x / max(1.0, float(np.linalg.norm(best.x)))
-        gain = -loss(x)[0]
-        if not (np.all(np.isfinite(x)) and gain > 0):
+                        options={'ftol': 1e-14,
+                                 'maxiter': self.SEARCH_ITERATIONS if exact else 200})
+        step = self.radius * best.x / max(1.0, float(np.linalg.norm(best.x)))
+        if exact:
+            step = newton_in_ball(model, self.radius, step)
+        gain = float(model(step)[0] - base)
+        if not (np.all(np.isfinite(step)) and gain > 0):
             return np.zeros(self.dim), 0.0
-        return self.radius * x, float(gain)
+        return step, gain
+
+
+class ModelReturn:
+    """gn's model return m(s) = s^T A s + a^T s + alpha |b(s)|^2 + beta^T b(s) of a step s,
+    with the quadratic landing b(s) = (s^T C_k s)_k + J s + b0: a quartic in s."""
+
+    def __init__(self, quad, grad_q, alpha, beta, curv, jac, at):
+        self.quad, self.grad_q, self.alpha, self.beta = quad, grad_q, alpha, beta
+        self.curv, self.jac, self.at = curv, jac, at
+
+    def landing(self, step):
+        """b(s) and its Jacobian."""
+        bent = self.curv @ step  # (k, d): C_k s
+        return bent @ step + self.jac @ step + self.at, 2.0 * bent + self.jac
+
+    def __call__(self, step):
+        """m(s) and its gradient."""
+        landing, d_landing = self.landing(step)
+        value = step @ self.quad @ step + self.grad_q @ step + self.alpha * landing @ landing \
+            + self.beta @ landing
+        weights = 2.0 * self.alpha * landing + self.beta
+        return value, 2.0 * self.quad @ step + self.grad_q + d_landing.T @ weights
+
+    def hessian(self, step, gauss_newton=False):
+        """m's Hessian at s; gauss_newton: without the landing's own curvature."""
+        landing, d_landing = self.landing(step)
+        hessian = self.quad + self.alpha * d_landing.T @ d_landing
+        if not gauss_newton:
+            hessian = hessian + np.tensordot(2.0 * self.alpha * landing + self.beta, self.curv,
+                                             axes=1)
+        return 2.0 * hessian
+
+
+def newton_in_ball(model, radius: float, step, iterations: int = 60):
+    """A local maximum of the model m within |s| <= radius, from s = step, by Newton's
+    method with the ball kept exact: each iteration maximises m's second-order expansion
+    about s over the whole ball (ball_maximum). Where that fails to raise m (far from a
+    maximum, where the landing model bends) it takes Gauss-Newton's expansion instead,
+    the landing linearised, and halves its move until m rises."""
+    value = float(model(step)[0])
+    for _ in range(iterations):
+        _, gradient = model(step)
+        # below this a gain is lost in the rounding of m itself
+        floor = 1e-12 * max(1.0, abs(value))
+        for gauss_newton in (False, True):
+            hessian = model.hessian(step, gauss_newton)
+            move = ball_maximum(hessian, gradient - hessian @ step, radius) - step
+            while float(gradient @ move + 0.5 * move @ hessian @ move) > floor:
+                trial_value = float(model(step + move)[0])
+                if trial_value > value or not gauss_newton:
+                    break
+                move = 0.5 * move
+            else:
+                continue
+            if trial_value > value:
+                break
+        else:
+            return step
+        step, value = step + move, trial_value
+    return step

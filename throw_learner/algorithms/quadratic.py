@@ -2,6 +2,9 @@
 squares: MORE's and dmore's surrogate of the return, gn's landing and reward models."""
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 
@@ -10,9 +13,14 @@ def quadratic_size(d: int) -> int:
     return (d + 1) * (d + 2) // 2
 
 
+@functools.lru_cache(maxsize=16)
+def _upper(d: int):
+    return np.triu_indices(d)
+
+
 def quadratic_features(z):
     """[z_i z_j (i <= j), z, 1] of each row of z: a full quadratic in d dimensions."""
-    rows, cols = np.triu_indices(z.shape[1])
+    rows, cols = _upper(z.shape[1])
     return np.hstack([z[:, rows] * z[:, cols], z, np.ones((len(z), 1))])
 
 
@@ -42,9 +50,63 @@ def _ridge_in_sample_space(phi, y, ridge, weights=None):
     return np.append(coef, level - centre @ coef)
 
 
+def least_squares(a, y):
+    """x minimising |a x - y| (y a vector or one column per output), by the QR of [a | y]:
+    a tenth of lstsq's SVD at gn's sizes."""
+    y = np.asarray(y, dtype=float)
+    column = y.ndim == 1
+    factor = np.linalg.qr(np.hstack([a, y[:, None] if column else y]), mode='r')
+    coef = solve_factor(factor, a.shape[1])
+    return coef[:, 0] if column else coef
+
+
+def solve_factor(factor, p: int):
+    """The least-squares coefficients (p x outputs) from the R factor of [a | y], a with
+    p columns; the least-norm ones, as lstsq gives them, if a has too few or degenerate rows."""
+    upper, rhs = factor[:p, :p], factor[:p, p:]
+    diagonal = np.abs(np.diag(upper))
+    if len(upper) == p and diagonal.min() > 1e-13 * diagonal.max():
+        return np.linalg.solve(upper, rhs)
+    return np.linalg.lstsq(upper, rhs, rcond=None)[0]
+
+
 def quadratic_of(coef, d):
     """(A symmetric, a, c) of z^T A z + a^T z + c from its quadratic_features coefficients."""
-    rows, cols = np.triu_indices(d)
+    rows, cols = _upper(d)
     upper = np.zeros((d, d))
     upper[rows, cols] = coef[:rows.size]
     return 0.5 * (upper + upper.T), coef[rows.size:rows.size + d], coef[rows.size + d]
+
+
+def ball_maximum(hessian, gradient, radius: float):
+    """The y maximising 1/2 y^T H y + g^T y within |y| <= radius (the trust-region
+    subproblem, as Moré and Sorensen solve it): y = (eta I - H)^-1 g with the least
+    eta >= max(0, lambda_max(H)) that keeps |y| <= radius, found by Newton's method on
+    1/|y(eta)| (concave and increasing in eta, so it converges from below), in H's
+    eigenbasis; where g has no part along H's top eigenvector (the hard case) y is
+    carried out to the boundary along it."""
+    lam, vecs = np.linalg.eigh(hessian)
+    g = vecs.T @ gradient
+    top = float(lam[-1])
+    if top < 0:
+        y = g / -lam
+        if y @ y <= radius ** 2:
+            return vecs @ y
+    eta = max(top, 0.0)
+    if eta == top:
+        eta += 1e-12 * max(1.0, abs(top))
+        if np.sum((g / (eta - lam)) ** 2) <= radius ** 2:  # the hard case
+            off = lam < top - 1e-10 * max(1.0, abs(top))
+            y = np.where(off, g / np.where(off, eta - lam, 1.0), 0.0)
+            rest = radius ** 2 - float(y @ y)
+            y[-1] += math.copysign(math.sqrt(max(rest, 0.0)), g[-1])
+            return vecs @ y
+    for _ in range(100):
+        y = g / (eta - lam)
+        norm = math.sqrt(float(y @ y))
+        slope = float(np.sum(y ** 2 / (eta - lam))) / norm ** 3
+        shift = (1.0 / norm - 1.0 / radius) / slope
+        eta -= shift
+        if abs(shift) <= 1e-15 * eta or abs(norm - radius) <= 1e-14 * radius:
+            break
+    return vecs @ (g / (eta - lam))

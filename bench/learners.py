@@ -24,7 +24,9 @@ MAX_WARM = 30
 class Bowl:
     """A return the learners can work on at any d: R = -(theta - t)^T H (theta - t) / 1000
     with H well conditioned, and a landing (for gn) b = the first two coordinates of
-    (theta - t) / 1000, so that gn's models fit it as they fit the throw's."""
+    (theta - t) / 1000 bent by |theta - t|^2 / 10^7, so that gn's models fit it as they fit
+    the throw's: a landing linear in theta would make |b|^2 and b terms of the quadratic
+    in theta already, and gn's reward model singular, which the throw's is not."""
 
     def __init__(self, d: int):
         rng = np.random.default_rng(d)
@@ -34,7 +36,8 @@ class Bowl:
 
     def evaluate(self, thetas):
         z = np.asarray(thetas) - self.target
-        return -np.einsum('ni,ij,nj->n', z, self.hessian, z) * 1e-3, z[:, :2] * 1e-3
+        bend = np.einsum('ni,ni->n', z, z)[:, None] * 1e-7
+        return -np.einsum('ni,ij,nj->n', z, self.hessian, z) * 1e-3, z[:, :2] * 1e-3 + bend
 
 
 def timed(ask, tell, d: int, iterations: int, warm: int) -> float:

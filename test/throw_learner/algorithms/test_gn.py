@@ -165,3 +165,63 @@ def test_the_final_policy_is_the_last_mean_the_run_judged_not_an_untested_step(c
         assert judged[-1] == evaluator.model.evaluate(algo.final_policy[None])[0][0]
         untested += not np.array_equal(algo.mean, algo.final_policy)
     assert untested  # the last step is the model's proposal, and the result is not it
+
+
+def test_gn_models_hessian_is_its_gradients_derivative():
+    from throw_learner.algorithms.gn import ModelReturn
+
+    rng = np.random.default_rng(1)
+    a, curv = rng.normal(size=(6, 6)), rng.normal(size=(2, 6, 6))
+    model = ModelReturn(a + a.T, rng.normal(size=6), -3.0, rng.normal(size=2),
+                        curv + curv.transpose(0, 2, 1), rng.normal(size=(2, 6)), rng.normal(size=2))
+    s, h = rng.normal(size=6), 1e-5
+    for k, e in enumerate(np.eye(6)):
+        assert (model(s + h * e)[0] - model(s - h * e)[0]) / (2 * h) \
+            == pytest.approx(model(s)[1][k], rel=1e-7)
+        np.testing.assert_allclose((model(s + h * e)[1] - model(s - h * e)[1]) / (2 * h),
+                                   model.hessian(s)[k], rtol=1e-6, atol=1e-6)
+    # Gauss-Newton's leaves out the landing's own curvature, and only that
+    weights = 2 * model.alpha * model.landing(s)[0] + model.beta
+    np.testing.assert_allclose(model.hessian(s) - model.hessian(s, gauss_newton=True),
+                               2 * np.tensordot(weights, model.curv, axes=1), atol=1e-9)
+
+
+def test_gns_reward_fit_batch_by_batch_is_the_least_squares_of_every_sample():
+    """The QR factor folded a batch at a time, in the frame of the first batches, gives
+    the model that one least-squares fit of every sample gives."""
+    from throw_learner.algorithms import LandingGaussNewton, run
+    from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
+    from throw_sim.model import BatchEvaluator
+
+    algo = LandingGaussNewton(dim=10, seed=3, max_iterations=12, tolerance=0.0)
+    run(algo, BatchEvaluator())
+    x, r, b = algo._samples, algo._returns, algo._landings
+    assert len(algo._batch_sizes) == 12 and algo._fit['batches'] == 12
+    centre, scale = x.mean(axis=0), float(x.std())
+    terms = np.hstack([quadratic_features((x - centre) / scale),
+                       np.einsum('ij,ij->i', b, b)[:, None], b])
+    coef = np.linalg.lstsq(terms, r, rcond=None)[0]
+    k = quadratic_size(10)
+    quad = quadratic_of(coef[:k] / np.r_[np.full(k - 11, scale ** 2), np.full(10, scale), 1.0], 10)[0]
+    got = algo.reward_model()
+    np.testing.assert_allclose(got[0], quad, rtol=1e-6, atol=1e-9 * np.abs(quad).max())
+    assert got[2] == pytest.approx(coef[k], rel=1e-8)
+    np.testing.assert_allclose(got[3], coef[k + 1:], rtol=1e-8)
+
+
+@pytest.mark.parametrize('stop_after', [3, 4, 9])
+def test_a_gn_restored_from_its_state_refits_its_models_bit_for_bit(stop_after):
+    from throw_learner.algorithms import LandingGaussNewton, run
+    from throw_sim.model import BatchEvaluator
+
+    settings = dict(dim=10, seed=4, max_iterations=14, tolerance=0.0)
+    whole = LandingGaussNewton(**settings)
+    run(whole, BatchEvaluator())
+    part = LandingGaussNewton(**settings)
+    run(part, BatchEvaluator(), should_stop=lambda: len(part.history) >= stop_after)
+    resumed = LandingGaussNewton(**settings)
+    resumed.restore(part.state())
+    run(resumed, BatchEvaluator())
+    assert [h.mean_return for h in resumed.history] == [h.mean_return for h in whole.history]
+    np.testing.assert_array_equal(resumed.mean, whole.mean)
+    np.testing.assert_array_equal(resumed._fit['factor'], whole._fit['factor'])

@@ -38,3 +38,50 @@ def test_a_fit_with_fewer_samples_than_terms_solves_the_ridge_problem(d, n, weig
     weights = np.ones(n) if w is None else w
     gradient = phi.T @ (weights * (phi @ coef - y)) + penalty * coef
     assert np.abs(gradient).max() < 1e-10 * max(1.0, np.abs(phi.T @ (weights * y)).max())
+
+
+def test_least_squares_by_qr_is_lstsqs_fit_and_its_least_norm_one_when_degenerate():
+    from throw_learner.algorithms.quadratic import least_squares
+
+    rng = np.random.default_rng(3)
+    a, y = rng.normal(size=(90, 20)), rng.normal(size=(90, 2))
+    np.testing.assert_allclose(least_squares(a, y), np.linalg.lstsq(a, y, rcond=None)[0],
+                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(least_squares(a, y[:, 0]), np.linalg.lstsq(a, y[:, 0], rcond=None)[0],
+                               rtol=1e-10, atol=1e-12)
+    twice = np.hstack([a, a[:, :1]])  # a repeated column: the least-norm fit splits it
+    np.testing.assert_allclose(least_squares(twice, y), np.linalg.lstsq(twice, y, rcond=None)[0],
+                               rtol=1e-8, atol=1e-10)
+    few = a[:12]  # fewer rows than columns
+    np.testing.assert_allclose(least_squares(few, y[:12]),
+                               np.linalg.lstsq(few, y[:12], rcond=None)[0], rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_ball_maximum_is_the_trust_region_step_and_no_point_of_the_ball_beats_it(seed):
+    """Concave, indefinite and convex H, inside and on the ball, and the hard case (g
+    with no part along H's top eigenvector): the returned y is feasible, satisfies the
+    optimality conditions of Moré and Sorensen ((eta I - H) y = g, eta >= 0, eta I - H
+    positive semidefinite, eta (radius - |y|) = 0), and beats 2000 random points of the ball."""
+    from throw_learner.algorithms.quadratic import ball_maximum
+
+    rng = np.random.default_rng(seed)
+    b = rng.normal(size=(6, 6))
+    hessian = [-(b @ b.T) - np.eye(6), b + b.T, b @ b.T][seed % 3]
+    g = rng.normal(size=6) * 10
+    if seed == 5:  # the hard case
+        lam, vecs = np.linalg.eigh(hessian)
+        g = g - (vecs[:, -1] @ g) * vecs[:, -1]
+    for radius in (1e-2, 1.0, 1e3):
+        y = ball_maximum(hessian, g, radius)
+        assert np.linalg.norm(y) <= radius * (1 + 1e-9)
+        value = 0.5 * y @ hessian @ y + g @ y
+        x = rng.normal(size=(2000, 6))
+        x *= radius * rng.uniform(size=(2000, 1)) ** (1 / 6) / np.linalg.norm(x, axis=1, keepdims=True)
+        others = 0.5 * np.einsum('ni,ij,nj->n', x, hessian, x) + x @ g
+        assert value >= others.max() - 1e-9 * max(1.0, abs(value))
+        eta = float(np.median((g + hessian @ y)[np.abs(y) > 1e-9 * radius]
+                              / y[np.abs(y) > 1e-9 * radius])) if np.any(y) else 0.0
+        np.testing.assert_allclose(eta * y - hessian @ y, g, rtol=1e-6, atol=1e-6 * np.abs(g).max())
+        assert np.linalg.eigvalsh(eta * np.eye(6) - hessian)[0] >= -1e-8 * max(1.0, eta)
+        assert eta >= -1e-9 and (eta <= 1e-9 or abs(np.linalg.norm(y) - radius) <= 1e-8 * radius)

@@ -281,6 +281,7 @@ class LearningRun:
         resumed_at = earlier.get('resumed_at', []) + ([len(algo.history)] if self.job.resumed
                                                       else [])
         bag = self.settings['bag']
+        algo.load_solvers()
         return Prepared(algo, model, facts, self.pool.fingerprint(), run_dir, renamed, earlier,
                         resumed_at, earlier.get('bags', []) + ([bag] if bag else []))
 

@@ -11,6 +11,7 @@ experiment grid, or behind the ROS learner node.
 """
 from __future__ import annotations
 
+import importlib
 import math
 import sys
 from dataclasses import dataclass
@@ -106,6 +107,16 @@ class EpisodicSearch:
     # rollouts"): 'drop' them before _update (which is skipped when fewer than two are
     # left), or 'keep' them for _update, each with the return -inf and no landing.
     FAILED_ROWS = 'drop'
+
+    # The modules its update imports on first use (scipy.optimize takes a third of a
+    # second): a run loads them before its clock starts (load_solvers), so that its
+    # first iteration is not the slowest.
+    SOLVERS: tuple = ()
+
+    @classmethod
+    def load_solvers(cls) -> None:
+        for module in cls.SOLVERS:
+            importlib.import_module(module)
 
     def __init__(self, mean, cov, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
                  noisy=False, reevaluate=1, *, given: dict):

@@ -49,6 +49,7 @@ class ContextualGN(ContextualSearch):
     return, and no smooth W fits their means."""
 
     name = 'cgn'
+    SOLVERS = ('scipy.optimize',)
     FAILED_ROWS = 'keep'
     DEFAULT_SIGMA = LandingGaussNewton.DEFAULT_SIGMA
     DEFAULT_POOL = LandingGaussNewton.DEFAULT_POOL

@@ -21,6 +21,7 @@ class CMAES(EpisodicSearch):
     """CMA-ES from the `cma` package behind the same ask/tell (it minimises -R)."""
 
     name = 'cmaes'
+    SOLVERS = ('cma',)
     # cma is told its whole population: a failed sample ranks below every other one
     FAILED_ROWS = 'keep'
     DEFAULT_SIGMA = 100.0

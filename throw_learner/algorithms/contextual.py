@@ -197,6 +197,7 @@ class ContextualREPS(ContextualSearch):
     and Sigma by weighted maximum likelihood, a ridge on W."""
 
     name = 'creps'
+    SOLVERS = ('scipy.optimize',)
     DEFAULT_SIGMA = 1000.0
     RIDGE = 1e-8
     STATE = {**ContextualSearch.STATE, 'eta': 'number'}

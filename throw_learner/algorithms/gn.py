@@ -36,6 +36,7 @@ class LandingGaussNewton(EpisodicSearch):
     """
 
     name = 'gn'
+    SOLVERS = ('scipy.optimize',)
     # its first sample is the mean, which judges the last step: failed samples stay in
     # the batch, with the return -inf and no landing, and its models leave them out
     FAILED_ROWS = 'keep'

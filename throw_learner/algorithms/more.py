@@ -25,6 +25,7 @@ class MORE(EpisodicSearch):
     """
 
     name = 'more'
+    SOLVERS = ('scipy.optimize',)
     DEFAULT_SIGMA = 100.0
     DEFAULT_POOL = 4
     STATE = {**EpisodicSearch.STATE, '_samples': 'row_list', '_returns': 'value_list'}

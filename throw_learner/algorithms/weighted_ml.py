@@ -90,6 +90,7 @@ class REPS(EpisodicSearch):
     weighted maximum-likelihood fit, kept positive definite by a small jitter."""
 
     name = 'reps'
+    SOLVERS = ('scipy.optimize',)
     DEFAULT_SIGMA = 1000.0
     STATE = {**EpisodicSearch.STATE, 'eta': 'number'}
 

@@ -55,3 +55,38 @@ def test_smallest_accepted_sigma_runs_without_a_linear_algebra_error(name):
 def test_seeds_outside_the_range_are_refused(seed):
     with pytest.raises(ValueError, match='seed'):
         make_algorithm('cmaes', dim=10, seed=seed)
+
+
+HEAVY = ('scipy.optimize', 'cma')
+
+RUN_AFTER_LOADING = """
+import json, sys
+from throw_learner.algorithms import make_algorithm, run
+from throw_sim.model import BatchEvaluator
+from support import own
+algo = make_algorithm(sys.argv[1], dim=10, seed=1, max_iterations=6, tolerance=0.0,
+                      **own(sys.argv[1]))
+algo.load_solvers()
+before = {m for m in %r if m in sys.modules}
+run(algo, BatchEvaluator())
+print(json.dumps(sorted({m for m in %r if m in sys.modules} - before)))
+""" % (HEAVY, HEAVY)
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+def test_a_learners_solvers_are_loaded_before_its_run_not_during_it(name):
+    """A learner that imports scipy's solvers or cma on first use names them in SOLVERS,
+    which a served run loads before its clock starts: none is first imported by the run."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    test_dir = Path(__file__).resolve().parents[2]
+    path = os.pathsep.join([str(test_dir), os.environ.get('PYTHONPATH', '')])
+    out = subprocess.run([sys.executable, '-c', RUN_AFTER_LOADING, name], capture_output=True,
+                         text=True, timeout=120, cwd=test_dir.parent,
+                         env={**os.environ, 'PYTHONPATH': path})
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == [], (name, ALGORITHMS[name].SOLVERS)

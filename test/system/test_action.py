@@ -226,49 +226,6 @@ def test_bad_goals_are_aborted_with_the_reason_and_write_nothing(start_node, tmp
     assert 'probe' not in output_of(server)  # a client's probe is not worth a log line
 
 
-from throw_learner.algorithms import ALGORITHMS  # noqa: E402  every one of them
-
-
-@pytest.fixture(scope='module')
-def slow_sim(tmp_path_factory):
-    """One simulator for the module's tests that take their time: 10 ms a rollout."""
-    import subprocess
-
-    from throw_system.processes import NodeProcess
-
-    with open(tmp_path_factory.mktemp('slow_sim') / 'throw_sim.log', 'w') as log, \
-            NodeProcess('throw_sim', {'real_time_factor': 100.0}, stdout=log,
-                        stderr=subprocess.STDOUT) as sim:
-        yield sim
-
-
-@pytest.mark.parametrize('name', sorted(ALGORITHMS))
-def test_sigkill_at_a_random_iteration_then_resume_is_bit_identical(start_node, tmp_path, name,
-                                                                    slow_sim):
-    # 60 ms an iteration (cgn: 4 anchors of 6 rows); a contextual learner's region inside
-    # the simulator's
-    settings = dict(seed=7, max_iterations=14, num_samples=6, tolerance=0.0, **own(name))
-    out = str(tmp_path / 'out')
-    learner = start_node('throw_learner', {'output_dir': out, 'run_name': 'r', 'algorithm': name,
-                                           **settings})
-    kill_after = random.Random().randint(2, 9)
-    deadline = time.monotonic() + 60
-    while f'iteration {kill_after:3d}' not in output_of(learner):
-        assert time.monotonic() < deadline, output_of(learner)
-        time.sleep(0.01)
-    learner.end(signal.SIGKILL)
-    done = checkpoint.read_meta(tmp_path / 'out' / 'r')['iteration']
-    assert kill_after <= done < 14, f'killed after iteration {kill_after}'
-    assert not (tmp_path / 'out' / 'r' / 'result.json').exists()
-
-    resumed = start_node('throw_learner', {'output_dir': out, 'resume': 'r'})
-    assert resumed.wait(timeout=60) == 0, output_of(resumed)
-    assert f'resuming {tmp_path / "out" / "r"} after iteration {done}' in output_of(resumed)
-    record = json.loads((tmp_path / 'out' / 'r' / 'result.json').read_text())
-    assert record['resumed_at'] == [done] and record['iterations'] == 14
-    assert_is_the_run(record, *in_process(name, **settings))
-
-
 def test_against_a_fast_simulator_a_logged_iteration_is_in_the_checkpoint(start_node, tmp_path):
     # about a millisecond an iteration: checkpoints are written at most every 10 ms, and an
     # iteration is logged only once one holds it
@@ -331,3 +288,48 @@ def test_a_server_stopped_mid_goal_aborts_it_with_the_reason_and_exits_0(start_n
     assert 'Traceback' not in output_of(server)
     record = json.loads((tmp_path / 'out' / 'stopped' / 'result.json').read_text())
     assert record['status'] == 'interrupted' and record['iterations'] == answer.result.iterations
+
+
+# Last in the module: its simulator lives until the module ends, and no other test
+# should share the domain with it.
+from throw_learner.algorithms import ALGORITHMS  # noqa: E402  every one of them
+
+
+@pytest.fixture(scope='module')
+def slow_sim(tmp_path_factory):
+    """One simulator for the module's tests that take their time: 10 ms a rollout."""
+    import subprocess
+
+    from throw_system.processes import NodeProcess
+
+    with open(tmp_path_factory.mktemp('slow_sim') / 'throw_sim.log', 'w') as log, \
+            NodeProcess('throw_sim', {'real_time_factor': 100.0}, stdout=log,
+                        stderr=subprocess.STDOUT) as sim:
+        yield sim
+
+
+@pytest.mark.parametrize('name', sorted(ALGORITHMS))
+def test_sigkill_at_a_random_iteration_then_resume_is_bit_identical(start_node, tmp_path, name,
+                                                                    slow_sim):
+    # 60 ms an iteration (cgn: 4 anchors of 6 rows); a contextual learner's region inside
+    # the simulator's
+    settings = dict(seed=7, max_iterations=14, num_samples=6, tolerance=0.0, **own(name))
+    out = str(tmp_path / 'out')
+    learner = start_node('throw_learner', {'output_dir': out, 'run_name': 'r', 'algorithm': name,
+                                           **settings})
+    kill_after = random.Random().randint(2, 9)
+    deadline = time.monotonic() + 60
+    while f'iteration {kill_after:3d}' not in output_of(learner):
+        assert time.monotonic() < deadline, output_of(learner)
+        time.sleep(0.01)
+    learner.end(signal.SIGKILL)
+    done = checkpoint.read_meta(tmp_path / 'out' / 'r')['iteration']
+    assert kill_after <= done < 14, f'killed after iteration {kill_after}'
+    assert not (tmp_path / 'out' / 'r' / 'result.json').exists()
+
+    resumed = start_node('throw_learner', {'output_dir': out, 'resume': 'r'})
+    assert resumed.wait(timeout=60) == 0, output_of(resumed)
+    assert f'resuming {tmp_path / "out" / "r"} after iteration {done}' in output_of(resumed)
+    record = json.loads((tmp_path / 'out' / 'r' / 'result.json').read_text())
+    assert record['resumed_at'] == [done] and record['iterations'] == 14
+    assert_is_the_run(record, *in_process(name, **settings))

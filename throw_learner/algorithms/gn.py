@@ -11,6 +11,14 @@ from throw_learner.algorithms.quadratic import (ball_maximum, least_squares, qua
                                                  quadratic_size, solve_factor)
 
 
+def reward_rows(algo, fit, start, end):
+    """[quadratic terms of z, |b|^2, b, R] of algo's samples start..end, z in fit's frame."""
+    z = (algo._samples[start:end] - fit['centre']) / fit['scale']
+    b = algo._landings[start:end]
+    return np.hstack([quadratic_features(z), np.einsum('ij,ij->i', b, b)[:, None], b,
+                      algo._returns[start:end, None]])
+
+
 def last_pool(samples, landings, batch_sizes, pool: int) -> tuple[np.ndarray, np.ndarray]:
     """The rows of samples and landings of the last `pool` batches (of batch_sizes)."""
     recent = int(batch_sizes[-pool:].sum())
@@ -224,22 +232,15 @@ class LandingGaussNewton(EpisodicSearch):
             x = self._samples[:head]
             fit = {'first': first, 'batches': first, 'rows': head, 'centre': x.mean(axis=0),
                    'scale': max(float(x.std()), 1e-300)}
-            fit['factor'] = np.linalg.qr(self._reward_rows(fit, 0, head), mode='r')
+            fit['factor'] = np.linalg.qr(reward_rows(self, fit, 0, head), mode='r')
         while fit['batches'] < len(sizes):
             end = fit['rows'] + int(sizes[fit['batches']])
             fit['factor'] = np.linalg.qr(np.vstack([fit['factor'],
-                                                    self._reward_rows(fit, fit['rows'], end)]),
+                                                    reward_rows(self, fit, fit['rows'], end)]),
                                          mode='r')
             fit['batches'], fit['rows'] = fit['batches'] + 1, end
         self._fit = fit
         return fit['scale'], fit['centre'], fit['factor']
-
-    def _reward_rows(self, fit, start, end):
-        """[quadratic terms of z, |b|^2, b, R] of samples start..end, z in fit's frame."""
-        z = (self._samples[start:end] - fit['centre']) / fit['scale']
-        b = self._landings[start:end]
-        return np.hstack([quadratic_features(z), np.einsum('ij,ij->i', b, b)[:, None], b,
-                          self._returns[start:end, None]])
 
     def set_state_values(self, state: dict) -> None:
         super().set_state_values(state)
@@ -274,10 +275,11 @@ class LandingGaussNewton(EpisodicSearch):
         the model promises no gain. SLSQP on the step in units of the radius, from the
         mean. The model has many maxima in the ball, nearly level, and SLSQP's path from
         the mean picks the one the samples bear out best (Newton's method from the mean
-        alone finds maxima as high by the model that lose 10 % in aRT), so on a model
-        with a Hessian (gn's own) SLSQP runs SEARCH_ITERATIONS iterations and Newton's
-        method in the ball (newton_in_ball) converges from there, at a quarter of
-        SLSQP's cost to the end; a model without one (cgn's) is SLSQP's to the end."""
+        alone finds maxima as high by the model, at an aRT 13 % higher: theory.md 6c),
+        so on a model with a Hessian (gn's own) SLSQP runs SEARCH_ITERATIONS iterations
+        and Newton's method in the ball (newton_in_ball) converges from there, at two
+        thirds of SLSQP's cost to the end; a model without one (cgn's) is SLSQP's to
+        the end."""
         from scipy.optimize import minimize
 
         exact = hasattr(model, 'hessian')

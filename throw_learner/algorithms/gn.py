@@ -340,16 +340,15 @@ def newton_in_ball(model, radius: float, step, iterations: int = 60):
     about s over the whole ball (ball_maximum). Where that fails to raise m (far from a
     maximum, where the landing model bends) it takes Gauss-Newton's expansion instead,
     the landing linearised, and halves its move until m rises."""
-    value = float(model(step)[0])
+    value, gradient = model(step)
     for _ in range(iterations):
-        _, gradient = model(step)
         # below this a gain is lost in the rounding of m itself
         floor = 1e-12 * max(1.0, abs(value))
         for gauss_newton in (False, True):
             hessian = model.hessian(step, gauss_newton)
             move = ball_maximum(hessian, gradient - hessian @ step, radius) - step
             while float(gradient @ move + 0.5 * move @ hessian @ move) > floor:
-                trial_value = float(model(step + move)[0])
+                trial_value, trial_gradient = model(step + move)
                 if trial_value > value or not gauss_newton:
                     break
                 move = 0.5 * move
@@ -359,5 +358,5 @@ def newton_in_ball(model, radius: float, step, iterations: int = 60):
                 break
         else:
             return step
-        step, value = step + move, trial_value
+        step, value, gradient = step + move, trial_value, trial_gradient
     return step

@@ -23,10 +23,11 @@ MAX_WARM = 30
 
 class Bowl:
     """A return the learners can work on at any d: R = -(theta - t)^T H (theta - t) / 1000
-    with H well conditioned, and a landing (for gn) b = the first two coordinates of
-    (theta - t) / 1000 bent by |theta - t|^2 / 10^7, so that gn's models fit it as they fit
-    the throw's: a landing linear in theta would make |b|^2 and b terms of the quadratic
-    in theta already, and gn's reward model singular, which the throw's is not."""
+    with H well conditioned, and a landing (for gn) b = 0.1 sin((theta - t) / 100) of the
+    first two coordinates: not a quadratic in theta, as the throw's (trigonometric in the
+    joint angles) is not. A landing that is one (linear, or bent by |theta - t|^2) lies in
+    the span of gn's quadratic terms, makes its reward model singular, which the throw's
+    is not, and would time its least-norm fallback instead of its update."""
 
     def __init__(self, d: int):
         rng = np.random.default_rng(d)
@@ -36,44 +37,65 @@ class Bowl:
 
     def evaluate(self, thetas):
         z = np.asarray(thetas) - self.target
-        bend = np.einsum('ni,ni->n', z, z)[:, None] * 1e-7
-        return -np.einsum('ni,ij,nj->n', z, self.hessian, z) * 1e-3, z[:, :2] * 1e-3 + bend
+        return -np.einsum('ni,ij,nj->n', z, self.hessian, z) * 1e-3, 0.1 * np.sin(z[:, :2] / 100)
 
 
-def timed(ask, tell, d: int, iterations: int, warm: int) -> float:
-    """The median over iterations (after `warm` of them) of one ask() and tell(thetas,
-    rewards, landings) on the bowl of d dimensions, its rollouts left out."""
-    bowl = Bowl(d)
+class Throw:
+    """The homework's throw (d = 10), exact, from the fast evaluator."""
+
+    def __init__(self, d: int):
+        from throw_sim.model import BatchEvaluator
+
+        self.evaluator = BatchEvaluator()
+        if d != self.evaluator.cfg.num_params:
+            raise ValueError(f'the throw has {self.evaluator.cfg.num_params} parameters, not {d}')
+
+    def evaluate(self, thetas):
+        got = self.evaluator.evaluate(thetas)
+        return got[0], got[1]
+
+
+def timed(ask, tell, d: int, iterations: int, warm: int, problem=Bowl, mean=False,
+          precompute=None) -> float:
+    """The median (or mean) over iterations (after `warm` of them) of one ask(),
+    precompute(thetas) if given (a run's, while the batch is out: the learner's work all
+    the same) and tell(thetas, rewards, landings) on `problem` (the bowl) of d
+    dimensions, its rollouts left out."""
+    bowl = problem(d)
     times = []
     for i in range(warm + iterations):
         start = time.perf_counter()
         thetas = ask()
+        if precompute is not None:
+            precompute(thetas)
         asked = time.perf_counter()
         rewards, landings = bowl.evaluate(thetas)
         told = time.perf_counter()
         tell(thetas, rewards, landings)
         if i >= warm:
             times.append((asked - start) + (time.perf_counter() - told))
-    return statistics.median(times)
+    return statistics.mean(times) if mean else statistics.median(times)
 
 
-def iteration_seconds(name: str, d: int, iterations: int, warm: int) -> float:
+def iteration_seconds(name: str, d: int, iterations: int, warm: int, problem=Bowl,
+                      mean=False) -> float:
     """One of the project's learners, a batch of 25."""
     from throw_learner.algorithms import make_algorithm
 
     algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH, max_iterations=10 ** 9,
                           tolerance=0.0)
-    return timed(algo.ask, algo.tell, d, iterations, warm)
+    return timed(algo.ask, algo.tell, d, iterations, warm, problem, mean,
+                 getattr(algo, 'precompute', None))
 
 
-def pycma_seconds(d: int, iterations: int, warm: int) -> float:
+def pycma_seconds(d: int, iterations: int, warm: int, problem=Bowl) -> float:
     """pycma's ask and tell of a population of 25 (it minimises: the negative return)."""
     import cma
 
     es = cma.CMAEvolutionStrategy(np.zeros(d), 100.0,
                                   {'popsize': BATCH, 'seed': 1, 'verbose': -9})
     return timed(lambda: np.array(es.ask()), lambda xs, rewards, _b: es.tell(list(xs), list(-rewards)),
-                 d, iterations, warm)
+                 d, iterations, warm, problem)
 
 
 def growth(seconds: dict) -> float:
@@ -121,3 +143,22 @@ def bench_learner_cost(quick):
         ROWS.append((f'{name} update: growth exponent over d = {", ".join(map(str, seconds))}',
                      f'd^{exponent:.2f}', 'pycma\'s', f'd^{pycma_growth:.2f}', '', ''))
         print(f'{name}: time ~ d^{exponent:.2f} (pycma d^{pycma_growth:.2f})', flush=True)
+
+
+def bench_throw_cost(quick):
+    """The model-based learners' update on the throw itself (d = 10) over a run's 100
+    iterations from their first model on: the median, against pycma's on the throw, and
+    the mean, which holds gn's costlier first steps (far from the optimum, where its
+    landing model bends most)."""
+    iterations = 30 if quick else 100
+    pycma = pycma_seconds(10, iterations, 0, Throw)
+    for name in TARGET_AT_10_MS:
+        start = model_start(name, 10)
+        median = iteration_seconds(name, 10, iterations, start, Throw)
+        report(f'{name} update on the throw (d = 10), batch {BATCH}, rollouts left out, median',
+               median * 1e3, 'ms', 'pycma\'s ask and tell on the throw', pycma * 1e3,
+               target=TARGET_AT_10_MS[name], higher_is_better=False)
+        mean = iteration_seconds(name, 10, iterations, start, Throw, mean=True)
+        ROWS.append((f'  {name} on the throw: the mean over those {iterations} iterations',
+                     f'{mean * 1e3:.3g} ms', '', '', '', ''))
+        print(f'{name} on the throw: mean {mean * 1e3:.3g} ms', flush=True)

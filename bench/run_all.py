@@ -5,7 +5,7 @@ The simulator runs in its own process; this process is the client.
 """
 from __future__ import annotations
 
-import throw_experiments.single_thread_blas  # noqa: F401  (before numpy: the grid runs in processes)
+import msg_utils.single_thread_blas  # noqa: F401  (before numpy: the grid runs in processes)
 
 import argparse
 import json
@@ -24,7 +24,7 @@ from throw_sim.interface import NAMES as SIM
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
 from bench.common import ROOT, ROWS, median_time, one_shot_run, report
 from bench.fleet import bench_fanout, bench_fleet, bench_loop
-from bench.learners import bench_learner_cost
+from bench.learners import bench_learner_cost, bench_throw_cost
 from throw_system.processes import NodeProcess
 
 def bench_evaluator(quick):
@@ -500,6 +500,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     bench_evaluator(args.quick)
     bench_learner_cost(args.quick)
+    bench_throw_cost(args.quick)
     bench_mujoco(args.quick)
     bench_noise(args.quick)
     bench_experiments(args.quick)

@@ -85,10 +85,14 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
     run overlap: whatever on_iteration returns, if not None, is called once the next
     batch is out (or when the run ends), so that work which needs only what was known
     at the tell (writing a checkpoint, publishing progress) is done while the
-    simulators work. It is always called, also when the batch fails.
+    simulators work. It is always called, also when the batch fails. So is an
+    algorithm's precompute(thetas), if it has one (MORE's): the part of its next update
+    that needs no returns, done while the batch is out (the same numbers as the update
+    would compute itself).
     """
     submit = getattr(evaluator, 'submit', None)
     seeded = takes_seeds(submit or evaluator.evaluate)
+    precompute = getattr(algorithm, 'precompute', None)
     later = None
     try:
         while not algorithm.stop() and not (should_stop and should_stop()):
@@ -103,6 +107,8 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
             if later is not None:
                 due, later = later, None
                 due()
+            if precompute is not None:
+                precompute(thetas)
             got = batch.result() if batch is not None else evaluator.evaluate(rows, **extra)
             algorithm.tell(thetas, *averaged(got, algorithm.reevaluate), rollouts=len(rows))
             if on_iteration is not None:

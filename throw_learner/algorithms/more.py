@@ -10,7 +10,7 @@ import numpy as np
 
 from throw_learner.algorithms.base import (EpisodicSearch, initial_sigma, pool_iterations,
                                            require_positive, safe_cholesky)
-from throw_learner.algorithms.quadratic import fit_quadratic
+from throw_learner.algorithms.quadratic import fit_quadratic, quadratic_gram
 
 
 class MORE(EpisodicSearch):
@@ -43,6 +43,7 @@ class MORE(EpisodicSearch):
         self.epsilon, self.entropy_loss = float(epsilon), float(entropy_loss)
         self.pool, self.ridge = int(pool), float(ridge)
         self._samples, self._returns = [], []
+        self._prepared = None  # precompute()'s, for the batch out
 
     def state_problem(self, state):
         pairs = list(zip(state['_samples'], state['_returns']))
@@ -51,18 +52,46 @@ class MORE(EpisodicSearch):
             return f'its sample pool ({len(pairs)} iterations) does not hold one return per sample'
         return super().state_problem(state)
 
+    def precompute(self, thetas) -> None:
+        """While the batch `thetas` is evaluated (algorithms.run): what the next _update
+        needs of the samples but not of their returns (the pool in the current Gaussian's
+        coordinates, the fit's weights and normal equations). _update takes it when
+        every return of that batch is finite: the same operations on the same numbers,
+        so the update is bit for bit the one it computes itself."""
+        kept = self._samples[max(0, len(self._samples) - self.pool + 1):]
+        with np.errstate(over='ignore', invalid='ignore'):  # as in _update (tell's _learn)
+            x = np.vstack(kept + [thetas])
+            chol = safe_cholesky(self.cov)
+            z = np.linalg.solve(chol, (x - self.mean).T).T
+            weights = self.fit_weights(z)
+            gram = quadratic_gram(z, self.ridge, weights)
+        self._prepared = ((thetas, self.mean, self.cov, self._samples, len(self._samples)),
+                          chol, z, weights, gram)
+
+    def set_state_values(self, state: dict) -> None:
+        super().set_state_values(state)
+        self._prepared = None
+
     def _update(self, thetas, rewards, landings):
         finite = np.isfinite(rewards)
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and not (finite.all() and all(
+                a is b for a, b in zip(prepared[0], (thetas, self.mean, self.cov, self._samples)))
+                and prepared[0][4] == len(self._samples)):
+            prepared = None  # asked for another batch, or rows to drop
         self._samples.append(thetas[finite])
         self._returns.append(rewards[finite])
         del self._samples[:-self.pool], self._returns[:-self.pool]
         x, r = np.vstack(self._samples), np.concatenate(self._returns)
         if len(r) < 2 or not np.std(r) > 0:
             return
-        chol = safe_cholesky(self.cov)
-        z = np.linalg.solve(chol, (x - self.mean).T).T
-        quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge,
-                                     self.fit_weights(z))
+        if prepared is None:
+            chol = safe_cholesky(self.cov)
+            z = np.linalg.solve(chol, (x - self.mean).T).T
+            weights, gram = self.fit_weights(z), None
+        else:
+            chol, z, weights, gram = prepared[1:]
+        quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge, weights, gram)
         mean_z, cov_z = self.step(quad, lin)
         self.mean = self.mean + chol @ mean_z
         self.cov = chol @ cov_z @ chol.T
@@ -80,11 +109,12 @@ class MORE(EpisodicSearch):
         cov_z = 0.5 * (cov_z + cov_z.T)
         return cov_z @ lin / (eta + omega), cov_z
 
-    def dual(self, quad, lin):
-        """(eta, omega) minimising MORE's dual for an old distribution N(0, I)."""
+    def dual(self, quad, lin, eigen=None):
+        """(eta, omega) minimising MORE's dual for an old distribution N(0, I); eigen:
+        eigh(quad), if the caller has it."""
         # In the eigenbasis of the model's quadratic term every matrix of the dual is
         # diagonal, so it costs O(d) to evaluate.
-        lam, vecs = np.linalg.eigh(quad)
+        lam, vecs = np.linalg.eigh(quad) if eigen is None else eigen
         return more_dual(lam, (vecs.T @ lin) ** 2, self.epsilon,
                          0.5 * self.dim * math.log(2 * math.pi * math.e) - self.entropy_loss)
 
@@ -211,6 +241,6 @@ class DecoupledMORE(MORE):
         # MORE's dual with no linear term is the covariance problem alone: KL <=
         # epsilon_cov (self.epsilon) and an entropy loss of at most entropy_loss. Without
         # the entropy bound the covariance collapsed within 60 iterations (tuning seeds).
-        eta_s, omega = self.dual(quad, np.zeros_like(lin))
+        eta_s, omega = self.dual(quad, np.zeros_like(lin), (lam, vecs))
         cov_z = (vecs * ((eta_s + omega) / (eta_s - 2.0 * lam))) @ vecs.T
         return mean_z, 0.5 * (cov_z + cov_z.T)

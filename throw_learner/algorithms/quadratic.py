@@ -19,21 +19,55 @@ def _upper(d: int):
 
 
 def quadratic_features(z):
-    """[z_i z_j (i <= j), z, 1] of each row of z: a full quadratic in d dimensions."""
-    rows, cols = _upper(z.shape[1])
-    return np.hstack([z[:, rows] * z[:, cols], z, np.ones((len(z), 1))])
+    """[z_i z_j (i <= j), z, 1] of each row of z: a full quadratic in d dimensions.
+    The products are written a block per i (z_i times z_i..z_d), not gathered column
+    by column (at d = 70 the gather took most of MORE's update), into an array laid
+    out as numpy's hstack of the gathered columns lays it (in Fortran order when z's
+    rows are the closer in memory, as MORE's are): the BLAS calls that use the
+    features round according to their layout."""
+    n, d = z.shape
+    k = d * (d + 1) // 2
+    if d > 1 and z.strides[0] < z.strides[1]:
+        out = np.empty((n, k + d + 1), order='F')
+        zt, rows = z.T, out.T  # rows: one per feature, contiguous
+        at = 0
+        for i in range(d):
+            np.multiply(zt[i], zt[i:], out=rows[at:at + d - i])
+            at += d - i
+    else:
+        out = np.empty((n, k + d + 1))
+        at = 0
+        for i in range(d):
+            np.multiply(z[:, i:i + 1], z[:, i:], out=out[:, at:at + d - i])
+            at += d - i
+    out[:, k:k + d] = z
+    out[:, -1] = 1.0
+    return out
 
 
-def fit_quadratic(z, y, ridge, weights=None):
+def fit_quadratic(z, y, ridge, weights=None, gram=None):
     """R(z) ~ z^T A z + a^T z + c by ridge least squares, each sample's squared error
-    counted `weights` times (once if None); returns (A symmetric, a, c)."""
+    counted `weights` times (once if None); returns (A symmetric, a, c). gram: what
+    quadratic_gram(z, ridge, weights) gave, if it was computed before the returns came."""
+    if gram is None:
+        gram = quadratic_gram(z, ridge, weights)
+    phi, weighted, normal = gram
+    if normal is None:
+        return quadratic_of(_ridge_in_sample_space(phi, y, ridge, weights), z.shape[1])
+    return quadratic_of(np.linalg.solve(normal, weighted.T @ y), z.shape[1])
+
+
+def quadratic_gram(z, ridge, weights=None):
+    """What fit_quadratic needs of the samples but not of their returns, so that it can
+    be done while they are evaluated: (features, weighted features, the normal equations'
+    matrix X^T W X + ridge I, or None where the fit is in sample space)."""
     phi = quadratic_features(z)
     if len(z) < phi.shape[1] and ridge > 0:
-        return quadratic_of(_ridge_in_sample_space(phi, y, ridge, weights), z.shape[1])
+        return phi, None, None
     weighted = phi if weights is None else phi * weights[:, None]
     penalty = ridge * np.eye(phi.shape[1])
     penalty[-1, -1] = 0.0  # the constant is not shrunk
-    return quadratic_of(np.linalg.solve(weighted.T @ phi + penalty, weighted.T @ y), z.shape[1])
+    return phi, weighted, weighted.T @ phi + penalty
 
 
 def _ridge_in_sample_space(phi, y, ridge, weights=None):

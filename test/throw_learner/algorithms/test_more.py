@@ -182,3 +182,33 @@ def test_mores_dual_solver_is_never_worse_than_a_general_one():
         assert eta > eta_min - 1e-6 and omega > 0
         found = more_dual_value(eta, omega, *problem)
         assert found <= general.fun + 1e-9 * max(1.0, abs(general.fun))
+
+
+@pytest.mark.parametrize('name', ['more', 'dmore'])
+def test_an_update_precomputed_while_the_batch_is_out_is_bit_for_bit_the_same(name):
+    """precompute() (called by run() while a batch is evaluated) does the update's work
+    that needs no returns; the learner told the same batches without it ends at the
+    same bits, through failed rows (not precomputed for) and a precompute for a batch
+    that is never told."""
+    from throw_learner.algorithms import make_algorithm
+    from throw_sim.model import BatchEvaluator
+
+    evaluator = BatchEvaluator()
+    twins = [make_algorithm(name, dim=10, seed=3, num_samples=25, pool=2, tolerance=0.0)
+             for _ in range(2)]
+    used = 0
+    for i in range(30):
+        thetas = twins[0].ask()
+        assert np.array_equal(thetas, twins[1].ask())
+        rewards, landings = evaluator.evaluate(thetas)[:2]
+        failed = np.zeros(len(thetas), dtype=bool)
+        failed[:3] = i % 7 == 5
+        stale = i % 11 == 4  # precomputed for other rows than those told: not used
+        twins[0].precompute(thetas + 1.0 if stale else thetas)
+        used += not stale and failed.sum() == 0
+        for algo in twins:
+            algo.tell(thetas, rewards, landings, failed=failed)
+        assert twins[0]._prepared is None
+        assert np.array_equal(twins[0].mean, twins[1].mean)
+        assert np.array_equal(twins[0].cov, twins[1].cov)
+    assert used > 20

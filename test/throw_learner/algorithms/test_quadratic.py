@@ -85,3 +85,20 @@ def test_ball_maximum_is_the_trust_region_step_and_no_point_of_the_ball_beats_it
         np.testing.assert_allclose(eta * y - hessian @ y, g, rtol=1e-6, atol=1e-6 * np.abs(g).max())
         assert np.linalg.eigvalsh(eta * np.eye(6) - hessian)[0] >= -1e-8 * max(1.0, eta)
         assert eta >= -1e-9 and (eta <= 1e-9 or abs(np.linalg.norm(y) - radius) <= 1e-8 * radius)
+
+
+def test_the_features_are_the_gathered_products_in_the_gathers_memory_layout():
+    """quadratic_features writes its products a block at a time; the array must hold the
+    numbers, signs and memory layout numpy's gather of column pairs gives, for C-,
+    Fortran-ordered and strided z (the BLAS calls after it round by layout)."""
+    rng = np.random.default_rng(5)
+    for d in (1, 2, 3, 10, 17, 30):
+        for n in (0, 1, 2, 7, 40):
+            z = rng.normal(size=(n, d)) * 10.0 ** rng.uniform(-3, 3, size=(n, d))
+            for shown in (z, np.asfortranarray(z), np.hstack([z, -z])[:, ::2], z[::2],
+                          np.asfortranarray(z)[::2], np.asfortranarray(np.hstack([z, z]))[:, ::2]):
+                rows, cols = np.triu_indices(d)
+                gathered = np.hstack([shown[:, rows] * shown[:, cols], shown, np.ones((len(shown), 1))])
+                got = quadratic_features(shown)
+                assert np.array_equal(got, gathered) and got.strides == gathered.strides
+                assert np.array_equal(np.signbit(got), np.signbit(gathered))

@@ -52,35 +52,59 @@ def fit_quadratic(z, y, ridge, weights=None, gram=None):
     if gram is None:
         gram = quadratic_gram(z, ridge, weights)
     phi, weighted, normal = gram
-    if normal is None:
-        return quadratic_of(_ridge_in_sample_space(phi, y, ridge, weights), z.shape[1])
+    if weighted is None:
+        return quadratic_of(_ridge_in_sample_space(phi, y, normal), z.shape[1])
     return quadratic_of(np.linalg.solve(normal, weighted.T @ y), z.shape[1])
 
 
 def quadratic_gram(z, ridge, weights=None):
     """What fit_quadratic needs of the samples but not of their returns, so that it can
     be done while they are evaluated: (features, weighted features, the normal equations'
-    matrix X^T W X + ridge I, or None where the fit is in sample space)."""
+    matrix X^T W X + ridge I), or (features, None, _sample_space_system's) where the fit
+    is in sample space."""
     phi = quadratic_features(z)
     if len(z) < phi.shape[1] and ridge > 0:
-        return phi, None, None
+        return phi, None, _sample_space_system(z, phi, ridge, weights)
     weighted = phi if weights is None else phi * weights[:, None]
     penalty = ridge * np.eye(phi.shape[1])
     penalty[-1, -1] = 0.0  # the constant is not shrunk
     return phi, weighted, weighted.T @ phi + penalty
 
 
-def _ridge_in_sample_space(phi, y, ridge, weights=None):
-    """fit_quadratic's coefficients with fewer samples n than terms p, by an n x n solve
-    in place of its p x p one (at 70 dimensions p = 2556): the same problem. The
-    unshrunk constant is the weighted mean's, the rest the ridge fit of the centred
-    features, and (X^T W X + r I)^-1 X^T W y = X^T (W X X^T + r I)^-1 W y."""
-    w = np.ones(len(y)) if weights is None else np.asarray(weights, dtype=float)
+# Where the terms outnumber the samples this many times over, the samples' Gram matrix
+# is taken from the kernel of quadratic features, in O(n^2 d) rather than O(n^2 d^2)
+# (at d = 70 it was most of MORE's update); below, the features' own product is cheap.
+KERNEL_RATIO = 3
+
+
+def _sample_space_system(z, phi, ridge, weights=None):
+    """(w, W, centre, X or None, W X X^T + ridge I) of a fit with fewer samples n than
+    terms p, solved by an n x n system in place of its p x p one (at 70 dimensions p =
+    2556): the same problem. The unshrunk constant is the weighted mean's, the rest the
+    ridge fit of the features X centred on their weighted mean (the constant left
+    out), and (X^T W X + r I)^-1 X^T W y = X^T (W X X^T + r I)^-1 W y. X X^T is, with
+    p >= KERNEL_RATIO n, the kernel k(a, b) = ((a.b)^2 + sum_i a_i^2 b_i^2) / 2 + a.b of
+    the features' products, centred in sample space (docs/theory.md 6)."""
+    n = len(z)
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
     total = float(w.sum())
-    centre, level = (w @ phi[:, :-1]) / total, float(w @ y) / total
-    x = phi[:, :-1] - centre
-    alpha = np.linalg.solve(w[:, None] * (x @ x.T) + ridge * np.eye(len(y)), w * (y - level))
-    coef = x.T @ alpha
+    centre = (w @ phi[:, :-1]) / total
+    if phi.shape[1] < KERNEL_RATIO * n:
+        x = phi[:, :-1] - centre
+        return w, total, centre, x, w[:, None] * (x @ x.T) + ridge * np.eye(n)
+    dots, squares = z @ z.T, z * z
+    kernel = 0.5 * (dots * dots + squares @ squares.T) + dots
+    mean_row = (kernel @ w) / total  # k(a, centre) for each sample a
+    gram = kernel - mean_row[:, None] - mean_row[None, :] + float(w @ mean_row) / total
+    return w, total, centre, None, w[:, None] * gram + ridge * np.eye(n)
+
+
+def _ridge_in_sample_space(phi, y, system):
+    """fit_quadratic's coefficients from _sample_space_system's `system`."""
+    w, total, centre, x, matrix = system
+    level = float(w @ y) / total
+    alpha = np.linalg.solve(matrix, w * (y - level))
+    coef = x.T @ alpha if x is not None else phi[:, :-1].T @ alpha - centre * alpha.sum()
     return np.append(coef, level - centre @ coef)
 
 

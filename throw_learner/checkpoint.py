@@ -45,12 +45,16 @@ def save(run_dir, algo: EpisodicSearch, run: dict | None = None) -> Path:
     return write(run_dir, snapshot(algo, run))
 
 
-def snapshot(algo: EpisodicSearch, run: dict | None = None) -> dict:
+def snapshot(algo: EpisodicSearch, run: dict | None = None, rng: dict | None = None) -> dict:
     """The checkpoint's members of algo as it is now, copied, so that the algorithm may
     go on at once (its next ask() while the file is written): arrays copied, objects
-    pickled, the meta as JSON."""
+    pickled, the meta as JSON. rng: the generator's state to hold in place of its state
+    now (that of the tell, for a learner whose ask() draws and changes nothing else)."""
     arrays, values, lists, objects = {}, {}, {}, []
-    for name, value in algo.state().items():
+    state = algo.state()
+    if rng is not None:
+        state['rng'] = rng
+    for name, value in state.items():
         if isinstance(value, np.ndarray):
             arrays[f'a:{name}'] = value.copy()
         elif isinstance(value, list):

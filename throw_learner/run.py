@@ -408,17 +408,29 @@ class LearningRun:
 
     def on_iteration(self, algo: EpisodicSearch, p: Prepared, cadence: CheckpointCadence):
         """What the checkpoint and the progress say is fixed here, at the tell; they go
-        out while the next batch is out (algorithms.run): the call returned does it."""
-        data = checkpoint.snapshot(algo, {'model': p.model_facts,
-                                          'model_fingerprint': p.fingerprint,
-                                          'resumed_at': p.resumed_at, 'bags': p.bags,
-                                          'wall_time_s': p.wall_time()})
+        out while the next batch is out (algorithms.run): the call returned does it. For
+        a learner whose ask() only draws (ASK_DRAWS_ONLY), the state is copied then too,
+        with the generator's state of now: the same checkpoint, off the time the
+        simulators wait for the next batch."""
+        run = {'model': p.model_facts, 'model_fingerprint': p.fingerprint,
+               'resumed_at': p.resumed_at, 'bags': p.bags, 'wall_time_s': p.wall_time()}
         h = algo.history[-1]
         line = (f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
                 f'best {h.max_return:.6g}, evaluations {h.evaluations}'
                 + (f', failures {h.failures}' if h.failures else ''))
         streams = self.settings['publish_mean'] and np.all(np.isfinite(algo.mean))
-        write = cadence.add(data, line, progress_message(algo, self.wiring.now()), now=streams)
+        stamp = self.wiring.now()
+        if algo.ASK_DRAWS_ONLY and not streams:
+            rng = algo.rng.bit_generator.state
+
+            def later() -> None:
+                write = cadence.add(checkpoint.snapshot(algo, run, rng), line,
+                                    progress_message(algo, stamp))
+                if write is not None:
+                    write()
+            return later
+        write = cadence.add(checkpoint.snapshot(algo, run), line, progress_message(algo, stamp),
+                            now=streams)
         if write is None or not streams:
             return write
         write()  # a streamed throw is a request of its own: not beside a batch

@@ -113,6 +113,13 @@ class EpisodicSearch:
     # first iteration is not the slowest.
     SOLVERS: tuple = ()
 
+    # Whether ask() changes nothing of the state but the generator's: a run then copies
+    # the state for its checkpoint once the next batch is out, with the generator as it
+    # was at the tell (throw_learner/run.py), not between the tell and the ask, where
+    # the simulators wait. A learner whose ask() keeps what it asked (cmaes, the
+    # contextual ones) leaves it False; a test holds every True one to it.
+    ASK_DRAWS_ONLY = False
+
     @classmethod
     def load_solvers(cls) -> None:
         for module in cls.SOLVERS:

@@ -44,6 +44,7 @@ class LandingGaussNewton(EpisodicSearch):
     """
 
     name = 'gn'
+    ASK_DRAWS_ONLY = True
     SOLVERS = ('scipy.optimize',)
     # its first sample is the mean, which judges the last step: failed samples stay in
     # the batch, with the return -inf and no landing, and its models leave them out

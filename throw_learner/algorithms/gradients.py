@@ -20,6 +20,7 @@ class PolicyGradient(EpisodicSearch):
     """
 
     name = 'pg'
+    ASK_DRAWS_ONLY = True
     BASELINES = ('none', 'mean')
 
     DEFAULT_ALPHA = 0.1  # the spec's
@@ -89,6 +90,7 @@ class LearnedSigmaPG(DiagonalGaussianSearch):
     """
 
     name = 'pg_sigma'
+    ASK_DRAWS_ONLY = True
     DEFAULT_SIGMA = PolicyGradient.DEFAULT_SIGMA  # the spec's Sigma = 10 I to start from
     DEFAULT_ALPHA = 0.4  # the spec's comparison: fixed sigma at the same alpha
 
@@ -126,6 +128,7 @@ class NaturalPG(DiagonalGaussianSearch):
     """
 
     name = 'npg'
+    ASK_DRAWS_ONLY = True
     DEFAULT_SIGMA = 100.0
 
     def __init__(self, dim, kl=0.5, sigma=0.0, sigma_min=0.05, **kw):

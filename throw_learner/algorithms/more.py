@@ -25,6 +25,7 @@ class MORE(EpisodicSearch):
     """
 
     name = 'more'
+    ASK_DRAWS_ONLY = True
     SOLVERS = ('scipy.optimize',)
     DEFAULT_SIGMA = 100.0
     DEFAULT_POOL = 4
@@ -139,6 +140,7 @@ def more_dual(lam, lin2, epsilon: float, beta: float) -> tuple[float, float]:
     log2pi = math.log(2 * math.pi)
     eta_min = max(0.0, 2.0 * float(lam.max())) + ETA_MARGIN
     omega_floor, omega_top = math.exp(-LOG_RANGE), math.exp(LOG_RANGE)
+    linear = bool(np.any(lin2))  # dmore's covariance dual has no linear term: its sum is 0
 
     def at(u):
         """eta = eta_min + e^u, its best omega, and dg/deta there."""
@@ -150,8 +152,8 @@ def more_dual(lam, lin2, epsilon: float, beta: float) -> tuple[float, float]:
         omega = min(omega_top, max(omega_floor, math.exp(min(log_s, 700.0)) - eta))
         s = eta + omega
         logdet_new = d * (log2pi + math.log(s)) - log_sum
-        slope = epsilon + 0.5 * (-float((lin2 / m ** 2).sum()) - d * log2pi + logdet_new + d
-                                 - s * float((1.0 / m).sum()))
+        fit = float((lin2 / m ** 2).sum()) if linear else 0.0
+        slope = epsilon + 0.5 * (-fit - d * log2pi + logdet_new + d - s * float((1.0 / m).sum()))
         return eta, omega, slope
 
     low, high = -LOG_RANGE, LOG_RANGE

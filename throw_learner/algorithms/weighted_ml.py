@@ -38,6 +38,7 @@ class EM(EpisodicSearch):
     """
 
     name = 'em'
+    ASK_DRAWS_ONLY = True
 
     DEFAULT_SIGMA = 1000.0  # the spec's Sigma0 = 1e6 I
 
@@ -90,6 +91,7 @@ class REPS(EpisodicSearch):
     weighted maximum-likelihood fit, kept positive definite by a small jitter."""
 
     name = 'reps'
+    ASK_DRAWS_ONLY = True
     SOLVERS = ('scipy.optimize',)
     DEFAULT_SIGMA = 1000.0
     STATE = {**EpisodicSearch.STATE, 'eta': 'number'}

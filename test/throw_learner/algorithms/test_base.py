@@ -90,3 +90,38 @@ def test_a_learners_solvers_are_loaded_before_its_run_not_during_it(name):
                          env={**os.environ, 'PYTHONPATH': path})
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout.strip().splitlines()[-1]) == [], (name, ALGORITHMS[name].SOLVERS)
+
+
+def _same_state(a: dict, b: dict) -> bool:
+    if a.keys() != b.keys():
+        return False
+    for name in a:
+        x, y = a[name], b[name]
+        if isinstance(x, list):
+            if len(x) != len(y) or not all(np.array_equal(u, v) for u, v in zip(x, y)):
+                return False
+        elif isinstance(x, np.ndarray):
+            if not np.array_equal(x, y, equal_nan=True):
+                return False
+        elif x != y and not (x != x and y != y):  # nan is nan's own
+            return False
+    return True
+
+
+@pytest.mark.parametrize('name', sorted(n for n, cls in ALGORITHMS.items() if cls.ASK_DRAWS_ONLY))
+def test_a_learner_whose_ask_only_draws_changes_nothing_else_when_it_asks(name):
+    """ASK_DRAWS_ONLY lets a run copy the state for its checkpoint after the next ask()
+    (throw_learner/run.py): the state then must be the tell's but for the generator."""
+    import copy
+
+    algo = make_algorithm(name, dim=10, seed=2, num_samples=25, tolerance=0.0)
+    evaluator = BatchEvaluator()
+    for _ in range(8):
+        before = copy.deepcopy(algo.state())
+        thetas = algo.ask()
+        after = algo.state()
+        assert after['rng'] != before['rng']
+        del before['rng'], after['rng']
+        assert _same_state(before, after)
+        got = evaluator.evaluate(thetas)
+        algo.tell(thetas, got[0], got[1])

@@ -56,11 +56,11 @@ class Throw:
 
 
 def timed(ask, tell, d: int, iterations: int, warm: int, problem=Bowl, mean=False,
-          precompute=None) -> float:
-    """The median (or mean) over iterations (after `warm` of them) of one ask(),
-    precompute(thetas) if given (a run's, while the batch is out: the learner's work all
-    the same) and tell(thetas, rewards, landings) on `problem` (the bowl) of d
-    dimensions, its rollouts left out."""
+          precompute=None):
+    """The median over iterations (after `warm` of them; with `mean`, (median, mean) of
+    the same iterations) of one ask(), precompute(thetas) if given (a run's, while the
+    batch is out: the learner's work all the same) and tell(thetas, rewards, landings)
+    on `problem` (the bowl) of d dimensions, its rollouts left out."""
     bowl = problem(d)
     times = []
     for i in range(warm + iterations):
@@ -74,12 +74,12 @@ def timed(ask, tell, d: int, iterations: int, warm: int, problem=Bowl, mean=Fals
         tell(thetas, rewards, landings)
         if i >= warm:
             times.append((asked - start) + (time.perf_counter() - told))
-    return statistics.mean(times) if mean else statistics.median(times)
+    return (statistics.median(times), statistics.mean(times)) if mean else statistics.median(times)
 
 
 def iteration_seconds(name: str, d: int, iterations: int, warm: int, problem=Bowl,
-                      mean=False) -> float:
-    """One of the project's learners, a batch of 25."""
+                      mean=False):
+    """One of the project's learners, a batch of 25 (timed's figure, or figures)."""
     from throw_learner.algorithms import make_algorithm
 
     algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH, max_iterations=10 ** 9,
@@ -154,11 +154,10 @@ def bench_throw_cost(quick):
     pycma = pycma_seconds(10, iterations, 0, Throw)
     for name in TARGET_AT_10_MS:
         start = model_start(name, 10)
-        median = iteration_seconds(name, 10, iterations, start, Throw)
+        median, mean = iteration_seconds(name, 10, iterations, start, Throw, mean=True)
         report(f'{name} update on the throw (d = 10), batch {BATCH}, rollouts left out, median',
                median * 1e3, 'ms', 'pycma\'s ask and tell on the throw', pycma * 1e3,
                target=TARGET_AT_10_MS[name], higher_is_better=False)
-        mean = iteration_seconds(name, 10, iterations, start, Throw, mean=True)
         ROWS.append((f'  {name} on the throw: the mean over those {iterations} iterations',
                      f'{mean * 1e3:.3g} ms', '', '', '', ''))
         print(f'{name} on the throw: mean {mean * 1e3:.3g} ms', flush=True)

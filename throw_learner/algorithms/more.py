@@ -61,13 +61,17 @@ class MORE(EpisodicSearch):
         so the update is bit for bit the one it computes itself."""
         kept = self._samples[max(0, len(self._samples) - self.pool + 1):]
         with np.errstate(over='ignore', invalid='ignore'):  # as in _update (tell's _learn)
-            x = np.vstack(kept + [thetas])
-            chol = safe_cholesky(self.cov)
-            z = np.linalg.solve(chol, (x - self.mean).T).T
-            weights = self.fit_weights(z)
+            chol, z, weights = self.coordinates(np.vstack(kept + [thetas]))
             gram = quadratic_gram(z, self.ridge, weights)
         self._prepared = ((thetas, self.mean, self.cov, self._samples, len(self._samples)),
                           chol, z, weights, gram)
+
+    def coordinates(self, x):
+        """(the covariance's Cholesky factor, the samples x in the coordinates where the
+        Gaussian is N(0, I), their weights in the fit)."""
+        chol = safe_cholesky(self.cov)
+        z = np.linalg.solve(chol, (x - self.mean).T).T
+        return chol, z, self.fit_weights(z)
 
     def set_state_values(self, state: dict) -> None:
         super().set_state_values(state)
@@ -87,9 +91,7 @@ class MORE(EpisodicSearch):
         if len(r) < 2 or not np.std(r) > 0:
             return
         if prepared is None:
-            chol = safe_cholesky(self.cov)
-            z = np.linalg.solve(chol, (x - self.mean).T).T
-            weights, gram = self.fit_weights(z), None
+            (chol, z, weights), gram = self.coordinates(x), None
         else:
             chol, z, weights, gram = prepared[1:]
         quad, lin, _ = fit_quadratic(z, (r - r.mean()) / r.std(), self.ridge, weights, gram)

@@ -106,14 +106,15 @@ def growth(seconds: dict) -> float:
 
 
 def model_start(name: str, d: int) -> int:
-    """The batches of 25 before a learner's update is the one it runs from then on: gn
-    draws around its mean until its pool holds its reward model's terms (and 5 more)."""
+    """The batches of 25 before a learner's update is the one it runs from then on: MORE's
+    and dmore's until their pool is full (its cost grows with the pool), gn's until its
+    samples hold its reward model's terms (and 5 more; it draws around its mean before)."""
     from throw_learner.algorithms import make_algorithm
 
-    if name != 'gn':
-        return 0
     algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH)
-    return -(-(algo.reward_terms() + 5) // BATCH)
+    if name == 'gn':
+        return -(-(algo.reward_terms() + 5) // BATCH)
+    return int(getattr(algo, 'pool', 0))
 
 
 def bench_learner_cost(quick):

@@ -5,7 +5,7 @@ The simulator runs in its own process; this process is the client.
 """
 from __future__ import annotations
 
-import msg_utils.single_thread_blas  # noqa: F401  (before numpy: the grid runs in processes)
+import msg_utils.process_setup  # noqa: F401  (before numpy: the grid runs in processes)
 
 import argparse
 import json

@@ -25,7 +25,7 @@ def node_entry(module: str, reads_graph: bool = False):
     client behind a discovery server (msg_utils.discovery)."""
     def main() -> int:
         flag = SignalFlag().install()
-        import msg_utils.single_thread_blas  # noqa: F401  (before the node's numpy)
+        import msg_utils.process_setup  # noqa: F401  (before the node's numpy)
         if reads_graph:
             see_the_whole_graph()
         node = importlib.import_module(module)

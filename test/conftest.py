@@ -6,7 +6,7 @@ process of a test has one BLAS thread: the matrices are small, and the nodes a t
 starts share the cores with it (threads spinning for each other made a learner's
 least squares five times slower on 2 busy cores).
 """
-import msg_utils.single_thread_blas  # noqa: F401  (before numpy)
+import msg_utils.process_setup  # noqa: F401  (before numpy)
 
 import contextlib
 import os

@@ -14,7 +14,7 @@ per configuration and target, in evaluations and in iterations, ecdf.png, traces
 """
 from __future__ import annotations
 
-import msg_utils.single_thread_blas  # noqa: F401  (before numpy)
+import msg_utils.process_setup  # noqa: F401  (before numpy)
 
 import argparse
 import os

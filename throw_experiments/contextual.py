@@ -20,7 +20,7 @@ error against rollouts) and curves.json.
 """
 from __future__ import annotations
 
-import msg_utils.single_thread_blas  # noqa: F401  (before numpy: trials run in processes)
+import msg_utils.process_setup  # noqa: F401  (before numpy: trials run in processes)
 
 import csv
 import json

@@ -14,7 +14,7 @@ and the best: R*, its miss, and its θ.
 """
 from __future__ import annotations
 
-import msg_utils.single_thread_blas  # noqa: F401  (before numpy)
+import msg_utils.process_setup  # noqa: F401  (before numpy)
 
 import argparse
 import sys

@@ -93,7 +93,8 @@ HYPERPARAMS = (
     _hyper('epsilon_cov', 'KL bound of the covariance\'s step.', 1e-12, 1e6),
     _hyper('entropy_loss', 'largest entropy decrease per update (nats).', 1e-12, 1e6),
     _hyper('pool', 'iterations of samples the quadratic model is fitted to (gn: the '
-           'landing model).', 0, 1000),
+           'landing model); dmore\'s default grows with the parameters, to hold 7 samples '
+           'a parameter (9 at 30 parameters, 20 at 70, in batches of 25).', 0, 1000),
     _hyper('fit_width', 'radius of the model fit\'s sample weights, in units of sqrt(dim) '
            'standard deviations of the search distribution.', 1e-6, 1e6),
     _hyper('ridge', 'ridge penalty of the quadratic fit.', 0.0, 1e6),

@@ -37,7 +37,7 @@ class MORE(EpisodicSearch):
                      ridge=ridge, sigma=sigma)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         require_positive(epsilon=epsilon, entropy_loss=entropy_loss)
-        pool = pool_iterations(pool, self.DEFAULT_POOL)
+        pool = pool_iterations(pool, self.default_pool(dim, kw.get('num_samples', 25)))
         if not ridge >= 0:
             raise ValueError(f'ridge must be >= 0, got {ridge}')
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
@@ -45,6 +45,11 @@ class MORE(EpisodicSearch):
         self.pool, self.ridge = int(pool), float(ridge)
         self._samples, self._returns = [], []
         self._prepared = None  # precompute()'s, for the batch out
+
+    @classmethod
+    def default_pool(cls, dim: int, num_samples: int) -> int:
+        """The iterations pooled when `pool` is 0."""
+        return cls.DEFAULT_POOL
 
     def state_problem(self, state):
         pairs = list(zip(state['_samples'], state['_returns']))
@@ -207,6 +212,11 @@ class DecoupledMORE(MORE):
 
     name = 'dmore'
     DEFAULT_POOL = 6
+    # Its weighted fit of a quadratic with (d + 1)(d + 2) / 2 terms needs about this many
+    # samples a dimension (docs/theory.md 6b): its default pool grows with d past ℝ¹⁰,
+    # up to GROWN_SAMPLES, where the update (its cost the pool's cube) stays within 10 ms
+    # at d = 70.
+    SAMPLES_PER_DIM, GROWN_SAMPLES = 7, 500
 
     def __init__(self, dim, epsilon_mean=1.0, epsilon_cov=0.2, entropy_loss=0.5, pool=0,
                  fit_width=1.0, ridge=1e-6, sigma=0.0, **kw):
@@ -217,6 +227,13 @@ class DecoupledMORE(MORE):
                            entropy_loss=entropy_loss, pool=pool, fit_width=fit_width,
                            ridge=ridge, sigma=sigma)
         self.epsilon_mean, self.fit_width = float(epsilon_mean), float(fit_width)
+
+    @classmethod
+    def default_pool(cls, dim: int, num_samples: int) -> int:
+        """DEFAULT_POOL batches, or enough for SAMPLES_PER_DIM samples a dimension (at
+        most GROWN_SAMPLES): 6 at ℝ¹⁰, 9 at ℝ³⁰ and 20 at ℝ⁷⁰ and above in batches of 25."""
+        wanted = min(cls.SAMPLES_PER_DIM * int(dim), cls.GROWN_SAMPLES)
+        return max(cls.DEFAULT_POOL, -(-wanted // max(1, int(num_samples))))
 
     @property
     def epsilon_cov(self) -> float:

@@ -53,59 +53,109 @@ def fit_quadratic(z, y, ridge, weights=None, gram=None):
         gram = quadratic_gram(z, ridge, weights)
     phi, weighted, normal = gram
     if weighted is None:
-        return quadratic_of(_ridge_in_sample_space(phi, y, normal), z.shape[1])
+        return normal.fit(y)
     return quadratic_of(np.linalg.solve(normal, weighted.T @ y), z.shape[1])
+
+
+# Where the terms outnumber the samples this many times over, the sample-space fit
+# takes the samples' Gram matrix from the kernel of quadratic features, in O(n^2 d)
+# rather than O(n^2 d^2), and never forms the features (at d = 70 they were most of
+# MORE's update); below, the features' own product is cheap.
+KERNEL_RATIO = 3
 
 
 def quadratic_gram(z, ridge, weights=None):
     """What fit_quadratic needs of the samples but not of their returns, so that it can
     be done while they are evaluated: (features, weighted features, the normal equations'
-    matrix X^T W X + ridge I), or (features, None, _sample_space_system's) where the fit
-    is in sample space."""
+    matrix X^T W X + ridge I), or, where the fit is in sample space (fewer samples than
+    terms), (None, None, a FeatureDual or KernelDual)."""
+    n, d = z.shape
+    p = quadratic_size(d)
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+    if n < p and ridge > 0:
+        if p >= KERNEL_RATIO * n:
+            return None, None, KernelDual(z, ridge, w)
+        return None, None, FeatureDual(quadratic_features(z), ridge, w, d)
     phi = quadratic_features(z)
-    if len(z) < phi.shape[1] and ridge > 0:
-        return phi, None, _sample_space_system(z, phi, ridge, weights)
     weighted = phi if weights is None else phi * weights[:, None]
-    penalty = ridge * np.eye(phi.shape[1])
+    penalty = ridge * np.eye(p)
     penalty[-1, -1] = 0.0  # the constant is not shrunk
     return phi, weighted, weighted.T @ phi + penalty
 
 
-# Where the terms outnumber the samples this many times over, the samples' Gram matrix
-# is taken from the kernel of quadratic features, in O(n^2 d) rather than O(n^2 d^2)
-# (at d = 70 it was most of MORE's update); below, the features' own product is cheap.
-KERNEL_RATIO = 3
+# A fit with fewer samples n than terms p is the same problem solved by an n x n
+# system in place of its p x p one (at 70 dimensions p = 2556). The unshrunk constant
+# is the weighted mean's, the rest the ridge fit of the features X centred on their
+# weighted mean (the constant left out):
+#   (X^T W X + r I)^-1 X^T W y = X^T (W X X^T + r I)^-1 W y          (FeatureDual)
+#                              = X^T W^1/2 (W^1/2 X X^T W^1/2 + r I)^-1 W^1/2 y
+# (KernelDual, whose matrix is symmetric positive definite and factored by Cholesky).
+
+class FeatureDual:
+    """The sample-space fit from the features themselves."""
+
+    def __init__(self, phi, ridge, w, d):
+        self.w, self.total, self.d = w, float(w.sum()), d
+        self.centre = (w @ phi[:, :-1]) / self.total
+        self.x = phi[:, :-1] - self.centre
+        self.matrix = w[:, None] * (self.x @ self.x.T) + ridge * np.eye(len(w))
+
+    def fit(self, y):
+        level = float(self.w @ y) / self.total
+        coef = self.x.T @ np.linalg.solve(self.matrix, self.w * (y - level))
+        return quadratic_of(np.append(coef, level - self.centre @ coef), self.d)
 
 
-def _sample_space_system(z, phi, ridge, weights=None):
-    """(w, W, centre, X or None, W X X^T + ridge I) of a fit with fewer samples n than
-    terms p, solved by an n x n system in place of its p x p one (at 70 dimensions p =
-    2556): the same problem. The unshrunk constant is the weighted mean's, the rest the
-    ridge fit of the features X centred on their weighted mean (the constant left
-    out), and (X^T W X + r I)^-1 X^T W y = X^T (W X X^T + r I)^-1 W y. X X^T is, with
-    p >= KERNEL_RATIO n, the kernel k(a, b) = ((a.b)^2 + sum_i a_i^2 b_i^2) / 2 + a.b of
-    the features' products, centred in sample space (docs/theory.md 6)."""
-    n = len(z)
-    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+def centred_kernel(z, w):
+    """X X^T of the quadratic features X of z (the constant left out) centred on their
+    w-weighted mean, from the features' kernel k(a, b) = ((a.b)^2 + sum_i a_i^2 b_i^2) / 2
+    + a.b (docs/theory.md 6)."""
+    # in place where it can be: each temporary of n^2 costs more than a pass over one
+    gram = z @ z.T
+    squares = z * z
+    rest = squares @ squares.T
+    rest *= 0.5
+    rest += gram
+    np.square(gram, out=gram)
+    gram *= 0.5
+    gram += rest
     total = float(w.sum())
-    centre = (w @ phi[:, :-1]) / total
-    if phi.shape[1] < KERNEL_RATIO * n:
-        x = phi[:, :-1] - centre
-        return w, total, centre, x, w[:, None] * (x @ x.T) + ridge * np.eye(n)
-    dots, squares = z @ z.T, z * z
-    kernel = 0.5 * (dots * dots + squares @ squares.T) + dots
-    mean_row = (kernel @ w) / total  # k(a, centre) for each sample a
-    gram = kernel - mean_row[:, None] - mean_row[None, :] + float(w @ mean_row) / total
-    return w, total, centre, None, w[:, None] * gram + ridge * np.eye(n)
+    mean_row = (gram @ w) / total  # k(a, centre) for each sample a
+    gram -= mean_row[:, None]
+    gram -= mean_row[None, :]
+    gram += float(w @ mean_row) / total
+    return gram
 
 
-def _ridge_in_sample_space(phi, y, system):
-    """fit_quadratic's coefficients from _sample_space_system's `system`."""
-    w, total, centre, x, matrix = system
-    level = float(w @ y) / total
-    alpha = np.linalg.solve(matrix, w * (y - level))
-    coef = x.T @ alpha if x is not None else phi[:, :-1].T @ alpha - centre * alpha.sum()
-    return np.append(coef, level - centre @ coef)
+class KernelDual:
+    """The sample-space fit from the features' kernel: the features are never formed,
+    and the coefficients X^T alpha are summed from z itself (the products' are
+    Z^T diag(alpha) Z less their centre's)."""
+
+    def __init__(self, z, ridge, w):
+        from scipy.linalg import cho_factor
+
+        self.z, self.w, self.root, n = z, w, np.sqrt(w), len(z)
+        matrix = centred_kernel(z, w)
+        matrix *= self.root[:, None]
+        matrix *= self.root[None, :]
+        matrix.flat[::n + 1] += ridge
+        self.factor = cho_factor(matrix, lower=True, overwrite_a=True, check_finite=False)
+
+    def fit(self, y):
+        from scipy.linalg import cho_solve
+
+        z, w = self.z, self.w
+        total = float(w.sum())
+        level = float(w @ y) / total
+        alpha = self.root * cho_solve(self.factor, self.root * (y - level), check_finite=False)
+        spent = float(alpha.sum())
+        z_centre, products_centre = (w @ z) / total, ((z.T * w) @ z) / total
+        products = (z.T * alpha) @ z - products_centre * spent
+        lin = z.T @ alpha - z_centre * spent
+        # the features hold z_j z_k once for j < k: A's off-diagonal is half its coefficient
+        quad = 0.5 * (products + np.diag(np.diag(products)))
+        return quad, lin, level - (float(np.sum(products_centre * quad)) + float(z_centre @ lin))
 
 
 def least_squares(a, y):

@@ -184,18 +184,19 @@ def test_mores_dual_solver_is_never_worse_than_a_general_one():
         assert found <= general.fun + 1e-9 * max(1.0, abs(general.fun))
 
 
-@pytest.mark.parametrize('name', ['more', 'dmore'])
-def test_an_update_precomputed_while_the_batch_is_out_is_bit_for_bit_the_same(name):
+@pytest.mark.parametrize('name, basis', [('more', 5), ('dmore', 5), ('dmore', 15)])
+def test_an_update_precomputed_while_the_batch_is_out_is_bit_for_bit_the_same(name, basis):
     """precompute() (called by run() while a batch is evaluated) does the update's work
     that needs no returns; the learner told the same batches without it ends at the
     same bits, through failed rows (not precomputed for) and a precompute for a batch
-    that is never told."""
+    that is never told. At ℝ¹⁰ the fit is in sample space from the features, at ℝ³⁰
+    from their kernel, its Cholesky factor precomputed."""
     from throw_learner.algorithms import make_algorithm
-    from throw_sim.model import BatchEvaluator
+    from throw_sim.model import BatchEvaluator, ThrowConfig
 
-    evaluator = BatchEvaluator()
-    twins = [make_algorithm(name, dim=10, seed=3, num_samples=25, pool=2, tolerance=0.0)
-             for _ in range(2)]
+    evaluator = BatchEvaluator(ThrowConfig(basis=basis))
+    twins = [make_algorithm(name, dim=evaluator.cfg.num_params, seed=3, num_samples=25, pool=2,
+                            tolerance=0.0) for _ in range(2)]
     used = 0
     for i in range(30):
         thetas = twins[0].ask()
@@ -212,3 +213,22 @@ def test_an_update_precomputed_while_the_batch_is_out_is_bit_for_bit_the_same(na
         assert np.array_equal(twins[0].mean, twins[1].mean)
         assert np.array_equal(twins[0].cov, twins[1].cov)
     assert used > 20
+
+
+def test_dmores_default_pool_grows_with_the_dimension():
+    """Six batches at ℝ¹⁰ (the runs as they were), 7 samples a parameter above, at most
+    500 samples; a pool given is the pool used, and a checkpoint's pool is held to it."""
+    from throw_learner.algorithms import make_algorithm
+
+    def pool(name, dim, **kw):
+        return make_algorithm(name, dim=dim, seed=0, **kw).pool
+
+    assert [pool('dmore', d) for d in (10, 30, 70, 200)] == [6, 9, 20, 20]
+    assert pool('dmore', 70, num_samples=100) == 6 and pool('dmore', 70, num_samples=7) == 70
+    assert pool('dmore', 70, pool=3) == 3
+    assert [pool('more', d) for d in (10, 70)] == [4, 4]
+    algo = make_algorithm('dmore', dim=30, seed=0, num_samples=25)
+    state = algo.state_values()
+    state['_samples'] = [np.zeros((25, 30))] * 10
+    state['_returns'] = [np.zeros(25)] * 10
+    assert 'sample pool' in algo.state_problem(state)

@@ -104,20 +104,17 @@ def test_the_features_are_the_gathered_products_in_the_gathers_memory_layout():
                 assert np.array_equal(np.signbit(got), np.signbit(gathered))
 
 
-@pytest.mark.parametrize('d, n', [(30, 100), (70, 150)])
-def test_the_kernel_gram_of_many_terms_is_the_centred_features_product(d, n):
-    """With many more terms than samples the sample-space system takes X X^T from the
-    kernel of quadratic features, centred in sample space: the product of the explicitly
-    centred features to rounding, also for samples off the current Gaussian's centre."""
-    from throw_learner.algorithms.quadratic import KERNEL_RATIO, _sample_space_system
+@pytest.mark.parametrize('d, n', [(13, 60), (30, 100), (70, 150)])
+def test_the_kernel_gram_is_the_centred_features_product(d, n):
+    """The sample-space fit takes X X^T from the kernel of quadratic features, centred
+    in sample space: the product of the explicitly centred features to rounding, also
+    for samples off the current Gaussian's centre."""
+    from throw_learner.algorithms.quadratic import centred_kernel
 
     rng = np.random.default_rng(n)
     z = rng.normal(size=(n, d)) * 2.0 + rng.normal(size=d)
     w = rng.uniform(0.1, 2.0, n)
-    phi = quadratic_features(z)
-    assert phi.shape[1] >= KERNEL_RATIO * n
-    weights, total, centre, x, system = _sample_space_system(z, phi, 1e-6, w)
-    assert x is None
-    centred = phi[:, :-1] - centre
-    explicit = w[:, None] * (centred @ centred.T) + 1e-6 * np.eye(n)
-    assert np.abs(system - explicit).max() < 1e-12 * np.abs(explicit).max()
+    features = quadratic_features(z)[:, :-1]
+    centred = features - (w @ features) / w.sum()
+    explicit = centred @ centred.T
+    assert np.abs(centred_kernel(z, w) - explicit).max() < 1e-12 * np.abs(explicit).max()

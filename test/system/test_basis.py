@@ -59,22 +59,23 @@ def test_a_learner_sizes_its_policy_from_the_simulators_and_runs_as_in_process(s
     assert result['mean_returns'] == [h.mean_return for h in algo.history]
 
 
-def test_more_at_35_weights_a_joint_lands_within_1_cm_in_4_of_5_seeds_over_ros(
+def test_dmore_at_35_weights_a_joint_lands_within_1_cm_in_4_of_5_seeds_over_ros(
         start_node, ros_client, tmp_path):
-    """The homework's throw at ℝ⁷⁰, learned over ROS by MORE in 5000 rollouts (200 batches
-    of 25): its final policy, thrown on the simulator, lands within 1 cm of the target in
-    at least 4 of 5 seeds never looked at before."""
+    """The homework's throw at ℝ⁷⁰, learned over ROS by dmore (the best learner there,
+    docs/experiments.md) in 5000 rollouts (200 batches of 25): its final policy, thrown
+    on the simulator, lands within 1 cm of the target in at least 4 of 5 seeds never
+    looked at before."""
     from throw_sim.model import ThrowConfig
 
     cfg = ThrowConfig(basis=35)
     start_node('throw_sim', {'basis': 35})
-    settings = dict(algorithm='more', num_samples=25, max_iterations=200, tolerance=0.0)
+    settings = dict(algorithm='dmore', num_samples=25, max_iterations=200, tolerance=0.0)
     misses = []
     for seed in range(40, 45):
-        proc = learner_over(start_node, tmp_path, 1, f'more{seed}', {**settings, 'seed': seed},
+        proc = learner_over(start_node, tmp_path, 1, f'dmore{seed}', {**settings, 'seed': seed},
                             evaluate_services=['/throw_sim/evaluate'])
         assert proc.wait(timeout=300) == 0, output_of(proc)
-        result = json.loads((tmp_path / f'more{seed}' / 'result.json').read_text())
+        result = json.loads((tmp_path / f'dmore{seed}' / 'result.json').read_text())
         assert result['evaluations'] <= 5000 and len(result['final_mean']) == 70
         _, balls = ros_client.evaluate(np.array([result['final_mean']]))
         misses.append(float(np.linalg.norm(balls[0] - np.array(cfg.target))))

@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 14759965878
+    nanoseconds: 9483145958
   starting_time:
-    nanoseconds_since_epoch: 1797594579382146949
+    nanoseconds_since_epoch: 1798070397363932434
   message_count: 8891
   topics_with_message_count:
   - topic_metadata:
@@ -101,7 +101,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_c2a36b5ada0cfe896b13ffc21be717bb3b9537fafe610d5371775709b0f8acae
+      type_description_hash: RIHS01_7f4f68ad663c62db53ef6167923d0f88cdef2b87a6ee98b059a61f1eb5d93e70
     message_count: 120
   - topic_metadata:
       name: /throw_learner/progress
@@ -198,9 +198,9 @@ rosbag2_bagfile_information:
   files:
   - path: example_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797594579382146949
+      nanoseconds_since_epoch: 1798070397363932434
     duration:
-      nanoseconds: 14759965878
+      nanoseconds: 9483145958
     message_count: 8891
   custom_data:
     ball_throw.run_name: example

@@ -98,6 +98,22 @@ def test_replay_info_on_the_example():
                      done.stdout, re.M), done.stdout
 
 
+def test_the_example_bag_is_a_run_of_todays_gn():
+    """Its progress is what gn (seed 0, batches of 25, make example-bag's settings) gives
+    in-process today, iteration by iteration: a change to gn's numbers needs the bag
+    recorded again (make example-bag, then make docs)."""
+    from throw_bag.reader import Bag
+    from throw_learner.algorithms import make_algorithm, run
+    from throw_sim.model import BatchEvaluator
+
+    recorded = [msg for _t, msg in Bag(EXAMPLE).decoded('/throw_learner/progress')]
+    algo = make_algorithm('gn', dim=10, seed=0, num_samples=25, max_iterations=60)
+    run(algo, BatchEvaluator())
+    assert [m.iteration for m in recorded] == [h.iteration for h in algo.history]
+    assert [m.mean_return for m in recorded] == [h.mean_return for h in algo.history]
+    np.testing.assert_array_equal(recorded[-1].mean, algo.mean)
+
+
 def test_foxglove_layout_shows_topics_the_bag_has():
     layout = json.loads((ROOT / 'config' / 'foxglove_layout.json').read_text())
     with Reader(EXAMPLE) as reader:

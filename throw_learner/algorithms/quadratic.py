@@ -133,22 +133,37 @@ class KernelDual:
     Z^T diag(alpha) Z less their centre's)."""
 
     def __init__(self, z, ridge, w):
-        from scipy.linalg import cho_factor
+        from scipy.linalg import cho_factor, cho_solve
 
-        self.z, self.w, self.root, n = z, w, np.sqrt(w), len(z)
-        matrix = centred_kernel(z, w)
+        self.z, self.w, self.root = z, w, np.sqrt(w)
+        try:
+            factor = cho_factor(self.matrix(ridge), lower=True, overwrite_a=True,
+                                check_finite=False)
+            self.solve = functools.partial(cho_solve, factor, check_finite=False)
+        except np.linalg.LinAlgError:
+            # Positive definite only to within rounding: samples far out in the current
+            # coordinates (the kernel grows as |z|^4), or nearly repeated, drown the
+            # ridge. Solved in its eigenbasis, each eigenvalue held at least at the ridge
+            # (as in exact arithmetic) and at the rounding of the largest, as lstsq cuts
+            # off its singular values: the fit of what the samples resolve.
+            lam, vecs = np.linalg.eigh(self.matrix(ridge))
+            floor = max(ridge, float(lam[-1]) * len(lam) * np.finfo(float).eps)
+            inverse = 1.0 / np.maximum(lam, floor)
+            self.solve = lambda rhs: vecs @ (inverse * (vecs.T @ rhs))
+
+    def matrix(self, ridge):
+        """W^1/2 X X^T W^1/2 + ridge I."""
+        matrix = centred_kernel(self.z, self.w)
         matrix *= self.root[:, None]
         matrix *= self.root[None, :]
-        matrix.flat[::n + 1] += ridge
-        self.factor = cho_factor(matrix, lower=True, overwrite_a=True, check_finite=False)
+        matrix.flat[::len(matrix) + 1] += ridge
+        return matrix
 
     def fit(self, y):
-        from scipy.linalg import cho_solve
-
         z, w = self.z, self.w
         total = float(w.sum())
         level = float(w @ y) / total
-        alpha = self.root * cho_solve(self.factor, self.root * (y - level), check_finite=False)
+        alpha = self.root * self.solve(self.root * (y - level))
         spent = float(alpha.sum())
         z_centre, products_centre = (w @ z) / total, ((z.T * w) @ z) / total
         products = (z.T * alpha) @ z - products_centre * spent

@@ -118,3 +118,21 @@ def test_the_kernel_gram_is_the_centred_features_product(d, n):
     centred = features - (w @ features) / w.sum()
     explicit = centred @ centred.T
     assert np.abs(centred_kernel(z, w) - explicit).max() < 1e-12 * np.abs(explicit).max()
+
+
+def test_a_kernel_system_positive_definite_only_to_rounding_is_still_solved():
+    """Samples far out (the kernel grows as |z|^4) and repeated drown a ridge of 1e-6, and
+    Cholesky fails on the rounding; the fit falls back to the system's eigenbasis and
+    fits what the samples resolve: at each repeated sample, the mean of its returns."""
+    from throw_learner.algorithms.quadratic import KernelDual, quadratic_size
+
+    rng = np.random.default_rng(5)
+    d = 30
+    z = np.vstack([rng.normal(size=(20, d)) * 300] * 3)
+    y = rng.normal(size=len(z))
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.cholesky(KernelDual(z, 1e-6, np.ones(len(z))).matrix(1e-6))
+    quad, lin, c = fit_quadratic(z, y, 1e-6)
+    assert len(z) < quadratic_size(d)
+    fitted = np.einsum('ni,ij,nj->n', z, quad, z) + z @ lin + c
+    np.testing.assert_allclose(fitted[:20], y.reshape(3, 20).mean(axis=0), atol=0.05)

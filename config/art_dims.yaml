@@ -9,8 +9,8 @@
 # Each size's R* is throw_experiments.optimum --basis B --seeds 0 (the homework's best
 # policy carried over and polished by Newton steps). At ℝ⁷⁰, gn's quadratic model has
 # 2559 terms and needs as many rollouts before its first step, and lq-CMA-ES's surrogate
-# as many; both are left out there. lq-CMA-ES is left out at ℝ³⁰ too: one of its trials
-# there took 499 s on one core (2026-12-23, this machine), against 64 s for gn's.
+# as many; both are left out there. lq-CMA-ES at ℝ³⁰ is config/art_dims_lq.yaml: its 15
+# trials there took 72 minutes with two workers (2026-12-24, an AMD EPYC, 2 cores).
 name: art_dims
 trials: 15
 seed: 0

@@ -38,6 +38,9 @@ def test_weights_carried_over_to_more_basis_functions_keep_the_throw(capsys):
     best = float(out.split('R* = ')[1].split(' ')[0])
     assert best > carried and 'basis 15' in out
     assert best == pytest.approx(sizes['d30']['r_star'], abs=1e-9)
+    # lq-CMA-ES's run of that size alone is of the same size (basis, budget, R*)
+    alone = yaml.safe_load((ROOT / 'config' / 'art_dims_lq.yaml').read_text())['sizes']
+    assert alone == {'d30': {k: v for k, v in sizes['d30'].items() if k != 'skip'}}
 
 
 def test_the_optimum_refuses_a_run_with_nothing_to_polish(capsys):

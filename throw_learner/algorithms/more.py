@@ -37,12 +37,12 @@ class MORE(EpisodicSearch):
                      ridge=ridge, sigma=sigma)
         sigma = initial_sigma(sigma, self.DEFAULT_SIGMA)
         require_positive(epsilon=epsilon, entropy_loss=entropy_loss)
-        pool = pool_iterations(pool, self.default_pool(dim, kw.get('num_samples', 25)))
         if not ridge >= 0:
             raise ValueError(f'ridge must be >= 0, got {ridge}')
         super().__init__(np.zeros(dim), sigma ** 2 * np.eye(dim), given=given, **kw)
         self.epsilon, self.entropy_loss = float(epsilon), float(entropy_loss)
-        self.pool, self.ridge = int(pool), float(ridge)
+        self.pool = int(pool_iterations(pool, self.default_pool(dim, self.num_samples)))
+        self.ridge = float(ridge)
         self._samples, self._returns = [], []
         self._prepared = None  # precompute()'s, for the batch out
 

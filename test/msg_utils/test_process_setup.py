@@ -3,6 +3,8 @@ import os
 import subprocess
 import sys
 
+from support import ROOT
+
 # Three 600 x 600 arrays built and freed twenty times over (dmore's sample-space system
 # at d = 70 is one such): the page faults counted after a first round.
 CYCLES = '''
@@ -28,8 +30,7 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 def faults(mode: str, **env) -> list[str]:
     environ = {k: v for k, v in os.environ.items() if not k.startswith('MALLOC_')}
     environ.update(env)
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    environ['PYTHONPATH'] = root + os.pathsep + environ.get('PYTHONPATH', '')
+    environ['PYTHONPATH'] = str(ROOT) + os.pathsep + environ.get('PYTHONPATH', '')
     out = subprocess.run([sys.executable, '-c', CYCLES, mode], env=environ, capture_output=True,
                          text=True, timeout=60, check=True)
     return out.stdout.split()
@@ -50,7 +51,6 @@ def test_a_users_own_malloc_setting_wins():
 
 def test_blas_threads_are_only_defaulted():
     code = 'import os, msg_utils.process_setup; print(os.environ["OPENBLAS_NUM_THREADS"])'
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env = dict(os.environ, OPENBLAS_NUM_THREADS='2', PYTHONPATH=root)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='2', PYTHONPATH=str(ROOT))
     assert subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                           check=True).stdout.strip() == '2'

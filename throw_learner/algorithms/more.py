@@ -233,7 +233,7 @@ class DecoupledMORE(MORE):
         """DEFAULT_POOL batches, or enough for SAMPLES_PER_DIM samples a dimension (at
         most GROWN_SAMPLES): 6 at ℝ¹⁰, 9 at ℝ³⁰ and 20 at ℝ⁷⁰ and above in batches of 25."""
         wanted = min(cls.SAMPLES_PER_DIM * int(dim), cls.GROWN_SAMPLES)
-        return max(cls.DEFAULT_POOL, -(-wanted // max(1, int(num_samples))))
+        return max(cls.DEFAULT_POOL, -(-wanted // int(num_samples)))
 
     @property
     def epsilon_cov(self) -> float:

@@ -136,6 +136,11 @@ class KernelDual:
         from scipy.linalg import cho_factor, cho_solve
 
         self.z, self.w, self.root = z, w, np.sqrt(w)
+        # what the coefficients need of the samples alone: their weighted centre, linear
+        # and products' (done here, while the batch is out, not at the fit)
+        self.total = float(w.sum())
+        self.z_centre = (w @ z) / self.total
+        self.products_centre = ((z.T * w) @ z) / self.total
         try:
             factor = cho_factor(self.matrix(ridge), lower=True, overwrite_a=True,
                                 check_finite=False)
@@ -160,12 +165,10 @@ class KernelDual:
         return matrix
 
     def fit(self, y):
-        z, w = self.z, self.w
-        total = float(w.sum())
-        level = float(w @ y) / total
+        z, z_centre, products_centre = self.z, self.z_centre, self.products_centre
+        level = float(self.w @ y) / self.total
         alpha = self.root * self.solve(self.root * (y - level))
         spent = float(alpha.sum())
-        z_centre, products_centre = (w @ z) / total, ((z.T * w) @ z) / total
         products = (z.T * alpha) @ z - products_centre * spent
         lin = z.T @ alpha - z_centre * spent
         # the features hold z_j z_k once for j < k: A's off-diagonal is half its coefficient

@@ -18,7 +18,7 @@ LEARNERS = ('em', 'pg', 'pg_sigma', 'npg', 'reps', 'cmaes', 'more', 'dmore', 'gn
 TARGET_MS = {70: 10.0}
 TARGET_AT_10_MS = {'more': 2.0, 'dmore': 2.0, 'gn': 2.0}
 # A learner whose update starts later than this many batches is not timed there.
-MAX_WARM = 30
+MAX_WARM = 60
 
 
 class Bowl:
@@ -41,14 +41,15 @@ class Bowl:
 
 
 class Throw:
-    """The homework's throw (d = 10), exact, from the fast evaluator."""
+    """The homework's throw with d / 2 basis functions a joint (5 at d = 10), exact, from
+    the fast evaluator."""
 
     def __init__(self, d: int):
-        from throw_sim.model import BatchEvaluator
+        from throw_sim.model import NUM_JOINTS, BatchEvaluator, ThrowConfig
 
-        self.evaluator = BatchEvaluator()
-        if d != self.evaluator.cfg.num_params:
-            raise ValueError(f'the throw has {self.evaluator.cfg.num_params} parameters, not {d}')
+        if d % NUM_JOINTS:
+            raise ValueError(f'the throw has {NUM_JOINTS} joints: {d} parameters do not divide')
+        self.evaluator = BatchEvaluator(ThrowConfig(basis=d // NUM_JOINTS))
 
     def evaluate(self, thetas):
         got = self.evaluator.evaluate(thetas)
@@ -162,3 +163,23 @@ def bench_throw_cost(quick):
         ROWS.append((f'  {name} on the throw: the mean over those {iterations} iterations',
                      f'{mean * 1e3:.3g} ms', '', '', '', ''))
         print(f'{name} on the throw: mean {mean * 1e3:.3g} ms', flush=True)
+    for d in THROW_DIMENSIONS:
+        gn_on_the_throw(d, iterations)
+
+
+# gn at more weights on the throw itself, whose returns its reward model explains (the
+# bowl's it does not: there it folds every batch)
+THROW_DIMENSIONS = (30, 70)
+
+
+def gn_on_the_throw(d: int, iterations: int) -> None:
+    """gn's update on the throw of d / 2 basis functions a joint, as bench_throw_cost's."""
+    pycma = pycma_seconds(d, iterations, 0, Throw)
+    median, mean = iteration_seconds('gn', d, iterations, model_start('gn', d), Throw, mean=True)
+    report(f'gn update on the throw (d = {d}), batch {BATCH}, rollouts left out, median',
+           median * 1e3, 'ms', f'pycma\'s ask and tell on the throw (d = {d})', pycma * 1e3,
+           target=TARGET_MS.get(d), higher_is_better=False)
+    ROWS.append((f'  gn on the throw (d = {d}): the mean over those {iterations} iterations',
+                 f'{mean * 1e3:.3g} ms', '', '', '', ''))
+    print(f'gn on the throw at d = {d}: median {median * 1e3:.3g} ms, mean {mean * 1e3:.3g} ms',
+          flush=True)

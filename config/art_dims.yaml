@@ -7,10 +7,10 @@
 #   ->  results/experiments/art_dims/{summary.md, summary.csv, ecdf_d10.png, ..., traces.json}
 #
 # Each size's R* is throw_experiments.optimum --basis B --seeds 0 (the homework's best
-# policy carried over and polished by Newton steps). At ℝ⁷⁰, gn's quadratic model has
-# 2559 terms and needs as many rollouts before its first step, and lq-CMA-ES's surrogate
-# as many; both are left out there. lq-CMA-ES at ℝ³⁰ is config/art_dims_lq.yaml: its 15
-# trials there took 72 minutes with two workers (2026-12-24, an AMD EPYC, 2 cores).
+# policy carried over and polished by Newton steps). At ℝ⁷⁰, lq-CMA-ES's surrogate has
+# 2556 terms and is refitted at every evaluation; it is left out there. lq-CMA-ES at ℝ³⁰
+# is config/art_dims_lq.yaml: its 15 trials there took 72 minutes with two workers
+# (2026-12-24, an AMD EPYC, 2 cores).
 name: art_dims
 trials: 15
 seed: 0
@@ -21,7 +21,7 @@ targets: [100, 10, 1, 0.1, 0.01]
 sizes:
   d10: {basis: 5}
   d30: {basis: 15, budget: 7500, r_star: -0.3632724983, skip: [lq_cma]}
-  d70: {basis: 35, budget: 17500, r_star: -0.3502135876, skip: [gn, lq_cma]}
+  d70: {basis: 35, budget: 17500, r_star: -0.3502135876, skip: [lq_cma]}
 
 configurations:
   more:     {label: "MORE (defaults)", algorithm: more}

@@ -12,9 +12,9 @@ from msg_utils import qos
 from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParamSpec
 from throw_learner.algorithms.contextual import FEATURES
-from throw_learner.algorithms import (ALGORITHMS, BUILT_IN, COMMON, MAX_SEED, PLUGINS, REFUSED,
-                                      PolicyGradient, constructor_default, hyperparameters,
-                                      make_algorithm, owners)
+from throw_learner.algorithms import (ALGORITHMS, BUILT_IN, COMMON, MAX_DIM, MAX_SEED, PLUGINS,
+                                      REFUSED, LandingGaussNewton, PolicyGradient,
+                                      constructor_default, hyperparameters, make_algorithm, owners)
 from throw_contract.names import EVALUATE
 from throw_sim import interface as sim
 
@@ -98,6 +98,11 @@ HYPERPARAMS = (
     _hyper('fit_width', 'radius of the model fit\'s sample weights, in units of sqrt(dim) '
            'standard deviations of the search distribution.', 1e-6, 1e6),
     _hyper('ridge', 'ridge penalty of the quadratic fit.', 0.0, 1e6),
+    _hyper('blocks', 'the equal, contiguous blocks of theta (a joint\'s weights each) whose '
+           'efforts add: the reward model is a quadratic of each block\'s own weights, '
+           'with no products across them (0: one quadratic of all of theta up to 10 '
+           f'parameters, {LandingGaussNewton.AUTO_BLOCKS} blocks, the arm\'s joints, above; 1 '
+           'on an arm whose joints are coupled).', 0, MAX_DIM),
     ParamSpec('region', [], f'{", ".join(owners("region"))}: the box of contexts (targets) the '
               'policy serves, [x lo, y lo, x hi, y hi] (empty: the simulators\' '
               'context_region).', any_list=True),

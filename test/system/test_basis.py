@@ -59,9 +59,9 @@ def test_a_learner_sizes_its_policy_from_the_simulators_and_runs_as_in_process(s
     assert result['mean_returns'] == [h.mean_return for h in algo.history]
 
 
-def test_dmore_at_35_weights_a_joint_lands_within_1_cm_in_4_of_5_seeds_over_ros(
+def test_gn_at_35_weights_a_joint_lands_within_1_cm_in_4_of_5_seeds_over_ros(
         start_node, ros_client, tmp_path):
-    """The homework's throw at ℝ⁷⁰, learned over ROS by dmore (the best learner there,
+    """The homework's throw at ℝ⁷⁰, learned over ROS by gn (the best learner there,
     docs/experiments.md) in 5000 rollouts (200 batches of 25): its final policy, thrown
     on the simulator, lands within 1 cm of the target in at least 4 of 5 seeds never
     looked at before."""
@@ -69,13 +69,13 @@ def test_dmore_at_35_weights_a_joint_lands_within_1_cm_in_4_of_5_seeds_over_ros(
 
     cfg = ThrowConfig(basis=35)
     start_node('throw_sim', {'basis': 35})
-    settings = dict(algorithm='dmore', num_samples=25, max_iterations=200, tolerance=0.0)
+    settings = dict(algorithm='gn', num_samples=25, max_iterations=200, tolerance=0.0)
     misses = []
     for seed in range(40, 45):
-        proc = learner_over(start_node, tmp_path, 1, f'dmore{seed}', {**settings, 'seed': seed},
+        proc = learner_over(start_node, tmp_path, 1, f'gn{seed}', {**settings, 'seed': seed},
                             evaluate_services=['/throw_sim/evaluate'])
         assert proc.wait(timeout=300) == 0, output_of(proc)
-        result = json.loads((tmp_path / f'dmore{seed}' / 'result.json').read_text())
+        result = json.loads((tmp_path / f'gn{seed}' / 'result.json').read_text())
         assert result['evaluations'] <= 5000 and len(result['final_mean']) == 70
         _, balls = ros_client.evaluate(np.array([result['final_mean']]))
         misses.append(float(np.linalg.norm(balls[0] - np.array(cfg.target))))

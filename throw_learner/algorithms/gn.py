@@ -7,15 +7,17 @@ import math
 import numpy as np
 
 from throw_learner.algorithms.base import EpisodicSearch, initial_sigma, pool_iterations
-from throw_learner.algorithms.quadratic import (ball_maximum, least_squares, quadratic_features, quadratic_of,
-                                                 quadratic_size, solve_factor)
+from throw_learner.algorithms.quadratic import (ball_maximum, block_features, block_quadratic_of,
+                                                 block_size, fold_rows, least_squares,
+                                                 quadratic_features, quadratic_of, quadratic_size,
+                                                 solve_factor)
 
 
 def reward_rows(algo, fit, start, end):
     """[quadratic terms of z, |b|^2, b, R] of algo's samples start..end, z in fit's frame."""
     z = (algo._samples[start:end] - fit['centre']) / fit['scale']
     b = algo._landings[start:end]
-    return np.hstack([quadratic_features(z), np.einsum('ij,ij->i', b, b)[:, None], b,
+    return np.hstack([block_features(z, algo.blocks), np.einsum('ij,ij->i', b, b)[:, None], b,
                       algo._returns[start:end, None]])
 
 
@@ -23,6 +25,18 @@ def last_pool(samples, landings, batch_sizes, pool: int) -> tuple[np.ndarray, np
     """The rows of samples and landings of the last `pool` batches (of batch_sizes)."""
     recent = int(batch_sizes[-pool:].sum())
     return samples[len(samples) - recent:], landings[len(landings) - recent:]
+
+
+def effort_blocks(dim: int, blocks, full_terms: int, auto: int) -> int:
+    """The blocks of theta whose efforts add (gn's `blocks`; 0: one while a quadratic of
+    all of theta has at most full_terms terms, else `auto` where they divide theta)."""
+    if isinstance(blocks, bool) or not isinstance(blocks, int) or blocks < 0 \
+            or (blocks and dim % blocks):
+        raise ValueError(f'blocks must be a whole number that divides the {dim} parameters '
+                         f'(0: the default), got {blocks!r}')
+    if blocks:
+        return blocks
+    return 1 if quadratic_size(dim) <= full_terms or dim % auto else auto
 
 
 class LandingGaussNewton(EpisodicSearch):
@@ -61,10 +75,17 @@ class LandingGaussNewton(EpisodicSearch):
     STATE = {**EpisodicSearch.STATE, 'radius': 'number', '_samples': 'rows', '_returns': 'values',
              '_landings': 'table', '_batch_sizes': 'counts', '_pending': 'pending'}
 
-    def __init__(self, dim, pool=0, sigma=0.0, **kw):
-        given = dict(dim=dim, pool=pool, sigma=sigma)
+    # The reward model's effort is one quadratic of all of theta while it has at most
+    # this many terms (theta in R^10: the homework's runs bit for bit), a sum of one per
+    # joint (AUTO_BLOCKS) above
+    FULL_EFFORT_TERMS = 66
+    AUTO_BLOCKS = 2
+
+    def __init__(self, dim, pool=0, sigma=0.0, blocks=0, **kw):
+        given = dict(dim=dim, pool=pool, sigma=sigma, blocks=blocks)
         self.sigma0 = initial_sigma(sigma, self.DEFAULT_SIGMA)
         pool = pool_iterations(pool, self.DEFAULT_POOL)
+        self.blocks = effort_blocks(dim, blocks, self.FULL_EFFORT_TERMS, self.AUTO_BLOCKS)
         super().__init__(np.zeros(dim), self.sigma0 ** 2 * np.eye(dim), given=given, **kw)
         self.pool = pool
         self.radius = self.sigma0 * math.sqrt(dim)
@@ -82,9 +103,9 @@ class LandingGaussNewton(EpisodicSearch):
         model's proposal, never evaluated, and can be far worse where the model is off."""
         return self._pending[3:].copy() if self._pending.size else self.mean
 
-    # The reward model's terms: a full quadratic in theta, |b|^2 and b.
+    # The reward model's terms: the effort's quadratic in theta, |b|^2 and b.
     def reward_terms(self) -> int:
-        return quadratic_size(self.dim) + 1 + self._landings.shape[1]
+        return block_size(self.dim, self.blocks) + 1 + self._landings.shape[1]
 
     def state_problem(self, state):
         rows = len(state['_samples'])
@@ -208,40 +229,71 @@ class LandingGaussNewton(EpisodicSearch):
     def reward_model(self):
         """(A, a, alpha, beta) of R ~ s^T A s + a^T s + alpha |b|^2 + beta^T b + const, with
         s the step from the mean, by least squares over every sample so far."""
-        scale, centre, factor = self._reward_fit()
-        coef = solve_factor(factor, factor.shape[1] - 1)[:, 0]
-        k = quadratic_size(self.dim)
-        quad, lin, _ = quadratic_of(coef[:k] / np.r_[np.full(k - self.dim - 1, scale ** 2),
-                                                       np.full(self.dim, scale), 1.0], self.dim)
+        scale, centre, coef = self._reward_fit()
+        k = block_size(self.dim, self.blocks)
+        quad, lin, _ = block_quadratic_of(coef[:k] / np.r_[np.full(k - self.dim - 1, scale ** 2),
+                                                             np.full(self.dim, scale), 1.0],
+                                          self.dim, self.blocks)
         return quad, 2.0 * quad @ (self.mean - centre) + lin, coef[k], coef[k + 1:]
 
+    # A model of more terms than R^10's full one (whose runs stay bit for bit) is folded
+    # by a QR update and solved by back substitution, and a batch it already explains
+    # is not folded (theory.md 6c)
+    LARGE_MODEL = quadratic_size(10) + 3
+    # explained: no row's residual above this many roundings of the largest return folded
+    EXPLAINED = 1e4
+
     def _reward_fit(self):
-        """The least squares of the reward model kept as the R factor of the QR of
-        [terms | returns], one batch folded in at a time (a (p + N) x p QR, not a QR of
-        every sample each iteration). Its frame (centre, scale) is fixed by the batches
-        up to the first with samples enough for a model: a quadratic in any frame spans
-        the same functions, so the fit is the same; the folds follow the batches, not
-        the calls, so a run restored from its state refits it bit for bit."""
+        """(scale, centre, coefficients) of the reward model's least squares, kept as
+        the R factor of the QR of [terms | returns], one batch folded in at a time (a
+        (p + N) x p QR, not a QR of every sample each iteration). Its frame (centre,
+        scale) is fixed by the batches up to the first with samples enough for a model:
+        a quadratic in any frame spans the same functions, so the fit is the same; the
+        folds follow the batches, not the calls, so a run restored from its state
+        refits it bit for bit."""
         sizes, rows = self._batch_sizes, len(self._samples)
         if int(np.sum(sizes)) != rows:  # samples set by hand: one batch
             sizes = np.array([rows])
         first = min(int(np.searchsorted(np.cumsum(sizes), self.reward_terms() + 5)) + 1,
                     len(sizes))
+        large = self.reward_terms() > self.LARGE_MODEL
         fit = self._fit
         if fit is None or fit['first'] != first or fit['rows'] > rows:
             head = int(sizes[:first].sum())
             x = self._samples[:head]
             fit = {'first': first, 'batches': first, 'rows': head, 'centre': x.mean(axis=0),
-                   'scale': max(float(x.std()), 1e-300)}
+                   'scale': max(float(x.std()), 1e-300), 'coef': None,
+                   'largest': float(np.abs(self._returns[:head]).max(initial=0.0))}
             fit['factor'] = np.linalg.qr(reward_rows(self, fit, 0, head), mode='r')
         while fit['batches'] < len(sizes):
             end = fit['rows'] + int(sizes[fit['batches']])
-            fit['factor'] = np.linalg.qr(np.vstack([fit['factor'],
-                                                    reward_rows(self, fit, fit['rows'], end)]),
-                                         mode='r')
+            batch = reward_rows(self, fit, fit['rows'], end)
+            if not large:
+                fit['factor'], fit['coef'] = np.linalg.qr(np.vstack([fit['factor'], batch]),
+                                                          mode='r'), None
+            elif not self.explains(fit, batch):
+                fit['factor'], fit['coef'] = fold_rows(fit['factor'], batch), None
+                fit['largest'] = max(fit['largest'], float(np.abs(batch[:, -1]).max(initial=0.0)))
             fit['batches'], fit['rows'] = fit['batches'] + 1, end
         self._fit = fit
-        return fit['scale'], fit['centre'], fit['factor']
+        return fit['scale'], fit['centre'], self.coefficients(fit, large)
+
+    @staticmethod
+    def coefficients(fit, large: bool):
+        """The least-squares coefficients of the fit's factor (solved once a fold)."""
+        if fit['coef'] is None:
+            factor = fit['factor']
+            fit['coef'] = solve_factor(factor, factor.shape[1] - 1, triangular=large)[:, 0]
+        return fit['coef']
+
+    def explains(self, fit, batch) -> bool:
+        """Whether the fit predicts the batch's returns to within rounding. Rows with no
+        residual leave a least squares where it is, so such a batch need not be folded:
+        the effort is exactly quadratic, and on this model the fit is exact once it has
+        its terms' samples, until noise or a model it does not span (MuJoCo's arm)."""
+        residual = batch[:, :-1] @ self.coefficients(fit, True) - batch[:, -1]
+        return float(np.abs(residual).max(initial=0.0)) \
+            <= self.EXPLAINED * np.finfo(float).eps * fit['largest']
 
     def set_state_values(self, state: dict) -> None:
         super().set_state_values(state)

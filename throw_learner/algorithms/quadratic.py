@@ -45,6 +45,52 @@ def quadratic_features(z):
     return out
 
 
+def block_size(d: int, blocks: int) -> int:
+    """The number of block_features of a point in d dimensions."""
+    width = d // blocks
+    return blocks * width * (width + 1) // 2 + d + 1
+
+
+def block_features(z, blocks: int):
+    """[z_i z_j (i <= j within each of `blocks` equal, contiguous blocks of z's columns),
+    z, 1]: a quadratic with no products across the blocks (one block: quadratic_features)."""
+    if blocks == 1:
+        return quadratic_features(z)
+    n, d = z.shape
+    width = d // blocks
+    products = quadratic_size(width) - width - 1
+    return np.hstack([quadratic_features(z[:, j * width:(j + 1) * width])[:, :products]
+                      for j in range(blocks)] + [z, np.ones((n, 1))])
+
+
+def block_quadratic_of(coef, d: int, blocks: int):
+    """(A symmetric, block-diagonal, a, c) from block_features coefficients."""
+    if blocks == 1:
+        return quadratic_of(coef, d)
+    width = d // blocks
+    products = width * (width + 1) // 2
+    quad = np.zeros((d, d))
+    for j in range(blocks):
+        part = np.r_[coef[j * products:(j + 1) * products], np.zeros(width + 1)]
+        quad[j * width:(j + 1) * width, j * width:(j + 1) * width] = quadratic_of(part, width)[0]
+    at = blocks * products
+    return quad, coef[at:at + d], coef[at + d]
+
+
+def fold_rows(factor, rows):
+    """The R factor of [factor; rows], factor upper triangular (p x p, zero below its
+    diagonal), by LAPACK's triangular-pentagonal QR: O(N p^2) for N rows, not the
+    O(p^3) of a QR of the stack. A factor in Fortran order is updated in place."""
+    from scipy.linalg.lapack import dtpqrt
+
+    upper, _, _, info = dtpqrt(0, min(32, len(factor)), np.asfortranarray(factor),
+                               np.array(rows, dtype=float, order='F'),
+                               overwrite_a=1, overwrite_b=1)
+    if info != 0:
+        raise ValueError(f'the QR update failed (LAPACK dtpqrt info {info})')
+    return upper
+
+
 def fit_quadratic(z, y, ridge, weights=None, gram=None):
     """R(z) ~ z^T A z + a^T z + c by ridge least squares, each sample's squared error
     counted `weights` times (once if None); returns (A symmetric, a, c). gram: what
@@ -186,14 +232,32 @@ def least_squares(a, y):
     return coef[:, 0] if column else coef
 
 
-def solve_factor(factor, p: int):
+def solve_factor(factor, p: int, triangular: bool = False):
     """The least-squares coefficients (p x outputs) from the R factor of [a | y], a with
-    p columns; the least-norm ones, as lstsq gives them, if a has too few or degenerate rows."""
+    p columns; the least-norm ones, as lstsq gives them, if a has too few or degenerate rows.
+    triangular: by back substitution, O(p^2), not by LU, O(p^3) (whose rounding the
+    smaller models' published runs keep)."""
     upper, rhs = factor[:p, :p], factor[:p, p:]
     diagonal = np.abs(np.diag(upper))
     if len(upper) == p and diagonal.min() > 1e-13 * diagonal.max():
+        if triangular:
+            return back_substitution(factor, p)
         return np.linalg.solve(upper, rhs)
     return np.linalg.lstsq(upper, rhs, rcond=None)[0]
+
+
+def back_substitution(factor, p: int):
+    """solve_factor's coefficients by back substitution, O(p^2). With one output and a
+    residual r != 0, factor = [[U, c], [0, r]] itself solves factor v = r e_p as
+    v = [-x; 1] with U x = c: no copy of U out of the factor (at p = 1335, a copy took
+    more than the solve)."""
+    from scipy.linalg import solve_triangular
+
+    if factor.shape == (p + 1, p + 1) and factor[p, p] != 0:
+        unit = np.zeros(p + 1)
+        unit[p] = factor[p, p]
+        return -solve_triangular(factor, unit, check_finite=False)[:p, None]
+    return solve_triangular(factor[:p, :p], factor[:p, p:], check_finite=False)
 
 
 def quadratic_of(coef, d):

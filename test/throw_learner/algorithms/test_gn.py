@@ -209,19 +209,112 @@ def test_gns_reward_fit_batch_by_batch_is_the_least_squares_of_every_sample():
     np.testing.assert_allclose(got[3], coef[k + 1:], rtol=1e-8)
 
 
-@pytest.mark.parametrize('stop_after', [3, 4, 9])
-def test_a_gn_restored_from_its_state_refits_its_models_bit_for_bit(stop_after):
+@pytest.mark.parametrize('basis, stop_after', [(5, 3), (5, 4), (5, 9), (15, 11), (15, 14)])
+def test_a_gn_restored_from_its_state_refits_its_models_bit_for_bit(basis, stop_after):
+    """At R^10, and at R^30 (its model in blocks, folded by QR updates, batches it
+    explains left out) before and after its first model."""
     from throw_learner.algorithms import LandingGaussNewton, run
-    from throw_sim.model import BatchEvaluator
+    from throw_sim.model import BatchEvaluator, ThrowConfig
 
-    settings = dict(dim=10, seed=4, max_iterations=14, tolerance=0.0)
+    cfg = ThrowConfig(basis=basis)
+    settings = dict(dim=cfg.num_params, seed=4, max_iterations=14 + 3 * (basis > 5),
+                    tolerance=0.0)
     whole = LandingGaussNewton(**settings)
-    run(whole, BatchEvaluator())
+    run(whole, BatchEvaluator(cfg))
     part = LandingGaussNewton(**settings)
-    run(part, BatchEvaluator(), should_stop=lambda: len(part.history) >= stop_after)
+    run(part, BatchEvaluator(cfg), should_stop=lambda: len(part.history) >= stop_after)
     resumed = LandingGaussNewton(**settings)
     resumed.restore(part.state())
-    run(resumed, BatchEvaluator())
+    run(resumed, BatchEvaluator(cfg))
     assert [h.mean_return for h in resumed.history] == [h.mean_return for h in whole.history]
     np.testing.assert_array_equal(resumed.mean, whole.mean)
     np.testing.assert_array_equal(resumed._fit['factor'], whole._fit['factor'])
+
+
+@pytest.mark.parametrize('basis', [5, 35])
+def test_the_effort_of_one_joints_weights_does_not_depend_on_the_others(basis):
+    """Each joint's DMP drives its own PD loop on its own double integrator, so the effort
+    is a sum of one quadratic a joint: its second difference across two joints' weights
+    is zero, to rounding, and within a joint it is not. gn's blocks rest on this."""
+    from throw_sim.model import BatchEvaluator, ThrowConfig
+
+    cfg = ThrowConfig(basis=basis)
+    evaluator = BatchEvaluator(cfg)
+
+    def effort(thetas):
+        rewards, landing = evaluator.evaluate(thetas)
+        miss = ((np.asarray(cfg.target) - landing) ** 2).sum(1)
+        return -(rewards + cfg.target_weight * miss) / cfg.control_weight
+
+    base = np.random.default_rng(basis).normal(0, 100, cfg.num_params)
+
+    def second_difference(i, j, h=50.0):
+        steps = np.zeros((4, cfg.num_params))
+        steps[[1, 3], i] += h
+        steps[[2, 3], j] += h
+        e = effort(base + steps)
+        return e[3] - e[1] - e[2] + e[0], np.abs(e).max()
+
+    for i, j in ((0, basis), (basis - 1, basis), (1, 2 * basis - 2)):
+        across, size = second_difference(i, j)
+        assert abs(across) < 1e-9 * size, (i, j, across)
+    within = [abs(second_difference(i, i + 1)[0]) for i in (0, basis)]
+    assert min(within) > 1e-3
+
+
+@pytest.mark.parametrize('noise', [0.0, 1e-3])
+def test_gns_model_in_blocks_is_the_least_squares_of_every_sample_with_batches_left_out(
+        noise, monkeypatch):
+    """At R^30 the reward model is one quadratic a joint, folded by QR updates; a batch
+    the model explains to rounding is left out, which leaves the least squares where it
+    is, and a batch it does not explain (returns with noise) is folded. Either way the
+    model is the least squares of every sample."""
+    from throw_learner.algorithms import gn as module
+    from throw_learner.algorithms import LandingGaussNewton, run
+    from throw_learner.algorithms.quadratic import block_features, block_quadratic_of, block_size
+    from throw_sim.model import BatchEvaluator, ThrowConfig
+
+    folds = []
+    fold = module.fold_rows
+    monkeypatch.setattr(module, 'fold_rows', lambda factor, rows: folds.append(1) or fold(factor, rows))
+    exact = BatchEvaluator(ThrowConfig(basis=15))
+    rng = np.random.default_rng(8)
+
+    class Noisy:
+        def evaluate(self, thetas):
+            rewards, landing = exact.evaluate(thetas)
+            return rewards + noise * rng.normal(size=len(rewards)), landing
+
+    algo = LandingGaussNewton(dim=30, seed=5, max_iterations=20, tolerance=0.0)
+    run(algo, Noisy())
+    assert algo.blocks == 2 and algo.reward_terms() == 2 * 120 + 30 + 1 + 3
+    x, r, b = algo._samples, algo._returns, algo._landings
+    first, later = algo._fit['first'], len(algo._batch_sizes) - algo._fit['first']
+    assert first == 12 and later == 8
+    assert (len(folds) == later) if noise else (len(folds) < later)
+    centre, scale = x[:first * 25].mean(axis=0), float(x[:first * 25].std())
+    terms = np.hstack([block_features((x - centre) / scale, 2), np.einsum('ij,ij->i', b, b)[:, None], b])
+    coef = np.linalg.lstsq(terms, r, rcond=None)[0]
+    k = block_size(30, 2)
+    quad = block_quadratic_of(coef[:k] / np.r_[np.full(k - 31, scale ** 2), np.full(30, scale), 1.0],
+                              30, 2)[0]
+    got = algo.reward_model()
+    np.testing.assert_allclose(got[0], quad, rtol=1e-6, atol=1e-7 * np.abs(quad).max())
+    assert got[2] == pytest.approx(coef[k], rel=1e-7)
+    np.testing.assert_allclose(got[3], coef[k + 1:], rtol=1e-7)
+
+
+@pytest.mark.parametrize('blocks', [3, -1, 2.0, True])
+def test_gns_blocks_must_divide_theta(blocks):
+    from throw_learner.algorithms import make_algorithm
+
+    with pytest.raises(ValueError, match='blocks must be a whole number that divides the 10'):
+        make_algorithm('gn', dim=10, blocks=blocks)
+
+
+@pytest.mark.parametrize('dim, blocks, want', [(10, 0, 1), (30, 0, 2), (70, 0, 2), (31, 0, 1),
+                                               (10, 2, 2), (70, 1, 1), (70, 7, 7)])
+def test_gns_default_blocks_follow_the_size_of_theta(dim, blocks, want):
+    from throw_learner.algorithms import make_algorithm
+
+    assert make_algorithm('gn', dim=dim, blocks=blocks).blocks == want

@@ -136,3 +136,46 @@ def test_a_kernel_system_positive_definite_only_to_rounding_is_still_solved():
     assert len(z) < quadratic_size(d)
     fitted = np.einsum('ni,ij,nj->n', z, quad, z) + z @ lin + c
     np.testing.assert_allclose(fitted[:20], y.reshape(3, 20).mean(axis=0), atol=0.05)
+
+
+@pytest.mark.parametrize('d, blocks', [(6, 1), (6, 2), (12, 3), (70, 2)])
+def test_block_features_span_the_quadratics_with_no_products_across_blocks(d, blocks):
+    from throw_learner.algorithms.quadratic import block_features, block_quadratic_of, block_size
+
+    rng = np.random.default_rng(d)
+    z = rng.normal(size=(9, d))
+    phi = block_features(z, blocks)
+    assert phi.shape == (9, block_size(d, blocks))
+    coef = rng.normal(size=phi.shape[1])
+    quad, lin, const = block_quadratic_of(coef, d, blocks)
+    np.testing.assert_allclose(phi @ coef, np.einsum('ni,ij,nj->n', z, quad, z) + z @ lin + const,
+                               rtol=1e-12, atol=1e-12)
+    width = d // blocks
+    joint = np.arange(d) // width
+    assert np.all(quad[joint[:, None] != joint[None, :]] == 0)
+    assert np.all(quad[joint[:, None] == joint[None, :]] != 0)
+    if blocks == 1:
+        np.testing.assert_array_equal(phi, quadratic_features(z))
+
+
+def test_a_folded_factor_solves_the_least_squares_of_every_row():
+    """fold_rows's QR update and back_substitution give what lstsq gives of all the rows,
+    with or without a residual left (back substitution's two ways)."""
+    from throw_learner.algorithms.quadratic import back_substitution, fold_rows, solve_factor
+
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(120, 40))
+    for y in (rng.normal(size=120), a @ rng.normal(size=40)):
+        rows = np.hstack([a, y[:, None]])
+        factor = np.linalg.qr(rows[:45], mode='r')
+        for start in range(45, 120, 25):
+            factor = fold_rows(factor, rows[start:start + 25])
+        want = np.linalg.lstsq(a, y, rcond=None)[0]
+        np.testing.assert_allclose(np.abs(factor), np.abs(np.linalg.qr(rows, mode='r')),
+                                   rtol=1e-9, atol=1e-9)
+        for got in (back_substitution(factor, 40)[:, 0], solve_factor(factor, 40, True)[:, 0]):
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+    exact = np.zeros((41, 41))
+    exact[:40, :40], exact[:40, 40] = np.triu(rng.normal(size=(40, 40))) + 5 * np.eye(40), 1.0
+    np.testing.assert_allclose(back_substitution(exact, 40)[:, 0],
+                               np.linalg.solve(exact[:40, :40], exact[:40, 40]), rtol=1e-10)

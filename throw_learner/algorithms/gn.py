@@ -27,6 +27,25 @@ def last_pool(samples, landings, batch_sizes, pool: int) -> tuple[np.ndarray, np
     return samples[len(samples) - recent:], landings[len(landings) - recent:]
 
 
+def fit_coefficients(fit: dict, large: bool):
+    """The least-squares coefficients of gn's reward fit (solved once a fold)."""
+    if fit['coef'] is None:
+        factor = fit['factor']
+        fit['coef'] = solve_factor(factor, factor.shape[1] - 1, triangular=large)[:, 0]
+    return fit['coef']
+
+
+def explains(fit: dict, batch, roundings: float) -> bool:
+    """Whether the fit predicts the batch's returns to within `roundings` roundings of
+    the largest return folded. Rows with no residual leave a least squares where it is,
+    so such a batch need not be folded: the effort is exactly quadratic, and on this
+    model the fit is exact once it has its terms' samples, until noise or a model it
+    does not span (MuJoCo's arm)."""
+    residual = batch[:, :-1] @ fit_coefficients(fit, True) - batch[:, -1]
+    return float(np.abs(residual).max(initial=0.0)) \
+        <= roundings * np.finfo(float).eps * fit['largest']
+
+
 def effort_blocks(dim: int, blocks, full_terms: int, auto: int) -> int:
     """The blocks of theta whose efforts add (gn's `blocks`; 0: one while a quadratic of
     all of theta has at most full_terms terms, else `auto` where they divide theta)."""
@@ -271,29 +290,12 @@ class LandingGaussNewton(EpisodicSearch):
             if not large:
                 fit['factor'], fit['coef'] = np.linalg.qr(np.vstack([fit['factor'], batch]),
                                                           mode='r'), None
-            elif not self.explains(fit, batch):
+            elif not explains(fit, batch, self.EXPLAINED):
                 fit['factor'], fit['coef'] = fold_rows(fit['factor'], batch), None
                 fit['largest'] = max(fit['largest'], float(np.abs(batch[:, -1]).max(initial=0.0)))
             fit['batches'], fit['rows'] = fit['batches'] + 1, end
         self._fit = fit
-        return fit['scale'], fit['centre'], self.coefficients(fit, large)
-
-    @staticmethod
-    def coefficients(fit, large: bool):
-        """The least-squares coefficients of the fit's factor (solved once a fold)."""
-        if fit['coef'] is None:
-            factor = fit['factor']
-            fit['coef'] = solve_factor(factor, factor.shape[1] - 1, triangular=large)[:, 0]
-        return fit['coef']
-
-    def explains(self, fit, batch) -> bool:
-        """Whether the fit predicts the batch's returns to within rounding. Rows with no
-        residual leave a least squares where it is, so such a batch need not be folded:
-        the effort is exactly quadratic, and on this model the fit is exact once it has
-        its terms' samples, until noise or a model it does not span (MuJoCo's arm)."""
-        residual = batch[:, :-1] @ self.coefficients(fit, True) - batch[:, -1]
-        return float(np.abs(residual).max(initial=0.0)) \
-            <= self.EXPLAINED * np.finfo(float).eps * fit['largest']
+        return fit['scale'], fit['centre'], fit_coefficients(fit, large)
 
     def set_state_values(self, state: dict) -> None:
         super().set_state_values(state)
@@ -332,11 +334,18 @@ class LandingGaussNewton(EpisodicSearch):
         so on a model with a Hessian (gn's own) SLSQP runs SEARCH_ITERATIONS iterations
         and Newton's method in the ball (newton_in_ball) converges from there, at two
         thirds of SLSQP's cost to the end; a model without one (cgn's) is SLSQP's to
-        the end."""
+        the end. With a linear landing model m is a quadratic, whose one maximum in the
+        ball Newton's method reaches from the mean at once; a large model (above R^10,
+        whose runs keep SLSQP's path bit for bit) goes there without SLSQP."""
         from scipy.optimize import minimize
 
         exact = hasattr(model, 'hessian')
         base = model(np.zeros(self.dim))[0]
+        if exact and self.reward_terms() > self.LARGE_MODEL and not np.any(model.curv):
+            step = newton_in_ball(model, self.radius, np.zeros(self.dim))
+            gain = float(model(step)[0] - base)
+            return (step, gain) if np.all(np.isfinite(step)) and gain > 0 \
+                else (np.zeros(self.dim), 0.0)
 
         def loss(x):
             value, gradient = model(self.radius * x)

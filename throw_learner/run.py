@@ -115,8 +115,19 @@ def job_from(values: dict, output_dir: str) -> Job:
         path = folder_in(output_dir, values['resume'], 'resume')
         algo, meta = checkpoint.load(path)  # first: a refused resume writes nothing
         return Job(algo, values['resume'], resumed=meta, folder=RunFolder(path))
-    algo = algorithm_from(values, NUM_PARAMS)
+    algo = algorithm_from(values, checked_size(values))
     return Job(algo, values['run_name'] or default_run_name(algo.name, algo.seed), values)
+
+
+def checked_size(values: dict) -> int:
+    """The length of theta a run's settings are checked at before the servers say theirs
+    (the run is built again at theirs): the homework's, or gn's `blocks` where they do
+    not divide it, so that blocks a larger model takes are not refused here."""
+    blocks = values.get('blocks', 0)
+    if isinstance(blocks, int) and not isinstance(blocks, bool) and blocks > 0 \
+            and NUM_PARAMS % blocks:
+        return blocks
+    return NUM_PARAMS
 
 
 def progress_message(algo: EpisodicSearch, stamp) -> LearningProgress:
@@ -337,8 +348,8 @@ class LearningRun:
                 try:
                     algo = algorithm_from(settings, dim, noisy)
                 except ValueError as exc:
-                    return Outcome('failed', f'{algo.name} cannot run on the servers\' '
-                                   f'region of targets: {exc}')
+                    return Outcome('failed', f'{algo.name} cannot run on the model '
+                                   f'{self.services()} serve ({dim} parameters): {exc}')
         if isinstance(algo, ContextualSearch):
             self.pool.vetting.require_region(algo.region)
             if not self.pool.usable():

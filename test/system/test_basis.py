@@ -59,6 +59,23 @@ def test_a_learner_sizes_its_policy_from_the_simulators_and_runs_as_in_process(s
     assert result['mean_returns'] == [h.mean_return for h in algo.history]
 
 
+def test_gns_blocks_are_checked_against_the_simulators_parameters(start_node, tmp_path):
+    """blocks = 7 does not divide the homework's 10 parameters but divides a 70-parameter
+    simulator's, so a run of it is not refused before the servers are asked, and runs;
+    blocks = 3 divides neither, and the run fails naming it."""
+    sims_in_namespaces(start_node, 1, {'basis': 35})
+    settings = dict(algorithm='gn', seed=1, num_samples=10, max_iterations=2, tolerance=0.0)
+    ran = learner_over(start_node, tmp_path, 1, 'seven', {**settings, 'blocks': 7})
+    assert ran.wait(timeout=120) == 0, output_of(ran)
+    result = json.loads((tmp_path / 'seven' / 'result.json').read_text())
+    assert len(result['final_mean']) == 70 and result['params']['blocks'] == 7
+    refused = learner_over(start_node, tmp_path, 1, 'three', {**settings, 'blocks': 3})
+    assert refused.wait(timeout=120) != 0
+    said = output_of(refused)
+    assert 'blocks must be a whole number that divides the 70 parameters' in said, said
+    assert 'Traceback' not in said
+
+
 def test_gn_at_35_weights_a_joint_lands_within_1_cm_in_4_of_5_seeds_over_ros(
         start_node, ros_client, tmp_path):
     """The homework's throw at ℝ⁷⁰, learned over ROS by gn (the best learner there,

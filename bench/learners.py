@@ -148,38 +148,31 @@ def bench_learner_cost(quick):
 
 
 def bench_throw_cost(quick):
-    """The model-based learners' update on the throw itself (d = 10) over a run's 100
-    iterations from their first model on: the median, against pycma's on the throw, and
-    the mean, which holds gn's costlier first steps (far from the optimum, where its
-    landing model bends most)."""
+    """The model-based learners' update on the throw itself (d = 10), and gn's at more
+    weights, whose returns its reward model explains (the bowl's it does not: there it
+    folds every batch), over a run's 100 iterations from their first model on: the
+    median, against pycma's on the throw of the same d, and the mean, which holds gn's
+    costlier first steps (far from the optimum, where its landing model bends most)."""
     iterations = 30 if quick else 100
-    pycma = pycma_seconds(10, iterations, 0, Throw)
+    pycma = {d: pycma_seconds(d, iterations, 0, Throw) for d in (10, *THROW_DIMENSIONS)}
     for name in TARGET_AT_10_MS:
-        start = model_start(name, 10)
-        median, mean = iteration_seconds(name, 10, iterations, start, Throw, mean=True)
-        report(f'{name} update on the throw (d = 10), batch {BATCH}, rollouts left out, median',
-               median * 1e3, 'ms', 'pycma\'s ask and tell on the throw', pycma * 1e3,
-               target=TARGET_AT_10_MS[name], higher_is_better=False)
-        ROWS.append((f'  {name} on the throw: the mean over those {iterations} iterations',
-                     f'{mean * 1e3:.3g} ms', '', '', '', ''))
-        print(f'{name} on the throw: mean {mean * 1e3:.3g} ms', flush=True)
+        throw_row(name, 10, iterations, pycma[10], TARGET_AT_10_MS[name])
     for d in THROW_DIMENSIONS:
-        gn_on_the_throw(d, iterations)
+        throw_row('gn', d, iterations, pycma[d], TARGET_MS.get(d))
 
 
-# gn at more weights on the throw itself, whose returns its reward model explains (the
-# bowl's it does not: there it folds every batch)
+# the sizes gn is also timed at on the throw
 THROW_DIMENSIONS = (30, 70)
 
 
-def gn_on_the_throw(d: int, iterations: int) -> None:
-    """gn's update on the throw of d / 2 basis functions a joint, as bench_throw_cost's."""
-    pycma = pycma_seconds(d, iterations, 0, Throw)
-    median, mean = iteration_seconds('gn', d, iterations, model_start('gn', d), Throw, mean=True)
-    report(f'gn update on the throw (d = {d}), batch {BATCH}, rollouts left out, median',
+def throw_row(name: str, d: int, iterations: int, pycma: float, target) -> None:
+    """One learner's update on the throw of d / 2 basis functions a joint, as
+    bench_throw_cost times it, against pycma's seconds there."""
+    median, mean = iteration_seconds(name, d, iterations, model_start(name, d), Throw, mean=True)
+    report(f'{name} update on the throw (d = {d}), batch {BATCH}, rollouts left out, median',
            median * 1e3, 'ms', f'pycma\'s ask and tell on the throw (d = {d})', pycma * 1e3,
-           target=TARGET_MS.get(d), higher_is_better=False)
-    ROWS.append((f'  gn on the throw (d = {d}): the mean over those {iterations} iterations',
+           target=target, higher_is_better=False)
+    ROWS.append((f'  {name} on the throw (d = {d}): the mean over those {iterations} iterations',
                  f'{mean * 1e3:.3g} ms', '', '', '', ''))
-    print(f'gn on the throw at d = {d}: median {median * 1e3:.3g} ms, mean {mean * 1e3:.3g} ms',
-          flush=True)
+    print(f'{name} on the throw at d = {d}: median {median * 1e3:.3g} ms, '
+          f'mean {mean * 1e3:.3g} ms', flush=True)

@@ -337,32 +337,35 @@ class LandingGaussNewton(EpisodicSearch):
         the end. With a linear landing model m is a quadratic, whose one maximum in the
         ball Newton's method reaches from the mean at once; a large model (above R^10,
         whose runs keep SLSQP's path bit for bit) goes there without SLSQP."""
-        from scipy.optimize import minimize
-
         exact = hasattr(model, 'hessian')
         base = model(np.zeros(self.dim))[0]
         if exact and self.reward_terms() > self.LARGE_MODEL and not np.any(model.curv):
             step = newton_in_ball(model, self.radius, np.zeros(self.dim))
-            gain = float(model(step)[0] - base)
-            return (step, gain) if np.all(np.isfinite(step)) and gain > 0 \
-                else (np.zeros(self.dim), 0.0)
-
-        def loss(x):
-            value, gradient = model(self.radius * x)
-            return base - value, -self.radius * gradient
-
-        best = minimize(loss, np.zeros(self.dim), jac=True, method='SLSQP',
-                        constraints=[{'type': 'ineq', 'fun': lambda x: 1.0 - x @ x,
-                                      'jac': lambda x: -2.0 * x}],
-                        options={'ftol': 1e-14,
-                                 'maxiter': self.SEARCH_ITERATIONS if exact else 200})
-        step = self.radius * best.x / max(1.0, float(np.linalg.norm(best.x)))
-        if exact:
-            step = newton_in_ball(model, self.radius, step)
+        else:
+            step = slsqp_step(model, base, self.radius, self.dim,
+                              self.SEARCH_ITERATIONS if exact else 200)
+            if exact:
+                step = newton_in_ball(model, self.radius, step)
         gain = float(model(step)[0] - base)
         if not (np.all(np.isfinite(step)) and gain > 0):
             return np.zeros(self.dim), 0.0
         return step, gain
+
+
+def slsqp_step(model, base: float, radius: float, dim: int, iterations: int):
+    """SLSQP's best step of the model within |s| <= radius after `iterations`, on the
+    step in units of the radius, from the mean (base: the model's return there)."""
+    from scipy.optimize import minimize
+
+    def loss(x):
+        value, gradient = model(radius * x)
+        return base - value, -radius * gradient
+
+    best = minimize(loss, np.zeros(dim), jac=True, method='SLSQP',
+                    constraints=[{'type': 'ineq', 'fun': lambda x: 1.0 - x @ x,
+                                  'jac': lambda x: -2.0 * x}],
+                    options={'ftol': 1e-14, 'maxiter': iterations})
+    return radius * best.x / max(1.0, float(np.linalg.norm(best.x)))
 
 
 class ModelReturn:

@@ -58,7 +58,7 @@ def block_features(z, blocks: int):
         return quadratic_features(z)
     n, d = z.shape
     width = d // blocks
-    products = quadratic_size(width) - width - 1
+    products = width * (width + 1) // 2
     return np.hstack([quadratic_features(z[:, j * width:(j + 1) * width])[:, :products]
                       for j in range(blocks)] + [z, np.ones((n, 1))])
 

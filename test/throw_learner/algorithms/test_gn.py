@@ -6,11 +6,12 @@ from throw_sim.model import OPTIMUM
 from throw_learner.algorithms.quadratic import fit_quadratic
 
 
-def effort_and_landing(thetas):
-    """(sum of u^2, landing point) of each row, from the model's return and landing."""
+def effort_and_landing(thetas, cfg=None):
+    """(sum of u^2, landing point) of each row, from the model's return and landing (of
+    cfg, the homework's if None)."""
     from throw_sim.model import BatchEvaluator, ThrowConfig
 
-    cfg = ThrowConfig()
+    cfg = cfg or ThrowConfig()
     rewards, landing = BatchEvaluator(cfg).evaluate(thetas)
     miss = ((np.asarray(cfg.target) - landing) ** 2).sum(1)
     return -(rewards + cfg.target_weight * miss) / cfg.control_weight, landing
@@ -186,27 +187,37 @@ def test_gn_models_hessian_is_its_gradients_derivative():
                                2 * np.tensordot(weights, model.curv, axes=1), atol=1e-9)
 
 
+def fit_of_every_sample(algo, frame_rows=None):
+    """(A, alpha, beta) of one least-squares fit of the reward model's terms (gn's blocks)
+    to every sample algo holds, in the frame of its first frame_rows samples (all if
+    None): the model gn's folds must give."""
+    from throw_learner.algorithms.quadratic import block_features, block_quadratic_of, block_size
+
+    x, r, b = algo._samples, algo._returns, algo._landings
+    centre, scale = x[:frame_rows].mean(axis=0), float(x[:frame_rows].std())
+    terms = np.hstack([block_features((x - centre) / scale, algo.blocks),
+                       np.einsum('ij,ij->i', b, b)[:, None], b])
+    coef = np.linalg.lstsq(terms, r, rcond=None)[0]
+    d, k = algo.dim, block_size(algo.dim, algo.blocks)
+    quad = block_quadratic_of(coef[:k] / np.r_[np.full(k - d - 1, scale ** 2), np.full(d, scale), 1.0],
+                              d, algo.blocks)[0]
+    return quad, coef[k], coef[k + 1:]
+
+
 def test_gns_reward_fit_batch_by_batch_is_the_least_squares_of_every_sample():
     """The QR factor folded a batch at a time, in the frame of the first batches, gives
     the model that one least-squares fit of every sample gives."""
     from throw_learner.algorithms import LandingGaussNewton, run
-    from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
     from throw_sim.model import BatchEvaluator
 
     algo = LandingGaussNewton(dim=10, seed=3, max_iterations=12, tolerance=0.0)
     run(algo, BatchEvaluator())
-    x, r, b = algo._samples, algo._returns, algo._landings
     assert len(algo._batch_sizes) == 12 and algo._fit['batches'] == 12
-    centre, scale = x.mean(axis=0), float(x.std())
-    terms = np.hstack([quadratic_features((x - centre) / scale),
-                       np.einsum('ij,ij->i', b, b)[:, None], b])
-    coef = np.linalg.lstsq(terms, r, rcond=None)[0]
-    k = quadratic_size(10)
-    quad = quadratic_of(coef[:k] / np.r_[np.full(k - 11, scale ** 2), np.full(10, scale), 1.0], 10)[0]
+    quad, alpha, beta = fit_of_every_sample(algo)
     got = algo.reward_model()
     np.testing.assert_allclose(got[0], quad, rtol=1e-6, atol=1e-9 * np.abs(quad).max())
-    assert got[2] == pytest.approx(coef[k], rel=1e-8)
-    np.testing.assert_allclose(got[3], coef[k + 1:], rtol=1e-8)
+    assert got[2] == pytest.approx(alpha, rel=1e-8)
+    np.testing.assert_allclose(got[3], beta, rtol=1e-8)
 
 
 @pytest.mark.parametrize('basis, stop_after', [(5, 3), (5, 4), (5, 9), (15, 11), (15, 14)])
@@ -236,23 +247,16 @@ def test_the_effort_of_one_joints_weights_does_not_depend_on_the_others(basis):
     """Each joint's DMP drives its own PD loop on its own double integrator, so the effort
     is a sum of one quadratic a joint: its second difference across two joints' weights
     is zero, to rounding, and within a joint it is not. gn's blocks rest on this."""
-    from throw_sim.model import BatchEvaluator, ThrowConfig
+    from throw_sim.model import ThrowConfig
 
     cfg = ThrowConfig(basis=basis)
-    evaluator = BatchEvaluator(cfg)
-
-    def effort(thetas):
-        rewards, landing = evaluator.evaluate(thetas)
-        miss = ((np.asarray(cfg.target) - landing) ** 2).sum(1)
-        return -(rewards + cfg.target_weight * miss) / cfg.control_weight
-
     base = np.random.default_rng(basis).normal(0, 100, cfg.num_params)
 
     def second_difference(i, j, h=50.0):
         steps = np.zeros((4, cfg.num_params))
         steps[[1, 3], i] += h
         steps[[2, 3], j] += h
-        e = effort(base + steps)
+        e = effort_and_landing(base + steps, cfg)[0]
         return e[3] - e[1] - e[2] + e[0], np.abs(e).max()
 
     for i, j in ((0, basis), (basis - 1, basis), (1, 2 * basis - 2)):
@@ -271,7 +275,6 @@ def test_gns_model_in_blocks_is_the_least_squares_of_every_sample_with_batches_l
     model is the least squares of every sample."""
     from throw_learner.algorithms import gn as module
     from throw_learner.algorithms import LandingGaussNewton, run
-    from throw_learner.algorithms.quadratic import block_features, block_quadratic_of, block_size
     from throw_sim.model import BatchEvaluator, ThrowConfig
 
     folds = []
@@ -288,20 +291,14 @@ def test_gns_model_in_blocks_is_the_least_squares_of_every_sample_with_batches_l
     algo = LandingGaussNewton(dim=30, seed=5, max_iterations=20, tolerance=0.0)
     run(algo, Noisy())
     assert algo.blocks == 2 and algo.reward_terms() == 2 * 120 + 30 + 1 + 3
-    x, r, b = algo._samples, algo._returns, algo._landings
     first, later = algo._fit['first'], len(algo._batch_sizes) - algo._fit['first']
     assert first == 12 and later == 8
     assert (len(folds) == later) if noise else (len(folds) < later)
-    centre, scale = x[:first * 25].mean(axis=0), float(x[:first * 25].std())
-    terms = np.hstack([block_features((x - centre) / scale, 2), np.einsum('ij,ij->i', b, b)[:, None], b])
-    coef = np.linalg.lstsq(terms, r, rcond=None)[0]
-    k = block_size(30, 2)
-    quad = block_quadratic_of(coef[:k] / np.r_[np.full(k - 31, scale ** 2), np.full(30, scale), 1.0],
-                              30, 2)[0]
+    quad, alpha, beta = fit_of_every_sample(algo, first * 25)
     got = algo.reward_model()
     np.testing.assert_allclose(got[0], quad, rtol=1e-6, atol=1e-7 * np.abs(quad).max())
-    assert got[2] == pytest.approx(coef[k], rel=1e-7)
-    np.testing.assert_allclose(got[3], coef[k + 1:], rtol=1e-7)
+    assert got[2] == pytest.approx(alpha, rel=1e-7)
+    np.testing.assert_allclose(got[3], beta, rtol=1e-7)
 
 
 @pytest.mark.parametrize('blocks', [3, -1, 2.0, True])

@@ -66,70 +66,51 @@ def readme_number(pattern: str):
 def test_the_readmes_demo_figures_hold_here_to_what_it_claims():
     """The demo's figures, run in-process (the same runs over ROS, as other tests show),
     against the README: EM's return to its digits that hold on every CPU, gn's and
-    MORE's iterations within the range it states and their returns to the digits shown."""
-    from throw_learner.algorithms import make_algorithm, run
-    from throw_sim.model import BatchEvaluator
-
-    def demo(name):
-        algo = make_algorithm(name, dim=10, seed=0)
-        run(algo, BatchEvaluator())
-        return algo
+    MORE's iterations within the range it states (the spread over CPUs' floating point:
+    throw_experiments.spread) and their returns to the digits shown."""
+    from throw_experiments.spread import demo_run
 
     (stable,) = readme_number(r'EM\'s return agrees to (−[\d.]+) on every CPU')
     digits = len(stable.split('.')[1])
-    assert f'{demo("em").history[-1].mean_return:.{digits}f}' == stable.replace('−', '-')
+    assert f'{demo_run("em")[0].history[-1].mean_return:.{digits}f}' == stable.replace('−', '-')
     low, high, shown = readme_number(r'algorithm:=gn"\s+# converged after (\d+)–(\d+) '
                                      r'iterations: (-[\d.]+)')
-    gn = demo('gn')
+    gn = demo_run('gn')[0]
     assert gn.converged and int(low) <= len(gn.history) <= int(high), len(gn.history)
     assert f'{gn.history[-1].mean_return:.{len(shown) - 3}f}' == shown
     its, shown = readme_number(r'algorithm:=more"\s+# converged after (\d+) iterations: (-[\d.]+)')
-    more = demo('more')
+    more = demo_run('more')[0]
     assert more.converged and len(more.history) == int(its)
     assert f'{more.history[-1].mean_return:.{len(shown) - 3}f}' == shown
 
 
-def test_the_readmes_grid_medians_and_gn_art_hold_here_to_what_it_claims():
+def test_the_readmes_grid_medians_and_art_hold_here_to_what_it_claims():
     """MORE's and EM's medians over the grid's seeds 0-9 (config/hw4.yaml's settings) to
-    the digits shown, and gn's aRT to Δ ≤ 0.01 over seeds 0-14 within the stated range."""
-    import numpy as np
-
-    from throw_experiments.art import average_runtime
-    from throw_experiments.benchmark import Entry
-    from throw_experiments.trials import trial
-    from throw_experiments.grid_config import load_grid
+    the digits shown, and gn's and lq-CMA-ES's aRT to Δ ≤ 0.01 over seeds 0-14 within
+    the stated ranges (the spread over CPUs' floating point)."""
+    from throw_experiments.spread import art_to, grid_median
 
     more, em = readme_number(r'MORE reaches (−[\d.]+) \(median over 10 seeds\) where\s+EM stays '
                              r'at (−\d+)')
-    grid = load_grid(ROOT / 'config' / 'hw4.yaml')
-    from throw_learner.algorithms import run
-    from throw_sim.model import BatchEvaluator
-
     for key, shown in (('more', more), ('em_l7', em)):
-        finals = []
-        for seed in range(10):
-            algo = grid.build(grid.configurations[key], seed)
-            run(algo, BatchEvaluator())
-            finals.append(algo.history[-1].mean_return)
         digits = len(shown.split('.')[1]) if '.' in shown else 0
-        assert f'{np.median(finals):.{digits}f}' == shown.replace('−', '-'), (key, finals)
-    low, high = readme_number(r'`gn` reaches Δ ≤ 0.01 in (\d+)–(\d+) rollouts')
-    art = average_runtime([trial(Entry('gn', 'gn', 'gn', {}, 25), seed, 2500, threads=1)
-                           for seed in range(15)], 0.01)
-    assert art.successes == 15 and int(low) <= art.art_evaluations <= int(high), art
+        assert f'{grid_median(key):.{digits}f}' == shown.replace('−', '-'), key
+    low, high, of = readme_number(r'`gn` reaches Δ ≤ 0.01 in (\d+)–(\d+) rollouts\s+\(aRT, '
+                                  r'(\d+) of 15 trials')
+    art = art_to('gn', {})
+    assert art.successes == int(of) and int(low) <= art.art_evaluations <= int(high), art
+    low, high = readme_number(r'lq-CMA-ES in (\d+)–(\d+)')
+    art = art_to('lq_cma', {'sigma': 100.0})
+    assert int(low) <= art.art_evaluations <= int(high), art
 
 
 def test_the_readmes_landing_under_noise_holds_here():
     """`gn` at 1 cm of landing noise (config/art_noise.yaml's robot, 15 trials): the
-    trials whose last recommendation lands within 1 cm, noise-free, at least as the
-    README says."""
-    from throw_experiments.benchmark import load_art, run_all
+    trials whose last recommendation lands within 1 cm, noise-free, in the range the
+    README states."""
+    from throw_experiments.spread import noisy_gn_misses
 
-    shown, of = readme_number(r'`gn` lands within 1 cm in (\d+) of (\d+) trials')
-    config = load_art(ROOT / 'config' / 'art_noise.yaml')
-    config = config.__class__(**{**config.__dict__, 'trials': int(of),
-                                 'entries': tuple(e for e in config.entries if e.key == 'gn'),
-                                 'robots': tuple(r for r in config.robots
-                                                 if r[0] == 'landing_1cm')})
-    traces = run_all(config, jobs=2)['landing_1cm/gn']
-    assert sum(t.miss <= 0.01 for t in traces) >= int(shown), [t.miss for t in traces]
+    low, high, of = readme_number(r'`gn` lands within 1 cm in (\d+)–(\d+) of (\d+) trials')
+    misses = noisy_gn_misses()
+    assert len(misses) == int(of) and int(low) <= sum(m <= 0.01 for m in misses) <= int(high), \
+        misses

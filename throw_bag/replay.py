@@ -399,19 +399,16 @@ def cmd_resimulate(bag: Bag, args) -> int:
     """Re-simulate every answer the bag recorded from its request (the vectors and their
     seeds) and the model its fingerprint names (the simulator's ~/model messages), and
     say how many came out the same."""
-    import json
-
-    from throw_contract.evaluate import rows_of, seeds_of, unpack
+    from throw_contract.evaluate import contexts_of, rows_of, seeds_of, unpack
     from throw_sim.engines import engine_for
-    from throw_sim.model import NUM_PARAMS, config_of
 
     if MODEL not in bag.topics():
         raise BagError(f'{bag.path} holds no {MODEL}: the simulator that answered did not say '
                        'its model, so its answers cannot be re-simulated')
     models = {}
     for _t, msg in bag.decoded(MODEL):
-        facts = json.loads(msg.data)
-        models[facts['fingerprint']] = config_of(facts['model'])
+        fingerprint, cfg = recorded_model(msg.data, bag.path)
+        models[fingerprint] = cfg
     engines, counts, worst = {}, {'exact': 0, 'rounding': 0, 'other': 0, 'unknown': 0}, 0.0
     for request, response in recorded_answers(bag):
         if not response.success:
@@ -421,10 +418,20 @@ def cmd_resimulate(bag: Bag, args) -> int:
             counts['unknown'] += 1
             continue
         if response.message not in engines:
-            engines[response.message] = engine_for(cfg, threads=1)
+            try:
+                engines[response.message] = engine_for(cfg, threads=1)
+            except ValueError as exc:
+                raise BagError(f'{bag.path}: the model of {response.message} cannot be built '
+                               f'here: {exc}') from None
         engine = engines[response.message]
-        thetas = rows_of(request, int(request.num_params) or NUM_PARAMS, 10 ** 9)
-        got, recorded = engine.evaluate(thetas, seeds_of(request, len(thetas))), unpack(response)
+        try:
+            thetas = rows_of(request, cfg.num_params, 10 ** 9)
+            contexts = contexts_of(request, len(thetas), 2, [-np.inf, -np.inf, np.inf, np.inf])
+        except ValueError as exc:
+            raise BagError(f'{bag.path}: a recorded request that was answered cannot be read '
+                           f'again: {exc}') from None
+        got = engine.evaluate(thetas, seeds_of(request, len(thetas)), targets=contexts)
+        recorded = unpack(response)
         same = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(got, recorded)) \
             and np.array_equal(got.status, recorded.status)
         if same:
@@ -443,6 +450,28 @@ def cmd_resimulate(bag: Bag, args) -> int:
           f'floating point), {counts["other"]} not the same, {counts["unknown"]} of a model '
           'the bag does not describe')
     return 0 if total and not counts['other'] and not counts['unknown'] else 1
+
+
+def recorded_model(text: str, where) -> tuple[str, object]:
+    """(fingerprint, ThrowConfig) of one ~/model message, or BagError naming what is
+    wrong with it (held to the simulator's own limits: a tampered message must not make
+    the replay compute for ever)."""
+    import json
+
+    from throw_sim.interface import config_of_facts
+
+    try:
+        facts = json.loads(text)
+    except ValueError as exc:
+        raise BagError(f'{where}: a {MODEL} message is not JSON: {exc}') from None
+    if not isinstance(facts, dict) or not isinstance(facts.get('fingerprint'), str):
+        raise BagError(f'{where}: a {MODEL} message has no fingerprint (a mapping with '
+                       '"fingerprint" and "model" is what throw_sim publishes)')
+    try:
+        return facts['fingerprint'], config_of_facts(facts.get('model'))
+    except ValueError as exc:
+        raise BagError(f'{where}: the model of {facts["fingerprint"]} is not one a simulator '
+                       f'serves: {exc}') from None
 
 
 # ---------------------------------------------------------------- recover

@@ -8,7 +8,7 @@ from msg_utils.params import ParameterError, ParamSpec
 from throw_contract.evaluate import region_problem
 from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, EVALUATE, FINGERPRINT,
                                   SERVICE_EVENTS, THROW_TOPICS)
-from throw_sim.model import ENGINES, MAX_BASIS, NUM_JOINTS, ThrowConfig
+from throw_sim.model import ENGINES, MAX_BASIS, NUM_JOINTS, ThrowConfig, config_of
 
 NODE = 'throw_sim'
 # The model being served, as JSON ({"model": its ThrowConfig, "fingerprint": ...}),
@@ -112,6 +112,29 @@ def context_region_of(values: dict) -> tuple[float, ...]:
     if problem:
         raise ParameterError(f'{CONTEXT_REGION}: {problem}')
     return region
+
+
+def config_of_facts(facts) -> ThrowConfig:
+    """A model as a record, a checkpoint or a bag keeps it (its ThrowConfig's asdict(),
+    through JSON), held to what the simulator takes of its parameters (their types and
+    ranges): ValueError naming each problem, so that a file edited by hand cannot make a
+    node compute for ever (steps of 10^7) or on a model no simulator serves."""
+    if not isinstance(facts, dict):
+        raise ValueError(f'a model is a mapping of its constants, got {type(facts).__name__}')
+    problems = [spec.check(facts[spec.name]) for spec in PARAMS
+                if spec.name in MODEL_PARAMS and spec.name in facts]
+    problems = [p for p in problems if p]
+    target = facts.get('target', ())
+    if not problems and (not isinstance(target, list) or len(target) != 2):
+        problems.append(f'target must be [x, y], got {target!r}')
+    if not problems:
+        try:
+            problems = config_of(facts).problems()
+        except (TypeError, ValueError) as exc:
+            problems = [f'not a model: {exc}']
+    if problems:
+        raise ValueError('; '.join(problems))
+    return config_of(facts)
 
 
 def config_from(values: dict) -> ThrowConfig:

@@ -97,11 +97,15 @@ class ThrowConfig:
         out = []
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, str):
+            if isinstance(f.default, str):
                 continue
             values = value if isinstance(value, tuple) else (value,)
-            if not all(math.isfinite(v) for v in values):
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+                out.append(f'{f.name} must be numbers, got {value!r}')
+            elif not all(math.isfinite(v) for v in values):
                 out.append(f'{f.name} must be finite, got {value!r}')
+        if out:
+            return out  # the checks below compare numbers
         if self.engine not in ENGINES:
             out.append(f'engine must be one of {", ".join(ENGINES)}, got {self.engine!r}')
         if isinstance(self.basis, bool) or not isinstance(self.basis, int) \

@@ -98,20 +98,64 @@ def test_replay_info_on_the_example():
                      done.stdout, re.M), done.stdout
 
 
-def test_the_example_bag_is_a_run_of_todays_gn():
-    """Its progress is what gn (seed 0, batches of 25, make example-bag's settings) gives
-    in-process today, iteration by iteration: a change to gn's numbers needs the bag
-    recorded again (make example-bag, then make docs)."""
-    from throw_bag.reader import Bag
-    from throw_learner.algorithms import make_algorithm, run
-    from throw_sim.model import BatchEvaluator
+# How closely a run of gn on one CPU repeats on another (python -m throw_experiments.spread,
+# 36 configurations of numpy's SIMD level, OpenBLAS kernel and threads, 2026-12-24): the
+# average returns of its first GN_STABLE_ITERATIONS iterations within 1e-8 (relative),
+# the bag's answers within 1e-12 of the model's (numpy's sin and cos); later iterations
+# amplify the last bit (10^-3 to 1 from the seventh on, and 22-42 iterations in all).
+STABLE_RTOL = 1e-6
+ANSWER_RTOL = 1e-9
 
-    recorded = [msg for _t, msg in Bag(EXAMPLE).decoded('/throw_learner/progress')]
-    algo = make_algorithm('gn', dim=10, seed=0, num_samples=25, max_iterations=60)
-    run(algo, BatchEvaluator())
-    assert [m.iteration for m in recorded] == [h.iteration for h in algo.history]
-    assert [m.mean_return for m in recorded] == [h.mean_return for h in algo.history]
-    np.testing.assert_array_equal(recorded[-1].mean, algo.mean)
+
+def example_bag_differences(algorithm='gn') -> list[str]:
+    """How bags/example differs from what gn (seed 0, batches of 25, make example-bag's
+    settings) gives in-process today, beyond the spread across CPUs: its first
+    iterations, its answers, its convergence and where its final mean lands."""
+    from throw_bag.replay import recorded_answers
+    from throw_contract.evaluate import unpack
+    from throw_experiments.spread import GN_STABLE_ITERATIONS
+    from throw_learner.algorithms import make_algorithm, run
+    from throw_sim.model import OPTIMUM, BatchEvaluator
+
+    bag, ev = Bag(EXAMPLE), BatchEvaluator()
+    recorded = [msg for _t, msg in bag.decoded('/throw_learner/progress')]
+    algo = make_algorithm(algorithm, dim=10, seed=0, num_samples=25, max_iterations=60)
+    run(algo, ev)
+    found = []
+    for m, h in zip(recorded[:GN_STABLE_ITERATIONS], algo.history):
+        for field in ('mean_return', 'min_return', 'max_return'):
+            was, now = getattr(m, field), getattr(h, field)
+            if not abs(was - now) <= STABLE_RTOL * abs(was):
+                found.append(f'iteration {m.iteration}: {field} {was!r} recorded, {now!r} today')
+    for request, response in recorded_answers(bag):
+        thetas, got = np.asarray(request.thetas).reshape(-1, 10), unpack(response)
+        if not np.allclose(ev.evaluate(thetas)[0], got[0], rtol=ANSWER_RTOL, atol=0):
+            found.append(f'the answer to a batch of {len(thetas)} is not the model\'s today')
+    if not (recorded[-1].converged and algo.converged):
+        found.append(f'converged: {recorded[-1].converged} recorded, {algo.converged} today')
+    for who, mean in (('recorded', np.asarray(recorded[-1].mean)), ('today', algo.mean)):
+        policy = float(ev.evaluate(mean[None])[0][0])
+        if not abs(policy - OPTIMUM) <= 1e-6 * abs(OPTIMUM):
+            found.append(f'the final mean {who} returns {policy!r}, not the optimum {OPTIMUM}')
+    return found
+
+
+def test_the_example_bag_is_a_run_of_todays_gn():
+    """Its progress is what gn gives in-process today, to the spread across CPUs: a
+    change to gn's numbers needs the bag recorded again (make example-bag, make docs)."""
+    assert example_bag_differences() == []
+
+
+@pytest.mark.parametrize('constant, factor', [('SPREAD_OF_STEP', 1.001), ('GROW', 0.99),
+                                              ('DEFAULT_POOL', 0.75)])
+def test_a_changed_gn_is_not_the_example_bags(monkeypatch, constant, factor):
+    """The comparison fails for a gn whose numbers changed for real, however little
+    (a constant of its step, radius or models)."""
+    from throw_learner.algorithms.gn import LandingGaussNewton
+
+    value = getattr(LandingGaussNewton, constant)
+    monkeypatch.setattr(LandingGaussNewton, constant, type(value)(value * factor))
+    assert example_bag_differences() != []
 
 
 def test_foxglove_layout_shows_topics_the_bag_has():
@@ -152,3 +196,82 @@ def test_the_rendered_learning_curve_has_a_legend_and_the_best_return_of_the_bag
     shown = learning_curve_figure([-1e5, -1e3, -10.0], io.BytesIO(), 'x', OPTIMUM)
     assert shown == ['−R̄ of each iteration', 'the best reachable, −R* = 1.598']
     assert learning_curve_figure([-1e5, -10.0], io.BytesIO()) == ['−R̄ of each iteration']
+
+
+def write_answers(directory, model_texts, batches):
+    """A bag of a simulator's ~/model messages (each text as given) and the service
+    events of one request and its answer for each (thetas, contexts or None) of
+    `batches`, answered by the default model in-process."""
+    import json as json_
+    from dataclasses import asdict
+
+    from rclpy.serialization import serialize_message
+    from service_msgs.msg import ServiceEventInfo
+    from std_msgs.msg import String
+
+    from ball_throw_interfaces.srv import EvaluatePolicy
+    from msg_utils import qos
+    from throw_bag.topics import MODEL, SERVICE_EVENTS, SYSTEM_TOPICS
+    from throw_bag.writer import BagWriter
+    from throw_contract.evaluate import answer_of, request_of
+    from throw_sim.engines import engine_for
+    from throw_sim.model import ThrowConfig
+
+    cfg = ThrowConfig()
+    engine = engine_for(cfg)
+    texts = [json_.dumps({'model': asdict(cfg), 'fingerprint': engine.fingerprint})
+             if t is None else t for t in model_texts]
+    bag = BagWriter(directory, custom_data={'ball_throw.run_name': 'x'})
+    model = bag.add_topic(MODEL, SYSTEM_TOPICS[MODEL].type, [qos.to_dict(SYSTEM_TOPICS[MODEL].qos)])
+    events = bag.add_topic(SERVICE_EVENTS, SYSTEM_TOPICS[SERVICE_EVENTS].type,
+                           [qos.to_dict(SYSTEM_TOPICS[SERVICE_EVENTS].qos)])
+    t = 10 ** 18
+    for text in texts:
+        bag.write(model, serialize_message(String(data=text)), t, t)
+        t += 1000
+    for i, (thetas, contexts) in enumerate(batches):
+        got = engine.evaluate(thetas, targets=contexts)
+        request = request_of(thetas, contexts=contexts)
+        answer = answer_of(got[0], got[1], engine.fingerprint, got.status, got.why)
+        for kind, field, msg in ((ServiceEventInfo.REQUEST_RECEIVED, 'request', request),
+                                 (ServiceEventInfo.RESPONSE_SENT, 'response', answer)):
+            event = EvaluatePolicy.Event()
+            event.info.event_type, event.info.sequence_number = kind, i + 1
+            event.info.client_gid = [7] * 16
+            setattr(event, field, [msg])
+            bag.write(events, serialize_message(event), t, t)
+            t += 1000
+    return bag.close()
+
+
+def test_resimulate_replays_a_contextual_bag_at_its_recorded_targets(tmp_path):
+    rng = np.random.default_rng(3)
+    batches = [(rng.normal(0, 100, (4, 10)), rng.uniform([1.5, 0.5], [2.5, 1.5], (4, 2))),
+               (rng.normal(0, 100, (3, 10)), None)]
+    done = replay('resimulate', str(write_answers(tmp_path / 'b', [None], batches)))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert '2 answers' in done.stdout and '0 not the same' in done.stdout, done.stdout
+
+
+@pytest.mark.parametrize('edit, says', [
+    (lambda m: 'not json', 'is not JSON'),
+    (lambda m: json.dumps({'model': m['model']}), 'has no fingerprint'),
+    (lambda m: json.dumps({**m, 'model': {**m['model'], 'basis': 'five'}}), 'basis must be'),
+    (lambda m: json.dumps({**m, 'model': {**m['model'], 'engine': 'gazebo'}}), 'engine must be'),
+    (lambda m: json.dumps({**m, 'model': {**m['model'], 'dt': -0.01}}), 'dt must be in'),
+    (lambda m: json.dumps({**m, 'model': {**m['model'], 'steps': 5 * 10 ** 6}}), 'steps must be in'),
+    (lambda m: json.dumps({**m, 'model': {**m['model'], 'engine': 'mujoco',
+                                          'model_file': '/dev/zero'}}), 'not a regular file'),
+])
+def test_resimulate_refuses_a_tampered_model_message_in_one_line(tmp_path, edit, says):
+    from dataclasses import asdict
+
+    from throw_sim.engines import engine_for
+    from throw_sim.model import ThrowConfig
+
+    honest = {'model': asdict(ThrowConfig()), 'fingerprint': engine_for(ThrowConfig()).fingerprint}
+    text = edit(json.loads(json.dumps(honest)))
+    path = write_answers(tmp_path / 'b', [text], [(np.ones((2, 10)), None)])
+    done = replay('resimulate', str(path))
+    assert done.returncode == 1 and done.stderr.count('\n') == 1, done.stdout + done.stderr
+    assert says in done.stderr and 'Traceback' not in done.stderr, done.stderr

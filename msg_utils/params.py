@@ -70,7 +70,7 @@ class ParamSpec:
         if self.plain_name and value != '' and plain_name_problem(str(value)):
             return f'{self.name} {plain_name_problem(str(value))}'
         why = dict(self.refused).get(value) if isinstance(value, str) else None
-        if why:
+        if why and value not in self.choices:
             return f'{self.name} {value!r} is refused: {why}'
         if self.choices and value not in self.choices:
             return f'{self.name} must be one of {", ".join(self.choices)}; got {value!r}'

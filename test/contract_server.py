@@ -4,7 +4,10 @@ in one way, for throw_check's tests. Run as a process:
 MODE: keeps (every rule kept), or the one rule it breaks (BROKEN below). It serves
 /contract/evaluate; its return is -|theta - (1, 2, c)|^2, its landing theta[:2], where
 the context c (one number in [0, 10]) is the row's, or 3."""
+import hashlib
+import os
 import sys
+import time
 
 import numpy as np
 from rclpy.node import Node
@@ -34,6 +37,13 @@ BROKEN = {
     'any-context': 'a context outside the region refused',
     'first-context': 'each row answered for its own context (alone as in a batch)',
     'bad-region': 'contexts declared as a size and a region',
+    'low-context': 'a context outside the region refused',
+    'own-context': 'a row\'s context changes its answer',
+    'by-large-batch': 'a large batch gives the answers of its rows in small requests',
+    'nan-landing': 'one return (finite or -inf) and two ball_final numbers per row',
+    'theta-noise': 'a noisy server\'s answers follow the seeds',
+    'hangs': 'every request answered within --timeout',
+    'dies': 'every request answered within --timeout',
 }
 REGION = [0.0, 10.0]
 MODES = ('keeps', *BROKEN)
@@ -45,7 +55,9 @@ class ContractServer(Node):
         self.mode, self.count = mode, 0
         if mode != 'no-num-params':
             self.declare_parameter('num_params', len(GOAL))
-        self.declare_parameter('max_batch', 50)
+        self.declare_parameter('max_batch', 1000 if mode == 'by-large-batch' else 50)
+        if mode == 'theta-noise':
+            self.declare_parameter('landing_noise', 0.1)
         self.declare_parameter('context_size', 1)
         self.declare_parameter('context_region', [10.0, 0.0] if mode == 'bad-region' else REGION)
         self.create_service(request_type(), '~/evaluate', self.evaluate)
@@ -65,7 +77,7 @@ class ContractServer(Node):
                       or (mode == 'over-max-batch' and np.isfinite(flat).all()
                           and request.num_params in (0, n))):
             return flat.reshape(-1, n)
-        return rows_of(request, n, 50)
+        return rows_of(request, n, 1000 if mode == 'by-large-batch' else 50)
 
     def evaluate(self, request, _response):
         try:
@@ -74,15 +86,19 @@ class ContractServer(Node):
             if self.mode == 'noisy-probe' and is_probe(request):
                 self.get_logger().warning(f'refused an evaluate request: {exc}')
             return refusal(str(exc))
+        accepted = {'any-context': [-np.inf, np.inf], 'low-context': [-np.inf, REGION[1]]}
         try:
-            contexts = contexts_of(request, len(thetas), 1,
-                                   [-np.inf, np.inf] if self.mode == 'any-context' else REGION)
+            contexts = contexts_of(request, len(thetas), 1, accepted.get(self.mode, REGION))
         except BadRequest as exc:
             return refusal(str(exc))
         goal = np.tile(GOAL, (len(thetas), 1))
-        if contexts is not None:
+        if contexts is not None and self.mode != 'own-context':
             goal[:, 2] = contexts[0, 0] if self.mode == 'first-context' else contexts[:, 0]
         self.count += 1
+        if self.mode == 'hangs':
+            time.sleep(3600)
+        if self.mode == 'dies' and self.count == 3:
+            os._exit(1)
         returns = -np.sum((thetas - goal) ** 2, axis=1)
         landing = thetas[:, :2].copy()
         if self.mode == 'drifts':
@@ -97,6 +113,15 @@ class ContractServer(Node):
             returns[0] = np.nan
         elif self.mode == 'short-ball':
             landing = landing.ravel()[:-1]
+        elif self.mode == 'by-large-batch' and len(thetas) > 100:
+            returns = returns + 1e-3
+        elif self.mode == 'nan-landing':
+            landing[0] = np.nan
+        elif self.mode == 'theta-noise':  # its scatter drawn from theta, not from the seeds
+            for i, row in enumerate(thetas):
+                draw = int.from_bytes(hashlib.blake2b(row.tobytes(), digest_size=8).digest(), 'little')
+                landing[i] += 0.1 * np.random.default_rng(draw).standard_normal(2)
+            returns = returns - np.sum(landing ** 2, axis=1)
         fingerprint = f'model {self.count % 2}' if self.mode == 'fingerprints' else 'model 3d'
         return answer_of(returns, landing, fingerprint)
 

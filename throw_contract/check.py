@@ -20,11 +20,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, FINGERPRINT, MAX_BATCH,
-                                  NUM_PARAMS, server_node)
+                                  NOISE_PARAMS, NUM_PARAMS, server_node)
 
 # The most vectors the checker sends to exceed a server's max_batch: past it, the rule
 # is not checked (it would cost the server more than it tells).
 MOST_ROWS = 100_000
+# A large batch, as a learner sends one (a contextual learner's is 400 rows): judged
+# against its rows sent in small requests (up to max_batch).
+LARGE_ROWS = 400
+# Rows whose answers must differ between two seeds, in expectation, before a noisy
+# server's use of its seeds is judged (a failure_rate of 0.01 alone: too few).
+NOISY_ROWS_NEEDED = 10
+ANSWERED = 'every request answered within --timeout'
+
+
+def shown(x) -> str:
+    """A number as Python writes a float (numpy 2 writes np.float64(...))."""
+    return repr(float(x))
 # How long after a probe's answer a warning on /rosout still counts as the probe's.
 QUIET_S = 0.5
 
@@ -62,10 +74,12 @@ class Checker:
         self.declared: dict = {}
         self.messages: list[str] = []  # every successful answer's message
         self.verdicts: list[Verdict] = []
+        self.requests = 0
+        self.silence = ''  # the request the server left unanswered: nothing more is sent
 
     # ---- talking to the server ----
 
-    def ask(self, thetas=None, num_params=None, raw=None, contexts=None):
+    def ask(self, thetas=None, num_params=None, raw=None, contexts=None, seeds=None):
         """(answer or None, seconds) of one request: rows of thetas (its num_params as
         given, default their length) with their contexts if given, or the raw flat list."""
         from throw_contract.evaluate import request_of, request_type
@@ -74,24 +88,39 @@ class Checker:
             request = request_type().Request(num_params=num_params or 0)
             request.thetas = [float(x) for x in raw]
         else:
-            request = request_of(thetas, seeds=seeds_of_rows(thetas), contexts=contexts)
+            request = request_of(thetas, contexts=contexts,
+                                 seeds=seeds_of_rows(thetas) if seeds is None else seeds)
             if num_params is not None:
                 request.num_params = num_params
+        return self.call(request)
+
+    def call(self, request):
+        """(answer or None, seconds) of a request; once one goes unanswered the server is
+        judged not to answer (one verdict), and nothing more is sent."""
+        if self.silence:
+            return None, 0.0
+        self.requests += 1
         start = time.perf_counter()
         answer = self.client.call_request(request)
         seconds = time.perf_counter() - start
-        if answer is not None and answer.success:
+        if answer is None:
+            rows = len(request.thetas) // max(1, request.num_params or self.n or 1)
+            self.silence = (f'request {self.requests} ({rows} vectors) had no answer within '
+                            f'{self.client.call_timeout:g} s')
+            self.verdicts.append(Verdict(ANSWERED, False, f'{self.silence}; nothing more was '
+                                         'sent, and the rules after it are not judged'))
+        elif answer.success:
             self.messages.append(answer.message)
         return answer, seconds
 
     def batch(self, rows: int) -> np.ndarray:
         return self.rng.normal(0.0, self.scale, (rows, self.n))
 
-    def answers_of(self, thetas, contexts=None):
+    def answers_of(self, thetas, contexts=None, seeds=None):
         """(rewards, ball_final) of a batch that keeps the contract, else (None, why)."""
         from throw_contract.evaluate import answer_problem, unpack
 
-        answer, _ = self.ask(thetas, contexts=contexts)
+        answer, _ = self.ask(thetas, contexts=contexts, seeds=seeds)
         if answer is None:
             return None, 'no answer'
         if not answer.success:
@@ -102,18 +131,23 @@ class Checker:
     # ---- the rules ----
 
     def verdict(self, rule: str, ok: bool | None, evidence: str) -> bool | None:
+        if self.silence and ok is not True:  # the evidence is the silence, judged once
+            ok, evidence = None, 'not judged: the server stopped answering'
         self.verdicts.append(Verdict(rule, ok, evidence))
         return ok
 
     def num_params(self) -> None:
         node = server_node(self.client.service)
         values = self.parameters.read((NUM_PARAMS, MAX_BATCH, FINGERPRINT, CONTEXT_SIZE,
-                                       CONTEXT_REGION), 10.0)
+                                       CONTEXT_REGION, *NOISE_PARAMS), 10.0)
         if values is None:
             self.n = self.inferred_length()
             return self.verdict('num_params declared', False, f'{node} answers no parameter '
                                 f'request{self.inferred_note()}')
         self.declared = values
+        most = self.max_batch()
+        if most is not None:  # every batch within what the server takes
+            self.rows = min(self.rows, most)
         n = values[NUM_PARAMS]
         if isinstance(n, int) and not isinstance(n, bool) and n > 0:
             self.n = n
@@ -123,6 +157,11 @@ class Checker:
             'an integer > 0'
         return self.verdict('num_params declared', False, f'{node} {said}{self.inferred_note()}')
 
+    def max_batch(self) -> int | None:
+        most = self.declared.get(MAX_BATCH)
+        return most if isinstance(most, int) and not isinstance(most, bool) and most >= 1 \
+            else None
+
     def inferred_length(self) -> int | None:
         """The length of the one-row request the server takes (1 ... 64), for the rules
         that need one when the server does not declare it."""
@@ -130,6 +169,8 @@ class Checker:
             answer, _ = self.ask(np.zeros((1, n)))
             if answer is not None and answer.success:
                 return n
+            if self.silence:
+                return None
         return None
 
     def inferred_note(self) -> str:
@@ -140,9 +181,7 @@ class Checker:
         from throw_contract.evaluate import probe
 
         self.rosout.clear()
-        start = time.perf_counter()
-        answer = self.client.call_request(probe())
-        seconds = time.perf_counter() - start
+        answer, seconds = self.call(probe())
         if answer is None:
             return self.verdict('the empty probe refused, quietly', False, 'no answer')
         said = self.rosout.after(QUIET_S)
@@ -206,7 +245,7 @@ class Checker:
         if first is None or second is None:
             return self.verdict(rule, False, 'the second answer broke the contract')
         return self.verdict(rule, False, f'a batch of {self.rows} sent twice: return '
-                            f'{first[0][0]!r} then {second[0][0]!r} (row 0)')
+                            f'{shown(first[0][0])} then {shown(second[0][0])} (row 0)')
 
     def order(self) -> bool | None:
         thetas = self.batch(self.rows)
@@ -219,7 +258,8 @@ class Checker:
         if wrong.size:
             i = int(wrong[0])
             return self.verdict(rule, False, f'row {i} of the permuted batch (row {perm[i]} of '
-                                f'the first) answered {permuted[0][i]!r}, not {whole[0][perm[i]]!r}')
+                                f'the first) answered {shown(permuted[0][i])}, not '
+                                f'{shown(whole[0][perm[i]])}')
         return self.verdict(rule, True, f'{self.rows} rows permuted: the same answers, permuted')
 
     def split(self) -> bool | None:
@@ -237,7 +277,63 @@ class Checker:
             return self.verdict(rule, True, f'{self.rows} rows as one request and as two: the '
                                 'same returns')
         return self.verdict(rule, False, f'{self.rows} rows as one request and as two: returns '
-                            f'{sorted(whole[0])[:2]} … against {sorted(rewards)[:2]} …')
+                            f'{[shown(r) for r in sorted(whole[0])[:2]]} … against '
+                            f'{[shown(r) for r in sorted(rewards)[:2]]} …')
+
+    def large(self) -> bool | None:
+        """A batch as large as a learner's gives what its rows give in small requests."""
+        rule = 'a large batch gives the answers of its rows in small requests'
+        rows = min(LARGE_ROWS, self.max_batch() or LARGE_ROWS)
+        if rows <= self.rows:
+            return self.verdict(rule, True, f'max_batch = {rows}: no batch larger than '
+                                f'{self.rows} to send')
+        thetas = self.batch(rows)
+        whole = self.answers_of(thetas)
+        parts = [self.answers_of(thetas[a:b]) for a, b in
+                 ((a, min(rows, a + self.rows)) for a in range(0, rows, self.rows))]
+        broken = next((why for got, why in [whole, *parts] if got is None), None)
+        if broken is not None:
+            return self.verdict(rule, False, f'an answer: {broken}')
+        small = np.concatenate([got[0] for got, _ in parts])
+        wrong = np.flatnonzero(small != whole[0][0])
+        if wrong.size:
+            i = int(wrong[0])
+            return self.verdict(rule, False, f'row {i} of {rows}: {shown(whole[0][0][i])} in one '
+                                f'request, {shown(small[i])} in requests of {self.rows}')
+        return self.verdict(rule, True, f'{rows} rows as one request and as requests of '
+                            f'{self.rows}: the same returns')
+
+    def seeded(self) -> bool | None:
+        """A server that declares noise draws each row's from the row's seed: the same
+        rows with other seeds answer otherwise (one whose noise follows theta does not)."""
+        rule = "a noisy server's answers follow the seeds"
+        noise = {k: self.declared.get(k) for k in NOISE_PARAMS
+                 if isinstance(self.declared.get(k), (int, float)) and self.declared.get(k) > 0}
+        if not noise:
+            return self.verdict(rule, True, f'no noise declared ({", ".join(NOISE_PARAMS)}): '
+                                'seeds are ignored')
+        rows = min(LARGE_ROWS, self.max_batch() or LARGE_ROWS)
+        p = float(noise.get('failure_rate', 0.0))
+        expected = rows if set(noise) - {'failure_rate'} else rows * 2 * p * (1 - p)
+        if expected < NOISY_ROWS_NEEDED:
+            return self.verdict(rule, None, f'not judged: a failure_rate of {p:g} alone makes '
+                                f'{expected:.2g} of {rows} rows differ between two seeds')
+        thetas = self.batch(rows)
+        seeds = seeds_of_rows(thetas)
+        first = self.answers_of(thetas, seeds=seeds)
+        other = self.answers_of(thetas, seeds=seeds ^ np.uint64(0x9E3779B97F4A7C15))
+        broken = next((why for got, why in (first, other) if got is None), None)
+        if broken is not None:
+            return self.verdict(rule, False, f'an answer: {broken}')
+        differ = int(np.sum((first[0][0] != other[0][0])
+                            | np.any(first[0][1] != other[0][1], axis=1)))
+        said = ', '.join(f'{k} = {v:g}' for k, v in noise.items())
+        if not differ:
+            return self.verdict(rule, False, f'it declares {said}, yet {rows} rows sent with '
+                                'other seeds gave the same answers: its draws do not come from '
+                                'the seeds')
+        return self.verdict(rule, True, f'{said}: {differ} of {rows} rows answered otherwise '
+                            'with other seeds')
 
     def contexts(self, rows_keep_the_rules: bool) -> None:
         """The optional field `contexts`, for a server that declares it reads them; each
@@ -258,16 +354,23 @@ class Checker:
         self.verdict(rule, True, f'{CONTEXT_SIZE} = {size}, {CONTEXT_REGION} = {list(region)}')
         lows, highs = np.asarray(region[:size], float), np.asarray(region[size:], float)
         inside = self.rng.uniform(lows, highs, (self.rows, size))
-        beyond = highs + np.maximum(1.0, np.abs(highs))
         one = self.batch(1)
-        self.refused('a context outside the region refused', self.ask(one, contexts=beyond[None])[0],
-                     f'the context {beyond.tolist()}')
+        self.outside(one, lows, highs)
         self.refused('contexts of a wrong count refused',
                      self.ask(one, contexts=np.concatenate([inside[0], inside[0]])[None])[0],
                      f'{2 * size} numbers for one vector')
         rule = 'each row answered for its own context (alone as in a batch)'
         if not rows_keep_the_rules:
-            return self.verdict(rule, None, 'not judged: its answers break a rule of rows')
+            self.verdict(rule, None, 'not judged: its answers break a rule of rows')
+            self.verdict("a row's context changes its answer", None, 'not judged: its answers '
+                         'break a rule of rows')
+            return
+        self.own_context(inside)
+        self.context_matters(inside)
+
+    def own_context(self, inside) -> bool | None:
+        """Each row's answer in a batch at the rows' contexts is its answer alone."""
+        rule = 'each row answered for its own context (alone as in a batch)'
         thetas = self.batch(self.rows)
         whole = self.answers_of(thetas, inside)
         alone = [self.answers_of(thetas[i:i + 1], inside[i:i + 1]) for i in range(self.rows)]
@@ -280,14 +383,45 @@ class Checker:
         if wrong:
             i = wrong[0]
             return self.verdict(rule, False, f'row {i} of {self.rows}, context '
-                                f'{inside[i].tolist()}: {whole[0][0][i]!r} in the batch, '
-                                f'{alone[i][0][0][0]!r} alone')
+                                f'{inside[i].tolist()}: {shown(whole[0][0][i])} in the batch, '
+                                f'{shown(alone[i][0][0][0])} alone')
         return self.verdict(rule, True, f'{self.rows} rows at {self.rows} contexts: each row '
                             'alone gives its answer in the batch')
+
+    def outside(self, one, lows, highs) -> None:
+        """A context above the region's highs and one below its lows: both refused."""
+        rule = 'a context outside the region refused'
+        tried = (highs + np.maximum(1.0, np.abs(highs)), lows - np.maximum(1.0, np.abs(lows)))
+        for context in tried:
+            answer = self.ask(one, contexts=context[None])[0]
+            if answer is None or answer.success:
+                return self.refused(rule, answer, f'the context {context.tolist()}')
+        return self.verdict(rule, True, f'the contexts {tried[0].tolist()} (above its highs) and '
+                            f'{tried[1].tolist()} (below its lows): success=false')
+
+    def context_matters(self, inside) -> bool | None:
+        """One theta at each of the rows' contexts, a request each: a server that reads
+        contexts answers each at its own (one that answers at a context of its own gives
+        one answer for all)."""
+        rule = "a row's context changes its answer"
+        theta = self.batch(1)
+        returns = []
+        for context in inside:
+            got, why = self.answers_of(theta, context[None])
+            if got is None:
+                return self.verdict(rule, False, f'an answer with contexts: {why}')
+            returns.append(float(got[0][0]))
+        distinct = len(set(returns))
+        if len(inside) > 1 and distinct == 1:
+            return self.verdict(rule, False, f'one θ at {len(inside)} contexts got one return, '
+                                f'{shown(returns[0])}: the contexts are not read')
+        return self.verdict(rule, True, f'one θ at {len(inside)} contexts: {distinct} returns')
 
     def fingerprint(self) -> None:
         seen = sorted(set(self.messages))
         rule = 'the fingerprint stable across requests'
+        if not self.messages:
+            return self.verdict(rule, None, 'not judged: no answer to compare')
         if len(seen) > 1:
             return self.verdict(rule, False, f'{len(self.messages)} answers carried '
                                 f'{len(seen)} messages: {seen[0]!r}, {seen[1]!r} …')
@@ -316,20 +450,31 @@ class Checker:
                 self.verdict(rule, None, 'not judged: the same θ does not give the same answer')
         else:
             rows_ok = bool(self.order()) & bool(self.split())
+        if rows_ok:
+            self.large()
+            self.seeded()
+        else:
+            for rule in ('a large batch gives the answers of its rows in small requests',
+                         "a noisy server's answers follow the seeds"):
+                self.verdict(rule, None, 'not judged: its answers break a rule of rows')
         self.contexts(rows_ok)
         self.fingerprint()
+        if not self.silence:
+            self.verdicts.append(Verdict(ANSWERED, True, f'{self.requests} requests, each '
+                                         f'answered within {self.client.call_timeout:g} s'))
         return self.verdicts
 
     def measured(self) -> list[str]:
         """The round trip and the throughput, as this client sees them."""
-        if self.n is None:
+        if self.n is None or self.silence:
             return []
         one = self.batch(1)
         times = [self.ask(one)[1] for _ in range(30)]
-        most = self.declared.get(MAX_BATCH)
-        rows = min(256, most) if isinstance(most, int) and most > 0 else 256
+        rows = min(256, self.max_batch() or 256)
         big = self.batch(rows)
         spans = [self.ask(big)[1] for _ in range(5)]
+        if self.silence:
+            return [f'not measured: {self.silence}']
         return [f'round trip of one vector: median {statistics.median(times) * 1e3:.3g} ms over '
                 f'{len(times)} requests',
                 f'throughput: {rows / statistics.median(spans):,.4g} vectors/s (a batch of '

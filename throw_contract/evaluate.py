@@ -26,15 +26,17 @@ STATUS_NAMES = {OK: 'ok', FAILED: 'failed', JOINT_LIMIT: 'joint limit', TORQUE_L
 
 class Evaluated(tuple):
     """What a batch's rows came to: unpacks as (rewards (B,), ball_final (B, 2)), as
-    every evaluator's answer always has, and carries each row's status and the reason
-    of each that did not end well (empty strings for those that did)."""
+    every evaluator's answer always has, and carries each row's status, the reason
+    of each that did not end well (empty strings for those that did) and the
+    fingerprint of the model that answered ('' where not known)."""
 
-    def __new__(cls, rewards, ball_final, status=None, why=None):
+    def __new__(cls, rewards, ball_final, status=None, why=None, fingerprint: str = ''):
         rewards = np.asarray(rewards, dtype=float)
         self = super().__new__(cls, (rewards, np.asarray(ball_final, dtype=float)))
         self.status = np.zeros(rewards.size, dtype=np.uint8) if status is None or \
             len(status) == 0 else np.asarray(status, dtype=np.uint8)
         self.why = [''] * rewards.size if why is None or len(why) == 0 else list(why)
+        self.fingerprint = fingerprint
         return self
 
     @property
@@ -200,7 +202,7 @@ def answer_of(rewards, ball_final, fingerprint: str = '', status=None, why=None)
 def answer_problem(response, rows: int) -> str:
     """How a successful answer to `rows` vectors breaks the contract ('' if it keeps it):
     one return per vector, each finite or -inf (an overflow, a diverged rollout), and
-    two landing coordinates per vector."""
+    two landing coordinates per vector, numbers wherever the return is finite."""
     rewards = from_float64_array(response.rewards)
     if rewards.size != rows:
         return f'it answered {rewards.size} rewards for {rows} vectors'
@@ -217,6 +219,10 @@ def answer_problem(response, rows: int) -> str:
         return f'it answered a status of {status[~np.isin(status, list(STATUS_NAMES))][0]}'
     if len(status) and not (rewards[status != OK] == -np.inf).all():
         return 'it answered a finite return for a vector whose status is not ok'
+    ball = from_float64_array(response.ball_final).reshape(-1, 2)
+    if np.isnan(ball[np.isfinite(rewards)]).any():
+        return 'it answered a NaN ball_final for a vector with a finite return (only a -inf ' \
+               'return, a failed or overflowed rollout, has no landing)'
     return ''
 
 
@@ -225,7 +231,8 @@ def unpack(response) -> Evaluated:
     the contract."""
     return Evaluated(from_float64_array(response.rewards),
                      from_float64_array(response.ball_final).reshape(-1, 2),
-                     np.asarray(response.status, dtype=np.uint8), list(response.failures))
+                     np.asarray(response.status, dtype=np.uint8), list(response.failures),
+                     response.message)
 
 
 def split(rows: int, max_batch: int | None) -> list[tuple[int, int]]:

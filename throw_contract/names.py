@@ -31,6 +31,9 @@ FINGERPRINT = 'model_fingerprint'
 # high_n].
 CONTEXT_SIZE = 'context_size'
 CONTEXT_REGION = 'context_region'
+# A server says it has noise by these (docs/contract.md): any above 0, and what it draws
+# for a row comes from the row's seed.
+NOISE_PARAMS = ('landing_noise', 'action_noise', 'failure_rate')
 
 
 def server_node(service: str) -> str:

@@ -173,9 +173,13 @@ def run_problem(run: dict) -> str:
     return ''
 
 
-def _kind_problem(kind: str, value, dim: int) -> str:
-    """Why a state entry is not of its kind (the algorithm's STATE says which)."""
-    if kind in ('vector', 'spreads'):
+def _kind_problem(kind: str, value, dim: int, diverged: bool = False) -> str:
+    """Why a state entry is not of its kind (the algorithm's STATE says which); the
+    distribution of a run that diverged may hold what made it diverge (NaN, inf)."""
+    if diverged and kind in ('vector', 'spreads', 'matrix'):
+        ok = _floats(value, 2 if kind == 'matrix' else 1) and value.shape == \
+            ((dim, dim) if kind == 'matrix' else (dim,))
+    elif kind in ('vector', 'spreads'):
         ok = _floats(value, 1) and value.shape == (dim,) and np.isfinite(value).all()
         if ok and kind == 'spreads':
             ok = bool((value > 0).all())
@@ -257,10 +261,11 @@ def _generator_problem(rng) -> str:
 def state_problem(state: dict, algo: EpisodicSearch, iterations) -> str:
     """Why a stored state is not the algorithm's ('' if it is): every STATE entry of its
     kind, the generator's state and the iteration log."""
+    diverged = isinstance(state.get('diverged_reason'), str) and state['diverged_reason'] != ''
     for name, kind in algo.STATE.items():
         if name not in state:
             return f'it lacks {name}'
-        problem = _kind_problem(kind, state[name], algo.dim)
+        problem = _kind_problem(kind, state[name], algo.dim, diverged)
         if problem:
             return f'{name} {problem}'
     history = state.get('history')

@@ -12,15 +12,22 @@ from throw_sim.model import OPTIMUM, ThrowConfig
 from throw_sim.render import five_panel_figure, pyplot
 
 
+# The decades either side of 1 that the learning curve's log axis draws: matplotlib's
+# log ticks overflow on a span of near 300 (a diverged run's -1e275).
+DRAWN = 200
+
+
 def learning_curve_figure(mean_returns, path, title: str = '',
                           optimum: float | None = None) -> list[str]:
     """-R̄ per iteration on a log axis, with the model's best return where it is known;
-    non-finite points (overflow) are left out. Returns the legend's entries."""
+    points a log axis cannot place (not finite, or more than DRAWN decades from 1) are
+    left out, and a note says how many. Returns the legend's entries."""
     from matplotlib.ticker import MaxNLocator
 
     r = np.asarray([np.nan if v is None else v for v in mean_returns], dtype=float)
     it = np.arange(1, r.size + 1)
-    ok = np.isfinite(r) & (r < 0)
+    with np.errstate(invalid='ignore'):
+        ok = np.isfinite(r) & (-r > 10.0 ** -DRAWN) & (-r < 10.0 ** DRAWN)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.plot(it[ok], -r[ok], '-o', ms=3, label='−R̄ of each iteration')
@@ -34,7 +41,8 @@ def learning_curve_figure(mean_returns, path, title: str = '',
     ax.set_ylabel('−R̄ (average return, negated)')
     ax.grid(alpha=0.3, which='both')
     if not ok.all():
-        ax.text(0.02, 0.02, f'{int((~ok).sum())} iteration(s) not finite (overflow), not drawn',
+        ax.text(0.02, 0.02, f'{int((~ok).sum())} iteration(s) not finite or beyond '
+                f'1e±{DRAWN} (overflow), not drawn',
                 transform=ax.transAxes, fontsize=8, color='tab:red')
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
@@ -67,7 +75,8 @@ def run_files(record: dict, mean_policy, model: ThrowConfig | None) -> list:
     model this machine can draw (its trajectory; its return is the record's)."""
     label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
     theta = np.asarray(mean_policy, dtype=float)
-    files = [(RESULT_FILE, lambda f: f.write((json.dumps(record, indent=2) + '\n').encode())),
+    strict = json.dumps(record, indent=2, allow_nan=False) + '\n'  # no NaN, no inf
+    files = [(RESULT_FILE, lambda f: f.write(strict.encode())),
              (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label,
                                                          optimum_of(model)))]
     engine = engine_or_none(model)

@@ -19,6 +19,7 @@ from msg_utils.node_main import run_node
 from msg_utils.params import ParameterError, declare_all
 from throw_contract.names import server_node
 from throw_learner import interface
+from throw_learner.algorithms import REFUSED
 from throw_learner.action_server import LearnServer
 from throw_learner.checkpoint import CheckpointError
 from throw_learner.interface import PARAMS, services_of
@@ -31,6 +32,8 @@ class ThrowLearnerNode(Node):
         super().__init__(interface.NODE, **kwargs)
         # Read once at start: a run's settings cannot change under it.
         self.values = v = declare_all(self, PARAMS, read_only=True)
+        for name, why in sorted(REFUSED.items()):
+            self.get_logger().warning(f'plugin learner {name} skipped: {why}')
         try:
             services = [self.resolve_service_name(name) for name in services_of(v)]
             for name in services:

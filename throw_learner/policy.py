@@ -11,11 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from throw_learner.algorithms import CONTEXTUAL_NAMES
 from throw_learner.algorithms.contextual import (check_features, check_region,
                                                  context_features, policy_mean)
 from throw_contract.evaluate import outside
 from throw_learner.run_folder import RESULT_FILE, folder_in
-from throw_sim.model import ThrowConfig, config_of
+from throw_sim.interface import config_of_facts
+from throw_sim.model import ThrowConfig
 
 # A result.json is a few hundred kilobytes at most (one row per iteration).
 MAX_RESULT_BYTES = 64 * 2 ** 20
@@ -33,6 +35,7 @@ class LearnedPolicy:
     region: np.ndarray  # (2, k): the lows, then the highs
     algorithm: str
     model: ThrowConfig | None  # the model it was learned on, if the run had one
+    fingerprint: str | None = None  # that model's, as its simulators declared it
 
     @property
     def context_size(self) -> int:
@@ -58,6 +61,19 @@ class LearnedPolicy:
             raise PolicyError(problem)
         phi = context_features(np.asarray(target, dtype=float)[None], self.region, self.features)
         return policy_mean(self.W, phi)[0]
+
+    def model_difference(self, served: ThrowConfig | None, fingerprint: str | None) -> str:
+        """How a simulator's model (its parameters' ThrowConfig and declared fingerprint)
+        differs from the one the policy was learned on ('' if it does not, or if either
+        side does not say)."""
+        if self.model is not None and served is not None and served != self.model:
+            mine, theirs = dataclasses.asdict(self.model), dataclasses.asdict(served)
+            return ', '.join(f'{k} {theirs[k]!r} (not {mine[k]!r})' for k in mine
+                             if theirs[k] != mine[k])
+        if self.fingerprint and fingerprint and fingerprint != self.fingerprint:
+            return f'fingerprint {fingerprint} (not {self.fingerprint}): the same parameters, ' \
+                   'another compiled model'
+        return ''
 
     def predicted_landing(self, theta, target) -> np.ndarray | None:
         """Where the run's model throws theta at `target`, without noise or failures
@@ -102,9 +118,14 @@ def load_policy(output_dir: str, run: str) -> LearnedPolicy:
 def policy_of(record: dict, where: str) -> LearnedPolicy:
     """The policy a result record holds, each part checked."""
     policy = record.get('policy')
+    algorithm = record.get('algorithm')
+    if policy is None:
+        raise PolicyError(f'{where} holds no contextual policy: {algorithm!r} ' + (
+            'wrote none' if algorithm in CONTEXTUAL_NAMES else 'learns one target (a '
+            f'contextual learner is {", ".join(sorted(CONTEXTUAL_NAMES))})'))
     if not isinstance(policy, dict):
-        raise PolicyError(f'{where} holds no contextual policy: {record.get("algorithm")!r} '
-                          'learns one target (a contextual learner is creps, ccmaes or cgn)')
+        raise PolicyError(f'{where}: its policy must be a mapping (W, cov, features, region), '
+                          f'got {type(policy).__name__}')
     try:
         region = check_region(policy.get('region'))
         features = policy.get('features')
@@ -122,7 +143,13 @@ def policy_of(record: dict, where: str) -> LearnedPolicy:
                           f'{w.shape[0]} matrix, got shape {cov.shape}')
     model = record.get('model')
     try:
-        model = config_of(model).validated() if isinstance(model, dict) else None
-    except (TypeError, ValueError) as exc:
+        model = config_of_facts(model) if model is not None else None
+    except ValueError as exc:
         raise PolicyError(f'{where}: its model is not a throw model: {exc}') from None
-    return LearnedPolicy(w, cov, features, region, str(policy.get('algorithm', '')), model)
+    if model is not None and w.shape[0] != model.num_params:
+        raise PolicyError(f'{where}: its policy\'s W has {w.shape[0]} rows, but its model takes '
+                          f'{model.num_params} parameters (basis {model.basis})')
+    fingerprint = record.get('model_fingerprint')
+    return LearnedPolicy(w, cov, features, region, str(policy.get('algorithm', '')), model,
+                         fingerprint if isinstance(fingerprint, str) and fingerprint else None)
+

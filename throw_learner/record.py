@@ -24,7 +24,11 @@ def json_array(a):
     return [json_array(v) for v in a]
 
 
-def status_of(stop: dict, interrupted: str = '') -> str:
+def status_of(stop: dict, interrupted: str = '', failure: str = '') -> str:
+    """A run's status in result.json: failed (exit 1) before interrupted before why the
+    learner stopped."""
+    if failure:
+        return 'failed'
     if interrupted:
         return 'interrupted'
     for key in ('diverged', 'tolerance', 'max_iterations'):
@@ -35,14 +39,16 @@ def status_of(stop: dict, interrupted: str = '') -> str:
 
 def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | None,
                   wall_time: float,
-                  final_policy_return: float, interrupted: str = '', extra=None) -> dict:
+                  final_policy_return: float, interrupted: str = '', failure: str = '',
+                  extra=None) -> dict:
+    """The record of a run that ended; `extra` cannot put a NaN or inf in it."""
     stop = algo.stop()
     record = {
         'algorithm': algo.name,
         'params': algo.params(),
         'seed': algo.seed,
         'backend': backend,
-        'status': status_of(stop, interrupted),
+        'status': status_of(stop, interrupted, failure),
         'stop_reasons': {k: str(v) for k, v in stop.items()},
         'converged': algo.converged,
         'iterations': len(algo.history),
@@ -62,6 +68,19 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | No
     }
     if interrupted:
         record['interrupted'] = interrupted
+    if failure:
+        record['failure'] = failure
     if extra:
-        record.update(extra)
+        record.update({key: json_value(value) for key, value in extra.items()})
     return record
+
+
+def json_value(value):
+    """value with every float in it that JSON cannot hold (inf, NaN) made null."""
+    if isinstance(value, float):
+        return json_number(value)
+    if isinstance(value, dict):
+        return {k: json_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_value(v) for v in value]
+    return value

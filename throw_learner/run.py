@@ -24,7 +24,8 @@ from msg_utils.arrays import to_float64_array
 from msg_utils.spinner import Interrupted
 from throw_contract.client import EvaluationError
 from throw_learner import checkpoint
-from throw_learner.algorithms import ContextualSearch, EpisodicSearch, averaged, row_seeds, run
+from throw_learner.algorithms import (ContextualSearch, EpisodicSearch, LearnerError, averaged,
+                                      row_seeds, run)
 from throw_learner.fanout_evaluator import FanOutEvaluator
 from throw_learner.figures import run_files
 from throw_learner.interface import NOISE, algorithm_from, services_of
@@ -409,7 +410,7 @@ class LearningRun:
                 cadence.flush()  # what was done before it stopped is kept
                 raise
             cadence.flush()
-        except EvaluationError as exc:
+        except (EvaluationError, LearnerError) as exc:
             return str(exc), ''
         except OSError as exc:
             return f'cannot write the checkpoint: {exc}', ''
@@ -470,6 +471,7 @@ class LearningRun:
         """Write the run folder of a run that ended, and say how it ended."""
         algo = p.algo
         final = self.final_policy(algo, interrupted or failure)
+        policy_return = final.pop('final_policy_return')
         extra = {**final, 'model_fingerprint': p.fingerprint, 'evaluate_services': self.pool.listed,
                  'servers': self.pool.report(), 'bag': p.bags[0] if p.bags else None,
                  'bags': p.bags, 'resumed_at': p.resumed_at, 'run_dir': str(p.run_dir)}
@@ -478,8 +480,8 @@ class LearningRun:
         if isinstance(algo, ContextualSearch) and algo.region is not None:
             extra['policy'] = algo.result()
         record = result_record(algo, backend='ros', model=p.model, wall_time=p.wall_time(),
-                               final_policy_return=final.pop('final_policy_return'),
-                               interrupted=interrupted or failure, extra=extra)
+                               final_policy_return=policy_return, interrupted=interrupted,
+                               failure=failure, extra=extra)
         try:
             kept = write_files(p.run_dir, run_files(record, algo.final_policy, p.model))
         except WriteError as exc:
@@ -513,7 +515,7 @@ class LearningRun:
         good = np.asarray(got[0])[~np.asarray(getattr(got, 'failed', np.zeros(count, bool)))]
         out.update(final_policy_return=float(rewards[0]) if not failed[0] else math.nan,
                    final_policy_failures=int(count - good.size),
-                   final_policy_landing=json_array(landing[0]))
+                   final_policy_landing=None if failed[0] else json_array(landing[0]))
         if good.size > 1:
             from scipy.stats import t
 

@@ -46,17 +46,34 @@ def test_healthy_servers_keep_every_rule(start_node, server):
     seen = verdicts(done.stdout)
     # a server that reads contexts is checked by 3 rules more
     contextual = server in ('hw4', 'mujoco', 'noisy', 'keeps')
-    assert set(seen.values()) == {'PASS'} and len(seen) == 13 + 3 * contextual, done.stdout
+    assert set(seen.values()) == {'PASS'} and len(seen) == 16 + 4 * contextual, done.stdout
     assert 'INFO  round trip of one vector' in done.stdout and 'INFO  throughput' in done.stdout
 
 
 @pytest.mark.parametrize('mode', sorted(BROKEN))
 def test_a_server_broken_in_one_way_fails_that_rule_and_only_there(start_node, mode):
+    """...and one that stops answering is judged once: the rules after it say they were
+    not judged, nothing is measured, and the check ends within a few --timeout."""
+    import time
+
     server = start_node('contract', program=[sys.executable, str(SERVER), mode])
-    done = check('/contract/evaluate')
+    start = time.monotonic()
+    done = check('/contract/evaluate', '--timeout', '3')
     assert done.returncode == 1, done.stdout + done.stderr + output_of(server)
     failed = [rule for rule, v in verdicts(done.stdout).items() if v == 'FAIL']
     assert failed == [BROKEN[mode]], done.stdout
+    assert 'np.float64' not in done.stdout
+    if mode in ('hangs', 'dies'):
+        assert time.monotonic() - start < 4 * 3 + 10, done.stdout
+        assert 'INFO' not in done.stdout and 'broke the contract' not in done.stdout, done.stdout
+    if mode == 'hangs':  # no answer: no fingerprint to judge
+        assert '----  the fingerprint stable across requests' in done.stdout, done.stdout
+
+
+def test_a_servers_max_batch_below_the_checkers_rows_is_kept_to(start_node):
+    start_node('throw_sim', {'max_batch': 4})
+    done = check('/throw_sim/evaluate')
+    assert done.returncode == 0, done.stdout + done.stderr
 
 
 def test_bad_arguments_and_a_missing_server_are_one_line(start_node):

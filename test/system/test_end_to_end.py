@@ -203,7 +203,7 @@ def test_learner_stops_when_its_recorder_goes_away(start_node, ros_client, tmp_p
     assert ros_client.spinner.wait_until(lambda: proc.proc.poll() is not None, 20)
     out = output_of(proc)
     assert proc.wait() == 1 and 'no longer subscribes' in out and 'Traceback' not in out
-    assert read_result(tmp_path / 'watched')['status'] == 'interrupted'
+    assert read_result(tmp_path / 'watched')['status'] == 'failed'
 
 
 def test_learner_refuses_to_start_without_its_recorder(start_node, tmp_path):

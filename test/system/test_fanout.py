@@ -91,7 +91,7 @@ def test_no_simulator_back_within_reconnect_timeout_fails_with_partial_results(s
     out = output_of(proc)
     assert 'no simulator answered for 1.5 s' in out and 'Traceback' not in out
     result = json.loads((tmp_path / 'gone' / 'result.json').read_text())
-    assert result['status'] == 'interrupted' and result['iterations'] >= 5
+    assert result['status'] == 'failed' and result['iterations'] >= 5
 
 
 @pytest.mark.ros

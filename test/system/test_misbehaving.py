@@ -75,7 +75,7 @@ def test_with_no_good_server_left_the_run_fails_and_keeps_what_it_did(start_node
     assert 'no usable simulator is left' in log and 'it answered a reward of nan' in log, log
     assert 'Traceback' not in log
     result = json.loads((tmp_path / 'r' / 'result.json').read_text())
-    assert result['status'] == 'interrupted' and result['iterations'] == 0
+    assert result['status'] == 'failed' and result['iterations'] == 0
 
 
 def test_batches_over_a_simulators_max_batch_are_split_to_fit(start_node, tmp_path):

@@ -42,6 +42,32 @@ broken = "broken_learner:Broken"
 [tool.setuptools]
 py-modules = ["broken_learner"]
 '''
+# A plugin that takes a built-in's name, and one whose defaults no ROS parameter holds:
+# each is skipped with one line, and neither stops any other learner.
+ODD = '''
+import numpy as np
+from throw_learner.algorithms import EpisodicSearch
+
+
+class Impostor(EpisodicSearch):
+    name = 'gn'
+
+    def __init__(self, dim, **kw):
+        super().__init__(np.zeros(dim), np.eye(dim), **kw, given=dict(dim=dim))
+
+    def _update(self, thetas, rewards, landings):
+        pass
+
+
+class Unheld(Impostor):
+    name = 'unheld'
+
+    def __init__(self, dim, rate=float('nan'), count=2 ** 70, **kw):
+        super().__init__(dim, **kw)
+'''
+ODD_PROJECT = BROKEN_PROJECT.replace('broken-learner', 'odd-learners').replace(
+    'broken = "broken_learner:Broken"', 'gn = "odd_learners:Impostor"\nunheld = "odd_learners:Unheld"'
+).replace('"broken_learner"', '"odd_learners"')
 
 
 def pip_install(folder, site):
@@ -56,15 +82,18 @@ def plugin_env(tmp_path_factory):
     """The environment of a process that has both plugins installed (in a folder on its
     PYTHONPATH, as pip --target leaves them)."""
     root = tmp_path_factory.mktemp('plugins')
-    good, bad, site = root / 'good', root / 'bad', root / 'site'
+    good, bad, odd, site = root / 'good', root / 'bad', root / 'odd', root / 'site'
     good.mkdir()
     for name in ('my_learner.py', 'pyproject.toml'):
         shutil.copy(ROOT / 'examples' / name, good / name)
     bad.mkdir()
     (bad / 'broken_learner.py').write_text(BROKEN)
     (bad / 'pyproject.toml').write_text(BROKEN_PROJECT)
-    pip_install(good, site)
-    pip_install(bad, site)
+    odd.mkdir()
+    (odd / 'odd_learners.py').write_text(ODD)
+    (odd / 'pyproject.toml').write_text(ODD_PROJECT)
+    for folder in (good, bad, odd):
+        pip_install(folder, site)
     path = os.pathsep.join(p for p in (str(site), os.environ.get('PYTHONPATH', '')) if p)
     return {**os.environ, 'PYTHONPATH': path}
 
@@ -175,3 +204,25 @@ def test_help_and_the_reference_list_a_plugins_parameters_and_a_broken_one_is_re
     log = output_of(proc)
     assert "algorithm 'broken' is refused: the learner broken (broken_learner:Broken) breaks " \
            'the ask/tell interface: it does not implement _update' in log, log
+
+
+def test_a_plugin_named_like_a_built_in_or_with_unheld_defaults_is_skipped_with_one_line(
+        tmp_path, plugin_env, start_node):
+    from throw_system.processes import executable
+
+    shown = subprocess.run([executable('throw_learner'), '--help'], env=plugin_env,
+                           capture_output=True, text=True, timeout=60)
+    assert shown.returncode == 0 and 'Traceback' not in shown.stderr, shown.stderr
+    start_node('throw_sim')
+    runs = start_node('throw_learner', {'algorithm': 'gn', 'output_dir': str(tmp_path),
+                                        'run_name': 'gn', 'max_iterations': 2}, env=plugin_env)
+    assert runs.wait(timeout=60) == 0, output_of(runs)
+    log = output_of(runs)
+    assert log.count('plugin learner gn skipped: ') == 1 and 'taken by a built-in' in log, log
+    assert json.loads((tmp_path / 'gn' / 'result.json').read_text())['algorithm'] == 'gn'
+    proc = start_node('throw_learner', {'algorithm': 'unheld', 'output_dir': str(tmp_path)},
+                      env=plugin_env)
+    assert proc.wait(timeout=30) == 2
+    log = output_of(proc)
+    assert "its hyperparameter rate needs a default that is a finite float (got nan)" in log, log
+    assert 'Traceback' not in log

@@ -68,6 +68,13 @@ def test_a_target_it_was_not_learnt_for_is_refused_naming_why(tmp_path, target, 
     (lambda r: r['policy'].update(region=[1.0, 2.0, 3.0]), 'even count'),
     (lambda r: r['policy'].update(cov=[[1.0]]), 'cov must be a finite 10 x 10'),
     (lambda r: r['model'].update(dt=-1.0), 'its model is not a throw model'),
+    (lambda r: r.update(policy=[1.0, 2.0]), 'its policy must be a mapping (W, cov, features, '
+                                            'region), got list'),
+    (lambda r: r['policy'].update(W=np.ones((12, 6)).tolist(), cov=np.eye(12).tolist()),
+     'its policy\'s W has 12 rows, but its model takes 10'),
+    (lambda r: r['model'].update(basis=6), 'its policy\'s W has 10 rows, but its model takes 12'),
+    (lambda r: r['model'].update(steps=10 ** 7), 'steps must be in [3, 100000], got 10000000'),
+    (lambda r: r['model'].update(gravity='down'), 'gravity must be numbers'),
 ])
 def test_a_result_whose_policy_is_not_sound_is_refused_naming_what(tmp_path, edit, says):
     learnt(tmp_path)

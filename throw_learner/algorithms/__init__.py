@@ -26,7 +26,7 @@ CONTEXTUAL = (ContextualREPS, ContextualCMAES, ContextualGN)
 __all__ = ['ALGORITHMS', 'BUILT_IN', 'CMAES', 'COMMON', 'CONTEXTUAL_NAMES', 'ContextualSearch',
            'DecoupledMORE', 'EM', 'EpisodicSearch', 'IterationRecord', 'LandingGaussNewton',
            'LearnedSigmaPG', 'MAX_DIM', 'MAX_SEED', 'MORE', 'NaturalPG', 'PLUGINS',
-           'PolicyGradient', 'REFUSED', 'REPS', 'cma_seeding', 'constructor_default',
+           'LearnerError', 'PolicyGradient', 'REFUSED', 'REPS', 'cma_seeding', 'constructor_default',
            'hyperparameters', 'make_algorithm', 'owners', 'row_seeds', 'run', 'safe_cholesky']
 
 BUILT_IN = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
@@ -42,7 +42,7 @@ ALGORITHMS = {**BUILT_IN, **PLUGINS}
 def hyperparameters(name: str) -> tuple[str, ...]:
     """The names of an algorithm's own hyperparameters (what its constructor takes
     besides COMMON), in the constructor's order."""
-    if name in REFUSED:
+    if name not in ALGORITHMS and name in REFUSED:
         raise ValueError(REFUSED[name])
     if name not in ALGORITHMS:
         raise ValueError(f'unknown algorithm {name!r}; choose one of {", ".join(sorted(ALGORITHMS))}')
@@ -96,7 +96,7 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
     later = None
     try:
         while not algorithm.stop() and not (should_stop and should_stop()):
-            thetas = algorithm.ask()
+            thetas = learner_call(algorithm, 'ask')
             rows = np.repeat(thetas, algorithm.reevaluate, axis=0)
             extra = {'seeds': row_seeds(algorithm.seed, algorithm.evaluations, len(rows))} \
                 if seeded else {}
@@ -110,13 +110,40 @@ def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=Non
             if precompute is not None:
                 precompute(thetas)
             got = batch.result() if batch is not None else evaluator.evaluate(rows, **extra)
-            algorithm.tell(thetas, *averaged(got, algorithm.reevaluate), rollouts=len(rows))
+            learner_call(algorithm, 'tell', thetas, *averaged(got, algorithm.reevaluate),
+                         rollouts=len(rows))
             if on_iteration is not None:
                 later = on_iteration(algorithm)
     finally:
         if later is not None:
             later()
     return algorithm.stop()
+
+
+class LearnerError(Exception):
+    """The learner itself failed (its ask() or tell() raised, or ask() gave what is not a
+    batch of its vectors): the text names it, the iteration and what went wrong."""
+
+
+def learner_call(algorithm: EpisodicSearch, method: str, *args, **kw):
+    """algorithm.ask() or .tell(...), any exception of it a LearnerError; an ask() that is
+    not (num_samples, dim) finite numbers one too, before any of it reaches a server."""
+    iteration = len(algorithm.history) + 1
+    try:
+        out = getattr(algorithm, method)(*args, **kw)
+    except Exception as exc:  # noqa: BLE001 - a learner's fault of any kind ends its run
+        raise LearnerError(f'{algorithm.name}.{method}() failed in iteration {iteration}: '
+                           f'{type(exc).__name__}: {exc}') from exc
+    if method == 'ask':
+        shape = np.shape(out)
+        if len(shape) != 2 or shape[1] != algorithm.dim or not shape[0]:
+            raise LearnerError(f'{algorithm.name}.ask() in iteration {iteration} gave an array '
+                               f'of shape {shape}, not rows of its {algorithm.dim} parameters')
+        out = np.asarray(out, dtype=float)
+        if not np.isfinite(out).all():
+            raise LearnerError(f'{algorithm.name}.ask() in iteration {iteration} gave rows that '
+                               'are not finite (NaN or inf): its distribution broke down')
+    return out
 
 
 def takes_seeds(evaluate) -> bool:

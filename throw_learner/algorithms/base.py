@@ -222,7 +222,14 @@ class EpisodicSearch:
             failures=int(failed.sum()), spread=spread))
         if not good.size:
             return  # nothing to learn from: reported (the iteration's failures), not a crash
-        self._learn(thetas, rewards, landings, failed)
+        try:
+            self._learn(thetas, rewards, landings, failed)
+        except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as exc:
+            # the batch's numbers are past what its linear algebra computes (returns of
+            # 1e300 at sigma 1e150): the run has diverged, as when they overflow
+            self.diverged_reason = (f'its update broke down on returns of {mean_return:.3g} '
+                                    f'({type(exc).__name__}: {exc})')
+            return
         first = next(h.mean_return for h in self.history if h.failures < self.num_samples)
         if not math.isfinite(mean_return):
             self.diverged_reason = f'the average return is {mean_return} (overflow)'

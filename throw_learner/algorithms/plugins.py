@@ -17,6 +17,7 @@ A plugin that breaks this is not registered; using its name says why.
 from __future__ import annotations
 
 import inspect
+import math
 import re
 
 import numpy as np
@@ -41,7 +42,7 @@ def interface_problem(cls, name: str, taken) -> str:
     if not re.fullmatch(r'[a-z][a-z0-9_]*', name):
         return 'its name must be lower-case letters, digits and _, starting with a letter'
     if name in taken:
-        return f'{name} is taken by a built-in learner'
+        return f'{name} is taken by a built-in learner (which runs under that name)'
     if getattr(cls, 'name', None) != name:
         return f'its class says name = {getattr(cls, "name", None)!r}, its entry point {name!r}'
     if cls._update is EpisodicSearch._update:
@@ -52,10 +53,22 @@ def interface_problem(cls, name: str, taken) -> str:
     if missing:
         return f'its constructor does not take {", ".join(missing)}'
     for hyper, default in own_hyperparameters(cls).items():
-        if default is inspect.Parameter.empty or type(default) not in KINDS:
-            return (f'its hyperparameter {hyper} needs a default that is a bool, an int, a '
-                    f'float or a string (got {default!r})')
+        problem = default_problem(default)
+        if problem:
+            return f'its hyperparameter {hyper} needs a default that is {problem} (got {default!r})'
     return trial_problem(cls)
+
+
+def default_problem(default) -> str:
+    """What a hyperparameter's default must be that it is not ('' if fine): a value a ROS
+    parameter holds (an int within int64, a finite float)."""
+    if default is inspect.Parameter.empty or type(default) not in KINDS:
+        return 'a bool, an int, a float or a string'
+    if type(default) is int and not -2 ** 63 <= default < 2 ** 63:
+        return 'an int within 64 bits'
+    if type(default) is float and not math.isfinite(default):
+        return 'a finite float'
+    return ''
 
 
 def trial_problem(cls) -> str:

@@ -31,6 +31,8 @@ setup(
             'throw_viz = throw_viz:main',
             'throw_replay = throw_bag.replay:main',
             'throw_check = throw_contract.check:main',
+            'throw_at = throw_learner.policy_client:main',
+            'throw_eval = throw_system.evaluate:main',
             'throw_experiments = throw_experiments.cli:main',
         ],
     },

@@ -1,6 +1,7 @@
 """Declaring node parameters with descriptors, ranges and allowed values, in one table."""
 from __future__ import annotations
 
+import array
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -25,13 +26,35 @@ class ParamSpec:
     # A list whose default is empty: rclpy types [] as a byte array, so the value's type
     # is left to the value given (a list of numbers), and checked by problem().
     any_list: bool = False
+    # The words a YAML boolean stands for, (for false, for true): rcl reads `-p x:=on` as
+    # true, so a string parameter whose choices are on and off takes true and false too.
+    bool_words: tuple[str, ...] = ()
+
+    def value_of(self, value):
+        """value as the parameter means it: a YAML boolean as its word, an integer given
+        for a number as that number (rcl reads `-p sigma:=1` as an integer), an array as
+        a list."""
+        if self.bool_words and isinstance(value, bool):
+            return self.bool_words[value]
+        if type(self.default) is float and isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        if type(self.default) is list and isinstance(value, (tuple, array.array)):
+            return list(value)  # rclpy gives an array parameter as array('d', ...)
+        return value
+
+    @property
+    def typed_by_value(self) -> bool:
+        """rclpy is to take any type for it (problem() and check() judge the value): a
+        list whose default is empty, words a boolean stands for, a number an integer may
+        be given for."""
+        return self.any_list or bool(self.bool_words) or type(self.default) is float
 
     def descriptor(self, read_only: bool) -> ParameterDescriptor:
         text = self.description
         if self.choices:
             text += f' One of: {", ".join(self.choices)}.'
         d = ParameterDescriptor(description=text, read_only=read_only or self.read_only,
-                                dynamic_typing=self.any_list)
+                                dynamic_typing=self.typed_by_value)
         if self.low is not None and isinstance(self.default, bool):
             raise TypeError(f'{self.name}: a bool parameter takes no range')
         if self.low is not None and isinstance(self.default, int):
@@ -47,6 +70,7 @@ class ParamSpec:
         """Why value is not acceptable at all: its type and range as the descriptor
         enforces them in a node, then problem(). For checking values off the graph
         (the demo checks a learner's overrides before starting any process)."""
+        value = self.value_of(value)
         kind = type(self.default)
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
@@ -63,6 +87,7 @@ class ParamSpec:
 
     def problem(self, value) -> str:
         """Why value is not acceptable, beyond what the descriptor enforces ('' if fine)."""
+        value = self.value_of(value)
         if value is None:
             return f'{self.name} has no value (an empty override?)'
         if self.nonempty and not str(value).strip():
@@ -76,6 +101,9 @@ class ParamSpec:
             return f'{self.name} must be one of {", ".join(self.choices)}; got {value!r}'
         if isinstance(value, float) and value != value:
             return f'{self.name} must be a number, got NaN'
+        if self.any_list and not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                     for v in value):
+            return f'{self.name} must be a list of numbers, got {value!r}'
         return ''
 
 
@@ -122,8 +150,15 @@ class ParameterError(ValueError):
 
 
 def problems(specs, values: dict) -> list[str]:
-    """Every spec's problem with its value in values (a whole set, checked at once)."""
-    return [p for p in (spec.problem(values[spec.name]) for spec in specs) if p]
+    """Every spec's problem with its value in values (a whole set, checked at once): its
+    type and range too, which rclpy does not hold a parameter typed by its value to."""
+    return [p for p in (spec.check(values[spec.name]) for spec in specs) if p]
+
+
+def normalized(specs, values: dict) -> dict:
+    """values, each as its parameter means it (ParamSpec.value_of)."""
+    by_name = {spec.name: spec for spec in specs}
+    return {k: by_name[k].value_of(v) if k in by_name else v for k, v in values.items()}
 
 
 def defaults(specs) -> dict:
@@ -159,8 +194,8 @@ def declare_all(node, specs, read_only: bool = False) -> dict:
     values = {}
     for spec in specs:
         try:
-            values[spec.name] = node.declare_parameter(
-                spec.name, spec.default, spec.descriptor(read_only)).value
+            values[spec.name] = spec.value_of(node.declare_parameter(
+                spec.name, spec.default, spec.descriptor(read_only)).value)
         except ParameterException as exc:
             raise ParameterError(f'parameter {spec.name}: {exc}') from None
     found = problems(specs, values)

@@ -1,7 +1,9 @@
 """Test isolation: every test process gets a ROS domain of its own, on this host only.
 
 The domain is reserved with domain_coordinator (a bound port per domain id), so
-parallel test runs on one machine never see each other's nodes, nor a user's. Every
+parallel test runs on one machine never see each other's nodes, nor a user's. The
+domains are taken from 1-100, or from the range BALL_THROW_TEST_DOMAINS names
+(`BALL_THROW_TEST_DOMAINS=150-170 make test`: a shared machine's assigned ones). Every
 process of a test has one BLAS thread: the matrices are small, and the nodes a test
 starts share the cores with it (threads spinning for each other made a learner's
 least squares five times slower on 2 busy cores).
@@ -9,7 +11,9 @@ least squares five times slower on 2 busy cores).
 import msg_utils.process_setup  # noqa: F401  (before numpy)
 
 import contextlib
+import itertools
 import os
+import re
 import subprocess
 
 import pytest
@@ -19,10 +23,34 @@ from support import SIM_EVALUATE
 _domain = contextlib.ExitStack()
 
 
+DOMAINS = 'BALL_THROW_TEST_DOMAINS'
+# The highest domain id Fast DDS's port formula allows on one host (ROS 2's docs).
+MOST_DOMAIN = 232
+
+
+def domain_range(text: str) -> range | str:
+    """The domain ids BALL_THROW_TEST_DOMAINS names ('lo-hi', or one id), or why not."""
+    found = re.fullmatch(r'\s*(\d+)(?:\s*-\s*(\d+))?\s*', text)
+    low, high = (int(found[1]), int(found[2] or found[1])) if found else (1, 0)
+    if not found or not 0 <= low <= high <= MOST_DOMAIN:
+        return (f'{DOMAINS}={text!r}: give the ROS domain ids the tests may take as LOW-HIGH '
+                f'(or one id), within 0-{MOST_DOMAIN}')
+    return range(low, high + 1)
+
+
 def pytest_configure(config):
     from domain_coordinator import domain_id
 
-    os.environ['ROS_DOMAIN_ID'] = str(_domain.enter_context(domain_id()))
+    text = os.environ.get(DOMAINS, '')
+    ids = domain_range(text) if text else range(1, 101)
+    if isinstance(ids, str):
+        raise pytest.UsageError(ids)
+    turn = itertools.cycle(ids)
+    try:
+        os.environ['ROS_DOMAIN_ID'] = str(_domain.enter_context(domain_id(turn.__next__)))
+    except RuntimeError:
+        raise pytest.UsageError(f'every ROS domain of {ids.start}-{ids.stop - 1} is taken by '
+                                f'another test run on this machine (set {DOMAINS})') from None
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
 

@@ -3,7 +3,7 @@ parameters, as throw_sim does, but misbehaves in one way. Run as a process:
     python test/misbehaving_server.py MODE [--ros-args -r __ns:=/bad]
 MODE: hang (answers nothing, probes included), no-parameters (no parameter services),
 short (one reward too few), nan or inf (the first reward), short-ball (one ball_final
-entry too few)."""
+entry too few), nan-ball (the first ball_final NaN, its return finite)."""
 import sys
 
 from rclpy.node import Node
@@ -16,7 +16,7 @@ from throw_contract.evaluate import BadRequest, rows_of
 from throw_sim.interface import PARAMS
 from throw_sim.model import NUM_PARAMS, BatchEvaluator, ThrowConfig, model_fingerprint
 
-MODES = ('hang', 'no-parameters', 'short', 'nan', 'inf', 'short-ball')
+MODES = ('hang', 'no-parameters', 'short', 'nan', 'inf', 'short-ball', 'nan-ball')
 
 
 class Misbehaving(Node):
@@ -44,6 +44,8 @@ class Misbehaving(Node):
             rewards[0] = float(self.mode)
         elif self.mode == 'short-ball':
             ball = ball[:-1]
+        elif self.mode == 'nan-ball':
+            ball[0] = float('nan')
         response.success, response.message = True, model_fingerprint(ThrowConfig())
         response.rewards, response.ball_final = to_float64_array(rewards), to_float64_array(ball)
         return response

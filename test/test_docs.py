@@ -32,6 +32,14 @@ def test_the_readme_is_short_shows_committed_pictures_and_the_codes_optimum():
     assert f'−{-OPTIMUM:.7f}' in text and 'make demo' in text and 'make test' in text
 
 
+def test_the_docs_state_facts_not_history():
+    """A figure carries its date and machine; no page narrates what changed."""
+    said = [f'{page.name}: {phrase!r}' for page in PAGES
+            for phrase in ('as before', 'last session', 'this session', 'previously')
+            if phrase in page.read_text().lower()]
+    assert said == []
+
+
 def test_every_test_and_throw_check_rule_the_contract_names_exists():
     """docs/contract.md states each rule with the test that checks it: each named test
     file and function exists, and each rule it names in italics is one throw_check

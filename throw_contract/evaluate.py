@@ -109,8 +109,8 @@ def region_problem(region, size: int) -> str:
                 f'then the highs), not {region.size}')
     if not np.isfinite(region).all():
         return 'the region of contexts holds a number that is not finite'
-    if not (region[:size] <= region[size:]).all():
-        return f'a low of the region of contexts is above its high: {region.tolist()}'
+    if not (region[:size] < region[size:]).all():
+        return f'each low of the region of contexts must be below its high: {region.tolist()}'
     return ''
 
 

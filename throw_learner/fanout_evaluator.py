@@ -17,7 +17,7 @@ import numpy as np
 
 from throw_contract.client import EvaluationError
 from throw_learner.fanout import FanOut, alike, chunk_rows, chunks_for
-from throw_learner.server_pool import Request, Server, ServerPool
+from throw_learner.server_pool import LimitsChanged, Request, Server, ServerPool
 
 
 class FanOutEvaluator:
@@ -55,10 +55,24 @@ class FanOutEvaluator:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         rows = {'seeds': seeds, 'contexts': None if targets is None else
                 np.asarray(targets, dtype=float).reshape(len(thetas), -1)}
+        return self.batch(thetas, rows)
+
+    def batch(self, thetas: np.ndarray, rows: dict) -> AloneBatch | ScheduledBatch:
         alone = self.alone(len(thetas))
         if alone is not None:
             return AloneBatch(self, alone, thetas, rows)
         return ScheduledBatch(self, thetas, rows)
+
+    def cut_anew(self, changed: LimitsChanged, thetas: np.ndarray, rows: dict):
+        """The answers of a batch a server refused, sent again once that server is vetted
+        anew (within call_timeout), in chunks of what the servers declare then."""
+        pool, deadline = self.pool, time.monotonic() + self.call_timeout
+        while not (pool.vetting.usable(changed.server) or pool.vetting.excluded(changed.server)) \
+                and time.monotonic() < deadline:
+            pool.spinner.poll()
+            pool.vet(time.monotonic())
+            self.wait(0.05)
+        return self.batch(thetas, rows).result()
 
     def alone(self, rows: int) -> Server | None:
         """The server of a run that has no other (listed or to be found), when it is
@@ -170,7 +184,10 @@ class AloneBatch:
         except BaseException:
             server.client.withdraw(self.future)
             raise
-        answer = ev.pool.take(server, self.future.result(), len(self.thetas))
+        try:
+            answer = ev.pool.take(server, self.future.result(), len(self.thetas))
+        except LimitsChanged as changed:
+            return ev.cut_anew(changed, self.thetas, self.rows)
         if answer is None:
             return ScheduledBatch(ev, self.thetas, self.rows).result()
         ev.pool.gave(server, len(self.thetas))
@@ -218,9 +235,12 @@ class ScheduledBatch:
         while True:
             ev.pool.spinner.poll()
             now = time.monotonic()
-            for server in ev.pool.servers.values() if arrived is None else arrived:
-                if server.out is not None and ev.receive(server, fan, self.batch, now):
-                    self.last_answer = now
+            try:
+                for server in ev.pool.servers.values() if arrived is None else arrived:
+                    if server.out is not None and ev.receive(server, fan, self.batch, now):
+                        self.last_answer = now
+            except LimitsChanged as changed:
+                return ev.cut_anew(changed, self.thetas, self.rows)
             if fan.done():
                 return fan.result()
             if now - self.last_answer > ev.call_timeout + ev.reconnect_timeout:

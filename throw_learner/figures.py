@@ -18,7 +18,7 @@ DRAWN = 200
 
 
 def learning_curve_figure(mean_returns, path, title: str = '',
-                          optimum: float | None = None) -> list[str]:
+                          optimum: float | None = None, policy: float | None = None) -> list[str]:
     """-R̄ per iteration on a log axis, with the model's best return where it is known;
     points a log axis cannot place (not finite, or more than DRAWN decades from 1) are
     left out, and a note says how many. Returns the legend's entries."""
@@ -34,6 +34,9 @@ def learning_curve_figure(mean_returns, path, title: str = '',
     if optimum is not None and optimum < 0:
         ax.axhline(-optimum, color='tab:green', ls='--', lw=1,
                    label=f'the best reachable, −R* = {-optimum:.4g}')
+    if policy is not None and 10.0 ** -DRAWN < -policy < 10.0 ** DRAWN:
+        ax.plot([r.size], [-policy], '*', ms=11, color='tab:red',
+                label=f'the final policy, −R = {-policy:.4g}')
     legend = ax.legend(fontsize=8)
     ax.set_yscale('log')
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -77,8 +80,11 @@ def run_files(record: dict, mean_policy, model: ThrowConfig | None) -> list:
     theta = np.asarray(mean_policy, dtype=float)
     strict = json.dumps(record, indent=2, allow_nan=False) + '\n'  # no NaN, no inf
     files = [(RESULT_FILE, lambda f: f.write(strict.encode())),
-             (CURVE_FILE, lambda f: learning_curve_figure(record['mean_returns'], f, label,
-                                                         optimum_of(model)))]
+             (CURVE_FILE, lambda f: learning_curve_figure(
+                 record['mean_returns'], f, label,
+                 # a contextual policy serves a region: one target's optimum is not its own
+                 None if record.get('policy') else optimum_of(model),
+                 record.get('final_policy_return')))]
     engine = engine_or_none(model)
     if engine is not None and np.all(np.isfinite(theta)):
         shown = record.get('final_policy_return')

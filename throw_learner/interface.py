@@ -70,7 +70,7 @@ RUN_PARAMS = (
     ParamSpec('noise', 'auto', 'Whether the returns are noisy: then the stop rule asks that '
               'the change of R̄ be below tolerance with 95% confidence, and the learners that '
               'can (gn) are robust to it. auto: on where the simulators declare noise or '
-              'failures.', choices=('auto', 'on', 'off')),
+              'failures.', choices=('auto', 'on', 'off'), bool_words=('off', 'on')),
     _common('reevaluate', 'Rollouts per sample (each of its own seed), their returns and '
             'landings averaged; each counts as an evaluation.', 1, 1000),
 )
@@ -189,8 +189,11 @@ def algorithm_from(values: dict, dim: int, noisy: bool = False):
     noisy: whether the servers' returns are, for noise 'auto'."""
     name = values['algorithm']
     common = {k: values[k] for k in COMMON if k not in ('dim', 'noisy')}
-    return make_algorithm(name, dim=dim, noisy=NOISE.get(values['noise'], noisy), **common,
-                          **{k: values[setting_name(name, k)] for k in hyperparameters(name)})
+    try:
+        return make_algorithm(name, dim=dim, noisy=NOISE.get(values['noise'], noisy), **common,
+                              **{k: values[setting_name(name, k)] for k in hyperparameters(name)})
+    except TypeError as exc:  # a value of a type the learner cannot take
+        raise ValueError(f'{name} cannot be built from these settings: {exc}') from None
 
 
 def with_params(values: dict, text: str) -> dict:
@@ -205,6 +208,8 @@ def with_params(values: dict, text: str) -> dict:
         given = json.loads(text)
     except ValueError as exc:
         raise ValueError(f'params is not JSON: {exc}') from None
+    except RecursionError:
+        raise ValueError('params is nested too deep to be a mapping of hyperparameters') from None
     if not isinstance(given, dict):
         raise ValueError(f'params must be a JSON mapping of hyperparameters, got {text!r}')
     name, out = values['algorithm'], dict(values)

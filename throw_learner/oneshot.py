@@ -6,6 +6,8 @@ parameters, which the node refuses before this starts.
 """
 from __future__ import annotations
 
+import math
+
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 
@@ -43,7 +45,37 @@ class OneShot:
         if algo.diverged_reason:
             log.warning(f'diverged: {algo.diverged_reason}')
         log.info(f'{record["status"]} after {record["iterations"]} iterations, '
-                 f'{record["evaluations"]} evaluations in {record["wall_time_s"]:.3f} s; final '
-                 f'average return {record["final_mean_return"]}; results in {outcome.run_dir}')
-        print(f'final average return: {record["final_mean_return"]}', flush=True)
+                 f'{record["evaluations"]} evaluations in {record["wall_time_s"]:.3f} s; '
+                 f'results in {outcome.run_dir}')
+        print(closing_lines(record), flush=True)
         return EXIT_OK
+
+
+def closing_lines(record: dict) -> str:
+    """What a run came to: its final policy's return (with its 95% interval where it
+    was rolled out several times), where it lands and how far from the target, then the
+    last batch's average, which includes the exploration around it."""
+    policy = record.get('final_policy_return')
+    text = f'final policy return: {policy}'
+    if record.get('final_policy_ci95') is not None:
+        text += (f' ± {record["final_policy_ci95"]:.3g} (95%, '
+                 f'{record["final_policy_evaluations"]} rollouts)')
+    landing, target = record.get('final_policy_landing'), target_of(record)
+    if landing is not None:
+        text += f', landing ({landing[0]:.4f}, {landing[1]:.4f}) m'
+        if target is not None:
+            miss = math.dist(landing, target)
+            text += f', {miss * 1000:.3g} mm from the target ({target[0]:g}, {target[1]:g})'
+    return (f'{text}\nfinal average return: {record["final_mean_return"]} (the last batch\'s, '
+            'its exploration included)')
+
+
+def target_of(record: dict):
+    """The target the final policy is thrown at: a contextual policy's region's centre,
+    else the model's target (None without a throw model)."""
+    region = (record.get('policy') or {}).get('region')
+    if region:
+        half = len(region) // 2
+        return [(lo + hi) / 2 for lo, hi in zip(region[:half], region[half:])]
+    model = record.get('model') or {}
+    return model.get('target')

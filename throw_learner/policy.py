@@ -6,7 +6,6 @@ where the run's model throws it, noise-free (policy_node.py serves both).
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,13 +14,9 @@ from throw_learner.algorithms import CONTEXTUAL_NAMES
 from throw_learner.algorithms.contextual import (check_features, check_region,
                                                  context_features, policy_mean)
 from throw_contract.evaluate import outside
-from throw_learner.run_folder import RESULT_FILE, folder_in
+from throw_learner.run_folder import RESULT_FILE, folder_in, read_record
 from throw_sim.interface import config_of_facts
 from throw_sim.model import ThrowConfig
-
-# A result.json is a few hundred kilobytes at most (one row per iteration).
-MAX_RESULT_BYTES = 64 * 2 ** 20
-
 
 class PolicyError(ValueError):
     """A run folder that holds no usable policy, or a target it cannot be asked for."""
@@ -100,18 +95,10 @@ def load_policy(output_dir: str, run: str) -> LearnedPolicy:
         path = folder_in(output_dir, run, 'run') / RESULT_FILE
     except ValueError as exc:
         raise PolicyError(str(exc)) from None
-    if path.is_symlink() or not path.is_file():
-        raise PolicyError(f'{path.parent} has no {RESULT_FILE}: a run that has not ended')
     try:
-        with open(path, 'rb') as f:
-            text = f.read(MAX_RESULT_BYTES + 1)
-        if len(text) > MAX_RESULT_BYTES:
-            raise PolicyError(f'{path} is over {MAX_RESULT_BYTES >> 20} MiB: not a result file')
-        record = json.loads(text)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise PolicyError(f'{path} cannot be read as JSON: {exc}') from None
-    if not isinstance(record, dict):
-        raise PolicyError(f'{path} is not a result record (a JSON mapping)')
+        record = read_record(path)
+    except ValueError as exc:
+        raise PolicyError(str(exc)) from None
     return policy_of(record, str(path))
 
 

@@ -1,6 +1,7 @@
-"""Ask a served contextual policy (throw_policy) for targets, and throw each on the simulator.
+"""`throw_at`: ask a served contextual policy (throw_policy) for targets, and throw each
+on the simulator.
 
-    python -m throw_learner.policy_client 2.13,0.87 1.62,0.71 [--service /throw_policy/throw_at]
+    throw_at 2.13,0.87 1.62,0.71 [--service /throw_policy/throw_at]
 
 Prints, for each target, where the ball landed and how far from the target, beside
 where the policy's model said it would land. Exit codes: 0 when every throw was
@@ -28,7 +29,7 @@ def target_of(text: str) -> list[float]:
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(prog='python -m throw_learner.policy_client',
+    parser = argparse.ArgumentParser(prog='throw_at',
                                      description=__doc__.split('\n\n')[0])
     parser.add_argument('targets', nargs='+', type=target_of, metavar='X,Y')
     parser.add_argument('--service', default='/throw_policy/throw_at',
@@ -67,13 +68,14 @@ def main(argv=None) -> int:
     from rclpy.executors import SingleThreadedExecutor
 
     from ball_throw_interfaces.srv import ThrowAt
+    from msg_utils import qos
     from msg_utils.answers import ONCE, first_answer
 
     rclpy.init()
-    node = rclpy.create_node('throw_policy_client')
+    node = rclpy.create_node('throw_at')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    client = node.create_client(ThrowAt, args.service)
+    client = node.create_client(ThrowAt, args.service, qos_profile=qos.SERVICE)
 
     def ask(request, timeout, every=0.5):
         return first_answer(lambda: client.call_async(request),
@@ -83,7 +85,7 @@ def main(argv=None) -> int:
         # an empty target is refused at once: safe to send again until one is answered,
         # after which the throws, each sent once, are answered
         if ask(ThrowAt.Request(), args.wait) is None:
-            print(f'policy_client: {args.service} did not answer within {args.wait:g} s',
+            print(f'throw_at: {args.service} did not answer within {args.wait:g} s',
                   file=sys.stderr)
             return 1
         failed = False
@@ -91,7 +93,7 @@ def main(argv=None) -> int:
             got = ask(ThrowAt.Request(target=target, throw_on_simulator=True), THROW_TIMEOUT,
                       ONCE)
             if got is None:
-                print(f'policy_client: no answer for {target} within {THROW_TIMEOUT:g} s',
+                print(f'throw_at: no answer for {target} within {THROW_TIMEOUT:g} s',
                       file=sys.stderr)
                 return 1
             failed |= not got.success

@@ -1,4 +1,5 @@
-"""The policy node (throw_policy): serves a run's learned contextual policy on ~/throw_at.
+"""The policy node (throw_policy): serves a run's learned contextual policy on
+~/throw_at; `throw_at X,Y ...` asks it for targets and throws each on the simulator.
 
 A request names a target: the answer holds the policy's theta for it and where the
 run's model throws it (policy.py), and with throw_on_simulator=true the simulator's landing and

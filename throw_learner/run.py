@@ -416,6 +416,11 @@ class LearningRun:
             return f'cannot write the checkpoint: {exc}', ''
         except Interrupted:
             return '', self.stopped_by()
+        history = p.algo.history
+        if history and all(h.failures >= p.algo.num_samples for h in history):
+            return (f'none of the run\'s {p.algo.evaluations} rollouts ended well (every one '
+                    f'failed or was stopped, as {history[-1].iteration} iterations in a row '
+                    'said): nothing was learnt'), ''
         return '', self.stopped_by() if self.should_stop() and not p.algo.stop() else ''
 
     def on_iteration(self, algo: EpisodicSearch, p: Prepared, cadence: CheckpointCadence):
@@ -470,7 +475,14 @@ class LearningRun:
     def finish(self, p: Prepared, failure: str, interrupted: str) -> Outcome:
         """Write the run folder of a run that ended, and say how it ended."""
         algo = p.algo
-        final = self.final_policy(algo, interrupted or failure)
+        try:
+            final = self.final_policy(algo, interrupted or failure)
+        except EvaluationError as exc:  # as a failure of any batch of the run
+            failure = f'the final policy\'s evaluation failed: {exc}'
+            final = self.final_policy(algo, failure)
+        except Interrupted:
+            interrupted = self.stopped_by()
+            final = self.final_policy(algo, interrupted)
         policy_return = final.pop('final_policy_return')
         extra = {**final, 'model_fingerprint': p.fingerprint, 'evaluate_services': self.pool.listed,
                  'servers': self.pool.report(), 'bag': p.bags[0] if p.bags else None,
@@ -497,7 +509,7 @@ class LearningRun:
         """What the servers answer of the final policy: the mean return of
         final_evaluations rollouts of it (each of its own seed), with a 95% confidence
         interval where there are several, and its mean landing (NaN when the run broke
-        off or the policy is not finite)."""
+        off or the policy is not finite). EvaluationError or Interrupted as a batch's."""
         count = self.settings['final_evaluations'] or (20 if algo.noisy else 1)
         out = {'final_policy_return': math.nan, 'final_policy_evaluations': count,
                'final_policy_failures': 0, 'final_policy_ci95': None,
@@ -505,12 +517,9 @@ class LearningRun:
         policy = algo.final_policy
         if broken or not np.all(np.isfinite(policy)):
             return out
-        try:
-            got = self.evaluator.evaluate(np.repeat(policy[None], count, axis=0),
-                                          seeds=row_seeds(algo.seed, 0, count, FINAL),
-                                          **at_centre(algo, count))
-        except (EvaluationError, Interrupted):
-            return out
+        got = self.evaluator.evaluate(np.repeat(policy[None], count, axis=0),
+                                      seeds=row_seeds(algo.seed, 0, count, FINAL),
+                                      **at_centre(algo, count))
         rewards, landing, failed = averaged(got, count)
         good = np.asarray(got[0])[~np.asarray(getattr(got, 'failed', np.zeros(count, bool)))]
         out.update(final_policy_return=float(rewards[0]) if not failed[0] else math.nan,

@@ -206,3 +206,39 @@ def folder_in(output_dir: str, name: str, what: str) -> Path:
     if path.resolve().parent != parent:
         raise ValueError(f'{what}: {path} leads out of {output_dir}')
     return path
+
+
+# A result.json is a few hundred kilobytes at most (one row per iteration).
+MAX_RESULT_BYTES = 64 * 2 ** 20
+
+
+def read_small_file(path: Path, what: str, limit: int = MAX_RESULT_BYTES) -> str:
+    """The text of a regular file of at most `limit` bytes (ValueError naming what is
+    wrong): read up to the limit and no further, so a device or a huge file is refused."""
+    path = Path(path)
+    if path.is_symlink() or not path.is_file():
+        raise ValueError(f'{path}: no such {what} (not a regular file)')
+    try:
+        with open(path, 'rb') as f:
+            data = f.read(limit + 1)
+        if len(data) > limit:
+            raise ValueError(f'{path} is over {limit >> 20} MiB: not a {what}')
+        return data.decode()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f'{path} cannot be read as a {what}: {exc}') from None
+
+
+def read_record(path: Path) -> dict:
+    """A run's result.json as a mapping (ValueError naming the problem)."""
+    import json
+
+    path = Path(path)
+    if path.is_symlink() or not path.is_file():
+        raise ValueError(f'{path.parent} has no {RESULT_FILE}: a run that has not ended')
+    try:
+        record = json.loads(read_small_file(path, 'result file'))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f'{path} cannot be read as JSON: {exc}') from None
+    if not isinstance(record, dict):
+        raise ValueError(f'{path} is not a result record (a JSON mapping)')
+    return record

@@ -68,6 +68,16 @@ class Server:
         self.client.close()
 
 
+class LimitsChanged(Exception):
+    """A server refused a request of the run that was within the limits it declared when
+    it was vetted (its max_batch lowered under the run, say): it is being vetted again,
+    and the batch is to be cut anew to what it declares now."""
+
+    def __init__(self, server: str, message: str):
+        super().__init__(f'{server} refused the request: {message}')
+        self.server = server
+
+
 class ParameterWatch:
     """/parameter_events of the pool's servers' nodes, for servers whose answers carry no
     model fingerprint (only then: one more subscription in the wait set costs each call
@@ -112,6 +122,7 @@ class ServerPool:
         self._looked = -1e9
         self._held: dict[str, dict] | None = None  # start(): values read, judged in order
         self.watch: ParameterWatch | None = None
+        self.revetted: set[str] = set()  # vetted again after a refusal, not answered since
 
     # ---- the servers ----
 
@@ -201,8 +212,8 @@ class ServerPool:
         values = ParameterClient.values(READ, server.asked, found)
         if self._held is not None:
             self._held[name] = values
-        else:
-            self.vetting.judge(name, values)
+        elif not self.vetting.judge(name, values):
+            twin_models(self, name)
 
     def begin_vetting(self, server: Server, now: float) -> None:
         if server.parameters is None:
@@ -241,7 +252,8 @@ class ServerPool:
         finally:
             held, self._held = self._held, None
         for name in [n for n in self.servers if n in held]:
-            self.vetting.judge(name, held[name])
+            if not self.vetting.judge(name, held[name]):
+                twin_models(self, name)
         return {name: self.why_not(name) for name in self.listed}
 
     def why_not(self, name: str) -> str:
@@ -287,11 +299,18 @@ class ServerPool:
     def take(self, server: Server, response, rows: int):
         """(rewards, ball_final) of an answer that counts; None for one that does not (its
         server was taken out meanwhile, broke the contract or serves another model).
-        A refusal fails the batch: every server would refuse it."""
+        A refusal fails the batch (every server would refuse it), unless it is the
+        server's first since it last answered: then it is vetted again (LimitsChanged),
+        for its limits may have changed under the run."""
         if not self.vetting.usable(server.name):
             return None
         if not response.success:
+            if server.name not in self.revetted:
+                self.revetted.add(server.name)
+                self.vetting.forget(server.name)
+                raise LimitsChanged(server.name, response.message)
             raise EvaluationError(f'{server.name} refused the request: {response.message}')
+        self.revetted.discard(server.name)
         problem = answer_problem(response, rows)
         if problem:
             self.vetting.exclude(server.name, f'{problem}: its answer was dropped and its '
@@ -299,7 +318,8 @@ class ServerPool:
             return None
         if not response.message and self.watch is None:
             self.watch = ParameterWatch(self.node, self.servers, self.vetting)
-        if not self.vetting.same_model(server.name, response.message):
+        if not self.vetting.same_model(server.name, response.message,
+                                       lambda: two_models(self, server.name, response.message)):
             return None
         return unpack(response)
 
@@ -307,3 +327,58 @@ class ServerPool:
     def gave(server: Server, rows: int) -> None:
         """A server's answer gave the run `rows` rows."""
         server.rows += rows
+
+
+def twin_models(pool: ServerPool, name: str) -> None:
+    """Leave out a server whose node's name two nodes of the ROS domain have (one left
+    running by hand), when their models differ: their answers would mix."""
+    node = server_node(name)
+    count = sum(f'{ns.rstrip("/")}/{n}' == node for n, ns in pool.node.get_node_names_and_namespaces())
+    if count < 2:
+        return
+    models = models_at(pool, name)
+    if len(models) > 1:
+        mine = pool.vetting.declared_fingerprint
+        other = next((f for f in models if f != mine), None)
+        pool.vetting.exclude(name, f'{count} nodes named {node} are in this ROS domain, of '
+                                   f'{len(models)} models' + two_models(pool, name, other, models))
+
+
+def two_models(pool: ServerPool, name: str, fingerprint: str, models=None) -> str:
+    """What to say of a server that answered with another model than the run's: most
+    often, two nodes of one name in the ROS domain (one left running by hand), each
+    answering; their latched ~/model messages say how their models differ."""
+    models = models_at(pool, name) if models is None else models
+    mine = models.get(pool.vetting.fingerprint or pool.vetting.declared_fingerprint)
+    theirs = models.get(fingerprint)
+    how = 'give each a namespace of its own (-r __ns:=/sim_1) or a ROS_DOMAIN_ID of its own'
+    if isinstance(mine, dict) and isinstance(theirs, dict):
+        differ = ', '.join(f'{k} {theirs.get(k)!r} (not {v!r})' for k, v in mine.items()
+                           if theirs.get(k) != v) or 'the same constants'
+        return f': two servers answer at {name}, the other\'s model of {differ}; {how}'
+    return f'; if two servers answer at {name} (another node of its name in this domain), {how}'
+
+
+def models_at(pool: ServerPool, name: str, seconds: float = 3.0) -> dict:
+    """{fingerprint: model} of the servers at `name` that say their model on their node's
+    latched ~/model topic (throw_sim does), heard within `seconds`."""
+    import json
+
+    from std_msgs.msg import String
+
+    found = {}
+
+    def heard(msg) -> None:
+        try:
+            facts = json.loads(msg.data)
+            found[facts['fingerprint']] = facts['model']
+        except (ValueError, KeyError, TypeError):
+            pass
+    # a history of more than one: the nodes' latched messages come at once
+    subscription = pool.node.create_subscription(String, f'{server_node(name)}/model', heard,
+                                                 qos.reliable(10, latched=True))
+    try:
+        pool.spinner.wait_until(lambda: len(found) >= 2, seconds)
+    finally:
+        pool.node.destroy_subscription(subscription)
+    return found

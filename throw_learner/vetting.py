@@ -191,15 +191,17 @@ class ModelVetting:
         if self.usable(server):
             del self.verdicts[server]
 
-    def same_model(self, server, fingerprint: str) -> bool:
+    def same_model(self, server, fingerprint: str, explain=lambda: '') -> bool:
         """An answer counts only if it comes from the run's model: the first answer's
-        fingerprint (throw_sim puts one in `message`) is the run's."""
-        if self.fingerprint is None:
-            self.fingerprint = fingerprint
+        fingerprint (throw_sim puts one in `message`) is the run's. explain() says more
+        of a server that answers with another (asked only then)."""
+        if self.fingerprint is None:  # the model the servers declared, else the first answer's
+            self.fingerprint = self.declared_fingerprint or fingerprint
         if fingerprint == self.fingerprint:
             return True
-        self.exclude(server, f'it answered with another model ({fingerprint or "none"}, '
-                             f'not {self.fingerprint or "none"})')
+        if self.usable(server):
+            self.exclude(server, f'it answered with another model ({fingerprint or "none"}, '
+                                 f'not {self.fingerprint or "none"}){explain()}')
         return False
 
     def parameters_changed(self, server, declared, changed) -> None:

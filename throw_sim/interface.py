@@ -44,7 +44,8 @@ PARAMS = (
     ParamSpec('target', list(_DEFAULT.target), 'Target (x, y) in metres that the ball should hit '
               'at the last step.'),
     ParamSpec('release_step', _DEFAULT.release_step, 'The ball stays in the hand for steps '
-              '0..release_step and leaves with the hand state of step release_step+1.', 0, 100_000),
+              '0 ... release_step (counted from 0) and leaves with the hand\'s state of step '
+              'release_step + 1 (51 by default).', 0, 100_000),
     ParamSpec('kp', _DEFAULT.kp, 'Proportional gain of each joint\'s PD controller.', 0.0, 1e9),
     ParamSpec('kd', _DEFAULT.kd, 'Derivative gain of each joint\'s PD controller '
               '(the spec\'s default is 2*sqrt(1400)).', 0.0, 1e9),

@@ -58,7 +58,7 @@ def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, tar
         ax.plot(ball[:k + 1, 0], ball[:k + 1, 1], ':', color='tab:red', lw=1, label='ball path')
         if released is not None and k >= released:
             ax.plot(*ball[released], 'o', mfc='none', mec='tab:red', ms=8,
-                    label=f'left the hand (step {released + 1})')
+                    label=f'left the hand (the state of step {released})')
         ax.set_xlabel('x (m)')
     axes[0].set_ylabel('y (m)')
     handles, names = axes[-1].get_legend_handles_labels()

@@ -29,7 +29,7 @@ from throw_contract.evaluate import (BadRequest, answer_of, contexts_of, is_prob
                                      rows_of, seeds_of)
 from msg_utils.node_main import run_node
 from msg_utils.off_executor import ThreadedService
-from msg_utils.params import ParameterError, declare_all, given, keep, problems
+from msg_utils.params import ParameterError, declare_all, given, keep, normalized, problems
 from throw_sim import interface
 from throw_sim.engines import engine_for
 from throw_contract.names import (BALL_POSE, EVALUATE, FINGERPRINT, JOINT_STATES, MARKERS,
@@ -123,6 +123,7 @@ class ThrowSimNode(Node):
         values = dict(self._values)
         for p in params:
             values[p.name] = p.value
+        values = normalized(PARAMS, values)
         changed = {p.name for p in params}
         try:
             found = problems(PARAMS, values)

@@ -35,7 +35,7 @@ from throw_sim.interface import NAMES as SIM
 from throw_sim.interface import PARAMS as SIM_PARAMS
 from throw_sim.interface import config_from as sim_config_from
 from throw_sim.model import ENGINES, NUM_PARAMS
-from throw_system.processes import MissingExecutable, NodeProcess
+from throw_system.processes import MissingExecutable, NodeProcess, executable
 from throw_viz.viz_node import NODE as VIZ
 from throw_viz.viz_node import PORT as VIZ_PORT
 from throw_viz.viz_node import VIEWERS
@@ -124,7 +124,7 @@ def checked_learner_params(texts: list[str]) -> dict:
                        'serve:=true yourself to serve goals)')
         if problem:
             raise DemoError(problem)
-        values[name] = float(value) if isinstance(specs[name].default, float) else value
+        values[name] = specs[name].value_of(value)
     try:
         algorithm_from(values, NUM_PARAMS)
     except ValueError as exc:
@@ -142,10 +142,7 @@ def checked_sim_params(texts: list[str], engine: str) -> dict:
         if name not in specs or name in ('engine', FINGERPRINT):
             raise DemoError(f'--sim: {name!r} is not a throw_sim parameter the demo sets (it '
                             f'takes: {", ".join(s for s in specs if s not in ("engine", FINGERPRINT))})')
-        value = parse_override(text)
-        if isinstance(specs[name].default, float) and isinstance(value, int) \
-                and not isinstance(value, bool):
-            value = float(value)
+        value = specs[name].value_of(parse_override(text))
         problem = specs[name].check(value)
         if problem:
             raise DemoError(f'--sim: {problem}')
@@ -363,11 +360,11 @@ def throw_held_out(args, name: str, children: list) -> dict:
     children.append(policy)
     print('demo: the learnt policy, thrown at targets it never trained on:', flush=True)
     try:
-        client = subprocess.run([sys.executable, '-m', 'throw_learner.policy_client',
+        client = subprocess.run([executable('throw_at'),
                                  *HELD_OUT], timeout=180).returncode
     except subprocess.TimeoutExpired:
         client = EXIT_FAILED
-    return {'throw_policy': policy.end(signal.SIGINT), 'policy_client': client}
+    return {'throw_policy': policy.end(signal.SIGINT), 'throw_at': client}
 
 
 def discard_bag(path: Path) -> None:

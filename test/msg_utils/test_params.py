@@ -53,3 +53,33 @@ def test_a_node_refuses_a_parameter_it_does_not_declare_and_a_bad_value(rclpy_co
     node = rclpy_context.create_node('params_test')
     assert declare_all(node, specs) == {'count': 3}
     node.destroy_node()
+
+
+def test_a_node_takes_an_integer_for_a_number_and_on_off_for_words(rclpy_context):
+    """rcl reads `-p sigma:=1` as an integer and `-p noise:=on` as true: both mean what
+    the user wrote; a value of another kind is still refused, naming it."""
+    import pytest
+    from rclpy.parameter import Parameter
+
+    from msg_utils.params import ParameterError, declare_all
+
+    specs = (ParamSpec('sigma', 0.5, 'A spread.', 0.0, 10.0),
+             ParamSpec('noise', 'auto', 'Noisy?', choices=('auto', 'on', 'off'),
+                       bool_words=('off', 'on')))
+    node = rclpy_context.create_node('params_test', parameter_overrides=[
+        Parameter('sigma', value=1), Parameter('noise', value=True)])
+    try:
+        values = declare_all(node, specs)
+        assert values == {'sigma': 1.0, 'noise': 'on'} and type(values['sigma']) is float
+    finally:
+        node.destroy_node()
+    for value, says in ((20, 'sigma must be in [0, 10], got 20.0'),
+                        ('big', 'sigma must be a number')):
+        node = rclpy_context.create_node('params_test', parameter_overrides=[
+            Parameter('sigma', value=value)])
+        try:
+            with pytest.raises(ParameterError, match=r'.*') as err:
+                declare_all(node, specs)
+            assert says in str(err.value), str(err.value)
+        finally:
+            node.destroy_node()

@@ -182,7 +182,7 @@ def test_a_goal_whose_simulator_dies_is_aborted_and_the_server_serves_the_next(
     assert result.status == 'failed' and 'no simulator answered' in result.message
     assert result.iterations == len(feedback) >= 2 and math.isnan(result.final_policy_return)
     assert json.loads((tmp_path / 'out' / 'orphan' / 'result.json').read_text())['status'] \
-        == 'interrupted'
+        == 'failed'
 
     start_node('throw_sim')
     status, result, _ = client.result(client.send(max_iterations=5, tolerance=0.0))

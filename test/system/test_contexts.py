@@ -39,7 +39,9 @@ def test_contexts_outside_the_region_are_refused_and_the_region_can_be_set(start
     assert not far.success and "vector 1's, [3.0, 1.0]" in far.message
     assert answer(ros_client, request_of(np.zeros((1, 10)), contexts=[[2.5, 1.5]])).success
     bad = set_parameters(ros_client, '/throw_sim', context_region=[3.0, 0.0, 1.0, 1.0])[0]
-    assert not bad.successful and 'above its high' in bad.reason
+    assert not bad.successful and 'must be below its high' in bad.reason
+    flat = set_parameters(ros_client, '/throw_sim', context_region=[1.0, 0.0, 1.0, 1.0])[0]
+    assert not flat.successful and 'must be below its high' in flat.reason  # of no size
     assert set_parameters(ros_client, '/throw_sim', context_region=[0.0, 0.0, 4.0, 4.0])[0].successful
     assert answer(ros_client, request_of(np.zeros((1, 10)), contexts=[[3.0, 1.0]])).success
 

@@ -146,8 +146,20 @@ def test_the_contextual_demo_throws_at_targets_it_never_trained_on(tmp_path):
     (['2,1', '--service', 'a b'], 'is not a service name'), (['2,1', '--wait', '0'], 'positive')])
 def test_the_policy_client_refuses_bad_arguments_with_exit_2(args, says):
     import subprocess
-    import sys
 
-    done = subprocess.run([sys.executable, '-m', 'throw_learner.policy_client', *args],
-                          capture_output=True, text=True, timeout=60)
+    from throw_system.processes import executable
+
+    done = subprocess.run([executable('throw_at'), *args], capture_output=True, text=True,
+                          timeout=60)
     assert done.returncode == 2 and says in done.stderr and 'Traceback' not in done.stderr
+    assert done.stderr.startswith('usage: throw_at'), done.stderr
+
+
+def test_throw_policys_help_names_its_client_command():
+    import subprocess
+
+    from throw_system.processes import executable
+
+    shown = subprocess.run([executable('throw_policy'), '--help'], capture_output=True,
+                           text=True, timeout=60).stdout
+    assert 'throw_at X,Y' in ' '.join(shown.split()), shown

@@ -167,7 +167,7 @@ def test_simulator_dying_mid_run_is_a_clear_failure_with_partial_results(start_n
     out = output_of(proc)
     assert 'no simulator answered for 1.5 s' in out and 'Traceback' not in out
     result = read_result(tmp_path / 'orphan')
-    assert result['status'] == 'interrupted' and result['iterations'] >= 20
+    assert result['status'] == 'failed' and result['iterations'] >= 20
 
 
 @pytest.mark.parametrize('algorithm', sorted(ALGORITHMS))

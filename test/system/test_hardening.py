@@ -291,3 +291,28 @@ except DemoError as exc:
                           timeout=60)
     assert 'throw_sim exited at its start (exit 2' in done.stdout, done.stdout + done.stderr
     assert recorder.proc.poll() is None
+
+
+def test_integers_for_numbers_and_on_off_are_taken_as_typed(start_node, tmp_path):
+    """`-p sigma:=1 -p tolerance:=0 -p noise:=on`, as the help text and the docs write
+    them; `-p failure_rate:=2` is refused by its range, not by rclpy's types."""
+    bad = start_node('throw_sim', extra_args=['-p', 'failure_rate:=2'])
+    assert bad.wait(timeout=20) == 2
+    assert 'failure_rate must be in [0, 1], got 2.0' in output_of(bad), output_of(bad)
+    start_node('throw_sim', extra_args=['-p', 'kp:=1400'])
+    learner = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'typed',
+                                           'algorithm': 'gn', 'max_iterations': 3},
+                         extra_args=['-p', 'sigma:=100', '-p', 'tolerance:=0', '-p', 'noise:=off'])
+    assert learner.wait(timeout=60) == 0, output_of(learner)
+    import json
+
+    result = json.loads((tmp_path / 'typed' / 'result.json').read_text())
+    assert result['params']['sigma'] == 100.0 and result['iterations'] == 3
+
+
+def test_the_demo_runs_with_integers_for_numbers_and_noise_off_as_typed(tmp_path):
+    code, out, err = finish(demo(tmp_path, '-p', 'algorithm:=gn', '-p', 'sigma:=100', '-p',
+                                 'tolerance:=0', '-p', 'noise:=off', '-p', 'max_iterations:=3',
+                                 '--sim', 'kp:=1400'), timeout=120)
+    assert code == 0, out + err
+    assert 'max_iterations after 3 iterations' in out + err, out + err

@@ -59,6 +59,7 @@ def test_a_server_that_does_not_answer_costs_the_run_nothing(start_node, tmp_pat
     ('inf', 'it answered a reward of inf'),
     ('short-ball', r'it answered (25 ball_final entries for 13|23 ball_final entries for 12) '
                    'vectors'),
+    ('nan-ball', 'it answered a NaN ball_final for a vector with a finite return'),
 ])
 def test_a_server_that_breaks_the_contract_is_dropped_and_its_rows_go_elsewhere(
         start_node, tmp_path, mode, says):
@@ -86,6 +87,25 @@ def test_batches_over_a_simulators_max_batch_are_split_to_fit(start_node, tmp_pa
     assert (result['mean_returns'], result['final_mean']) == em_reference(6)
 
 
+@pytest.mark.parametrize('sims', [1, 2])
+def test_a_max_batch_lowered_under_a_run_is_read_again_and_the_run_goes_on(
+        start_node, tmp_path, ros_client, sims):
+    """The batch a simulator then refuses is cut anew to what it declares; the run is
+    the in-process one (alone on one simulator, and fanned out over two)."""
+    from support import set_parameters, wait_for_iteration
+
+    names = [f'/sim_{i}/throw_sim/evaluate' for i in range(sims)]
+    for i in range(sims):
+        start_node('throw_sim', {'real_time_factor': 500.0}, extra_args=['-r', f'__ns:=/sim_{i}'])
+    proc = learner(start_node, tmp_path, names, iterations=30)
+    wait_for_iteration(proc, 5)
+    results = set_parameters(ros_client, '/sim_0/throw_sim', max_batch=4)
+    assert all(r.successful for r in results), results
+    assert proc.wait(timeout=120) == 0, output_of(proc)
+    result = json.loads((tmp_path / 'r' / 'result.json').read_text())
+    assert (result['mean_returns'], result['final_mean']) == em_reference(30)
+
+
 def test_the_largest_batch_the_learner_allows_runs_against_a_default_simulator(
         start_node, tmp_path):
     from throw_learner.algorithms import make_algorithm, run
@@ -98,3 +118,18 @@ def test_the_largest_batch_the_learner_allows_runs_against_a_default_simulator(
     algo = make_algorithm('em', dim=10, seed=0, num_samples=100_000, max_iterations=2, tolerance=0.0)
     run(algo, BatchEvaluator())
     assert result['mean_returns'] == [h.mean_return for h in algo.history]
+
+
+def test_two_simulators_of_one_name_are_named_with_how_their_models_differ(start_node, tmp_path,
+                                                                          ros_client):
+    """One left running by hand beside the demo's: both answer at /throw_sim/evaluate."""
+    start_node('throw_sim')
+    start_node('throw_sim', {'kp': 1000.0})
+    node = ros_client.node
+    assert ros_client.spinner.wait_until(lambda: sum(
+        n == 'throw_sim' for n, _ns in node.get_node_names_and_namespaces()) == 2, 20)
+    proc = learner(start_node, tmp_path, ['/throw_sim/evaluate'], iterations=300)
+    assert proc.wait(timeout=120) == 1, output_of(proc)
+    log = output_of(proc)
+    assert 'two servers answer at /throw_sim/evaluate, the other\'s model of kp ' in log, log
+    assert re.search(r'kp 1(000|400)\.0 \(not 1(400|000)\.0\)', log) and '-r __ns:=' in log

@@ -151,7 +151,8 @@ def test_bad_contexts_are_refused_naming_the_problem(contexts, size, says):
 
 @pytest.mark.parametrize('region, size, says', [
     ((0.0, 0.0, 1.0), 2, 'has 4 entries'), ((0.0, 0.0, math.inf, 1.0), 2, 'not finite'),
-    ((1.0, 0.0, 0.0, 1.0), 2, 'above its high'), ((), 0, 'at least 1')])
+    ((1.0, 0.0, 0.0, 1.0), 2, 'must be below its high'), ((), 0, 'at least 1'),
+    ((1.0, 0.0, 1.0, 1.0), 2, 'must be below its high')])  # of no size: no region
 def test_a_bad_region_is_named(region, size, says):
     assert says in region_problem(region, size)
     assert region_problem(REGION, 2) == ''

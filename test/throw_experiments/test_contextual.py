@@ -79,7 +79,7 @@ def test_a_small_contextual_benchmark_is_deterministic_and_writes_its_report(tmp
 @pytest.mark.parametrize('text, says', [
     (SMALL + 'extra: 1\n', 'unknown key(s) extra'),
     (SMALL.replace('[1.5, 0.5, 2.5, 1.5]', '[1.5, 0.5, 2.5]'), '`region` must be [x lo'),
-    (SMALL.replace('[1.5, 0.5, 2.5, 1.5]', '[2.5, 0.5, 1.5, 1.5]'), 'is above its high'),
+    (SMALL.replace('[1.5, 0.5, 2.5, 1.5]', '[2.5, 0.5, 1.5, 1.5]'), 'must be below its high'),
     (SMALL.replace('algorithm: cgn,', 'algorithm: gn,'), "algorithm 'gn' is not a contextual"),
     (SMALL.replace('{anchors: 4, features: linear}', '{region: [0, 0, 1, 1]}'),
      'the region is the config'),

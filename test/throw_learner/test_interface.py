@@ -64,3 +64,19 @@ def test_the_goal_fields_are_the_parameters_with_their_defaults():
         assert learner.goal_value(goal, spec) == spec.default, spec.name
         assert spec.check(learner.goal_value(goal, spec)) == '', spec.name
     assert {p.name for p in learner.GOAL_PARAMS} <= {p.name for p in learner.PARAMS}
+
+
+@pytest.mark.parametrize('params, says', [
+    ('{"region": [[1.5, 0.5], [2.5, 1.5]]}', 'region must be a list of numbers'),
+    ('{"region": null}', 'region must be a list, got None'),
+    ('{"region": [1.5, 0.5, "x", 1.5]}', 'region must be a list of numbers'),
+    ('[' * 100_000 + ']' * 100_000, 'params is nested too deep'),
+])
+def test_a_goals_bad_params_are_a_value_error_naming_them(params, says):
+    """What a goal's `params` may hold that no learner takes: refused (the goal then
+    ends rejected), not a TypeError or RecursionError of the server."""
+    from throw_learner.interface import PARAMS, algorithm_from, with_params
+
+    values = {**{p.name: p.default for p in PARAMS}, 'algorithm': 'cgn'}
+    with pytest.raises(ValueError, match=says):
+        algorithm_from(with_params(values, params), 10)

@@ -218,3 +218,60 @@ def test_a_built_in_learner_at_the_edge_of_its_range_diverges_with_its_figures(
     outcome, record, _log = learn(tmp_path, algorithm=algorithm, sigma=sigma, max_iterations=30)
     assert outcome.status == record['status'] == 'diverged', outcome.message
     assert {'result.json', 'learning_curve.png'} <= set(outcome.kept), outcome.kept
+
+
+def test_a_final_evaluation_that_loses_its_server_fails_the_run(tmp_path):
+    """As any batch of the run that no server answers: failed, said why (exit 1)."""
+    def fault(call, thetas):
+        if len(thetas) == 1:
+            raise EvaluationError('/fake/throw_sim/evaluate answered with another model')
+        return None
+
+    outcome, record, _log = learn(tmp_path, FakeEvaluator(fault=fault), algorithm='em',
+                                  max_iterations=3)
+    assert outcome.status == record['status'] == 'failed'
+    assert "the final policy's evaluation failed: /fake/throw_sim/evaluate answered with " \
+           'another model' in outcome.message and record['iterations'] == 3
+
+
+@pytest.mark.parametrize('settings', [dict(algorithm='em', num_samples=100_000, reevaluate=1000),
+                                      dict(algorithm='cgn', num_samples=100_000, anchors=20,
+                                           region=[1.5, 0.5, 2.5, 1.5])])
+def test_a_batch_too_large_to_hold_is_refused_before_the_run_starts(tmp_path, settings):
+    from throw_learner.run import job_from
+
+    values = {p.name: p.default for p in PARAMS}
+    values.update(settings, output_dir=str(tmp_path))
+    with pytest.raises(ValueError, match='rollouts of 10 parameters would hold') as err:
+        job_from(values, str(tmp_path))
+    assert 'a run asks at most 256 MiB' in str(err.value)
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_a_run_in_which_no_rollout_ended_well_fails_saying_so(tmp_path):
+    outcome, record, _log = learn(tmp_path, FakeEvaluator(fault=lambda call, thetas:
+                                                          all_failed(thetas)),
+                                  algorithm='em', max_iterations=3)
+    assert outcome.status == record['status'] == 'failed'
+    assert "none of the run's 75 rollouts ended well" in outcome.message
+    assert record['final_mean_return'] is None and record['iterations'] == 3
+
+
+def test_the_closing_lines_say_the_final_policys_return_landing_and_miss(tmp_path):
+    """Not the last batch's average alone, which at R^70 is -81 where the policy's
+    return is -1.02; and the learning curve draws the policy beside the batches."""
+    import io
+
+    from throw_learner.figures import learning_curve_figure
+    from throw_learner.oneshot import closing_lines
+
+    _outcome, record, _log = learn(tmp_path, algorithm='gn', max_iterations=60)
+    lines = closing_lines(record).splitlines()
+    assert lines[0].startswith(f'final policy return: {record["final_policy_return"]}, landing (')
+    assert ' mm from the target (2, 1)' in lines[0], lines
+    assert lines[1].startswith(f'final average return: {record["final_mean_return"]} (the last')
+    shown = learning_curve_figure(record['mean_returns'], io.BytesIO(), 'x', None,
+                                  record['final_policy_return'])
+    assert shown == ['−R̄ of each iteration', 'the final policy, −R = 1.598']
+    noisy = {**record, 'final_policy_ci95': 0.25, 'final_policy_evaluations': 20}
+    assert ' ± 0.25 (95%, 20 rollouts), landing' in closing_lines(noisy)

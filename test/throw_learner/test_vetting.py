@@ -155,6 +155,17 @@ def test_two_servers_declaring_other_fingerprints_are_two_models_and_an_undeclar
     assert vetting.judge('/d', {**model(), 'model_fingerprint': 'model 1'}) == ''
 
 
+def test_the_first_answer_of_another_model_than_the_declared_one_does_not_count():
+    """Two nodes of one name (one left running by hand): the parameters read are one's,
+    the answers another's; those answers are not the run's model, first one included."""
+    vetting = ModelVetting()
+    assert vetting.judge('/a', {**model(), 'model_fingerprint': 'model 1'}) == ''
+    assert not vetting.same_model('/a', 'model 2', lambda: ': said why')
+    assert vetting.verdicts['/a'] == 'it answered with another model (model 2, not model 1): said why'
+    undeclared = ModelVetting()
+    assert undeclared.judge('/b', model()) == '' and undeclared.same_model('/b', 'model 9')
+
+
 def test_a_contextual_run_uses_only_servers_that_take_its_region():
     warned = []
     vetting = ModelVetting(warn=warned.append)

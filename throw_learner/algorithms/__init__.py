@@ -63,7 +63,20 @@ def make_algorithm(name: str, **params) -> EpisodicSearch:
     dim = params['dim']
     if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= MAX_DIM:
         raise ValueError(f'dim must be an integer in [1, {MAX_DIM}], got {dim!r}')
-    return ALGORITHMS[name](**params)
+    algo = ALGORITHMS[name](**params)
+    rows = algo.num_samples * algo.reevaluate
+    if rows * algo.dim * 8 > MAX_BATCH_BYTES:
+        raise ValueError(f'a batch of {algo.num_samples} samples x reevaluate {algo.reevaluate} '
+                         f'= {rows:,} rollouts of {algo.dim} parameters would hold '
+                         f'{rows * algo.dim * 8 / 2 ** 20:,.0f} MiB; a run asks at most '
+                         f'{MAX_BATCH_BYTES >> 20} MiB of parameter vectors a batch (fewer '
+                         'samples, or fewer rollouts each)')
+    return algo
+
+
+# The most a batch's parameter vectors may hold (3.3 million rollouts at 10 parameters):
+# a run that asks more is refused before it starts, not ended by a MemoryError.
+MAX_BATCH_BYTES = 256 << 20
 
 
 def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=None) -> dict:

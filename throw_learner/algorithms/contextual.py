@@ -40,8 +40,6 @@ def check_region(region) -> np.ndarray:
         f'a region has an even count of numbers (the lows, then the highs), not {flat.size}'
     if problem:
         raise ValueError(problem)
-    if not (flat[:flat.size // 2] < flat[flat.size // 2:]).all():
-        raise ValueError(f'each low of a region must be below its high: {flat.tolist()}')
     return flat.reshape(2, -1)
 
 

@@ -175,7 +175,7 @@ def test_a_contextual_run_is_the_same_for_the_same_seed():
 
 @pytest.mark.parametrize('params, says', [
     (dict(region=[1.0, 2.0, 3.0]), 'even count'),
-    (dict(region=[2.0, 0.0, 1.0, 1.0]), 'above its high'),
+    (dict(region=[2.0, 0.0, 1.0, 1.0]), 'must be below its high'),
     (dict(region=[1.0, 0.0, 1.0, 1.0]), 'below its high'),
     (dict(region=REGION, features='quintic'), 'features must be one of'),
     (dict(region=REGION, features='cubic', anchors=3), 'cannot fit 10 cubic'),

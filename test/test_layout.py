@@ -67,9 +67,14 @@ def test_figures_are_drawn_headless_whatever_the_display(tmp_path):
     assert (tmp_path / 'f.png').read_bytes()[:4] == b'\x89PNG'
 
 
-def test_no_function_in_the_learner_is_over_60_lines_and_no_class_over_20_methods():
+# Everything outside test/ that is code: the packages, the benchmarks, the examples, the
+# launch file.
+CODE = (*FLOORS, 'examples', 'launch')
+
+
+def test_no_function_is_over_60_lines_and_no_class_over_20_methods_outside_the_tests():
     long, big = [], []
-    for path in sorted((ROOT / 'throw_learner').rglob('*.py')):
+    for path in sorted(p for folder in CODE for p in (ROOT / folder).rglob('*.py')):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 if node.end_lineno - node.lineno + 1 > 60:

@@ -280,143 +280,6 @@ class Checker:
                             f'{[shown(r) for r in sorted(whole[0])[:2]]} … against '
                             f'{[shown(r) for r in sorted(rewards)[:2]]} …')
 
-    def large(self) -> bool | None:
-        """A batch as large as a learner's gives what its rows give in small requests."""
-        rule = 'a large batch gives the answers of its rows in small requests'
-        rows = min(LARGE_ROWS, self.max_batch() or LARGE_ROWS)
-        if rows <= self.rows:
-            return self.verdict(rule, True, f'max_batch = {rows}: no batch larger than '
-                                f'{self.rows} to send')
-        thetas = self.batch(rows)
-        whole = self.answers_of(thetas)
-        parts = [self.answers_of(thetas[a:b]) for a, b in
-                 ((a, min(rows, a + self.rows)) for a in range(0, rows, self.rows))]
-        broken = next((why for got, why in [whole, *parts] if got is None), None)
-        if broken is not None:
-            return self.verdict(rule, False, f'an answer: {broken}')
-        small = np.concatenate([got[0] for got, _ in parts])
-        wrong = np.flatnonzero(small != whole[0][0])
-        if wrong.size:
-            i = int(wrong[0])
-            return self.verdict(rule, False, f'row {i} of {rows}: {shown(whole[0][0][i])} in one '
-                                f'request, {shown(small[i])} in requests of {self.rows}')
-        return self.verdict(rule, True, f'{rows} rows as one request and as requests of '
-                            f'{self.rows}: the same returns')
-
-    def seeded(self) -> bool | None:
-        """A server that declares noise draws each row's from the row's seed: the same
-        rows with other seeds answer otherwise (one whose noise follows theta does not)."""
-        rule = "a noisy server's answers follow the seeds"
-        noise = {k: self.declared.get(k) for k in NOISE_PARAMS
-                 if isinstance(self.declared.get(k), (int, float)) and self.declared.get(k) > 0}
-        if not noise:
-            return self.verdict(rule, True, f'no noise declared ({", ".join(NOISE_PARAMS)}): '
-                                'seeds are ignored')
-        rows = min(LARGE_ROWS, self.max_batch() or LARGE_ROWS)
-        p = float(noise.get('failure_rate', 0.0))
-        expected = rows if set(noise) - {'failure_rate'} else rows * 2 * p * (1 - p)
-        if expected < NOISY_ROWS_NEEDED:
-            return self.verdict(rule, None, f'not judged: a failure_rate of {p:g} alone makes '
-                                f'{expected:.2g} of {rows} rows differ between two seeds')
-        thetas = self.batch(rows)
-        seeds = seeds_of_rows(thetas)
-        first = self.answers_of(thetas, seeds=seeds)
-        other = self.answers_of(thetas, seeds=seeds ^ np.uint64(0x9E3779B97F4A7C15))
-        broken = next((why for got, why in (first, other) if got is None), None)
-        if broken is not None:
-            return self.verdict(rule, False, f'an answer: {broken}')
-        differ = int(np.sum((first[0][0] != other[0][0])
-                            | np.any(first[0][1] != other[0][1], axis=1)))
-        said = ', '.join(f'{k} = {v:g}' for k, v in noise.items())
-        if not differ:
-            return self.verdict(rule, False, f'it declares {said}, yet {rows} rows sent with '
-                                'other seeds gave the same answers: its draws do not come from '
-                                'the seeds')
-        return self.verdict(rule, True, f'{said}: {differ} of {rows} rows answered otherwise '
-                            'with other seeds')
-
-    def contexts(self, rows_keep_the_rules: bool) -> None:
-        """The optional field `contexts`, for a server that declares it reads them; each
-        row's answer judged only where answers keep the rules of rows
-        (`rows_keep_the_rules`)."""
-        from throw_contract.evaluate import region_problem
-
-        size, region = self.declared.get(CONTEXT_SIZE), self.declared.get(CONTEXT_REGION)
-        rule = 'contexts declared as a size and a region'
-        if not size:
-            return self.verdict(rule, True, f'{CONTEXT_SIZE} not declared: the server reads no '
-                                'contexts, none are sent')
-        problem = 'not an integer' if not isinstance(size, int) or isinstance(size, bool) else \
-            region_problem(region if region is not None else [], size)
-        if problem:
-            return self.verdict(rule, False, f'{CONTEXT_SIZE} = {size!r}, {CONTEXT_REGION} = '
-                                f'{region!r}: {problem}')
-        self.verdict(rule, True, f'{CONTEXT_SIZE} = {size}, {CONTEXT_REGION} = {list(region)}')
-        lows, highs = np.asarray(region[:size], float), np.asarray(region[size:], float)
-        inside = self.rng.uniform(lows, highs, (self.rows, size))
-        one = self.batch(1)
-        self.outside(one, lows, highs)
-        self.refused('contexts of a wrong count refused',
-                     self.ask(one, contexts=np.concatenate([inside[0], inside[0]])[None])[0],
-                     f'{2 * size} numbers for one vector')
-        rule = 'each row answered for its own context (alone as in a batch)'
-        if not rows_keep_the_rules:
-            self.verdict(rule, None, 'not judged: its answers break a rule of rows')
-            self.verdict("a row's context changes its answer", None, 'not judged: its answers '
-                         'break a rule of rows')
-            return
-        self.own_context(inside)
-        self.context_matters(inside)
-
-    def own_context(self, inside) -> bool | None:
-        """Each row's answer in a batch at the rows' contexts is its answer alone."""
-        rule = 'each row answered for its own context (alone as in a batch)'
-        thetas = self.batch(self.rows)
-        whole = self.answers_of(thetas, inside)
-        alone = [self.answers_of(thetas[i:i + 1], inside[i:i + 1]) for i in range(self.rows)]
-        broken = next((why for got, why in [whole, *alone] if got is None), None)
-        if broken is not None:
-            return self.verdict(rule, False, f'an answer with contexts: {broken}')
-        wrong = [i for i, (got, _) in enumerate(alone)
-                 if not (np.array_equal(got[0], whole[0][0][i:i + 1])
-                         and np.array_equal(got[1], whole[0][1][i:i + 1], equal_nan=True))]
-        if wrong:
-            i = wrong[0]
-            return self.verdict(rule, False, f'row {i} of {self.rows}, context '
-                                f'{inside[i].tolist()}: {shown(whole[0][0][i])} in the batch, '
-                                f'{shown(alone[i][0][0][0])} alone')
-        return self.verdict(rule, True, f'{self.rows} rows at {self.rows} contexts: each row '
-                            'alone gives its answer in the batch')
-
-    def outside(self, one, lows, highs) -> None:
-        """A context above the region's highs and one below its lows: both refused."""
-        rule = 'a context outside the region refused'
-        tried = (highs + np.maximum(1.0, np.abs(highs)), lows - np.maximum(1.0, np.abs(lows)))
-        for context in tried:
-            answer = self.ask(one, contexts=context[None])[0]
-            if answer is None or answer.success:
-                return self.refused(rule, answer, f'the context {context.tolist()}')
-        return self.verdict(rule, True, f'the contexts {tried[0].tolist()} (above its highs) and '
-                            f'{tried[1].tolist()} (below its lows): success=false')
-
-    def context_matters(self, inside) -> bool | None:
-        """One theta at each of the rows' contexts, a request each: a server that reads
-        contexts answers each at its own (one that answers at a context of its own gives
-        one answer for all)."""
-        rule = "a row's context changes its answer"
-        theta = self.batch(1)
-        returns = []
-        for context in inside:
-            got, why = self.answers_of(theta, context[None])
-            if got is None:
-                return self.verdict(rule, False, f'an answer with contexts: {why}')
-            returns.append(float(got[0][0]))
-        distinct = len(set(returns))
-        if len(inside) > 1 and distinct == 1:
-            return self.verdict(rule, False, f'one θ at {len(inside)} contexts got one return, '
-                                f'{shown(returns[0])}: the contexts are not read')
-        return self.verdict(rule, True, f'one θ at {len(inside)} contexts: {distinct} returns')
-
     def fingerprint(self) -> None:
         seen = sorted(set(self.messages))
         rule = 'the fingerprint stable across requests'
@@ -451,13 +314,13 @@ class Checker:
         else:
             rows_ok = bool(self.order()) & bool(self.split())
         if rows_ok:
-            self.large()
-            self.seeded()
+            large(self)
+            seeded(self)
         else:
             for rule in ('a large batch gives the answers of its rows in small requests',
                          "a noisy server's answers follow the seeds"):
                 self.verdict(rule, None, 'not judged: its answers break a rule of rows')
-        self.contexts(rows_ok)
+        contexts(self, rows_ok)
         self.fingerprint()
         if not self.silence:
             self.verdicts.append(Verdict(ANSWERED, True, f'{self.requests} requests, each '
@@ -479,6 +342,151 @@ class Checker:
                 f'{len(times)} requests',
                 f'throughput: {rows / statistics.median(spans):,.4g} vectors/s (a batch of '
                 f'{rows}, median of {len(spans)})']
+
+
+# ---- the rules of large batches, seeds and contexts: functions of a Checker `c`
+
+def large(c) -> bool | None:
+    """A batch as large as a learner's gives what its rows give in small requests."""
+    rule = 'a large batch gives the answers of its rows in small requests'
+    rows = min(LARGE_ROWS, c.max_batch() or LARGE_ROWS)
+    if rows <= c.rows:
+        return c.verdict(rule, True, f'max_batch = {rows}: no batch larger than '
+                         f'{c.rows} to send')
+    thetas = c.batch(rows)
+    whole = c.answers_of(thetas)
+    parts = [c.answers_of(thetas[a:b]) for a, b in
+             ((a, min(rows, a + c.rows)) for a in range(0, rows, c.rows))]
+    broken = next((why for got, why in [whole, *parts] if got is None), None)
+    if broken is not None:
+        return c.verdict(rule, False, f'an answer: {broken}')
+    small = np.concatenate([got[0] for got, _ in parts])
+    wrong = np.flatnonzero(small != whole[0][0])
+    if wrong.size:
+        i = int(wrong[0])
+        return c.verdict(rule, False, f'row {i} of {rows}: {shown(whole[0][0][i])} in one '
+                         f'request, {shown(small[i])} in requests of {c.rows}')
+    return c.verdict(rule, True, f'{rows} rows as one request and as requests of '
+                     f'{c.rows}: the same returns')
+
+
+def seeded(c) -> bool | None:
+    """A server that declares noise draws each row's from the row's seed: the same
+    rows with other seeds answer otherwise (one whose noise follows theta does not)."""
+    rule = "a noisy server's answers follow the seeds"
+    noise = {k: c.declared.get(k) for k in NOISE_PARAMS
+             if isinstance(c.declared.get(k), (int, float)) and c.declared.get(k) > 0}
+    if not noise:
+        return c.verdict(rule, True, f'no noise declared ({", ".join(NOISE_PARAMS)}): '
+                         'seeds are ignored')
+    rows = min(LARGE_ROWS, c.max_batch() or LARGE_ROWS)
+    p = float(noise.get('failure_rate', 0.0))
+    expected = rows if set(noise) - {'failure_rate'} else rows * 2 * p * (1 - p)
+    if expected < NOISY_ROWS_NEEDED:
+        return c.verdict(rule, None, f'not judged: a failure_rate of {p:g} alone makes '
+                         f'{expected:.2g} of {rows} rows differ between two seeds')
+    thetas = c.batch(rows)
+    seeds = seeds_of_rows(thetas)
+    first = c.answers_of(thetas, seeds=seeds)
+    other = c.answers_of(thetas, seeds=seeds ^ np.uint64(0x9E3779B97F4A7C15))
+    broken = next((why for got, why in (first, other) if got is None), None)
+    if broken is not None:
+        return c.verdict(rule, False, f'an answer: {broken}')
+    differ = int(np.sum((first[0][0] != other[0][0])
+                        | np.any(first[0][1] != other[0][1], axis=1)))
+    said = ', '.join(f'{k} = {v:g}' for k, v in noise.items())
+    if not differ:
+        return c.verdict(rule, False, f'it declares {said}, yet {rows} rows sent with '
+                         'other seeds gave the same answers: its draws do not come from '
+                         'the seeds')
+    return c.verdict(rule, True, f'{said}: {differ} of {rows} rows answered otherwise '
+                     'with other seeds')
+
+
+def contexts(c, rows_keep_the_rules: bool) -> None:
+    """The optional field `contexts`, for a server that declares it reads them; each
+    row's answer judged only where answers keep the rules of rows
+    (`rows_keep_the_rules`)."""
+    from throw_contract.evaluate import region_problem
+
+    size, region = c.declared.get(CONTEXT_SIZE), c.declared.get(CONTEXT_REGION)
+    rule = 'contexts declared as a size and a region'
+    if not size:
+        return c.verdict(rule, True, f'{CONTEXT_SIZE} not declared: the server reads no '
+                         'contexts, none are sent')
+    problem = 'not an integer' if not isinstance(size, int) or isinstance(size, bool) else \
+        region_problem(region if region is not None else [], size)
+    if problem:
+        return c.verdict(rule, False, f'{CONTEXT_SIZE} = {size!r}, {CONTEXT_REGION} = '
+                         f'{region!r}: {problem}')
+    c.verdict(rule, True, f'{CONTEXT_SIZE} = {size}, {CONTEXT_REGION} = {list(region)}')
+    lows, highs = np.asarray(region[:size], float), np.asarray(region[size:], float)
+    inside = c.rng.uniform(lows, highs, (c.rows, size))
+    one = c.batch(1)
+    outside(c, one, lows, highs)
+    c.refused('contexts of a wrong count refused',
+              c.ask(one, contexts=np.concatenate([inside[0], inside[0]])[None])[0],
+              f'{2 * size} numbers for one vector')
+    rule = 'each row answered for its own context (alone as in a batch)'
+    if not rows_keep_the_rules:
+        c.verdict(rule, None, 'not judged: its answers break a rule of rows')
+        c.verdict("a row's context changes its answer", None, 'not judged: its answers '
+                  'break a rule of rows')
+        return
+    own_context(c, inside)
+    context_matters(c, inside)
+
+
+def own_context(c, inside) -> bool | None:
+    """Each row's answer in a batch at the rows' contexts is its answer alone."""
+    rule = 'each row answered for its own context (alone as in a batch)'
+    thetas = c.batch(c.rows)
+    whole = c.answers_of(thetas, inside)
+    alone = [c.answers_of(thetas[i:i + 1], inside[i:i + 1]) for i in range(c.rows)]
+    broken = next((why for got, why in [whole, *alone] if got is None), None)
+    if broken is not None:
+        return c.verdict(rule, False, f'an answer with contexts: {broken}')
+    wrong = [i for i, (got, _) in enumerate(alone)
+             if not (np.array_equal(got[0], whole[0][0][i:i + 1])
+                     and np.array_equal(got[1], whole[0][1][i:i + 1], equal_nan=True))]
+    if wrong:
+        i = wrong[0]
+        return c.verdict(rule, False, f'row {i} of {c.rows}, context '
+                         f'{inside[i].tolist()}: {shown(whole[0][0][i])} in the batch, '
+                         f'{shown(alone[i][0][0][0])} alone')
+    return c.verdict(rule, True, f'{c.rows} rows at {c.rows} contexts: each row '
+                     'alone gives its answer in the batch')
+
+
+def outside(c, one, lows, highs) -> None:
+    """A context above the region's highs and one below its lows: both refused."""
+    rule = 'a context outside the region refused'
+    tried = (highs + np.maximum(1.0, np.abs(highs)), lows - np.maximum(1.0, np.abs(lows)))
+    for context in tried:
+        answer = c.ask(one, contexts=context[None])[0]
+        if answer is None or answer.success:
+            return c.refused(rule, answer, f'the context {context.tolist()}')
+    return c.verdict(rule, True, f'the contexts {tried[0].tolist()} (above its highs) and '
+                     f'{tried[1].tolist()} (below its lows): success=false')
+
+
+def context_matters(c, inside) -> bool | None:
+    """One theta at each of the rows' contexts, a request each: a server that reads
+    contexts answers each at its own (one that answers at a context of its own gives
+    one answer for all)."""
+    rule = "a row's context changes its answer"
+    theta = c.batch(1)
+    returns = []
+    for context in inside:
+        got, why = c.answers_of(theta, context[None])
+        if got is None:
+            return c.verdict(rule, False, f'an answer with contexts: {why}')
+        returns.append(float(got[0][0]))
+    distinct = len(set(returns))
+    if len(inside) > 1 and distinct == 1:
+        return c.verdict(rule, False, f'one θ at {len(inside)} contexts got one return, '
+                         f'{shown(returns[0])}: the contexts are not read')
+    return c.verdict(rule, True, f'one θ at {len(inside)} contexts: {distinct} returns')
 
 
 class RosoutWatch:

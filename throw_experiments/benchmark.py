@@ -136,56 +136,67 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
     configurations = raw.get('configurations')
     if not isinstance(configurations, dict) or not configurations:
         raise ConfigError(f'{path}: configurations must be a non-empty mapping')
-    entries = []
-    for key, c in configurations.items():
-        where = f'{path}: configurations.{key}'
-        if not isinstance(c, dict):
-            raise ConfigError(f'{where} must be a mapping')
-        refuse_unknown_keys(where, c, ENTRY_KEYS)
-        algorithm, params = c.get('algorithm'), c.get('params', {})
-        if not isinstance(params, dict):
-            raise ConfigError(f'{where}.params must be a mapping')
-        num_samples = setting(where, c, 'num_samples', 2, 100_000, 25)
-        single_target_learner(where, algorithm)
-        if algorithm in BASELINES:
-            bad = sorted(set(params) - {'sigma'})
-            if bad:
-                raise ConfigError(f'{where}.params: {algorithm} takes only sigma, not '
-                                  f'{", ".join(bad)}')
-            if 'num_samples' in c:
-                raise ConfigError(f'{where}: {algorithm} takes no num_samples (pycma sets its '
-                                  'own population, lq_cma and uh_cma evaluate one point at a '
-                                  'time)')
-            try:
-                params = {'sigma': initial_sigma(params.get('sigma', 0.0), BASELINE_SIGMA)}
-            except ValueError as exc:
-                raise ConfigError(f'{where}.params: {exc}') from None
-        else:
-            try:
-                make_algorithm(algorithm, dim=NUM_PARAMS, num_samples=num_samples, **params)
-            except (TypeError, ValueError) as exc:
-                raise ConfigError(f'{where}: {exc}') from None
-        start = c.get('start')
-        if start is not None:
-            if not isinstance(start, list) or ('sizes' not in raw and len(start) != NUM_PARAMS):
-                raise ConfigError(f'{where}.start must be a list of {NUM_PARAMS} numbers')
-            start = tuple(finite_number(where, v, 'start') for v in start)
-        entries.append(Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
-                             dict(params), num_samples, start))
+    entries = [entry_of(f'{path}: configurations.{key}', key, c, 'sizes' in raw)
+               for key, c in configurations.items()]
     sizes = sizes_of(str(path), raw, budget, r_star, engine, entries)
+    return ArtConfig(name, trials, seed, budget, r_star,
+                     tuple(float(t) for t in targets), tuple(entries), engine,
+                     robots_of(str(path), raw.get('robots'), engine), sizes,
+                     quality_of(str(path), raw, entries, sizes))
+
+
+def entry_of(where: str, key, c, sized: bool) -> Entry:
+    """One configuration of a config, checked as its learner (or pycma's baseline) would
+    check it; `sized`: the config has sizes, whose basis counts check its start."""
+    if not isinstance(c, dict):
+        raise ConfigError(f'{where} must be a mapping')
+    refuse_unknown_keys(where, c, ENTRY_KEYS)
+    algorithm, params = c.get('algorithm'), c.get('params', {})
+    if not isinstance(params, dict):
+        raise ConfigError(f'{where}.params must be a mapping')
+    num_samples = setting(where, c, 'num_samples', 2, 100_000, 25)
+    single_target_learner(where, algorithm)
+    if algorithm in BASELINES:
+        bad = sorted(set(params) - {'sigma'})
+        if bad:
+            raise ConfigError(f'{where}.params: {algorithm} takes only sigma, not '
+                              f'{", ".join(bad)}')
+        if 'num_samples' in c:
+            raise ConfigError(f'{where}: {algorithm} takes no num_samples (pycma sets its '
+                              'own population, lq_cma and uh_cma evaluate one point at a '
+                              'time)')
+        try:
+            params = {'sigma': initial_sigma(params.get('sigma', 0.0), BASELINE_SIGMA)}
+        except ValueError as exc:
+            raise ConfigError(f'{where}.params: {exc}') from None
+    else:
+        try:
+            make_algorithm(algorithm, dim=NUM_PARAMS, num_samples=num_samples, **params)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f'{where}: {exc}') from None
+    start = c.get('start')
+    if start is not None:
+        if not isinstance(start, list) or (not sized and len(start) != NUM_PARAMS):
+            raise ConfigError(f'{where}.start must be a list of {NUM_PARAMS} numbers')
+        start = tuple(finite_number(where, v, 'start') for v in start)
+    return Entry(key, text_value(where, c.get('label', str(key)), 'label'), algorithm,
+                 dict(params), num_samples, start)
+
+
+def quality_of(where: str, raw: dict, entries: list, sizes) -> str:
+    """What the config's traces measure (ConfigError if it cannot be that), once each
+    entry's start is checked against every size's basis count."""
     # on a robot a rollout is noisy: only the policy's noise-free quality measures it
     quality = raw.get('quality', 'policy' if 'robots' in raw else 'samples')
     if quality not in QUALITIES or ('robots' in raw and quality != 'policy'):
-        raise ConfigError(f'{path}: quality must be samples (the best rollout so far, on the '
+        raise ConfigError(f'{where}: quality must be samples (the best rollout so far, on the '
                           'exact model alone) or policy (the noise-free return of each '
                           f'iteration\'s recommendation), got {quality!r}')
     for e in entries:
         if e.start is not None and any(len(e.start) != 2 * s.basis for s in sizes):
-            raise ConfigError(f'{path}: configurations.{e.key}.start has {len(e.start)} numbers, '
-                              'not two for each basis function of every size')
-    return ArtConfig(name, trials, seed, budget, r_star,
-                     tuple(float(t) for t in targets), tuple(entries), engine,
-                     robots_of(str(path), raw.get('robots'), engine), sizes, quality)
+            raise ConfigError(f'{where}: configurations.{e.key}.start has {len(e.start)} '
+                              'numbers, not two for each basis function of every size')
+    return quality
 
 
 def sizes_of(where: str, raw: dict, budget: int, r_star: float, engine: str,

@@ -58,7 +58,7 @@ def workers_for(jobs: int, tasks: int) -> int:
     return workers
 
 
-def main(argv=None) -> int:
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='throw_experiments', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('config', help='grid config (YAML), e.g. config/hw4.yaml')
@@ -76,7 +76,11 @@ def main(argv=None) -> int:
     p.add_argument('--trials', type=int, help='override the config\'s trials')
     p.add_argument('--max-iterations', type=int, help='override the config\'s max_iterations')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
     try:
         if not 1 <= args.jobs <= MAX_JOBS:
             raise ConfigError(f'--jobs must be 1 to {MAX_JOBS}, got {args.jobs}')
@@ -85,47 +89,58 @@ def main(argv=None) -> int:
             return run_benchmark(args, contextual.load_contextual, contextual)
         if benchmark.is_benchmark(raw):
             return run_benchmark(args, benchmark.load_art, benchmark)
-        grid = load_grid(args.config)
-        if args.trials is not None or args.sweep is not None:
-            grid.trials = args.sweep if args.sweep is not None else args.trials
-        if args.max_iterations is not None:
-            grid.max_iterations = args.max_iterations
-        if grid.trials < 2 or grid.max_iterations < 1:
-            raise ConfigError('trials must be >= 2 and max-iterations >= 1')
-        if not 0 <= args.service_timeout <= 3600:
-            raise ConfigError(f'--service-timeout must be 0 to 3600 seconds, got '
-                              f'{args.service_timeout}')
-        check_seeds(args.config, grid)
-        name = grid.name + (f'_sweep{grid.trials}' if args.sweep else '') + \
-            ('_ros' if args.backend == 'ros' else '')
-        out = writable_folder(Path(args.out) / name)
-        start = time.perf_counter()
-        if args.backend == 'ros':
-            with RosBackend(args.service, args.service_timeout) as evaluator:
-                model = evaluator.pool.model_config() or ThrowConfig()
-                if model.engine != grid.engine:
-                    raise ConfigError(
-                        f'{args.config} runs on engine {grid.engine}'
-                        f'{"" if grid.engine != "hw4" else " (the default)"}, and '
-                        f'{args.service} serves engine {model.engine}: start the simulator '
-                        f'with -p engine:={grid.engine}, or set `engine: {model.engine}` in '
-                        'the config')
-                results = run_grid(grid, evaluator=evaluator, progress=not args.quiet,
-                                   backend='ros')
-        else:
-            model = ThrowConfig(engine=grid.engine)
-            jobs = workers_for(args.jobs, len(grid.configurations) * grid.trials)
-            results = run_grid(grid, jobs=jobs, progress=not args.quiet)
-        wall = time.perf_counter() - start
-        text = write_outputs(grid, results, out, args.backend, wall, figures=not args.sweep,
-                             title_extra=f' — seeds sweep over {grid.trials} seeds'
-                             if args.sweep else '', model=model)
+        return run_grid_config(args)
     except ConfigError as exc:
         print(f'throw_experiments: {exc}', file=sys.stderr)
         return 2
+
+
+def run_grid_config(args) -> int:
+    """main() for a grid config: every configuration's trials, in-process or over ROS,
+    and the report (ConfigError before anything runs)."""
+    grid = load_grid(args.config)
+    if args.trials is not None or args.sweep is not None:
+        grid.trials = args.sweep if args.sweep is not None else args.trials
+    if args.max_iterations is not None:
+        grid.max_iterations = args.max_iterations
+    if grid.trials < 2 or grid.max_iterations < 1:
+        raise ConfigError('trials must be >= 2 and max-iterations >= 1')
+    if not 0 <= args.service_timeout <= 3600:
+        raise ConfigError(f'--service-timeout must be 0 to 3600 seconds, got '
+                          f'{args.service_timeout}')
+    check_seeds(args.config, grid)
+    name = grid.name + (f'_sweep{grid.trials}' if args.sweep else '') + \
+        ('_ros' if args.backend == 'ros' else '')
+    out = writable_folder(Path(args.out) / name)
+    start = time.perf_counter()
+    if args.backend == 'ros':
+        results, model = grid_over_ros(args, grid)
+    else:
+        model = ThrowConfig(engine=grid.engine)
+        jobs = workers_for(args.jobs, len(grid.configurations) * grid.trials)
+        results = run_grid(grid, jobs=jobs, progress=not args.quiet)
+    wall = time.perf_counter() - start
+    text = write_outputs(grid, results, out, args.backend, wall, figures=not args.sweep,
+                         title_extra=f' — seeds sweep over {grid.trials} seeds'
+                         if args.sweep else '', model=model)
     print(text)
     print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s (grid {wall:.1f} s)')
     return 0
+
+
+def grid_over_ros(args, grid):
+    """(results, the served model) of a grid over the simulator of args.service, which
+    must run the grid's engine."""
+    with RosBackend(args.service, args.service_timeout) as evaluator:
+        model = evaluator.pool.model_config() or ThrowConfig()
+        if model.engine != grid.engine:
+            raise ConfigError(
+                f'{args.config} runs on engine {grid.engine}'
+                f'{"" if grid.engine != "hw4" else " (the default)"}, and '
+                f'{args.service} serves engine {model.engine}: start the simulator '
+                f'with -p engine:={grid.engine}, or set `engine: {model.engine}` in '
+                'the config')
+        return run_grid(grid, evaluator=evaluator, progress=not args.quiet, backend='ros'), model
 
 
 def run_benchmark(args, load, kind) -> int:

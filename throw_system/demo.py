@@ -384,7 +384,6 @@ def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
     namespaces = ['/'] + [f'/sim_{i}' for i in range(1, args.sims)]
     if args.sims > 1:
         shared['evaluate_services'] = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces]
-    learner_params = {**shared, **overrides}
     sims = [NodeProcess('throw_sim', {'engine': args.engine, **sim_overrides},
                         extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
             for ns in namespaces]
@@ -392,18 +391,7 @@ def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
     codes = {}
     recorder = None
     published = {ns: list(SIM.resolved_topics(ns)) for ns in namespaces}
-    if args.live:  # first: a port in use fails the demo before there is a bag
-        viz = NodeProcess('throw_viz', {'port': args.live_port})
-        children.append(viz)
-        # it serves before it subscribes: hearing means a viewer can connect
-        wait_until_heard(viz, VIZ, published['/'], interrupted,
-                         hint=' (--live-port picks another port)', children=children)
-        print(f'demo: live view on ws://localhost:{args.live_port}: in the Foxglove app, Open '
-              'connection, Foxglove WebSocket, that address; then Import layout '
-              'config/foxglove_layout.json', flush=True)
-        if args.wait_for_viewer:
-            print('demo: waiting for a viewer to subscribe (Ctrl-C to stop)', flush=True)
-            wait_for_viewer(viz, interrupted, children)
+    viz = live_view(args, published['/'], interrupted, children) if args.live else None
     if not args.no_record:
         recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
                                                 'results': f'{args.results}/{name}',
@@ -413,8 +401,40 @@ def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
         children.append(recorder)
         wait_until_heard(recorder, RECORDER, [t for ns in namespaces for t in published[ns]],
                          interrupted, children=children)
-    learner = NodeProcess('throw_learner', learner_params)
+    learner = NodeProcess('throw_learner', {**shared, **overrides})
     children.append(learner)
+    watch_learner(learner, recorder, interrupted, codes)
+    if args.contextual and codes['throw_learner'] == 0 and not interrupted:
+        codes.update(throw_held_out(args, name, children))
+    if recorder is not None:
+        codes.setdefault('throw_record', recorder.end(signal.SIGINT, timeout=30))
+    if viz is not None:
+        codes['throw_viz'] = viz.end(signal.SIGINT)
+    for i, sim in enumerate(sims):
+        codes['throw_sim' + (f' {namespaces[i]}' if i else '')] = sim.end(signal.SIGINT)
+    return report(args, name, codes, recorded=recorder is not None)
+
+
+def live_view(args, topics: list, interrupted: list, children: list) -> NodeProcess:
+    """The live view, serving (first: a port in use fails the demo before there is a
+    bag), and a viewer subscribed if the demo is to wait for one."""
+    viz = NodeProcess('throw_viz', {'port': args.live_port})
+    children.append(viz)
+    # it serves before it subscribes: hearing means a viewer can connect
+    wait_until_heard(viz, VIZ, topics, interrupted, hint=' (--live-port picks another port)',
+                     children=children)
+    print(f'demo: live view on ws://localhost:{args.live_port}: in the Foxglove app, Open '
+          'connection, Foxglove WebSocket, that address; then Import layout '
+          'config/foxglove_layout.json', flush=True)
+    if args.wait_for_viewer:
+        print('demo: waiting for a viewer to subscribe (Ctrl-C to stop)', flush=True)
+        wait_for_viewer(viz, interrupted, children)
+    return viz
+
+
+def watch_learner(learner: NodeProcess, recorder, interrupted: list, codes: dict) -> None:
+    """Wait for the learner to end; stop it if the recorder stops first (a run is not
+    left half recorded). Its exit code, and the recorder's if so, go into `codes`."""
     while learner.proc.poll() is None:
         if interrupted:  # it has the forwarded signal (held until its handler exists)
             try:
@@ -429,20 +449,16 @@ def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
                   'stopped the learner', file=sys.stderr)
         time.sleep(0.05)
     codes['throw_learner'] = learner.proc.returncode
-    if args.contextual and codes['throw_learner'] == 0 and not interrupted:
-        codes.update(throw_held_out(args, name, children))
-    if recorder is not None:
-        codes.setdefault('throw_record', recorder.end(signal.SIGINT, timeout=30))
-    if args.live:
-        codes['throw_viz'] = viz.end(signal.SIGINT)
-    for i, sim in enumerate(sims):
-        codes['throw_sim' + (f' {namespaces[i]}' if i else '')] = sim.end(signal.SIGINT)
+
+
+def report(args, name: str, codes: dict, recorded: bool) -> int:
+    """Say how every node ended and where the results and the bag are: the exit code."""
     print('demo: ' + ', '.join(f'{k} {describe(v)}' for k, v in codes.items()))
     result = Path(args.results) / name / RESULT_FILE
     if result.exists():
         print(f'demo: results in {result.parent}' + (
             f', bag in {args.bags}/{name} (try: throw_replay info {args.bags}/{name})'
-            if recorder is not None and codes['throw_record'] == 0 else ''))
+            if recorded and codes['throw_record'] == 0 else ''))
     failed = {k: v for k, v in codes.items() if v != 0}
     if failed or not result.exists():
         print('demo: failed: ' + (', '.join(f'{k} {describe(v)}' for k, v in failed.items())

@@ -27,9 +27,12 @@ help:
 demo: build
 	$(RUN) python -m throw_system.demo $(ARGS)
 
+# Test workers: most tests wait on processes they started, so four keep two cores busy.
+TEST_JOBS ?= 4
+
 test: build
 	$(RUN) ruff check .
-	$(RUN) python -m pytest $(PYTEST_ARGS)
+	$(RUN) python -m pytest -n $(TEST_JOBS) $(PYTEST_ARGS)
 
 experiments: build
 	$(RUN) python -m throw_experiments config/hw4.yaml $(ARGS)

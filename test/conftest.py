@@ -1,7 +1,8 @@
 """Test isolation: every test process gets a ROS domain of its own, on this host only.
 
 The domain is reserved with domain_coordinator (a bound port per domain id), so
-parallel test runs on one machine never see each other's nodes, nor a user's. The
+parallel test runs on one machine never see each other's nodes, nor a user's; each
+pytest-xdist worker (`make test` runs four) is a test process of its own. The
 domains are taken from 1-100, or from the range BALL_THROW_TEST_DOMAINS names
 (`BALL_THROW_TEST_DOMAINS=150-170 make test`: a shared machine's assigned ones). Every
 process of a test has one BLAS thread: the matrices are small, and the nodes a test

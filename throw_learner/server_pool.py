@@ -68,6 +68,11 @@ class Server:
         self.client.close()
 
 
+# How often a run looks at the graph for a second node of a server's name (a
+# simulator left running by hand): a graph query costs microseconds.
+TWINS_EVERY = 1.0
+
+
 class LimitsChanged(Exception):
     """A server refused a request of the run that was within the limits it declared when
     it was vetted (its max_batch lowered under the run, say): it is being vetted again,
@@ -123,6 +128,7 @@ class ServerPool:
         self._held: dict[str, dict] | None = None  # start(): values read, judged in order
         self.watch: ParameterWatch | None = None
         self.revetted: set[str] = set()  # vetted again after a refusal, not answered since
+        self._twins_looked = time.monotonic()  # when the graph was last looked at for twins
 
     # ---- the servers ----
 
@@ -304,6 +310,12 @@ class ServerPool:
         for its limits may have changed under the run."""
         if not self.vetting.usable(server.name):
             return None
+        now = time.monotonic()
+        if now - self._twins_looked > TWINS_EVERY:  # a node of its name may have joined
+            self._twins_looked = now
+            twin_models(self, server.name)
+            if not self.vetting.usable(server.name):
+                return None
         if not response.success:
             if server.name not in self.revetted:
                 self.revetted.add(server.name)

@@ -123,8 +123,8 @@ def test_the_largest_batch_the_learner_allows_runs_against_a_default_simulator(
 def test_two_simulators_of_one_name_are_named_with_how_their_models_differ(start_node, tmp_path,
                                                                           ros_client):
     """One left running by hand beside the demo's: both answer at /throw_sim/evaluate."""
-    start_node('throw_sim')
-    start_node('throw_sim', {'kp': 1000.0})
+    start_node('throw_sim', {'real_time_factor': 1000.0})  # 25 ms a batch: the run lasts
+    start_node('throw_sim', {'kp': 1000.0, 'real_time_factor': 1000.0})
     node = ros_client.node
     assert ros_client.spinner.wait_until(lambda: sum(
         n == 'throw_sim' for n, _ns in node.get_node_names_and_namespaces()) == 2, 20)

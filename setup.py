@@ -7,8 +7,9 @@ package_name = 'ball_throw'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['msg_utils', 'throw_contract', 'throw_sim', 'throw_learner', 'throw_learner.algorithms',
-              'throw_experiments', 'throw_bag', 'throw_viz', 'throw_system'],
+    packages=['msg_utils', 'throw_protocols', 'throw_contract', 'throw_sim', 'throw_learner',
+              'throw_learner.algorithms', 'throw_experiments', 'throw_bag', 'throw_viz',
+              'throw_system'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

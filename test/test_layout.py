@@ -6,9 +6,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 # The README's layout: each package may import only packages on floors below its own
-# (throw_experiments and throw_bag share a floor and import neither each other;
+# (msg_utils and throw_protocols share the ground floor, throw_experiments and throw_bag
+# a floor, and import neither each other;
 # bench, the benchmarks, is on top).
-FLOORS = {'msg_utils': 0, 'throw_contract': 1, 'throw_sim': 2, 'throw_learner': 3,
+FLOORS = {'msg_utils': 0, 'throw_protocols': 0, 'throw_contract': 1, 'throw_sim': 2, 'throw_learner': 3,
           'throw_experiments': 4, 'throw_bag': 4, 'throw_viz': 5, 'throw_system': 6, 'bench': 7}
 
 

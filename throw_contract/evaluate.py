@@ -17,53 +17,9 @@ import hashlib
 import numpy as np
 
 from msg_utils.arrays import from_float64_array, to_float64_array
+from throw_protocols import OK, STATUS_NAMES, Evaluated
 
 FINGERPRINT_PREFIX = 'model '
-# What an answer's `status` says of each row (docs/contract.md).
-OK, FAILED, JOINT_LIMIT, TORQUE_LIMIT = 0, 1, 2, 3
-STATUS_NAMES = {OK: 'ok', FAILED: 'failed', JOINT_LIMIT: 'joint limit', TORQUE_LIMIT: 'torque limit'}
-
-
-class Evaluated(tuple):
-    """What a batch's rows came to: unpacks as (rewards (B,), ball_final (B, 2)), as
-    every evaluator's answer always has, and carries each row's status, the reason
-    of each that did not end well (empty strings for those that did) and the
-    fingerprint of the model that answered ('' where not known)."""
-
-    def __new__(cls, rewards, ball_final, status=None, why=None, fingerprint: str = ''):
-        rewards = np.asarray(rewards, dtype=float)
-        self = super().__new__(cls, (rewards, np.asarray(ball_final, dtype=float)))
-        self.status = np.zeros(rewards.size, dtype=np.uint8) if status is None or \
-            len(status) == 0 else np.asarray(status, dtype=np.uint8)
-        self.why = [''] * rewards.size if why is None or len(why) == 0 else list(why)
-        self.fingerprint = fingerprint
-        return self
-
-    @property
-    def rewards(self) -> np.ndarray:
-        return self[0]
-
-    @property
-    def ball_final(self) -> np.ndarray:
-        return self[1]
-
-    @property
-    def failed(self) -> np.ndarray:
-        return self.status != OK
-
-    def rows(self, start: int, stop: int) -> Evaluated:
-        return Evaluated(self[0][start:stop], self[1][start:stop], self.status[start:stop],
-                         self.why[start:stop])
-
-    @staticmethod
-    def joined(parts) -> Evaluated:
-        parts = list(parts)
-        return Evaluated(np.concatenate([p[0] for p in parts]),
-                         np.concatenate([p[1] for p in parts]),
-                         np.concatenate([p.status if isinstance(p, Evaluated) else
-                                         np.zeros(len(p[0]), np.uint8) for p in parts]),
-                         [w for p in parts for w in (p.why if isinstance(p, Evaluated) else
-                                                     [''] * len(p[0]))])
 
 
 class BadRequest(ValueError):
@@ -196,7 +152,6 @@ def answer_of(rewards, ball_final, fingerprint: str = '', status=None, why=None)
         response.status = array.array('B', np.asarray(status, dtype=np.uint8).tobytes())
         response.failures = [str(w) for w in why]
     return response
-
 
 
 def answer_problem(response, rows: int) -> str:

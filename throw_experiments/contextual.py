@@ -35,10 +35,12 @@ from throw_experiments.benchmark import Entry
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, text_value)
 from throw_experiments.grid import progress_map, worker_count
-from throw_learner.algorithms import CONTEXTUAL_NAMES, MAX_SEED, make_algorithm, run
+from throw_learner.algorithms import (CONTEXTUAL_NAMES, MAX_SEED, EachIteration, make_algorithm,
+                                      run)
 from throw_learner.algorithms.contextual import check_region, held_out_errors
 from throw_sim.engines import engine_for
 from throw_sim.model import ENGINES, NUM_PARAMS, ThrowConfig
+from throw_protocols import EvaluatesAtOnce
 
 BASELINES = ('gn', 'lq_cma')
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'baseline_budget', 'region', 'held_out',
@@ -186,7 +188,7 @@ class Curve:
                                 self.points[-1][1] if self.points else None)
 
 
-class Counting:
+class Counting(EvaluatesAtOnce):
     """An engine's evaluate() that counts the rollouts asked of it; on a robot's model,
     rows asked without seeds (a baseline's) get seeds of the trial's own."""
 
@@ -218,11 +220,12 @@ def contextual_trial(entry: Entry, seed: int, config: ContextualConfig, threads=
     def scored(learner):
         errors = held_out_errors(learner, clean, targets)
         curve.points.append((evaluator.spent, float(errors.mean()), float(errors.max())))
-    run(algo, evaluator, scored, should_stop=lambda: evaluator.spent >= config.budget)
+    run(algo, evaluator, EachIteration(scored),
+        should_stop=lambda: evaluator.spent >= config.budget)
     return curve
 
 
-class Recommendations:
+class Recommendations(EvaluatesAtOnce):
     """A single-target trial's evaluator: its rollouts at its target, and the landing
     error of each recommendation, noise-free, with the rollouts spent before it."""
 
@@ -256,7 +259,7 @@ def per_target_trial(baseline: str, seed: int, config: ContextualConfig, threads
         if baseline == 'gn':
             algo = make_algorithm('gn', dim=NUM_PARAMS, seed=seed, max_iterations=10 ** 9,
                                   tolerance=0.0, noisy=bool(config.robot))
-            run(algo, rec, lambda a, rec=rec: rec.recommend(a.final_policy),
+            run(algo, rec, EachIteration(lambda a, rec=rec: rec.recommend(a.final_policy)),
                 should_stop=lambda rec=rec: rec.spent >= config.baseline_budget)
         else:
             lq_cma(rec, seed, config.baseline_budget, BASELINE_SIGMA, np.zeros(NUM_PARAMS))

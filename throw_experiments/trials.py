@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from throw_experiments.art import Trace
-from throw_learner.algorithms import cma_seeding, make_algorithm, row_seeds, run
+from throw_learner.algorithms import EachIteration, cma_seeding, make_algorithm, row_seeds, run
+from throw_protocols import EvaluatesAtOnce
 from throw_sim.engines import engine_for
 from throw_sim.model import NUM_BASIS, ThrowConfig
 
@@ -26,7 +27,7 @@ BASELINE_SIGMA = 100.0
 BASELINE_STREAM = 3
 
 
-class RecordingEvaluator:
+class RecordingEvaluator(EvaluatesAtOnce):
     """An engine's evaluate(), keeping each batch's size and best return: a trace."""
 
     def __init__(self, engine: str = 'hw4', threads: int | None = None, basis: int = NUM_BASIS):
@@ -34,14 +35,15 @@ class RecordingEvaluator:
         self.sizes, self.best = [], []
         self.best_ball = None  # where the best throw so far landed
 
-    def evaluate(self, thetas):
-        rewards, ball = self.model.evaluate(np.atleast_2d(thetas))
+    def evaluate(self, thetas, seeds=None, targets=None):
+        got = self.model.evaluate(np.atleast_2d(thetas), seeds, targets)
+        rewards, ball = got
         self.sizes.append(len(rewards))
         best = int(np.argmax(rewards))
         if self.best_ball is None or rewards[best] > max(self.best):
             self.best_ball = ball[best]
         self.best.append(float(rewards[best]))
-        return rewards, ball
+        return got
 
     def recommend(self, theta) -> None:
         """Nothing: on the exact model a trace is of the samples themselves."""
@@ -56,7 +58,7 @@ class RecordingEvaluator:
         return Trace.of_batches(self.sizes, self.best, miss)
 
 
-class RobotEvaluator:
+class RobotEvaluator(EvaluatesAtOnce):
     """An engine's evaluate() on a robot's model (each row's seed the learner's, or a
     baseline's own), and the noise-free quality of each recommendation, as a trace."""
 
@@ -70,11 +72,11 @@ class RobotEvaluator:
         self.spent, self.sizes, self.quality, self.miss = 0, [], [], None
         self._since = 0  # rollouts since the last recommendation
 
-    def evaluate(self, thetas, seeds=None):
+    def evaluate(self, thetas, seeds=None, targets=None):
         thetas = np.atleast_2d(thetas)
         if seeds is None:
             seeds = row_seeds(self.seed, self.spent, len(thetas), BASELINE_STREAM)
-        got = self.model.evaluate(thetas, seeds)
+        got = self.model.evaluate(thetas, seeds, targets)
         self.spent += len(thetas)
         self._since += len(thetas)
         return got
@@ -114,8 +116,8 @@ def trial(entry, seed: int, budget: int, engine: str = 'hw4', threads: int | Non
                               max_iterations=10 ** 9, tolerance=0.0, noisy=bool(robot),
                               **entry.params)
         algo.start_at(start)
-        run(algo, evaluator, should_stop=lambda: evaluator.spent >= budget,
-            on_iteration=lambda a: evaluator.recommend(a.final_policy))
+        run(algo, evaluator, EachIteration(lambda a: evaluator.recommend(a.final_policy)),
+            should_stop=lambda: evaluator.spent >= budget)
     return evaluator.trace()
 
 
@@ -133,8 +135,7 @@ class Costs:
         self.worst = -math.inf
 
     def __call__(self, got) -> list[float]:
-        rewards = np.asarray(got[0], dtype=float)
-        failed = np.asarray(getattr(got, 'failed', np.zeros(rewards.size, dtype=bool)))
+        rewards, failed = got.rewards, got.failed
         cost = np.where(np.isfinite(rewards), -rewards, 1e300)
         if (~failed).any():
             self.worst = max(self.worst, float(cost[~failed].max()))

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from throw_contract.evaluate import Evaluated
+from throw_protocols import Evaluated
 
 
 # A server whose time per row (the median of its last answers) is within this factor

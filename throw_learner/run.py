@@ -24,6 +24,7 @@ from msg_utils.arrays import to_float64_array
 from msg_utils.spinner import Interrupted
 from throw_contract.client import EvaluationError
 from throw_learner import checkpoint
+from throw_learner.algorithms.base import load_solvers
 from throw_learner.algorithms import (ContextualSearch, EpisodicSearch, LearnerError, averaged,
                                       row_seeds, run)
 from throw_learner.fanout_evaluator import FanOutEvaluator
@@ -173,30 +174,70 @@ class CheckpointCadence:
         self.pending: dict | None = None  # the newest checkpoint not yet written
         self.written = -math.inf
 
-    def add(self, data: dict, line: str, progress, now: bool = False):
-        """An iteration's checkpoint `data`: None if it waits for a later one, else the
-        call that writes it and says what it holds (now: due whatever the time)."""
+    def add(self, data: dict, line: str, progress, now: bool = False) -> bool:
+        """An iteration's checkpoint `data`; True when it is due to be written (now:
+        whatever the time), which flush() does."""
         self.unsaid.append((line, progress))
+        self.pending = data
         clock = time.monotonic()
         if not now and clock - self.written < CHECKPOINT_EVERY:
-            self.pending = data
-            return None
-        self.pending, self.written = None, clock
-        return self.writer(data)
-
-    def writer(self, data: dict) -> Callable[[], None]:
-        said, self.unsaid = self.unsaid, []
-
-        def write() -> None:
-            checkpoint.write(self.run_dir, data)
-            self.say(said)
-        return write
+            return False
+        self.written = clock
+        return True
 
     def flush(self) -> None:
-        """Write the newest checkpoint not yet written (what was done is kept)."""
+        """Write the newest checkpoint not yet written, and say what it holds."""
         data, self.pending = self.pending, None
-        if data is not None:
-            self.writer(data)()
+        if data is None:
+            return
+        said, self.unsaid = self.unsaid, []
+        checkpoint.write(self.run_dir, data)
+        self.say(said)
+
+
+class Checkpointing:
+    """The observer of a run's loop (algorithms.run): what the checkpoint and the
+    progress say is fixed at each tell, and goes out once the next batch is out. For a
+    learner whose ask() only draws (ASK_DRAWS_ONLY), its state is copied then too, with
+    the generator's state of the tell: the same checkpoint, off the time the simulators
+    wait for the next batch. With publish_mean, the iteration is written at once and its
+    mean's throw streamed (a request of its own, not beside a batch)."""
+
+    def __init__(self, learning: LearningRun, p: Prepared, cadence: CheckpointCadence):
+        self.learning, self.p, self.cadence = learning, p, cadence
+        self.drawn = None  # an iteration of an ASK_DRAWS_ONLY learner, to copy at sent()
+        self.due = False  # the cadence's newest checkpoint is to be written at sent()
+
+    def told(self, algo: EpisodicSearch) -> None:
+        p = self.p
+        facts = {'model': p.model_facts, 'model_fingerprint': p.fingerprint,
+                 'resumed_at': p.resumed_at, 'bags': p.bags, 'wall_time_s': p.wall_time()}
+        h = algo.history[-1]
+        line = (f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
+                f'best {h.max_return:.6g}, evaluations {h.evaluations}'
+                + (f', failures {h.failures}' if h.failures else ''))
+        streams = self.learning.settings['publish_mean'] and np.all(np.isfinite(algo.mean))
+        progress = progress_message(algo, self.learning.wiring.now())
+        if algo.ASK_DRAWS_ONLY and not streams:
+            self.drawn = (algo, facts, algo.rng.bit_generator.state, line, progress)
+            return
+        self.due = self.cadence.add(checkpoint.snapshot(algo, facts), line, progress,
+                                    now=streams)
+        if streams:
+            self.due = False
+            self.cadence.flush()
+            self.learning.evaluator.evaluate(
+                algo.mean, publish=True, seeds=row_seeds(algo.seed, len(algo.history), 1, STREAMS),
+                **at_centre(algo, 1))
+
+    def sent(self) -> None:
+        if self.drawn is not None:
+            algo, facts, rng, line, progress = self.drawn
+            self.drawn = None
+            self.due = self.cadence.add(checkpoint.snapshot(algo, facts, rng), line, progress)
+        if self.due:
+            self.due = False
+            self.cadence.flush()
 
 
 @dataclass
@@ -293,7 +334,7 @@ class LearningRun:
         resumed_at = earlier.get('resumed_at', []) + ([len(algo.history)] if self.job.resumed
                                                       else [])
         bag = self.settings['bag']
-        algo.load_solvers()
+        load_solvers(algo)
         return Prepared(algo, model, facts, self.pool.fingerprint(), run_dir, renamed, earlier,
                         resumed_at, earlier.get('bags', []) + ([bag] if bag else []))
 
@@ -402,7 +443,7 @@ class LearningRun:
         cadence = CheckpointCadence(p.run_dir, self.say)
         try:
             try:
-                run(p.algo, self.evaluator, lambda algo: self.on_iteration(algo, p, cadence),
+                run(p.algo, self.evaluator, Checkpointing(self, p, cadence),
                     should_stop=self.should_stop)
             except OSError:
                 raise  # the checkpoint cannot be written: not tried again
@@ -422,39 +463,6 @@ class LearningRun:
                     f'failed or was stopped, as {history[-1].iteration} iterations in a row '
                     'said): nothing was learnt'), ''
         return '', self.stopped_by() if self.should_stop() and not p.algo.stop() else ''
-
-    def on_iteration(self, algo: EpisodicSearch, p: Prepared, cadence: CheckpointCadence):
-        """What the checkpoint and the progress say is fixed here, at the tell; they go
-        out while the next batch is out (algorithms.run): the call returned does it. For
-        a learner whose ask() only draws (ASK_DRAWS_ONLY), the state is copied then too,
-        with the generator's state of now: the same checkpoint, off the time the
-        simulators wait for the next batch."""
-        run = {'model': p.model_facts, 'model_fingerprint': p.fingerprint,
-               'resumed_at': p.resumed_at, 'bags': p.bags, 'wall_time_s': p.wall_time()}
-        h = algo.history[-1]
-        line = (f'iteration {h.iteration:3d}: average return {h.mean_return:.6g}, '
-                f'best {h.max_return:.6g}, evaluations {h.evaluations}'
-                + (f', failures {h.failures}' if h.failures else ''))
-        streams = self.settings['publish_mean'] and np.all(np.isfinite(algo.mean))
-        stamp = self.wiring.now()
-        if algo.ASK_DRAWS_ONLY and not streams:
-            rng = algo.rng.bit_generator.state
-
-            def later() -> None:
-                write = cadence.add(checkpoint.snapshot(algo, run, rng), line,
-                                    progress_message(algo, stamp))
-                if write is not None:
-                    write()
-            return later
-        write = cadence.add(checkpoint.snapshot(algo, run), line, progress_message(algo, stamp),
-                            now=streams)
-        if write is None or not streams:
-            return write
-        write()  # a streamed throw is a request of its own: not beside a batch
-        self.evaluator.evaluate(algo.mean, publish=True,
-                                seeds=row_seeds(algo.seed, len(algo.history), 1, STREAMS),
-                                **at_centre(algo, 1))
-        return None
 
     def say(self, said: list) -> None:
         """Log and publish the iterations a checkpoint now holds; RecorderGone once the

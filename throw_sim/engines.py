@@ -1,9 +1,7 @@
-"""The engines a simulator computes the throw with, behind one interface:
+"""The engines a simulator computes the throw with, each a throw_protocols.Engine:
 
     engine = engine_for(cfg)
-    rewards, ball_final = engine.evaluate(thetas)   # a batch, (B, 10) -> (B,), (B, 2)
-    outcome = engine.evaluate(thetas, seeds)        # ... with each row's status (.status)
-    outcome = engine.evaluate(thetas, seeds, targets)   # ... each row's return of its target
+    got = engine.evaluate(thetas, seeds, targets)   # Evaluated: (B,) returns, (B, 2) landings
     rollout = engine.rollout(theta, seed, target)   # one throw, every step (model.Rollout)
     engine.fingerprint                              # the model that computed an answer
     engine.chunk                                    # rows a batch is computed in at most
@@ -19,12 +17,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from throw_contract.evaluate import Evaluated
+from throw_protocols import EvaluatesAtOnce, Evaluated
 from throw_sim.model import BatchEvaluator, ThrowConfig, model_fingerprint, simulate
 
 
-class HomeworkEngine:
-    """The homework's model: BatchEvaluator for batches, the oracle for throws."""
+class HomeworkEngine(EvaluatesAtOnce):
+    """The homework's model: BatchEvaluator for batches, the oracle for throws (an
+    Engine, and an Evaluator in this process)."""
 
     name = 'hw4'
     # Rows a batch is computed in at most: its temporaries stay near 100 MB.

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from throw_contract.evaluate import Evaluated, fingerprint_of
+from throw_contract.evaluate import fingerprint_of
+from throw_protocols import EvaluatesAtOnce, Evaluated
 
 NUM_JOINTS = 2
 # The homework's basis functions per joint, and its theta's length; `basis` sets others.
@@ -345,8 +346,9 @@ def simulate(theta, cfg: ThrowConfig = ThrowConfig(), seed: int | None = None,
 # The fast path.
 # ----------------------------------------------------------------------------
 
-class BatchEvaluator:
-    """Exact rewards and final ball positions of many parameter vectors at once.
+class BatchEvaluator(EvaluatesAtOnce):
+    """Exact rewards and final ball positions of many parameter vectors at once (an
+    Evaluator of throw_protocols, in this process).
 
     Each row is computed by the same fixed sequence of element-wise operations
     whatever the batch size, so a vector's result does not depend on the batch

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from throw_contract.evaluate import Evaluated
+from throw_protocols import EvaluatesAtOnce, Evaluated
 from throw_sim import robot
 from throw_sim.model import (NUM_JOINTS, Rollout, ThrowConfig, desired_trajectory,
                              forward_kinematics, model_fingerprint, reward_of)
@@ -130,7 +130,7 @@ def compiled_hash(mujoco, model) -> str:
     return hashlib.sha256(buffer.tobytes()).hexdigest()[:16]
 
 
-class MujocoEngine:
+class MujocoEngine(EvaluatesAtOnce):
     """evaluate(thetas) -> (rewards, ball_final) and rollout(theta) on MuJoCo."""
 
     name = 'mujoco'

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from throw_contract.evaluate import FAILED, JOINT_LIMIT, OK, TORQUE_LIMIT
+from throw_protocols import FAILED, JOINT_LIMIT, OK, TORQUE_LIMIT
 
 JOINT_NAMES = ('shoulder', 'elbow')
 

@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from throw_contract.evaluate import Evaluated
+from throw_protocols import Engine, Evaluated
 
 
 @dataclass
@@ -29,7 +29,7 @@ class Job:
     """One evaluate request to compute: its rows, the engine that computes them, and
     what to call with the finished job (from the worker thread)."""
 
-    engine: object
+    engine: Engine
     thetas: np.ndarray
     finish: Callable[['Job'], None]
     publish: bool = False
@@ -90,17 +90,16 @@ class Evaluations:
 
     def step(self, job: Job) -> bool:
         """Compute the job's next slice; True once it is finished (computed or failed)."""
-        stop = job.done + max(1, int(getattr(job.engine, 'chunk', len(job.thetas))))
+        stop = job.done + job.engine.chunk
         seeds = None if job.seeds is None else job.seeds[job.done:stop]
-        # an engine that predates contexts is handed none: a request without them is as before
-        targets = () if job.targets is None else (job.targets[job.done:stop],)
+        targets = None if job.targets is None else job.targets[job.done:stop]
         try:
-            got = job.engine.evaluate(job.thetas[job.done:stop], seeds, *targets)
+            got = job.engine.evaluate(job.thetas[job.done:stop], seeds, targets)
         except Exception as exc:  # noqa: BLE001 - one request's failure is its own
             job.error = f'{type(exc).__name__}: {exc}'
             self.warn(f'could not compute a request of {len(job.thetas)} vectors: {job.error}')
             return True
-        job.parts.append(got if isinstance(got, Evaluated) else Evaluated(*got))
+        job.parts.append(got)
         job.done = min(stop, len(job.thetas))
         return job.done >= len(job.thetas)
 

@@ -38,9 +38,11 @@ def test_a_simulator_of_its_own_dimension_and_no_throw_model_is_learned_against(
     assert not (tmp_path / 'mine' / THROW_FILE).exists()
     assert (tmp_path / 'mine' / CURVE_FILE).read_bytes()[:4] == b'\x89PNG'
 
-    class InProcess:
-        def evaluate(self, thetas):
-            return my_sim.returns(thetas), None
+    from throw_protocols import EvaluatesAtOnce, Evaluated
+
+    class InProcess(EvaluatesAtOnce):
+        def evaluate(self, thetas, seeds=None, targets=None):
+            return Evaluated(my_sim.returns(thetas), np.zeros((len(thetas), 2)))
 
     local = make_algorithm('cmaes', dim=3, seed=0, max_iterations=20, tolerance=0.0, sigma=1.0)
     run(local, InProcess())

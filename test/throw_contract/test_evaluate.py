@@ -95,7 +95,7 @@ def test_seeds_travel_bit_for_bit_one_per_row_or_none():
 
 
 def test_a_rows_status_travels_with_its_reason_and_an_all_ok_answer_leaves_the_fields_empty():
-    from throw_contract.evaluate import JOINT_LIMIT, OK
+    from throw_protocols import JOINT_LIMIT, OK
 
     ok = answer_of([-1.0, -2.0], np.zeros((2, 2)), status=[OK, OK], why=['', ''])
     assert len(ok.status) == 0 and len(ok.failures) == 0  # as a predating server answers

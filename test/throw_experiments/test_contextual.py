@@ -46,7 +46,7 @@ def test_learners_per_target_are_scored_as_if_they_took_turns():
 def test_a_small_contextual_benchmark_is_deterministic_and_writes_its_report(tmp_path):
     from throw_experiments.cli import main
     from throw_experiments.contextual import load_contextual, run_all
-    from throw_learner.algorithms import make_algorithm, run
+    from throw_learner.algorithms import EachIteration, make_algorithm, run
     from throw_learner.algorithms.contextual import held_out_errors
     from throw_sim.model import BatchEvaluator
 
@@ -59,8 +59,8 @@ def test_a_small_contextual_benchmark_is_deterministic_and_writes_its_report(tmp
     algo = make_algorithm('cgn', dim=10, seed=0, num_samples=3, region=REGION, anchors=4,
                           features='linear', max_iterations=10 ** 9, tolerance=0.0)
     seen = []
-    run(algo, BatchEvaluator(), lambda a: seen.append(held_out_errors(a, BatchEvaluator(),
-                                                                      config.targets)),
+    run(algo, BatchEvaluator(), EachIteration(lambda a: seen.append(
+        held_out_errors(a, BatchEvaluator(), config.targets))),
         should_stop=lambda: algo.evaluations >= 150)
     assert [p[1] for p in once['cgn'][0].points] == [float(e.mean()) for e in seen]
     assert once['cgn'][0].points[-1][0] == algo.evaluations

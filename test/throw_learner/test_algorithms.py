@@ -49,12 +49,12 @@ class Vanished(RuntimeError):
 
 
 class Submitting:
-    """An evaluator with submit(): logs when each batch goes out and is waited for."""
+    """An evaluator that logs when each batch goes out and is waited for."""
 
     def __init__(self, log, fail_at=None):
         self.inner, self.log, self.fail_at, self.sent = BatchEvaluator(), log, fail_at, 0
 
-    def submit(self, thetas):
+    def submit(self, thetas, seeds=None, targets=None):
         self.sent += 1
         if self.sent == self.fail_at:
             raise Vanished('the simulators vanished')
@@ -68,15 +68,25 @@ class Submitting:
         return Batch()
 
 
+class LateWork:
+    """An observer whose work of each iteration waits for the next batch to be out."""
+
+    def __init__(self, log):
+        self.log, self.due = log, None
+
+    def told(self, algo):
+        self.due = len(algo.history)
+
+    def sent(self):
+        if self.due is not None:
+            self.log.append(('late work of iteration', self.due))
+            self.due = None
+
+
 def test_an_iterations_late_work_is_done_while_the_next_batch_is_out_and_always_done():
     log = []
-
-    def on_iteration(algo):
-        done = len(algo.history)
-        return lambda: log.append(('late work of iteration', done))
-
     algo = make_algorithm('em', dim=10, seed=0, max_iterations=3, tolerance=0.0)
-    run(algo, Submitting(log), on_iteration)
+    run(algo, Submitting(log), LateWork(log))
     assert log == [('sent', 1), ('waited', 1),
                    ('sent', 2), ('late work of iteration', 1), ('waited', 2),
                    ('sent', 3), ('late work of iteration', 2), ('waited', 3),
@@ -86,5 +96,5 @@ def test_an_iterations_late_work_is_done_while_the_next_batch_is_out_and_always_
     assert np.array_equal(same.mean, algo.mean)
     log.clear()
     with pytest.raises(Vanished):
-        run(make_algorithm('em', dim=10, seed=0), Submitting(log, fail_at=2), on_iteration)
+        run(make_algorithm('em', dim=10, seed=0), Submitting(log, fail_at=2), LateWork(log))
     assert log[-1] == ('late work of iteration', 1)

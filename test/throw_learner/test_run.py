@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from throw_contract.client import EvaluationError
-from throw_contract.evaluate import Evaluated
+from throw_protocols import Done, Evaluated
 from throw_learner.interface import PARAMS
 from throw_learner.run import LearningRun, Wiring, job_from
 from throw_sim.engines import engine_for
@@ -67,6 +67,9 @@ class FakeEvaluator:
     def __init__(self, model=None, fault=None):
         model = model or ThrowConfig()
         self.pool, self.engine, self.fault, self.calls = FakePool(model), engine_for(model), fault, 0
+
+    def submit(self, thetas, seeds=None, targets=None):
+        return Done(self.evaluate(thetas, seeds=seeds, targets=targets))
 
     def evaluate(self, thetas, publish=False, seeds=None, targets=None):
         self.calls += 1

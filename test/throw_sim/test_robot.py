@@ -4,7 +4,7 @@ the step-by-step references, and off by default."""
 import numpy as np
 import pytest
 
-from throw_contract.evaluate import FAILED, JOINT_LIMIT, OK, TORQUE_LIMIT
+from throw_protocols import FAILED, JOINT_LIMIT, OK, TORQUE_LIMIT
 from throw_sim.engines import engine_for
 from throw_sim.model import BEST_POLICY, BatchEvaluator, ThrowConfig, simulate
 

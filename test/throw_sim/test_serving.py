@@ -16,11 +16,11 @@ class SlicedEngine:
         self.inner = engine_for(ThrowConfig())
         self.chunk, self.fail_on, self.calls = chunk, fail_on, []
 
-    def evaluate(self, thetas, seeds=None):
+    def evaluate(self, thetas, seeds=None, targets=None):
         self.calls.append(len(thetas))
         if self.fail_on is not None and len(self.calls) == self.fail_on:
             raise MemoryError('Unable to allocate 3.73 GiB')
-        return self.inner.evaluate(thetas, seeds)
+        return self.inner.evaluate(thetas, seeds, targets)
 
 
 def finished_jobs(evaluations, jobs, timeout=10.0):

@@ -8,6 +8,8 @@ base.py says what they share.
 """
 from __future__ import annotations
 
+from typing import Callable, Protocol
+
 import numpy as np
 
 from throw_learner.algorithms import plugins
@@ -20,6 +22,7 @@ from throw_learner.algorithms.gn import LandingGaussNewton
 from throw_learner.algorithms.gradients import LearnedSigmaPG, NaturalPG, PolicyGradient
 from throw_learner.algorithms.more import MORE, DecoupledMORE
 from throw_learner.algorithms.weighted_ml import EM, REPS
+from throw_protocols import Evaluator
 
 CONTEXTUAL = (ContextualREPS, ContextualCMAES, ContextualGN)
 
@@ -27,7 +30,8 @@ __all__ = ['ALGORITHMS', 'BUILT_IN', 'CMAES', 'COMMON', 'CONTEXTUAL_NAMES', 'Con
            'DecoupledMORE', 'EM', 'EpisodicSearch', 'IterationRecord', 'LandingGaussNewton',
            'LearnedSigmaPG', 'MAX_DIM', 'MAX_SEED', 'MORE', 'NaturalPG', 'PLUGINS',
            'LearnerError', 'PolicyGradient', 'REFUSED', 'REPS', 'cma_seeding', 'constructor_default',
-           'hyperparameters', 'make_algorithm', 'owners', 'row_seeds', 'run', 'safe_cholesky']
+           'EachIteration', 'IterationObserver', 'hyperparameters', 'make_algorithm', 'owners',
+           'row_seeds', 'run', 'safe_cholesky']
 
 BUILT_IN = {cls.name: cls for cls in (EM, PolicyGradient, LearnedSigmaPG, NaturalPG, REPS, CMAES,
                                       MORE, DecoupledMORE, LandingGaussNewton, *CONTEXTUAL)}
@@ -79,57 +83,68 @@ def make_algorithm(name: str, **params) -> EpisodicSearch:
 MAX_BATCH_BYTES = 256 << 20
 
 
-def run(algorithm: EpisodicSearch, evaluator, on_iteration=None, should_stop=None) -> dict:
+class IterationObserver(Protocol):
+    """What run() tells of a run's iterations, for the work beside the learning (a
+    checkpoint, progress, a trace): told(algorithm) after each tell, with what the
+    iteration came to; sent() once the next batch is out, and once when the run ends
+    (also when a batch fails), for the work that needs only what was known at the tell,
+    done while the simulators work."""
+
+    def told(self, algorithm: EpisodicSearch) -> None: ...
+
+    def sent(self) -> None: ...
+
+
+class EachIteration:
+    """An observer that hears of each iteration, and has no work to do while a batch is
+    out: told(algorithm) calls heard(algorithm)."""
+
+    def __init__(self, heard: Callable[[EpisodicSearch], None]):
+        self.heard = heard
+
+    def told(self, algorithm: EpisodicSearch) -> None:
+        self.heard(algorithm)
+
+    def sent(self) -> None:
+        pass
+
+
+def run(algorithm: EpisodicSearch, evaluator: Evaluator,
+        observer: IterationObserver | None = None, should_stop=None) -> dict:
     """Drive an ask/tell algorithm until it stops, and return its stop() dict.
 
-    evaluator.evaluate(thetas) -> (rewards, ball_final) is the model's BatchEvaluator
-    in-process or a FanOutEvaluator over the simulators' service: the same seed gives
-    the same run through either. An evaluator whose evaluate() takes `seeds` gets one
-    per row (row_seeds: from the run's seed and the row's place in the run, so that a
-    noisy model's run is the same over any servers, through a resume), and one whose
-    answer carries each row's status (throw_contract.evaluate.Evaluated) has its
-    failed rows told as such. A contextual learner's rows go with their contexts
-    (evaluate(thetas, targets=...)). Each sample is evaluated algorithm.reevaluate
-    times, its returns and landings averaged over the rollouts that did not fail.
-    on_iteration(algorithm) is called after every tell; should_stop() true ends the
-    run early (between iterations).
-
-    An evaluator with submit(thetas) -> a batch whose result() waits for it lets the
-    run overlap: whatever on_iteration returns, if not None, is called once the next
-    batch is out (or when the run ends), so that work which needs only what was known
-    at the tell (writing a checkpoint, publishing progress) is done while the
-    simulators work. It is always called, also when the batch fails. So is an
-    algorithm's precompute(thetas), if it has one (MORE's): the part of its next update
-    that needs no returns, done while the batch is out (the same numbers as the update
-    would compute itself).
+    Each batch goes to evaluator.submit(rows, seeds, targets) (throw_protocols.Evaluator):
+    the model's BatchEvaluator in-process, or a FanOutEvaluator over the simulators'
+    service; the same seed gives the same run through either. Each row carries its seed
+    (row_seeds: from the run's seed and the row's place in the run, so that a noisy
+    model's run is the same over any servers, through a resume), and a contextual
+    learner's rows their contexts. Each sample is evaluated algorithm.reevaluate times,
+    its returns and landings averaged over the rollouts that did not fail, and its
+    failed rows told as such. While a batch is out, the algorithm's precompute(thetas)
+    does the part of its next update that needs no returns (MORE's; the same numbers as
+    the update would compute itself), and the observer its sent() work. should_stop()
+    true ends the run early (between iterations).
     """
-    submit = getattr(evaluator, 'submit', None)
-    seeded = takes_seeds(submit or evaluator.evaluate)
-    precompute = getattr(algorithm, 'precompute', None)
-    later = None
     try:
         while not algorithm.stop() and not (should_stop and should_stop()):
             thetas = learner_call(algorithm, 'ask')
             rows = np.repeat(thetas, algorithm.reevaluate, axis=0)
-            extra = {'seeds': row_seeds(algorithm.seed, algorithm.evaluations, len(rows))} \
-                if seeded else {}
-            contexts = getattr(algorithm, 'asked_contexts', None)
-            if contexts is not None:
-                extra['targets'] = np.repeat(contexts, algorithm.reevaluate, axis=0)
-            batch = submit(rows, **extra) if submit is not None else None
-            if later is not None:
-                due, later = later, None
-                due()
-            if precompute is not None:
-                precompute(thetas)
-            got = batch.result() if batch is not None else evaluator.evaluate(rows, **extra)
+            seeds = row_seeds(algorithm.seed, algorithm.evaluations, len(rows))
+            contexts = algorithm.asked_contexts
+            targets = None if contexts is None else np.repeat(contexts, algorithm.reevaluate,
+                                                              axis=0)
+            batch = evaluator.submit(rows, seeds, targets)
+            if observer is not None:
+                observer.sent()
+            learner_call(algorithm, 'precompute', thetas)
+            got = batch.result()
             learner_call(algorithm, 'tell', thetas, *averaged(got, algorithm.reevaluate),
                          rollouts=len(rows))
-            if on_iteration is not None:
-                later = on_iteration(algorithm)
+            if observer is not None:
+                observer.told(algorithm)
     finally:
-        if later is not None:
-            later()
+        if observer is not None:
+            observer.sent()
     return algorithm.stop()
 
 
@@ -159,16 +174,6 @@ def learner_call(algorithm: EpisodicSearch, method: str, *args, **kw):
     return out
 
 
-def takes_seeds(evaluate) -> bool:
-    """Whether an evaluator's evaluate() (or submit()) takes the rows' seeds."""
-    import inspect
-
-    try:
-        return 'seeds' in inspect.signature(evaluate).parameters
-    except (TypeError, ValueError):
-        return False
-
-
 def row_seeds(run_seed: int, first: int, count: int, stream: int = 0) -> np.ndarray:
     """The seeds of rows first ... first + count - 1 of a run (each row's place among
     every rollout the run asked for, streams apart: 0 the learning's, 1 the final
@@ -186,8 +191,7 @@ def row_seeds(run_seed: int, first: int, count: int, stream: int = 0) -> np.ndar
 def averaged(got, repeats: int):
     """(rewards, landings, failed) of N samples from their N * repeats rows: the means
     over each sample's rollouts that did not fail (a sample fails when all did)."""
-    rewards, landings = np.asarray(got[0], dtype=float), np.asarray(got[1], dtype=float)
-    failed = np.asarray(getattr(got, 'failed', np.zeros(rewards.size, dtype=bool)))
+    rewards, landings, failed = got.rewards, got.ball_final, got.failed
     if repeats == 1:
         return rewards, landings, failed
     ok = ~failed.reshape(-1, repeats)

@@ -120,10 +120,9 @@ class EpisodicSearch:
     # contextual ones) leaves it False; a test holds every True one to it.
     ASK_DRAWS_ONLY = False
 
-    @classmethod
-    def load_solvers(cls) -> None:
-        for module in cls.SOLVERS:
-            importlib.import_module(module)
+    # The contexts (targets) of the rows the last ask() gave, for a learner of one policy
+    # over many targets (contextual.py); None: every row at the server's own.
+    asked_contexts = None
 
     def __init__(self, mean, cov, num_samples=25, max_iterations=100, tolerance=1e-3, seed=0,
                  noisy=False, reevaluate=1, *, given: dict):
@@ -254,6 +253,10 @@ class EpisodicSearch:
         with np.errstate(over='ignore', invalid='ignore'):
             self._update(thetas, rewards, landings)
 
+    def precompute(self, thetas: np.ndarray) -> None:
+        """While the batch of thetas is out: the part of the next update that needs no
+        returns (none here; MORE's fit)."""
+
     def _update(self, thetas: np.ndarray, rewards: np.ndarray, landings) -> None:
         """Move the search distribution; landings as tell() got them (None if not)."""
         raise NotImplementedError
@@ -326,6 +329,12 @@ class EpisodicSearch:
                                         int(row[5]) if len(row) > 5 else 0,
                                         float(row[6]) if len(row) > 6 else 0.0)
                         for row in np.asarray(state['history'], dtype=float)]
+
+
+def load_solvers(algorithm: EpisodicSearch) -> None:
+    """Import the modules an algorithm's update imports on first use (its SOLVERS)."""
+    for module in algorithm.SOLVERS:
+        importlib.import_module(module)
 
 
 def safe_cholesky(cov):

@@ -62,11 +62,12 @@ HEAVY = ('scipy.optimize', 'cma')
 RUN_AFTER_LOADING = """
 import json, sys
 from throw_learner.algorithms import make_algorithm, run
+from throw_learner.algorithms.base import load_solvers
 from throw_sim.model import BatchEvaluator
 from support import own
 algo = make_algorithm(sys.argv[1], dim=10, seed=1, max_iterations=6, tolerance=0.0,
                       **own(sys.argv[1]))
-algo.load_solvers()
+load_solvers(algo)
 before = {m for m in %r if m in sys.modules}
 run(algo, BatchEvaluator())
 print(json.dumps(sorted({m for m in %r if m in sys.modules} - before)))

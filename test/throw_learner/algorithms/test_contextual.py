@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from throw_learner.algorithms import make_algorithm, run
+from throw_learner.algorithms import EachIteration, make_algorithm, run
 from throw_learner.algorithms.cgn import ContextualGN
 from throw_learner.algorithms.contextual import (ContextualREPS, context_features, creps_dual,
                                                  grid, held_out_errors)
+from throw_protocols import EvaluatesAtOnce, Evaluated
 from throw_sim.model import BatchEvaluator
 
 REGION = [1.5, 0.5, 2.5, 1.5]
@@ -153,8 +154,8 @@ def test_cgn_lands_within_1_cm_of_held_out_targets_in_a_few_hundred_rollouts():
     learner = make_algorithm('cgn', dim=10, region=REGION, seed=4, max_iterations=14, num_samples=3,
                              tolerance=0.0)
     curve = []
-    run(learner, evaluator, lambda it: curve.append(
-        (it.evaluations, held_out_errors(it, evaluator, held_out).mean())))
+    run(learner, evaluator, EachIteration(lambda it: curve.append(
+        (it.evaluations, held_out_errors(it, evaluator, held_out).mean()))))
     assert learner.evaluations == 14 * 48 <= 2500
     assert curve[-1][1] < 0.01, curve
     assert curve[0][1] > 0.5  # it learnt it: the first policy misses by metres
@@ -200,10 +201,10 @@ def bowl(seed=5):
     """An evaluator of -|theta - A c|^2: the best theta of context c is A c, linear in c."""
     a = np.random.default_rng(seed).normal(0.0, 1.0, (10, 2))
 
-    class Bowl:
-        def evaluate(self, thetas, targets=None):
+    class Bowl(EvaluatesAtOnce):
+        def evaluate(self, thetas, seeds=None, targets=None):
             rewards = -np.sum((thetas - targets @ a.T) ** 2, axis=1)
-            return rewards, np.zeros((len(rewards), 2))
+            return Evaluated(rewards, np.zeros((len(rewards), 2)))
     return a, Bowl()
 
 

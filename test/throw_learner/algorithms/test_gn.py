@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from throw_protocols import EvaluatesAtOnce, Evaluated
 from throw_sim.model import OPTIMUM
 from throw_learner.algorithms.quadratic import fit_quadratic
 
@@ -136,7 +137,7 @@ def test_gn_needs_the_landing_points_and_the_mean_first():
     assert algo.evaluations == 0 and not algo.history
 
 
-class Recording:
+class Recording(EvaluatesAtOnce):
     """The model's evaluator, keeping the first row of each batch and its return."""
 
     def __init__(self, cfg):
@@ -144,10 +145,10 @@ class Recording:
 
         self.model, self.judged = BatchEvaluator(cfg), []
 
-    def evaluate(self, thetas):
-        rewards, ball = self.model.evaluate(np.atleast_2d(thetas))
-        self.judged.append((np.array(thetas[0]), float(rewards[0])))
-        return rewards, ball
+    def evaluate(self, thetas, seeds=None, targets=None):
+        got = self.model.evaluate(np.atleast_2d(thetas))
+        self.judged.append((np.array(thetas[0]), float(got.rewards[0])))
+        return got
 
 
 @pytest.mark.parametrize('changes', [{'target': (50.0, -20.0)}, {'release_step': 10}])
@@ -283,10 +284,10 @@ def test_gns_model_in_blocks_is_the_least_squares_of_every_sample_with_batches_l
     exact = BatchEvaluator(ThrowConfig(basis=15))
     rng = np.random.default_rng(8)
 
-    class Noisy:
-        def evaluate(self, thetas):
+    class Noisy(EvaluatesAtOnce):
+        def evaluate(self, thetas, seeds=None, targets=None):
             rewards, landing = exact.evaluate(thetas)
-            return rewards + noise * rng.normal(size=len(rewards)), landing
+            return Evaluated(rewards + noise * rng.normal(size=len(rewards)), landing)
 
     algo = LandingGaussNewton(dim=30, seed=5, max_iterations=20, tolerance=0.0)
     run(algo, Noisy())

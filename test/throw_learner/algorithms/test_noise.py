@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from throw_contract.evaluate import Evaluated
+from throw_protocols import EvaluatesAtOnce, Evaluated
 from throw_learner.algorithms import ALGORITHMS, make_algorithm, row_seeds, run
 from throw_sim.model import BatchEvaluator, ThrowConfig
 from support import own
@@ -77,11 +77,11 @@ def test_re_evaluation_averages_each_samples_rollouts_and_counts_them_all():
     algo = make_algorithm('em', dim=10, seed=0, reevaluate=4, max_iterations=2, tolerance=0.0)
     seen = []
 
-    class Recording:
+    class Recording(EvaluatesAtOnce):
         def __init__(self):
             self.model = BatchEvaluator(cfg)
 
-        def evaluate(self, thetas, seeds=None):
+        def evaluate(self, thetas, seeds=None, targets=None):
             seen.append((thetas.copy(), seeds.copy()))
             return self.model.evaluate(thetas, seeds)
 
@@ -101,15 +101,22 @@ def test_each_rows_seed_is_its_own_however_a_run_is_cut_into_batches():
     assert not set(whole.tolist()) & set(row_seeds(7, 0, 100, stream=1).tolist())
 
 
-def test_an_evaluator_that_takes_no_seeds_gets_none_and_a_run_is_the_same():
-    class Plain:
-        def evaluate(self, thetas):
-            return BatchEvaluator().evaluate(thetas)
+def test_every_batch_goes_out_with_its_rows_seeds_and_no_targets_of_one_target():
+    from throw_protocols import Done
+
+    sent = []
+
+    class Seen:
+        def submit(self, thetas, seeds=None, targets=None):
+            sent.append((len(thetas), seeds, targets))
+            return Done(BatchEvaluator().evaluate(thetas, seeds, targets))
 
     a, b = (make_algorithm('em', dim=10, seed=2, max_iterations=5) for _ in range(2))
-    run(a, Plain())
+    run(a, Seen())
     run(b, BatchEvaluator())
     assert [h.mean_return for h in a.history] == [h.mean_return for h in b.history]
+    assert [(n, t) for n, _s, t in sent] == [(25, None)] * 5
+    assert all(np.array_equal(s, row_seeds(2, 25 * i, 25)) for i, (_n, s, _t) in enumerate(sent))
 
 
 def test_a_noisy_run_in_process_is_the_same_run_again_and_counts_its_failures():
@@ -127,7 +134,7 @@ def test_a_noisy_run_in_process_is_the_same_run_again_and_counts_its_failures():
 
 def test_an_answer_that_carries_no_status_has_none_failed():
     got = Evaluated(np.zeros(3), np.zeros((3, 2)))
-    assert not got.failed.any() and got.why == ['', '', '']
+    assert not got.failed.any() and got.why == ('', '', '')
 
 
 @pytest.mark.parametrize('name', sorted(ALGORITHMS))

@@ -122,7 +122,7 @@ def setting_name(algorithm: str, hyperparameter: str) -> str:
 
 def _plugin(name: str, hyperparameter: str) -> ParamSpec:
     cls = PLUGINS[name]
-    said = getattr(cls, 'DESCRIPTIONS', {}).get(hyperparameter, 'a hyperparameter of its own.')
+    said = cls.DESCRIPTIONS.get(hyperparameter, 'a hyperparameter of its own.')
     return ParamSpec(setting_name(name, hyperparameter), constructor_default(name, hyperparameter),
                      f'{name} (a plugin learner, {cls.__module__}.{cls.__qualname__}): {said}')
 

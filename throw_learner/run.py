@@ -529,7 +529,7 @@ class LearningRun:
                                       seeds=row_seeds(algo.seed, 0, count, FINAL),
                                       **at_centre(algo, count))
         rewards, landing, failed = averaged(got, count)
-        good = np.asarray(got[0])[~np.asarray(getattr(got, 'failed', np.zeros(count, bool)))]
+        good = got.rewards[~got.failed]
         out.update(final_policy_return=float(rewards[0]) if not failed[0] else math.nan,
                    final_policy_failures=int(count - good.size),
                    final_policy_landing=None if failed[0] else json_array(landing[0]))

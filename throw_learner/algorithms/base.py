@@ -120,6 +120,9 @@ class EpisodicSearch:
     # contextual ones) leaves it False; a test holds every True one to it.
     ASK_DRAWS_ONLY = False
 
+    # What --help and docs/nodes.md say of a plugin's own hyperparameters, by name.
+    DESCRIPTIONS: dict = {}
+
     # The contexts (targets) of the rows the last ask() gave, for a learner of one policy
     # over many targets (contextual.py); None: every row at the server's own.
     asked_contexts = None

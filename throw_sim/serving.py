@@ -24,10 +24,22 @@ import numpy as np
 from throw_protocols import Engine, Evaluated
 
 
+@dataclass(frozen=True)
+class Answering:
+    """How a request's answer goes back, and when: reply(response); after its throws'
+    streaming from `start` (publish), or at time.monotonic() `end` (a paced robot)."""
+
+    reply: Callable
+    step_s: float = 0.0  # wall time of one model step (0: as fast as computed)
+    start: float = 0.0
+    end: float = 0.0
+
+
 @dataclass
 class Job:
-    """One evaluate request to compute: its rows, the engine that computes them, and
-    what to call with the finished job (from the worker thread)."""
+    """One evaluate request to compute: its rows, the engine that computes them, how
+    its answer goes back, and what to call with the finished job (from the worker
+    thread)."""
 
     engine: Engine
     thetas: np.ndarray
@@ -35,6 +47,7 @@ class Job:
     publish: bool = False
     seeds: np.ndarray | None = None  # each row's, if the request carried them
     targets: np.ndarray | None = None  # each row's own target, if the request named them
+    answering: Answering | None = None
     parts: list = field(default_factory=list)
     done: int = 0  # rows computed so far
     error: str = ''  # why it could not be computed

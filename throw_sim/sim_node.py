@@ -8,6 +8,7 @@ and published rollouts are the engine's throws.
 """
 from __future__ import annotations
 
+import functools
 import json
 import queue
 import sys
@@ -38,7 +39,7 @@ from throw_sim.interface import (CONTEXT_LENGTH, MODEL_PARAMS, MUJOCO_ONLY, PARA
                                  context_region_of)
 from throw_sim.messages import rollout_messages
 from throw_sim.model import ThrowConfig
-from throw_sim.serving import Evaluations, Job, StreamQuota
+from throw_sim.serving import Answering, Evaluations, Job, StreamQuota
 
 INTROSPECTION_STATES = {'none': ServiceIntrospectionState.OFF,
                         'metadata': ServiceIntrospectionState.METADATA,
@@ -185,26 +186,29 @@ class ThrowSimNode(Node):
         step_s = engine.cfg.dt / rate if rate > 0 else 0.0
         start = max(time.monotonic(), self._robot_free)
         self._robot_free = end = start + len(thetas) * engine.cfg.steps * step_s
+        self.evaluations.submit(Job(engine, thetas, self._finished, publish=request.publish,
+                                    seeds=seeds, targets=targets,
+                                    answering=Answering(reply, step_s, start, end)))
 
-        def finish(job: Job) -> None:
-            if job.error:
-                if job.publish:
-                    self._stream_quota.give_back()
-                reply(refusal(f'the simulator could not compute this request: {job.error}'))
-                return
-            # with the model that computed it: a learner never mixes answers of two models
-            got = job.result()
-            response = answer_of(got[0], got[1], engine.fingerprint, got.status, got.why)
+    def _finished(self, job: Job) -> None:
+        """A request computed (on the worker thread): its answer, with the model that
+        computed it (a learner never mixes answers of two models), goes back now, after
+        its throws are streamed, or at its robot's pace."""
+        how = job.answering
+        if job.error:
             if job.publish:
-                self._streams.put((engine, thetas, seeds, targets, step_s, start,
-                                   lambda: reply(response)))
-            elif rate > 0:
-                self.evaluate_service.later(end, lambda: reply(response))
-            else:
-                reply(response)
-
-        self.evaluations.submit(Job(engine, thetas, finish, publish=request.publish, seeds=seeds,
-                                    targets=targets))
+                self._stream_quota.give_back()
+            how.reply(refusal(f'the simulator could not compute this request: {job.error}'))
+            return
+        got = job.result()
+        response = answer_of(got.rewards, got.ball_final, job.engine.fingerprint, got.status,
+                             got.why)
+        if job.publish:
+            self._streams.put((job, response))
+        elif how.step_s > 0:
+            self.evaluate_service.later(how.end, functools.partial(how.reply, response))
+        else:
+            how.reply(response)
 
     def _stream_worker(self) -> None:
         """Stream the published requests' throws in order, each from its start on, and
@@ -213,16 +217,18 @@ class ThrowSimNode(Node):
             job = self._streams.get()
             if job is None:
                 return
-            engine, thetas, seeds, targets, step_s, start, answer = job
-            if self._stopping.wait(start - time.monotonic()):
+            job, response = job
+            how, seeds, targets = job.answering, job.seeds, job.targets
+            if self._stopping.wait(how.start - time.monotonic()):
                 return
-            for i, theta in enumerate(thetas):
+            for i, theta in enumerate(job.thetas):
                 if self._stopping.is_set():
                     return  # a node going away answers no more
-                self.publish_rollout(theta, step_s, engine, None if seeds is None else int(seeds[i]),
+                self.publish_rollout(theta, how.step_s, job.engine,
+                                     None if seeds is None else int(seeds[i]),
                                      None if targets is None else targets[i])
             self._stream_quota.give_back()
-            answer()
+            how.reply(response)
 
     def destroy_node(self):
         # Stop the stream thread before the publishers go: a stream still running for a

@@ -61,6 +61,11 @@ def at_centre(algo: EpisodicSearch, count: int) -> dict:
     return {}
 
 
+class RunRefused(Exception):
+    """A run that cannot start (the servers, the recorder, the model, the folder): its
+    message says why, and it ends `failed` (exit 1; a goal's result)."""
+
+
 class RecorderGone(EvaluationError):
     """The recorder this run was started with stopped subscribing to ~/progress."""
 
@@ -275,9 +280,10 @@ class LearningRun:
             finished = self.already_finished()
             if finished is not None:
                 return finished
-            prepared = self.prepare()
-            if isinstance(prepared, Outcome):
-                return prepared
+            try:
+                prepared = self.prepare()
+            except RunRefused as exc:
+                return Outcome('failed', str(exc))
             return self.finish(prepared, *self.loop(prepared))
         finally:
             self.job.release()
@@ -311,14 +317,12 @@ class LearningRun:
                      and not f.name.startswith('.'))
         return Outcome(status, algo.diverged_reason, algo, record, job.folder.path, kept)
 
-    def prepare(self) -> Prepared | Outcome:
-        """The run ready to start, or the Outcome of one that cannot."""
+    def prepare(self) -> Prepared:
+        """The run ready to start (RunRefused naming why it cannot)."""
         failure = self.wait_for_simulators() or self.wait_for_recorder()
         if failure:
-            return Outcome('failed', failure)
+            raise RunRefused(failure)
         algo = self.sized_algorithm()
-        if isinstance(algo, Outcome):
-            return algo
         model = self.pool.model_config()
         if model is None:
             self.log.info(f'the server of {self.services()} has no throw model: no throw figure')
@@ -326,11 +330,8 @@ class LearningRun:
         earlier = (self.job.resumed or {}).get('run', {})
         failure = self.resume_problem(earlier, facts, self.pool.fingerprint())
         if failure:
-            return Outcome('failed', failure)
-        folder = self.folder()
-        if isinstance(folder, Outcome):
-            return folder
-        run_dir, renamed = folder
+            raise RunRefused(failure)
+        run_dir, renamed = self.folder()
         resumed_at = earlier.get('resumed_at', []) + ([len(algo.history)] if self.job.resumed
                                                       else [])
         bag = self.settings['bag']
@@ -365,16 +366,16 @@ class LearningRun:
                     f'{self.wiring.publisher.topic_name} within {v["service_timeout"]} s')
         return ''
 
-    def sized_algorithm(self) -> EpisodicSearch | Outcome:
+    def sized_algorithm(self) -> EpisodicSearch:
         """The job's algorithm, of the length the servers declare, told whether their
         returns are noisy (noise: auto)."""
         dim, algo, job = self.pool.num_params(), self.job.algo, self.job
         if dim is None:
-            return Outcome('failed', f'the server of {self.pool.usable()[0]} declares no integer '
-                           'parameter num_params, so the length of a parameter vector is unknown')
+            raise RunRefused(f'the server of {self.pool.usable()[0]} declares no integer '
+                             'parameter num_params, so the length of a parameter vector is unknown')
         if dim != algo.dim and job.resumed:
-            return Outcome('failed', f'the checkpoint of {job.run_name} is of a {algo.dim}-'
-                           f'parameter policy; {self.services()} takes {dim}')
+            raise RunRefused(f'the checkpoint of {job.run_name} is of a {algo.dim}-'
+                             f'parameter policy; {self.services()} takes {dim}')
         if not job.resumed:
             model = self.pool.model_config()
             noisy = NOISE.get(job.settings['noise'], model is not None and model.noisy)
@@ -382,20 +383,20 @@ class LearningRun:
             if isinstance(algo, ContextualSearch) and algo.region is None:
                 region = self.pool.vetting.declared_region()
                 if region is None:
-                    return Outcome('failed', f'{algo.name} needs a region of targets: '
-                                   f'{self.services()} declares no context_region, so give '
-                                   'the run its region')
+                    raise RunRefused(f'{algo.name} needs a region of targets: '
+                                     f'{self.services()} declares no context_region, so give '
+                                     'the run its region')
                 settings = {**settings, 'region': region}
             if dim != algo.dim or noisy != algo.noisy or settings is not job.settings:
                 try:
                     algo = algorithm_from(settings, dim, noisy)
                 except ValueError as exc:
-                    return Outcome('failed', f'{algo.name} cannot run on the model '
-                                   f'{self.services()} serve ({dim} parameters): {exc}')
+                    raise RunRefused(f'{algo.name} cannot run on the model '
+                                     f'{self.services()} serve ({dim} parameters): {exc}') from None
         if isinstance(algo, ContextualSearch):
             self.pool.vetting.require_region(algo.region)
             if not self.pool.usable():
-                return Outcome('failed', 'no simulator takes the run\'s targets: ' + '; '.join(
+                raise RunRefused('no simulator takes the run\'s targets: ' + '; '.join(
                     f'{n}: {why}' for n, why in self.pool.vetting.verdicts.items() if why))
         return algo
 
@@ -419,7 +420,7 @@ class LearningRun:
                     'model (was its model file edited?)')
         return ''
 
-    def folder(self) -> tuple[Path, str] | Outcome:
+    def folder(self) -> tuple[Path, str]:
         """(the run folder, '' or why it has another name): the resumed one, or a new one."""
         job = self.job
         if job.folder is not None:
@@ -427,7 +428,7 @@ class LearningRun:
         try:
             job.folder, renamed = new_run_dir(self.settings['output_dir'], job.run_name)
         except (OSError, ValueError) as exc:
-            return Outcome('failed', f'cannot make the run folder: {exc}')
+            raise RunRefused(f'cannot make the run folder: {exc}') from None
         if renamed:
             self.log.warning(renamed)
         return job.folder.path, renamed

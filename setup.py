@@ -26,8 +26,8 @@ setup(
     entry_points={
         'console_scripts': [
             'throw_sim = throw_sim:main',
-            'throw_learner = throw_learner:main',
-            'throw_policy = throw_learner:policy_main',
+            'throw_learner = throw_system:learner_main',
+            'throw_policy = throw_system:policy_main',
             'throw_record = throw_bag:main',
             'throw_viz = throw_viz:main',
             'throw_replay = throw_bag.replay:main',

@@ -18,11 +18,13 @@ def wants_help(args: list[str]) -> bool:
     return bool({'-h', '--help'} & set(own))
 
 
-def node_entry(module: str, reads_graph: bool = False):
+def node_entry(module: str, reads_graph: bool = False, **wired: str):
     """The console-script function of the node whose main(flag=...) lives in `module`,
     which also holds its PARAMS table and, as its docstring, what it does. A node that
     reads_graph (lists services or topics, or looks at who subscribes) is a super
-    client behind a discovery server (msg_utils.discovery)."""
+    client behind a discovery server (msg_utils.discovery). `wired`: keyword arguments
+    of its main, each 'module:attribute', imported only when the node runs (what a
+    higher layer hands a node of a lower one)."""
     def main() -> int:
         flag = SignalFlag().install()
         import msg_utils.process_setup  # noqa: F401  (before the node's numpy)
@@ -34,6 +36,10 @@ def node_entry(module: str, reads_graph: bool = False):
 
             print(help_text(sys.argv[0].rsplit('/', 1)[-1], node.__doc__ or '', node.PARAMS))
             return 0
-        return node.main(flag=flag)
+        given = {}
+        for name, where in wired.items():
+            place, attribute = where.split(':')
+            given[name] = getattr(importlib.import_module(place), attribute)
+        return node.main(flag=flag, **given)
 
     return main

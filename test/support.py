@@ -254,3 +254,16 @@ configurations:
   pycma: {algorithm: pycma, params: {sigma: 100.0}}
   lq: {algorithm: lq_cma}
 '''
+
+
+def declared_model(cfg=None) -> dict:
+    """A model as throw_sim declares it to a learner (the parameters its model_parameters
+    names, as JSON carries them): a run's record's `model`."""
+    import json
+    from dataclasses import asdict
+
+    from throw_sim.interface import MODEL_PARAMS
+    from throw_sim.model import ThrowConfig
+
+    facts = json.loads(json.dumps(asdict(cfg or ThrowConfig())))
+    return {k: facts[k] for k in MODEL_PARAMS}

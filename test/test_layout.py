@@ -6,10 +6,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 # The README's layout: each package may import only packages on floors below its own
-# (msg_utils and throw_protocols share the ground floor, throw_experiments and throw_bag
-# a floor, and import neither each other;
+# (msg_utils and throw_protocols share the ground floor, the simulator and the learner a
+# floor, throw_experiments and throw_bag a floor, and import neither each other;
 # bench, the benchmarks, is on top).
-FLOORS = {'msg_utils': 0, 'throw_protocols': 0, 'throw_contract': 1, 'throw_sim': 2, 'throw_learner': 3,
+FLOORS = {'msg_utils': 0, 'throw_protocols': 0, 'throw_contract': 1, 'throw_sim': 2, 'throw_learner': 2,
           'throw_experiments': 4, 'throw_bag': 4, 'throw_viz': 5, 'throw_system': 6, 'bench': 7}
 
 
@@ -59,7 +59,7 @@ def test_figures_are_drawn_headless_whatever_the_display(tmp_path):
     import subprocess
     import sys
 
-    code = ('from throw_sim.render import pyplot; plt = pyplot(); import matplotlib; '
+    code = ('from msg_utils.plots import pyplot; plt = pyplot(); import matplotlib; '
             'fig, ax = plt.subplots(); fig.savefig("f.png"); print(matplotlib.get_backend())')
     env = {k: v for k, v in os.environ.items() if k != 'MPLBACKEND'}
     done = subprocess.run([sys.executable, '-c', code], cwd=tmp_path, env={**env, 'DISPLAY': ':99'},
@@ -96,3 +96,12 @@ def test_the_algorithms_stand_alone_without_ros_or_the_simulator():
             'if m in sys.modules))')
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.strip() == '[]', done.stdout + done.stderr
+
+
+def test_the_learner_knows_no_model_it_imports_nothing_of_the_simulator():
+    """What a learner knows of a model it learns from its servers (their parameters and
+    answers); what knows the simulator's models is handed to its nodes from above."""
+    found = [f'{path.relative_to(ROOT)}:{line}'
+             for path in sorted((ROOT / 'throw_learner').rglob('*.py'))
+             for line, name in imported_packages(path) if name == 'throw_sim']
+    assert found == []

@@ -189,7 +189,8 @@ def animate(throws, path: Path, stride: int) -> None:
     """
     from PIL import Image
 
-    from throw_sim.render import draw_arm, pyplot
+    from msg_utils.plots import pyplot
+    from throw_sim.render import draw_arm
 
     plt = pyplot()
     frame_s = throws[0].dt * stride

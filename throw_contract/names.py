@@ -34,6 +34,14 @@ CONTEXT_REGION = 'context_region'
 # A server says it has noise by these (docs/contract.md): any above 0, and what it draws
 # for a row comes from the row's seed.
 NOISE_PARAMS = ('landing_noise', 'action_noise', 'failure_rate')
+# The names of the parameters that define the model a server serves (optional): what a
+# client compares across servers, records with a run, and names when two differ. A
+# server that declares none is judged by its fingerprint alone.
+MODEL_PARAMETERS = 'model_parameters'
+
+# The node name of the simulator this package ships (throw_sim): a client's default
+# server is its ~/evaluate.
+SIMULATOR = 'throw_sim'
 
 
 def server_node(service: str) -> str:

@@ -374,7 +374,7 @@ def ecdf_figure(config: ArtConfig, table: dict, labels: dict, path: Path,
     its own colour and, past ten, its own dash; the legend beside the plot, inside the
     picture. A configuration that reached no pair has no line (lines at 0 would hide
     each other) but its entry says so. Returns the legend's entries."""
-    from throw_sim.render import pyplot
+    from msg_utils.plots import pyplot
 
     plt = pyplot()
     budget = size.budget if size else config.budget

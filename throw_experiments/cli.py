@@ -30,6 +30,7 @@ from throw_experiments.grid_report import write_outputs
 from throw_experiments.ros_backend import RosBackend
 from throw_contract.names import EVALUATE
 from throw_sim.interface import NAMES as SIM_NAMES
+from throw_sim.interface import config_of_facts
 from throw_sim.model import ThrowConfig
 
 
@@ -132,7 +133,8 @@ def grid_over_ros(args, grid):
     """(results, the served model) of a grid over the simulator of args.service, which
     must run the grid's engine."""
     with RosBackend(args.service, args.service_timeout) as evaluator:
-        model = evaluator.pool.model_config() or ThrowConfig()
+        facts = evaluator.pool.model_facts()
+        model = config_of_facts(facts) if facts else ThrowConfig()
         if model.engine != grid.engine:
             raise ConfigError(
                 f'{args.config} runs on engine {grid.engine}'

@@ -347,7 +347,7 @@ def write_report(config: ContextualConfig, curves: dict, out_dir: Path) -> Path:
 
 def curve_figure(curves: dict, labels: dict, path: Path, config: ContextualConfig) -> None:
     """The median over trials of the mean held-out error against rollouts."""
-    from throw_sim.render import pyplot
+    from msg_utils.plots import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))

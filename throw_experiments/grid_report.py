@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from throw_experiments.grid_stats import check_results, curves, fmt, mean_and_band, summary_rows
-from throw_learner.figures import optimum_of
 from throw_learner.record import json_array, json_number
 from throw_sim.engines import engine_for
-from throw_sim.model import ThrowConfig
-from throw_sim.render import five_panel_figure, pyplot
+from throw_sim.model import ThrowConfig, best_return
+from msg_utils.plots import pyplot
+from throw_sim.render import five_panel_figure
 
 
 def figure(grid, results, name, spec, out: Path, optimum: float | None = None):
@@ -143,7 +143,7 @@ def write_outputs(grid, results, out: Path, backend, wall, figures=True, title_e
     (out / 'runs.json').write_text(runs_json(results, model.engine))
     if figures:
         for name, spec in grid.figures.items():
-            figure(grid, results, name, spec, out, optimum_of(model))
+            figure(grid, results, name, spec, out, best_return(model))
         best_throws(grid, results, out, model)
     return write_summary(grid, results, summary_rows(grid, results), out, backend, wall,
                          title_extra, model.engine)

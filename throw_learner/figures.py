@@ -1,15 +1,15 @@
-"""A run's figures: its learning curve and the throw of its final policy, drawn from the
-record (the final policy's return is the one the simulators answered, not a drawing's)."""
+"""A run's figures: its learning curve, and the throw of its final policy where a model
+view can draw it (throw_learner.model_view), from the record (the final policy's return
+is the one the simulators answered, not a drawing's)."""
 from __future__ import annotations
 
 import json
 
 import numpy as np
 
+from msg_utils.plots import pyplot
+from throw_learner.model_view import ModelView
 from throw_learner.run_folder import CURVE_FILE, RESULT_FILE, THROW_FILE
-from throw_sim.engines import engine_for
-from throw_sim.model import OPTIMUM, ThrowConfig
-from throw_sim.render import five_panel_figure, pyplot
 
 
 # The decades either side of 1 that the learning curve's log axis draws: matplotlib's
@@ -56,47 +56,29 @@ def learning_curve_figure(mean_returns, path, title: str = '',
     return [t.get_text() for t in legend.get_texts()]
 
 
-def optimum_of(model: ThrowConfig | None) -> float | None:
-    """The best reachable return of a model, where it is known (the default model's)."""
-    return OPTIMUM if model == ThrowConfig() else None
-
-
-def engine_or_none(model: ThrowConfig | None):
-    """The engine that draws a run's throw here: None without a throw model, or where
-    its model file is not on this machine (a simulator on another host)."""
-    if model is None:
-        return None
-    try:
-        return engine_for(model, threads=1)
-    except ValueError:
-        return None
-
-
-def run_files(record: dict, mean_policy, model: ThrowConfig | None) -> list:
+def run_files(record: dict, mean_policy, view: ModelView | None = None) -> list:
     """The (name, write(file)) of a run's files, result.json first: its record, the
-    learning curve, and the throw of its final policy where the server has a throw
-    model this machine can draw (its trajectory; its return is the record's)."""
+    learning curve, and the throw of its final policy where the view can draw the
+    run's model (its trajectory; its return is the record's)."""
     label = f'{record["algorithm"]} (seed {record["seed"]}), {record["status"]}'
     theta = np.asarray(mean_policy, dtype=float)
+    facts = record.get('model')
+    # a contextual policy serves a region: one target's best return is not its own
+    optimum = view.best_return(facts) if view is not None and facts and \
+        not record.get('policy') else None
     strict = json.dumps(record, indent=2, allow_nan=False) + '\n'  # no NaN, no inf
     files = [(RESULT_FILE, lambda f: f.write(strict.encode())),
              (CURVE_FILE, lambda f: learning_curve_figure(
-                 record['mean_returns'], f, label,
-                 # a contextual policy serves a region: one target's optimum is not its own
-                 None if record.get('policy') else optimum_of(model),
-                 record.get('final_policy_return')))]
-    engine = engine_or_none(model)
-    if engine is not None and np.all(np.isfinite(theta)):
-        shown = record.get('final_policy_return')
-        said = f'R = {shown:.4g}' if shown is not None else 'R not known'
-
-        # a contextual policy's final policy is its mean at its region's centre
-        region = record.get('policy', {}).get('region')
-        target = tuple(np.mean(np.reshape(region, (2, -1)), axis=0)) if region else model.target
-
-        def throw(f):
-            rollout = engine.rollout(theta, None, target)
-            five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, target, f,
-                              f'final policy: {said}  ({label})')
-        files.append((THROW_FILE, throw))
+                 record['mean_returns'], f, label, optimum, record.get('final_policy_return')))]
+    if view is None or not facts or view.problem(facts, theta.size) or \
+            not np.all(np.isfinite(theta)):
+        return files
+    shown = record.get('final_policy_return')
+    said = f'R = {shown:.4g}' if shown is not None else 'R not known'
+    # a contextual policy's final policy is its mean at its region's centre
+    region = (record.get('policy') or {}).get('region')
+    target = tuple(np.mean(np.reshape(region, (2, -1)), axis=0)) if region else \
+        view.target(facts)
+    title = f'final policy: {said}  ({label})'
+    files.append((THROW_FILE, lambda f: view.draw_throw(facts, theta, target, title, f)))
     return files

@@ -15,8 +15,7 @@ from throw_learner.algorithms.contextual import FEATURES
 from throw_learner.algorithms import (ALGORITHMS, BUILT_IN, COMMON, MAX_DIM, MAX_SEED, PLUGINS,
                                       REFUSED, LandingGaussNewton, PolicyGradient,
                                       constructor_default, hyperparameters, make_algorithm, owners)
-from throw_contract.names import EVALUATE
-from throw_sim import interface as sim
+from throw_contract.names import EVALUATE, SIMULATOR
 
 NODE = 'throw_learner'
 PROGRESS = Topic('~/progress', 'ball_throw_interfaces/msg/LearningProgress', qos.PROGRESS)
@@ -32,6 +31,8 @@ NAMES = NodeNames(NODE, (PROGRESS,))
 # the learner's own executor serves the action.
 ROLLOUT_CLIENT = f'{NODE}_rollouts'
 DEFAULT_ALGORITHM = 'em'
+# The service a learner uses by default: the shipped simulator's, in the root namespace.
+SIMULATOR_SERVICE = NodeNames(SIMULATOR, (), (EVALUATE,)).resolved_service(EVALUATE)
 
 
 def _common(name: str, description: str, low, high) -> ParamSpec:
@@ -144,7 +145,7 @@ NODE_PARAMS = (
     ParamSpec('recorder', '', 'Fully qualified node name of the recorder of this run; if set, '
               'the learner waits (up to service_timeout) for it to subscribe to ~/progress, '
               'and stops with exit 1 if it goes away during the run.'),
-    ParamSpec('evaluate_services', [sim.NAMES.resolved_service(EVALUATE)],
+    ParamSpec('evaluate_services', [SIMULATOR_SERVICE],
               'The EvaluatePolicy services to fan each batch out over (simulators or robots '
               'serving the same model).'),
     ParamSpec('evaluate_service', '', 'One EvaluatePolicy service; if set, used instead of '
@@ -237,7 +238,7 @@ POLICY_PARAMS = (
     ParamSpec('run', '', 'The run folder under output_dir (a plain folder name) of a '
               'contextual learner (creps, ccmaes, cgn), whose result.json holds its policy.',
               plain_name=True, nonempty=True),
-    ParamSpec('evaluate_service', sim.NAMES.resolved_service(EVALUATE), 'The EvaluatePolicy '
+    ParamSpec('evaluate_service', SIMULATOR_SERVICE, 'The EvaluatePolicy '
               'service a request with throw_on_simulator=true throws on, at its target.'),
     ParamSpec('call_timeout', 10.0, 'Seconds to wait for the simulator to answer a throw.',
               0.01, 3600.0),

@@ -23,12 +23,13 @@ from throw_learner.algorithms import REFUSED
 from throw_learner.action_server import LearnServer
 from throw_learner.checkpoint import CheckpointError
 from throw_learner.interface import PARAMS, services_of
+from throw_learner.model_view import ModelView
 from throw_learner.oneshot import OneShot
 from throw_learner.run import Wiring, job_from
 
 
 class ThrowLearnerNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, view: ModelView | None = None, **kwargs):
         super().__init__(interface.NODE, **kwargs)
         # Read once at start: a run's settings cannot change under it.
         self.values = v = declare_all(self, PARAMS, read_only=True)
@@ -56,7 +57,7 @@ class ThrowLearnerNode(Node):
                                                   interface.PROGRESS.qos)
         # a line per iteration: rclpy's own logger costs more than a round trip a line
         wiring = Wiring(v, FastLogger(self.get_logger()), self.progress_pub,
-                        lambda: self.get_clock().now().to_msg(), self.recorder_listens)
+                        lambda: self.get_clock().now().to_msg(), self.recorder_listens, view)
         self.front_end = LearnServer(self, wiring) if v['serve'] else OneShot(self, job, wiring)
 
     def work(self, flag) -> int:
@@ -69,8 +70,11 @@ class ThrowLearnerNode(Node):
                    for i in self.get_subscriptions_info_by_topic(self.progress_pub.topic_name))
 
 
-def main(args=None, flag=None):
-    return run_node(interface.NODE, ThrowLearnerNode, ThrowLearnerNode.work, args=args, flag=flag)
+def main(args=None, flag=None, view: ModelView | None = None):
+    """view: what a layer that knows the models can tell of the run's (its best return,
+    its final throw drawn); the console entry (throw_system) gives one."""
+    return run_node(interface.NODE, lambda: ThrowLearnerNode(view), ThrowLearnerNode.work,
+                    args=args, flag=flag)
 
 
 if __name__ == '__main__':

@@ -1,11 +1,11 @@
 """A learned contextual policy as a run folder keeps it, with no ROS in it: read from the
 run's result.json (its `policy`: W, Sigma, the features and the region; its `model`),
 checked, and asked for a target: the policy's mean theta = W phi(target) there, and
-where the run's model throws it, noise-free (policy_node.py serves both).
+where the run's model throws it, noise-free, if a model view can say (policy_node.py
+serves both).
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,8 +15,8 @@ from throw_learner.algorithms.contextual import (check_features, check_region,
                                                  context_features, policy_mean)
 from throw_contract.evaluate import outside
 from throw_learner.run_folder import RESULT_FILE, folder_in, read_record
-from throw_sim.interface import config_of_facts
-from throw_sim.model import ThrowConfig
+from throw_learner.model_view import ModelView
+
 
 class PolicyError(ValueError):
     """A run folder that holds no usable policy, or a target it cannot be asked for."""
@@ -29,8 +29,9 @@ class LearnedPolicy:
     features: str
     region: np.ndarray  # (2, k): the lows, then the highs
     algorithm: str
-    model: ThrowConfig | None  # the model it was learned on, if the run had one
+    model: dict | None  # the model it was learned on, as its servers declared it
     fingerprint: str | None = None  # that model's, as its simulators declared it
+    view: ModelView | None = None  # what a layer that knows the models tells of it
 
     @property
     def context_size(self) -> int:
@@ -57,14 +58,15 @@ class LearnedPolicy:
         phi = context_features(np.asarray(target, dtype=float)[None], self.region, self.features)
         return policy_mean(self.W, phi)[0]
 
-    def model_difference(self, served: ThrowConfig | None, fingerprint: str | None) -> str:
-        """How a simulator's model (its parameters' ThrowConfig and declared fingerprint)
+    def model_difference(self, served: dict | None, fingerprint: str | None) -> str:
+        """How a simulator's model (as its parameters declare it, and its fingerprint)
         differs from the one the policy was learned on ('' if it does not, or if either
         side does not say)."""
-        if self.model is not None and served is not None and served != self.model:
-            mine, theirs = dataclasses.asdict(self.model), dataclasses.asdict(served)
-            return ', '.join(f'{k} {theirs[k]!r} (not {mine[k]!r})' for k in mine
-                             if theirs[k] != mine[k])
+        if self.model is not None and served is not None:
+            differ = ', '.join(f'{k} {served[k]!r} (not {v!r})' for k, v in self.model.items()
+                               if k in served and served[k] != v)
+            if differ:
+                return differ
         if self.fingerprint and fingerprint and fingerprint != self.fingerprint:
             return f'fingerprint {fingerprint} (not {self.fingerprint}): the same parameters, ' \
                    'another compiled model'
@@ -74,23 +76,14 @@ class LearnedPolicy:
         """Where the run's model throws theta at `target`, without noise or failures
         (limits kept: they stop a rollout whatever its seed); None where the run had no
         model, or its model cannot be computed here (a MuJoCo file on another host)."""
-        if self.model is None:
+        if self.model is None or self.view is None:
             return None
-        from throw_sim.engines import engine_for
-
-        exact = dataclasses.replace(self.model, landing_noise=0.0, action_noise=0.0,
-                                    failure_rate=0.0)
-        try:
-            engine = engine_for(exact, threads=1)
-        except ValueError:
-            return None
-        got = engine.evaluate(np.asarray(theta, dtype=float)[None],
-                              targets=np.asarray(target, dtype=float)[None])
-        return np.asarray(got[1], dtype=float)[0]
+        return self.view.landing(self.model, np.asarray(theta, dtype=float), target)
 
 
-def load_policy(output_dir: str, run: str) -> LearnedPolicy:
-    """The policy of run folder output_dir/run (PolicyError naming the first problem)."""
+def load_policy(output_dir: str, run: str, view: ModelView | None = None) -> LearnedPolicy:
+    """The policy of run folder output_dir/run (PolicyError naming the first problem);
+    view: what can be told of its model (its prediction of where a policy lands)."""
     try:
         path = folder_in(output_dir, run, 'run') / RESULT_FILE
     except ValueError as exc:
@@ -99,10 +92,10 @@ def load_policy(output_dir: str, run: str) -> LearnedPolicy:
         record = read_record(path)
     except ValueError as exc:
         raise PolicyError(str(exc)) from None
-    return policy_of(record, str(path))
+    return policy_of(record, str(path), view)
 
 
-def policy_of(record: dict, where: str) -> LearnedPolicy:
+def policy_of(record: dict, where: str, view: ModelView | None = None) -> LearnedPolicy:
     """The policy a result record holds, each part checked."""
     policy = record.get('policy')
     algorithm = record.get('algorithm')
@@ -129,14 +122,14 @@ def policy_of(record: dict, where: str) -> LearnedPolicy:
         raise PolicyError(f'{where}: its policy\'s cov must be a finite {w.shape[0]} x '
                           f'{w.shape[0]} matrix, got shape {cov.shape}')
     model = record.get('model')
-    try:
-        model = config_of_facts(model) if model is not None else None
-    except ValueError as exc:
-        raise PolicyError(f'{where}: its model is not a throw model: {exc}') from None
-    if model is not None and w.shape[0] != model.num_params:
-        raise PolicyError(f'{where}: its policy\'s W has {w.shape[0]} rows, but its model takes '
-                          f'{model.num_params} parameters (basis {model.basis})')
+    if model is not None and not isinstance(model, dict):
+        raise PolicyError(f'{where}: its model must be a mapping of the model\'s parameters, '
+                          f'got {type(model).__name__}')
+    problem = view.problem(model, w.shape[0]) if model and view is not None else ''
+    if problem:
+        raise PolicyError(f'{where}: {problem}')
     fingerprint = record.get('model_fingerprint')
     return LearnedPolicy(w, cov, features, region, str(policy.get('algorithm', '')), model,
-                         fingerprint if isinstance(fingerprint, str) and fingerprint else None)
+                         fingerprint if isinstance(fingerprint, str) and fingerprint else None,
+                         view)
 

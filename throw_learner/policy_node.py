@@ -33,10 +33,11 @@ from msg_utils.parameter_client import ParameterClient
 from msg_utils.params import ParameterError, declare_all
 from msg_utils.spinner import Spinner
 from throw_contract.client import EvaluateClient, EvaluationError
-from throw_contract.names import FINGERPRINT, server_node
+from throw_contract.names import FINGERPRINT, MODEL_PARAMETERS, NUM_PARAMS, server_node
 from throw_learner import interface
+from throw_learner.model_view import ModelView
 from throw_learner.policy import PolicyError, load_policy
-from throw_sim.interface import MODEL_PARAMS, config_from
+from throw_learner.vetting import model_names
 
 PARAMS = interface.POLICY_PARAMS
 # Requests served at once: those beyond wait for a thread (a throw holds one while it
@@ -45,11 +46,11 @@ THREADS = 8
 
 
 class ThrowPolicyNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, view: ModelView | None = None, **kwargs):
         super().__init__(interface.POLICY_NODE, **kwargs)
         self.values = v = declare_all(self, PARAMS, read_only=True)
         try:
-            self.policy = load_policy(v['output_dir'], v['run'])
+            self.policy = load_policy(v['output_dir'], v['run'], view)
         except PolicyError as exc:
             raise ParameterError(str(exc)) from None
         self.thrower = Node(f'{interface.POLICY_NODE}_throws', namespace=self.get_namespace(),
@@ -124,19 +125,19 @@ class ThrowPolicyNode(Node):
         """EvaluationError naming the difference if the simulator serves another model
         than the one the policy was learned on (as its parameters say)."""
         sim = self.simulator
+        deadline = time.monotonic() + timeout
         reader = ParameterClient(self.thrower, sim.spinner, server_node(sim.service))
         try:
-            values = reader.read((*MODEL_PARAMS, FINGERPRINT), timeout)
+            values = reader.read((MODEL_PARAMETERS, FINGERPRINT), timeout)
+            model = None if values is None else \
+                reader.read(model_names(values), max(0.0, deadline - time.monotonic()))
         finally:
             reader.close()
-        if values is None:
+        if values is None or model is None:
             raise EvaluationError(f'{server_node(sim.service)} did not say its model within '
                                   f'{sim.call_timeout} s')
-        try:
-            served = config_from(values) if all(values.get(k) is not None for k in
-                                                ('target', 'kp', 'kd', 'dt', 'steps')) else None
-        except ParameterError:
-            served = None
+        served = {k: v for k, v in model.items() if k != NUM_PARAMS} \
+            if values.get(MODEL_PARAMETERS) else None
         differ = self.policy.model_difference(served, values.get(FINGERPRINT) or None)
         if differ:
             raise EvaluationError(f'{sim.service} serves another model than the run learnt on '
@@ -154,9 +155,11 @@ class ThrowPolicyNode(Node):
         return super().destroy_node()
 
 
-def main(args=None, flag=None):
-    return run_node(interface.POLICY_NODE, ThrowPolicyNode, ThrowPolicyNode.work, args=args,
-                    flag=flag)
+def main(args=None, flag=None, view: ModelView | None = None):
+    """view: what a layer that knows the models can tell of the run's (its prediction of
+    where a throw lands); the console entry (throw_system) gives one."""
+    return run_node(interface.POLICY_NODE, lambda: ThrowPolicyNode(view), ThrowPolicyNode.work,
+                    args=args, flag=flag)
 
 
 if __name__ == '__main__':

@@ -3,12 +3,10 @@ policy and why it ended, as strict JSON."""
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
 
 import numpy as np
 
 from throw_learner.algorithms import EpisodicSearch
-from throw_sim.model import ThrowConfig
 
 
 def json_number(x):
@@ -37,7 +35,7 @@ def status_of(stop: dict, interrupted: str = '', failure: str = '') -> str:
     return 'running'
 
 
-def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | None,
+def result_record(algo: EpisodicSearch, *, backend: str, model: dict | None,
                   wall_time: float,
                   final_policy_return: float, interrupted: str = '', failure: str = '',
                   extra=None) -> dict:
@@ -63,7 +61,7 @@ def result_record(algo: EpisodicSearch, *, backend: str, model: ThrowConfig | No
         'final_std': json_array(algo.std),
         'final_policy_return': json_number(final_policy_return),
         'wall_time_s': wall_time,
-        'model': asdict(model) if model is not None else None,
+        'model': model,  # as the servers declared it (None: they declared none)
         'libraries': algo.provenance(),
     }
     if interrupted:

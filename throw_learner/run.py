@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -30,10 +30,10 @@ from throw_learner.algorithms import (ContextualSearch, EpisodicSearch, LearnerE
 from throw_learner.fanout_evaluator import FanOutEvaluator
 from throw_learner.figures import run_files
 from throw_learner.interface import NOISE, algorithm_from, services_of
+from throw_learner.model_view import ModelView
 from throw_learner.record import json_array, json_number, result_record, status_of
 from throw_learner.run_folder import (RESULT_FILE, RunFolder, WriteError, default_run_name,
                                       folder_in, new_run_dir, write_files)
-from throw_sim.model import NUM_PARAMS, ThrowConfig
 
 # The seed streams (algorithms.row_seeds) of the final policy's evaluations and of the
 # streamed throws: apart from the learning's, so neither shifts what the learning draws.
@@ -49,8 +49,9 @@ PROBED = 'a probe (an empty algorithm): nothing was run'
 CHECKPOINT_EVERY = 0.01
 
 
-# The default model's facts as a checkpoint reads them back (JSON: tuples become lists).
-DEFAULT_FACTS = json.loads(json.dumps(asdict(ThrowConfig())))
+# The length of theta a run's settings are checked at before the servers say theirs
+# (any length checks them; the homework's 10 checks its runs as they are run).
+CHECKED_DIM = 10
 
 
 def at_centre(algo: EpisodicSearch, count: int) -> dict:
@@ -108,6 +109,7 @@ class Wiring:
     publisher: object
     now: Callable[[], object]  # a builtin_interfaces Time of now
     recorder_listens: Callable[[], bool] = lambda: True
+    view: ModelView | None = None  # what a layer that knows the models can tell of one
 
     @property
     def services(self) -> list[str]:
@@ -128,13 +130,13 @@ def job_from(values: dict, output_dir: str) -> Job:
 
 def checked_size(values: dict) -> int:
     """The length of theta a run's settings are checked at before the servers say theirs
-    (the run is built again at theirs): the homework's, or gn's `blocks` where they do
-    not divide it, so that blocks a larger model takes are not refused here."""
+    (the run is built again at theirs): CHECKED_DIM, or gn's `blocks` where they do not
+    divide it, so that blocks a larger model takes are not refused here."""
     blocks = values.get('blocks', 0)
     if isinstance(blocks, int) and not isinstance(blocks, bool) and blocks > 0 \
-            and NUM_PARAMS % blocks:
+            and CHECKED_DIM % blocks:
         return blocks
-    return NUM_PARAMS
+    return CHECKED_DIM
 
 
 def progress_message(algo: EpisodicSearch, stamp) -> LearningProgress:
@@ -251,8 +253,7 @@ class Prepared:
     and what a resumed run's checkpoint carries over."""
 
     algo: EpisodicSearch
-    model: ThrowConfig | None
-    model_facts: dict | None
+    model_facts: dict | None  # the model as the servers declared it
     fingerprint: str | None
     run_dir: Path
     renamed: str
@@ -323,10 +324,10 @@ class LearningRun:
         if failure:
             raise RunRefused(failure)
         algo = self.sized_algorithm()
-        model = self.pool.model_config()
-        if model is None:
-            self.log.info(f'the server of {self.services()} has no throw model: no throw figure')
-        facts = json.loads(json.dumps(asdict(model))) if model is not None else None
+        facts = self.pool.model_facts()
+        if facts is None:
+            self.log.info(f'the server of {self.services()} declares no model_parameters: its '
+                          'model is known by its fingerprint alone')
         earlier = (self.job.resumed or {}).get('run', {})
         failure = self.resume_problem(earlier, facts, self.pool.fingerprint())
         if failure:
@@ -336,7 +337,7 @@ class LearningRun:
                                                       else [])
         bag = self.settings['bag']
         load_solvers(algo)
-        return Prepared(algo, model, facts, self.pool.fingerprint(), run_dir, renamed, earlier,
+        return Prepared(algo, facts, self.pool.fingerprint(), run_dir, renamed, earlier,
                         resumed_at, earlier.get('bags', []) + ([bag] if bag else []))
 
     def wait_for_simulators(self) -> str:
@@ -377,8 +378,7 @@ class LearningRun:
             raise RunRefused(f'the checkpoint of {job.run_name} is of a {algo.dim}-'
                              f'parameter policy; {self.services()} takes {dim}')
         if not job.resumed:
-            model = self.pool.model_config()
-            noisy = NOISE.get(job.settings['noise'], model is not None and model.noisy)
+            noisy = NOISE.get(job.settings['noise'], self.pool.vetting.noisy())
             settings = job.settings
             if isinstance(algo, ContextualSearch) and algo.region is None:
                 region = self.pool.vetting.declared_region()
@@ -404,16 +404,15 @@ class LearningRun:
         """Why a resumed run cannot go on against the model served now ('' if it can)."""
         if not self.job.resumed:
             return ''
-        was = earlier.get('model')
-        if was is not None and facts is not None:
-            # a setting the run's model predates had its default then
-            was = {**{k: v for k, v in DEFAULT_FACTS.items() if k not in was}, **was}
-        if was != facts:
-            was, now = was or {}, facts or {}
-            differ = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
+        was, now = earlier.get('model'), facts
+        # a run recorded before its servers declared model_parameters kept more facts (a
+        # model's every constant): the facts both name are compared, the fingerprint too
+        differ = [] if was is None or now is None else \
+            sorted(k for k in set(was) & set(now) if was[k] != now[k])
+        if differ or (was is None) != (now is None):
             return (f'{self.job.run_name} was run against another model than '
                     f'{self.services()} serves now (it differs in '
-                    f'{", ".join(differ) or "having one"})')
+                    f'{", ".join(differ) or "declaring one"})')
         if earlier.get('model_fingerprint') not in (None, fingerprint):
             return (f'{self.job.run_name} was run against {earlier["model_fingerprint"]}, and '
                     f'{self.services()} serves {fingerprint} now: the same parameters, another '
@@ -500,11 +499,11 @@ class LearningRun:
             extra['renamed'] = p.renamed
         if isinstance(algo, ContextualSearch) and algo.region is not None:
             extra['policy'] = algo.result()
-        record = result_record(algo, backend='ros', model=p.model, wall_time=p.wall_time(),
+        record = result_record(algo, backend='ros', model=p.model_facts, wall_time=p.wall_time(),
                                final_policy_return=policy_return, interrupted=interrupted,
                                failure=failure, extra=extra)
         try:
-            kept = write_files(p.run_dir, run_files(record, algo.final_policy, p.model))
+            kept = write_files(p.run_dir, run_files(record, algo.final_policy, self.wiring.view))
         except WriteError as exc:
             kept = exc.kept
             failure = failure or str(exc)

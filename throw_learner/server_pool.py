@@ -19,10 +19,8 @@ from msg_utils.parameter_client import ParameterClient
 from msg_utils.spinner import Spinner
 from throw_contract.client import EvaluateClient, EvaluationError
 from throw_contract.evaluate import answer_problem, unpack
-from throw_contract.names import SERVICE_TYPE, server_node
-from throw_learner.vetting import READ, Backoff, ModelVetting, VettingAttempt
-from throw_sim.interface import config_from
-from throw_sim.model import ThrowConfig
+from throw_contract.names import NUM_PARAMS, SERVICE_TYPE, server_node
+from throw_learner.vetting import Backoff, ModelVetting, VettingAttempt
 
 # How long one vetting attempt waits at each stage before it is given up (and tried
 # again after a pause): the first answers to a fresh client can take a second on a
@@ -215,7 +213,7 @@ class ServerPool:
         server.why = ''
         server.parameters.close()
         server.parameters = None
-        values = ParameterClient.values(READ, server.asked, found)
+        values = ParameterClient.values(server.asked, server.asked, found)
         if self._held is not None:
             self._held[name] = values
         elif not self.vetting.judge(name, values):
@@ -227,7 +225,7 @@ class ServerPool:
         parameters = server.parameters
 
         def get_declared(listed):
-            server.asked = parameters.declared(READ, listed)
+            server.asked = list(listed.result.names)  # all: the server says which are its model
             return parameters.get_request(server.asked)
 
         def withdraw(future):
@@ -282,7 +280,7 @@ class ServerPool:
 
     def num_params(self) -> int | None:
         """The length of one parameter vector, as the run's servers declare it."""
-        value = (self.vetting.reference or {}).get('num_params')
+        value = (self.vetting.reference or {}).get(NUM_PARAMS)
         return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 \
             else None
 
@@ -291,14 +289,12 @@ class ServerPool:
         value = self.vetting.declared_fingerprint
         return value if isinstance(value, str) and value else None
 
-    def model_config(self) -> ThrowConfig | None:
-        """The run's throw model, from the reference server's parameters (None if it has
-        none: a server of another task)."""
-        values = self.vetting.reference
-        try:
-            return config_from(values) if values else None
-        except ValueError:
-            return None
+    def model_facts(self) -> dict | None:
+        """The run's model as its servers declare it ({parameter: value} of those their
+        model_parameters names), or None for servers that declare none."""
+        reference = self.vetting.reference or {}
+        facts = {k: v for k, v in reference.items() if k != NUM_PARAMS}
+        return facts or None
 
     # ---- answers ----
 

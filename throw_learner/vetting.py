@@ -2,10 +2,12 @@
 
 Every server a run uses must serve the run's model. Before its first request, a
 server is vetted: it must answer a probe (so its answers reach us at all) and then a
-read of its parameters (num_params and the model's, those its node declares), which
-must equal the run's reference, the first listed server's. A vetting attempt that gets no answer is given
-up after a few seconds and tried again later, with a growing pause (Backoff), so a
-server that never answers costs the run nothing but a few requests in flight.
+read of its node's parameters: num_params and those its `model_parameters` names (the
+model it serves, whatever the task), which must equal the run's reference, the first
+listed server's. Nothing here knows a model's names or defaults: the servers say them.
+A vetting attempt that gets no answer is given up after a few seconds and tried again
+later, with a growing pause (Backoff), so a server that never answers costs the run
+nothing but a few requests in flight.
 During the run, each answer's model fingerprint must be the run's, and a server
 that breaks the service's contract (a wrong count, a NaN) is not used again.
 """
@@ -14,14 +16,28 @@ from __future__ import annotations
 import numpy as np
 
 from throw_contract.evaluate import outside
-from throw_contract.names import CONTEXT_REGION, CONTEXT_SIZE, FINGERPRINT, MAX_BATCH, NUM_PARAMS
-from throw_sim.interface import MODEL_PARAMS
-from throw_sim.model import LATER_CONSTANTS
+from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, FINGERPRINT, MAX_BATCH,
+                                  MODEL_PARAMETERS, NOISE_PARAMS, NUM_PARAMS)
 
-# What every server a run uses must agree on, and what else a vetting reads (the
-# fingerprint is compared where two servers declare one).
-SERVER_MODEL = (NUM_PARAMS, *MODEL_PARAMS)
-READ = (*SERVER_MODEL, MAX_BATCH, FINGERPRINT, CONTEXT_SIZE, CONTEXT_REGION)
+
+def model_names(values: dict) -> tuple[str, ...]:
+    """The names of the parameters that define a server's model: num_params and those
+    its model_parameters names (a server that declares none: num_params alone)."""
+    named = values.get(MODEL_PARAMETERS)
+    named = [n for n in named if isinstance(n, str)] if isinstance(named, (list, tuple)) else []
+    return (NUM_PARAMS, *dict.fromkeys(n for n in named if n != NUM_PARAMS))
+
+
+def model_of(values: dict) -> dict:
+    """{name: value} of a server's model, from its parameters' values."""
+    return {name: values.get(name) for name in model_names(values)}
+
+
+def is_noisy(values: dict) -> bool:
+    """Whether a server's parameters say its returns are noisy (the contract's noise
+    parameters, any above 0)."""
+    return any(isinstance(values.get(k), (int, float)) and not isinstance(values.get(k), bool)
+               and values.get(k) > 0 for k in NOISE_PARAMS)
 
 
 class VettingAttempt:
@@ -108,7 +124,7 @@ class ModelVetting:
 
     def __init__(self, warn=lambda text: None):
         self.warn = warn
-        self.reference: dict | None = None  # the SERVER_MODEL values of the run
+        self.reference: dict | None = None  # the run's model (model_of its first server)
         self.fingerprint: str | None = None  # the model fingerprint of the run's answers
         # the first fingerprint a usable server declared as a parameter (FINGERPRINT)
         self.declared_fingerprint: str | None = None
@@ -124,6 +140,12 @@ class ModelVetting:
             why = self.region_problem(self.values.get(server, {}))
             if why:
                 self.exclude(server, why)
+
+    def noisy(self) -> bool:
+        """Whether the run's servers say their returns are noisy (the first usable one's
+        parameters: every one serves its model)."""
+        first = next((s for s, why in self.verdicts.items() if not why), None)
+        return is_noisy(self.values.get(first, {}))
 
     def declared_region(self) -> list | None:
         """The region of contexts the first usable server declares (None if none does)."""
@@ -159,14 +181,13 @@ class ModelVetting:
     def judge(self, server, values: dict) -> str:
         """The verdict on a server whose parameters read `values` ({name: value or None}).
         The first server judged sets the run's reference."""
-        # a server that predates a model constant serves its default
-        model = {k: LATER_CONSTANTS[k] if values.get(k) is None and k in LATER_CONSTANTS
-                 else values.get(k) for k in SERVER_MODEL}
+        model = model_of(values)
         if self.reference is None:
             self.reference = model
         self.values[server] = dict(values)
-        differ = [f'{k} {model[k]!r} (not {self.reference[k]!r})'
-                  for k in SERVER_MODEL if model[k] != self.reference[k]]
+        differ = [f'{k} {model.get(k)!r} (not {self.reference.get(k)!r})'
+                  for k in dict.fromkeys([*self.reference, *model])
+                  if model.get(k) != self.reference.get(k)]
         declared = values.get(FINGERPRINT) or None
         if not differ and declared and self.declared_fingerprint not in (None, declared):
             differ = [f'{FINGERPRINT} {declared!r} (not {self.declared_fingerprint!r}): the '
@@ -208,9 +229,10 @@ class ModelVetting:
         """A /parameter_events report of a server's node: parameter names it declared
         anew (it restarted: vet it again) and names whose values changed (its model
         changed under the run: not used again)."""
-        if any(name in SERVER_MODEL for name in declared):
+        names = model_names(self.values.get(server, {}))
+        if any(name in names for name in declared):
             self.forget(server)
-        changed = [name for name in changed if name in SERVER_MODEL]
+        changed = [name for name in changed if name in names]
         if changed and self.usable(server):
             self.exclude(server, 'its model parameters changed during the run '
                                  f'({", ".join(changed)})')

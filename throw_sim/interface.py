@@ -7,10 +7,10 @@ from msg_utils.names import NodeNames, Topic
 from msg_utils.params import ParameterError, ParamSpec
 from throw_contract.evaluate import region_problem
 from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, EVALUATE, FINGERPRINT,
-                                  SERVICE_EVENTS, THROW_TOPICS)
+                                  MODEL_PARAMETERS, SERVICE_EVENTS, SIMULATOR, THROW_TOPICS)
 from throw_sim.model import ENGINES, MAX_BASIS, NUM_JOINTS, ThrowConfig, config_of
 
-NODE = 'throw_sim'
+NODE = SIMULATOR
 # The model being served, as JSON ({"model": its ThrowConfig, "fingerprint": ...}),
 # latched and published anew when it changes: what a bag needs to re-simulate any
 # rollout it recorded (throw_replay resimulate).
@@ -71,6 +71,9 @@ PARAMS = (
     ParamSpec(FINGERPRINT, '', 'The fingerprint of the model being served (read only, '
               'kept by the node): what each answer\'s message carries, over every constant and, '
               'on mujoco, the compiled model (every file it was built from).', read_only=True),
+    ParamSpec(MODEL_PARAMETERS, list(MODEL_PARAMS), 'The parameters that define the model '
+              'served (read only, kept by the node): what a learner compares across '
+              'simulators and records with its run.', read_only=True),
     ParamSpec(CONTEXT_SIZE, CONTEXT_LENGTH, 'Length of one context of a request (read only): '
               'a request\'s contexts are each row\'s own target (x, y), its return and ball_final '
               'those of a simulator whose target it is.', CONTEXT_LENGTH, CONTEXT_LENGTH,

@@ -143,6 +143,11 @@ class ThrowConfig:
         return self
 
 
+def best_return(cfg: ThrowConfig) -> float | None:
+    """The best return reachable on a model, where it is known (the homework's)."""
+    return OPTIMUM if cfg == ThrowConfig() else None
+
+
 def config_of(facts: dict) -> ThrowConfig:
     """The ThrowConfig of its asdict() read back from JSON (lists become tuples); a
     constant it predates keeps its default."""

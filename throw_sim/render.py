@@ -1,22 +1,12 @@
-"""Pictures of a throw: the homework's 5-panel figure, and the project's one way into
-matplotlib (file output, no display needed)."""
+"""Pictures of a throw: the homework's 5-panel figure, and the arm drawn at one step."""
 from __future__ import annotations
 
 import numpy as np
 
+from msg_utils.plots import pyplot
+
 # The homework's panels, as 1-based step numbers.
 PANEL_STEPS = (1, 25, 50, 75, 100)
-
-
-def pyplot():
-    """matplotlib.pyplot on the file-only Agg backend: nothing here opens a window,
-    and a machine without a display must draw the same figures."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def panel_steps(steps: int) -> list[int]:

@@ -34,7 +34,7 @@ from msg_utils.params import ParameterError, declare_all, given, keep, normalize
 from throw_sim import interface
 from throw_sim.engines import engine_for
 from throw_contract.names import (BALL_POSE, EVALUATE, FINGERPRINT, JOINT_STATES, MARKERS,
-                                  NUM_PARAMS, SERVICE_EVENTS)
+                                  MODEL_PARAMETERS, NUM_PARAMS, SERVICE_EVENTS)
 from throw_sim.interface import (CONTEXT_LENGTH, MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from,
                                  context_region_of)
 from throw_sim.messages import rollout_messages
@@ -50,7 +50,7 @@ class ThrowSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(interface.NODE, **kwargs)
         self._values = declare_all(self, PARAMS)
-        computed = sorted({FINGERPRINT, NUM_PARAMS} & set(given(self)))
+        computed = sorted({FINGERPRINT, NUM_PARAMS, MODEL_PARAMETERS} & set(given(self)))
         if computed:
             raise ParameterError(f'{", ".join(computed)}: computed by the node from its '
                                  'model, not given')

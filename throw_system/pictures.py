@@ -37,7 +37,8 @@ def engines_figure(theta, path: Path) -> None:
 
     from throw_sim.engines import engine_for
     from throw_sim.model import ENGINES, ThrowConfig
-    from throw_sim.render import draw_arm, panel_steps, pyplot
+    from msg_utils.plots import pyplot
+    from throw_sim.render import draw_arm, panel_steps
 
     plt = pyplot()
     fig, axes = plt.subplots(1, len(ENGINES), figsize=(9.6, 4.6), sharey=True)

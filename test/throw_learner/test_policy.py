@@ -7,10 +7,11 @@ import os
 import numpy as np
 import pytest
 
-from support import REGION
+from support import REGION, declared_model
 from throw_learner.algorithms import make_algorithm, run
 from throw_learner.algorithms.contextual import context_features
 from throw_learner.policy import PolicyError, load_policy
+from throw_system.model_view import VIEW
 from throw_sim.model import BatchEvaluator, ThrowConfig
 
 
@@ -20,17 +21,16 @@ def learnt(tmp_path, name='run', **model):
     algo = make_algorithm('cgn', dim=10, region=REGION, anchors=3, num_samples=3, seed=1,
                           max_iterations=6, tolerance=0.0)
     run(algo, BatchEvaluator(cfg))
-    from dataclasses import asdict
 
     (tmp_path / name).mkdir()
-    record = {'algorithm': 'cgn', 'policy': algo.result(), 'model': asdict(cfg)}
+    record = {'algorithm': 'cgn', 'policy': algo.result(), 'model': declared_model(cfg)}
     (tmp_path / name / 'result.json').write_text(json.dumps(record))
     return algo
 
 
 def test_theta_is_the_policys_mean_and_the_landing_the_models(tmp_path):
     algo = learnt(tmp_path)
-    policy = load_policy(str(tmp_path), 'run')
+    policy = load_policy(str(tmp_path), 'run', VIEW)
     target = np.array([2.13, 0.87])
     theta = policy.theta(target)
     assert np.array_equal(theta, algo.policy(target[None])[0])
@@ -42,7 +42,7 @@ def test_theta_is_the_policys_mean_and_the_landing_the_models(tmp_path):
 
 def test_a_noisy_runs_prediction_is_noise_free(tmp_path):
     learnt(tmp_path, landing_noise=0.05, failure_rate=0.5)
-    policy = load_policy(str(tmp_path), 'run')
+    policy = load_policy(str(tmp_path), 'run', VIEW)
     target = np.array([2.0, 1.0])
     theta = policy.theta(target)
     exact = BatchEvaluator().evaluate(theta[None], targets=target[None])[1][0]
@@ -54,7 +54,7 @@ def test_a_noisy_runs_prediction_is_noise_free(tmp_path):
     ([2.6, 1.0], 'outside the region the policy was learned over, [1.5, 0.5, 2.5, 1.5]')])
 def test_a_target_it_was_not_learnt_for_is_refused_naming_why(tmp_path, target, says):
     learnt(tmp_path)
-    policy = load_policy(str(tmp_path), 'run')
+    policy = load_policy(str(tmp_path), 'run', VIEW)
     assert says in policy.target_problem(target)
     with pytest.raises(PolicyError, match=says.split(',')[0]):
         policy.theta(target)
@@ -83,7 +83,7 @@ def test_a_result_whose_policy_is_not_sound_is_refused_naming_what(tmp_path, edi
     edit(record)
     path.write_text(json.dumps(record))
     with pytest.raises(PolicyError, match=None) as err:
-        load_policy(str(tmp_path), 'run')
+        load_policy(str(tmp_path), 'run', VIEW)
     assert says in str(err.value) and '\n' not in str(err.value)
 
 

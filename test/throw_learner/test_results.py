@@ -110,15 +110,18 @@ from throw_learner.figures import run_files
 from throw_learner.record import result_record
 from throw_learner.run_folder import WriteError, write_files
 from throw_learner.algorithms import make_algorithm, run
-from throw_sim.model import BatchEvaluator, ThrowConfig
+from throw_sim.model import BatchEvaluator
+from throw_sim.interface import MODEL_PARAMS, PARAMS
+from throw_system.model_view import VIEW
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (30 * 1024, 30 * 1024))
 algo = make_algorithm('em', dim=10, max_iterations=3)
 run(algo, BatchEvaluator())
-record = result_record(algo, backend='test', model=ThrowConfig(), wall_time=0.0,
+model = {p.name: p.default for p in PARAMS if p.name in MODEL_PARAMS}  # as declared
+record = result_record(algo, backend='test', model=model, wall_time=0.0,
                        final_policy_return=0.0)
 try:
-    write_files(Path(sys.argv[1]), run_files(record, algo.final_policy, ThrowConfig()))
+    write_files(Path(sys.argv[1]), run_files(record, algo.final_policy, VIEW))
 except WriteError as exc:
     print(json.dumps({'error': str(exc), 'kept': exc.kept}))
 '''

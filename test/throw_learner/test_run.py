@@ -12,10 +12,17 @@ from throw_learner.interface import PARAMS
 from throw_learner.run import LearningRun, Wiring, job_from
 from throw_sim.engines import engine_for
 from throw_sim.model import NUM_PARAMS, ThrowConfig
+from support import declared_model
 
 
 class FakeVetting:
     verdicts: dict = {}
+
+    def __init__(self, noisy=False):
+        self._noisy = noisy
+
+    def noisy(self):
+        return self._noisy
 
     def declared_region(self):
         return None
@@ -30,7 +37,7 @@ class FakePool:
     listed = ['/fake/throw_sim/evaluate']
 
     def __init__(self, model: ThrowConfig):
-        self.model, self.vetting = model, FakeVetting()
+        self.model, self.vetting = model, FakeVetting(model.noisy)
 
     def start(self, timeout):
         return {}
@@ -56,8 +63,10 @@ class FakePool:
     def fingerprint(self):
         return 'fake-model'
 
-    def model_config(self):
-        return self.model
+    def model_facts(self):
+        return declared_model(self.model)
+
+
 
 
 class FakeEvaluator:
@@ -100,6 +109,7 @@ class Publisher:
 
 def learn(tmp_path, evaluator=None, should_stop=lambda: False, **settings):
     """(Outcome, the run folder's result.json read as strict JSON or None, the log)."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
     values = {p.name: p.default for p in PARAMS}
     values.update({'output_dir': str(tmp_path), 'run_name': 'run', **settings})
     log = Log()
@@ -278,3 +288,28 @@ def test_the_closing_lines_say_the_final_policys_return_landing_and_miss(tmp_pat
     assert shown == ['−R̄ of each iteration', 'the final policy, −R = 1.598']
     noisy = {**record, 'final_policy_ci95': 0.25, 'final_policy_evaluations': 20}
     assert ' ± 0.25 (95%, 20 rollouts), landing' in closing_lines(noisy)
+
+
+def test_a_run_checkpointed_with_every_constant_of_its_model_resumes_the_same(tmp_path):
+    """A checkpoint written before the servers declared model_parameters holds the model's
+    every constant: the facts both name are compared, and the run goes on as it was."""
+    import io
+    import zipfile
+    from dataclasses import asdict
+
+    whole, record, _log = learn(tmp_path / 'whole', algorithm='em', max_iterations=6,
+                                tolerance=0.0)
+    learn(tmp_path, None, stop_after(3), algorithm='em', max_iterations=6, tolerance=0.0)
+    path = tmp_path / 'run' / 'checkpoint.npz'
+    with np.load(path) as npz:
+        members = {k: npz[k] for k in npz.files}
+    meta = json.loads(members['meta'].tobytes())
+    meta['run']['model'] = json.loads(json.dumps(asdict(ThrowConfig())))
+    members['meta'] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    content = io.BytesIO()
+    np.savez(content, **members)
+    path.write_bytes(content.getvalue())
+    assert zipfile.is_zipfile(path)
+    again, resumed, _log = learn(tmp_path, resume='run', run_name='')
+    assert again.status == 'max_iterations', again.message
+    assert resumed['mean_returns'] == record['mean_returns']

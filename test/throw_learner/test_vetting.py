@@ -1,7 +1,7 @@
 """Vetting the servers of a run (throw_learner/vetting.py), with no transport."""
 import pytest
 
-from throw_learner.vetting import SERVER_MODEL, Backoff, ModelVetting, VettingAttempt
+from throw_learner.vetting import Backoff, ModelVetting, VettingAttempt, model_of
 
 
 class Future:
@@ -89,11 +89,16 @@ def test_backoff_doubles_up_to_its_longest_pause_and_a_success_resets_it():
     assert backoff.due('a', 0.0) and backoff.failed('a', 0.0) == 0.5
 
 
+MODEL = {'engine': 'hw4', 'basis': 5, 'target': [2.0, 1.0], 'release_step': 50, 'kp': 1400.0,
+         'kd': 74.8, 'dt': 0.01, 'steps': 100, 'substeps': 10, 'model_file': '',
+         'landing_noise': 0.0, 'action_noise': 0.0, 'failure_rate': 0.0, 'joint_limits': [],
+         'torque_limit': 0.0}
+
+
 def model(**changes):
-    values = {'num_params': 10, 'engine': 'hw4', 'target': [2.0, 1.0], 'release_step': 50,
-              'kp': 1400.0, 'kd': 74.8, 'dt': 0.01, 'steps': 100, 'substeps': 10,
-              'model_file': '', 'max_batch': 10_000, 'landing_noise': 0.0, 'action_noise': 0.0,
-              'failure_rate': 0.0, 'joint_limits': [], 'torque_limit': 0.0}
+    """A server's parameters as throw_sim declares them: its model, and which names it is."""
+    values = {'num_params': 10, **MODEL, 'max_batch': 10_000,
+              'model_parameters': list(MODEL)}
     return {**values, **changes}
 
 
@@ -106,10 +111,11 @@ def test_the_first_server_judged_sets_the_model_and_another_model_is_excluded_by
     assert 'target [1.5, 0.5] (not [2.0, 1.0])' in why and vetting.excluded('/c')
     assert "engine 'mujoco' (not 'hw4')" in vetting.judge('/d', model(engine='mujoco'))
     assert warned == [f'not using /c: {why}', f'not using /d: {vetting.verdicts["/d"]}']
-    # basis: the default of a constant a server predates
-    assert vetting.reference == {k: model().get(k, 5) for k in SERVER_MODEL}
+    # the model is what the server's model_parameters names, and num_params
+    assert vetting.reference == {'num_params': 10, **MODEL} == model_of(model())
     assert vetting.judge('/e', model(basis=5)) == ''
     assert 'basis 15 (not 5)' in vetting.judge('/f', model(basis=15))
+    assert "kp None (not 1400.0)" in vetting.judge('/g', model(model_parameters=['engine']))
     assert (vetting.max_batch('/a'), vetting.max_batch('/b'), vetting.max_batch('/x')) == \
         (10_000, 5, None)
 
@@ -117,7 +123,7 @@ def test_the_first_server_judged_sets_the_model_and_another_model_is_excluded_by
 def test_a_server_without_the_model_parameters_is_judged_by_what_it_declares():
     vetting = ModelVetting()
     assert vetting.judge('/tiny', {'num_params': 3}) == ''
-    assert vetting.reference['target'] is None
+    assert vetting.reference == {'num_params': 3}
     assert 'num_params 10 (not 3)' in vetting.judge('/sim', model())
 
 

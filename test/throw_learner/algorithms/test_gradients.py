@@ -9,8 +9,8 @@ import pytest
 from throw_learner.algorithms import (LearnedSigmaPG, NaturalPG, PolicyGradient, make_algorithm,
                                       run)
 from throw_learner.record import result_record
-from throw_sim.model import BatchEvaluator, ThrowConfig
-from support import fixed_batch, random_batch
+from throw_sim.model import BatchEvaluator
+from support import declared_model, fixed_batch, random_batch
 
 
 @pytest.mark.parametrize('baseline', ['none', 'mean'])
@@ -46,7 +46,7 @@ def test_pg_without_baseline_diverges_and_says_so():
     stop = run(pg, BatchEvaluator())
     assert 'diverged' in stop
     assert pg.history[-1].mean_return < 1e6 * pg.history[0].mean_return
-    record = result_record(pg, backend='in-process', model=ThrowConfig(), wall_time=0.0,
+    record = result_record(pg, backend='in-process', model=declared_model(), wall_time=0.0,
                            final_policy_return=math.nan)
     assert record['status'] == 'diverged'
     json.loads(json.dumps(record, allow_nan=False))  # strict JSON: no NaN/inf tokens

@@ -9,7 +9,9 @@ import numpy as np
 
 from throw_learner.algorithms.base import initial_sigma, pool_iterations
 from throw_learner.algorithms.contextual import ContextualSearch, grid
-from throw_learner.algorithms.gn import LandingGaussNewton, last_pool
+from throw_learner.algorithms import gn_models as models
+from throw_learner.algorithms.gn import LandingGaussNewton
+from throw_learner.algorithms.gn_models import last_pool
 from throw_learner.algorithms.quadratic import quadratic_features, quadratic_of, quadratic_size
 
 
@@ -51,8 +53,7 @@ class ContextualGN(ContextualSearch):
     name = 'cgn'
     SOLVERS = ('scipy.optimize',)
     FAILED_ROWS = 'keep'
-    DEFAULT_SIGMA = LandingGaussNewton.DEFAULT_SIGMA
-    DEFAULT_POOL = LandingGaussNewton.DEFAULT_POOL
+    DEFAULT_SIGMA, DEFAULT_POOL = models.DEFAULT_SIGMA, models.DEFAULT_POOL
     STATE = {**ContextualSearch.STATE, '_samples': 'rows', '_contexts': 'table',
              '_returns': 'values', '_landings': 'table', '_batch_sizes': 'counts',
              'radius': 'number', 'spread': 'number', 'asked_W': 'table', '_pending': 'values'}
@@ -153,8 +154,8 @@ class ContextualGN(ContextualSearch):
         self._landings = np.vstack([self._landings, landings[finite]])
         self._batch_sizes = np.append(self._batch_sizes, int(finite.sum()))
         recent = len(self.recent_samples()[0])
-        ready = len(self._returns) >= self.reward_terms() + 5 and \
-            recent >= 1.2 * quadratic_size(self.dim)
+        ready = len(self._returns) >= self.reward_terms() + models.MODEL_MARGIN and \
+            recent >= models.QUADRATIC_LANDING * quadratic_size(self.dim)
         if ready:
             self.shared_reward, self.shared_landing = self.reward_fit(), self.landing_fit()
         firsts = np.arange(len(self.contexts)) * self.per_anchor
@@ -213,7 +214,7 @@ class ContextualGN(ContextualSearch):
         residual = float(np.sqrt(np.mean((outcome - fitted) ** 2)))
         jac = self.landing_at(self.policy(self.contexts))[1]
         least = float(np.median(np.linalg.svd(jac, compute_uv=False)[:, -1]))
-        signal = LandingGaussNewton.SIGNAL_TO_NOISE
+        signal = models.SIGNAL_TO_NOISE
         return signal * residual / least if least > 0 else 0.0
 
     def reward_fit(self):

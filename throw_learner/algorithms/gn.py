@@ -1,61 +1,17 @@
 """Gauss-Newton on the ball's landing point (docs/theory.md 6c): a gray-box learner
-that models the landing point and the return's form, not only the return."""
+that models the landing point and the return's form, not only the return. This is its
+step (the trust region and the searches for the models' best step within it); its
+models, and every tuning constant with its reason, are gn_models.py's."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
+from throw_learner.algorithms import gn_models as models
 from throw_learner.algorithms.base import EpisodicSearch, initial_sigma, pool_iterations
-from throw_learner.algorithms.quadratic import (ball_maximum, block_features, block_quadratic_of,
-                                                 block_size, fold_rows, least_squares,
-                                                 quadratic_features, quadratic_of, quadratic_size,
-                                                 solve_factor)
-
-
-def reward_rows(algo, fit, start, end):
-    """[quadratic terms of z, |b|^2, b, R] of algo's samples start..end, z in fit's frame."""
-    z = (algo._samples[start:end] - fit['centre']) / fit['scale']
-    b = algo._landings[start:end]
-    return np.hstack([block_features(z, algo.blocks), np.einsum('ij,ij->i', b, b)[:, None], b,
-                      algo._returns[start:end, None]])
-
-
-def last_pool(samples, landings, batch_sizes, pool: int) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of samples and landings of the last `pool` batches (of batch_sizes)."""
-    recent = int(batch_sizes[-pool:].sum())
-    return samples[len(samples) - recent:], landings[len(landings) - recent:]
-
-
-def fit_coefficients(fit: dict, large: bool):
-    """The least-squares coefficients of gn's reward fit (solved once a fold)."""
-    if fit['coef'] is None:
-        factor = fit['factor']
-        fit['coef'] = solve_factor(factor, factor.shape[1] - 1, triangular=large)[:, 0]
-    return fit['coef']
-
-
-def explains(fit: dict, batch, roundings: float) -> bool:
-    """Whether the fit predicts the batch's returns to within `roundings` roundings of
-    the largest return folded. Rows with no residual leave a least squares where it is,
-    so such a batch need not be folded: the effort is exactly quadratic, and on this
-    model the fit is exact once it has its terms' samples, until noise or a model it
-    does not span (MuJoCo's arm)."""
-    residual = batch[:, :-1] @ fit_coefficients(fit, True) - batch[:, -1]
-    return float(np.abs(residual).max(initial=0.0)) \
-        <= roundings * np.finfo(float).eps * fit['largest']
-
-
-def effort_blocks(dim: int, blocks, full_terms: int, auto: int) -> int:
-    """The blocks of theta whose efforts add (gn's `blocks`; 0: one while a quadratic of
-    all of theta has at most full_terms terms, else `auto` where they divide theta)."""
-    if isinstance(blocks, bool) or not isinstance(blocks, int) or blocks < 0 \
-            or (blocks and dim % blocks):
-        raise ValueError(f'blocks must be a whole number that divides the {dim} parameters '
-                         f'(0: the default), got {blocks!r}')
-    if blocks:
-        return blocks
-    return 1 if quadratic_size(dim) <= full_terms or dim % auto else auto
+from throw_learner.algorithms.gn_models import ModelReturn, Samples, effort_blocks, last_pool
+from throw_learner.algorithms.quadratic import ball_maximum, block_size
 
 
 class LandingGaussNewton(EpisodicSearch):
@@ -82,23 +38,19 @@ class LandingGaussNewton(EpisodicSearch):
     # its first sample is the mean, which judges the last step: failed samples stay in
     # the batch, with the return -inf and no landing, and its models leave them out
     FAILED_ROWS = 'keep'
-    DEFAULT_SIGMA = 100.0
-    DEFAULT_POOL = 4
-    SHRINK, GROW = 0.5, 3.0
-    SPREAD_OF_STEP = 0.1  # the next draws' spread, as a fraction of the step
-    MIN_SPREAD = 1e-3
-    MIN_RADIUS = 1e-9
-    # a ratio of actual to predicted gain below this shrinks the radius; above GOOD_RATIO
-    # (with the step out at the radius) grows it
-    POOR_RATIO, GOOD_RATIO = 0.25, 0.75
+    # the tuning constants, each with its reason (gn_models.py), as the class's: a test
+    # or a subclass may set one on it
+    DEFAULT_SIGMA, DEFAULT_POOL = models.DEFAULT_SIGMA, models.DEFAULT_POOL
+    SHRINK, GROW = models.SHRINK, models.GROW
+    SPREAD_OF_STEP, MIN_SPREAD = models.SPREAD_OF_STEP, models.MIN_SPREAD
+    MIN_RADIUS = models.MIN_RADIUS
+    POOR_RATIO, GOOD_RATIO = models.POOR_RATIO, models.GOOD_RATIO
+    SIGNAL_TO_NOISE = models.SIGNAL_TO_NOISE
+    FULL_EFFORT_TERMS, AUTO_BLOCKS = models.FULL_EFFORT_TERMS, models.AUTO_BLOCKS
+    LARGE_MODEL = models.LARGE_MODEL
+    SEARCH_ITERATIONS = models.SEARCH_ITERATIONS
     STATE = {**EpisodicSearch.STATE, 'radius': 'number', '_samples': 'rows', '_returns': 'values',
              '_landings': 'table', '_batch_sizes': 'counts', '_pending': 'pending'}
-
-    # The reward model's effort is one quadratic of all of theta while it has at most
-    # this many terms (theta in R^10: the homework's runs bit for bit), a sum of one per
-    # joint (AUTO_BLOCKS) above
-    FULL_EFFORT_TERMS = 66
-    AUTO_BLOCKS = 2
 
     def __init__(self, dim, pool=0, sigma=0.0, blocks=0, **kw):
         given = dict(dim=dim, pool=pool, sigma=sigma, blocks=blocks)
@@ -114,7 +66,7 @@ class LandingGaussNewton(EpisodicSearch):
         # (return at the mean, predicted gain, step length, the mean before it) of the
         # step taken last, until the next batch's first row has judged it
         self._pending = np.zeros(0)
-        self._fit = None  # the reward model's least squares so far (_reward_fit)
+        self._fit = None  # the reward model's least squares so far (gn_models.RewardFit)
 
     @property
     def final_policy(self) -> np.ndarray:
@@ -167,7 +119,7 @@ class LandingGaussNewton(EpisodicSearch):
         at_mean = float(rewards[0]) if finite[0] else -math.inf
         if self._pending.size:
             at_mean = self.judge_last_step(self.models_gain() if self.noisy else at_mean)
-        if len(self._returns) < self.reward_terms() + 5:
+        if not self.has_models():
             self._pending = np.zeros(0)  # too few samples for a model: draw again here
             return
         self.take_step(at_mean)
@@ -189,10 +141,6 @@ class LandingGaussNewton(EpisodicSearch):
         """The next draws' spread around the mean."""
         self.cov = spread ** 2 * np.eye(self.dim)
 
-    # Under noise, the draws' spread moves the landing by at least this many times the
-    # landing model's residual, so that its slopes stand out of the noise.
-    SIGNAL_TO_NOISE = 5.0
-
     def noise_spread(self) -> float:
         """The least spread of the draws under noise: the landing model's residual over
         the pool (noise and model error), divided by how far a unit step moves the
@@ -213,7 +161,7 @@ class LandingGaussNewton(EpisodicSearch):
 
     def has_models(self) -> bool:
         """Whether there are samples enough for the reward model."""
-        return len(self._returns) >= self.reward_terms() + 5
+        return len(self._returns) >= self.reward_terms() + models.MODEL_MARGIN
 
     def models_gain(self) -> float:
         """Under noise, what the last step gained as the models refitted with the batch
@@ -245,85 +193,28 @@ class LandingGaussNewton(EpisodicSearch):
         self.radius = max(self.radius, self.MIN_RADIUS)
         return at_mean
 
+    def samples(self) -> Samples:
+        return Samples(self._samples, self._returns, self._landings, self._batch_sizes)
+
     def reward_model(self):
         """(A, a, alpha, beta) of R ~ s^T A s + a^T s + alpha |b|^2 + beta^T b + const, with
         s the step from the mean, by least squares over every sample so far."""
-        scale, centre, coef = self._reward_fit()
-        k = block_size(self.dim, self.blocks)
-        quad, lin, _ = block_quadratic_of(coef[:k] / np.r_[np.full(k - self.dim - 1, scale ** 2),
-                                                             np.full(self.dim, scale), 1.0],
-                                          self.dim, self.blocks)
-        return quad, 2.0 * quad @ (self.mean - centre) + lin, coef[k], coef[k + 1:]
-
-    # A model of more terms than R^10's full one (whose runs stay bit for bit) is folded
-    # by a QR update and solved by back substitution, and a batch it already explains
-    # is not folded (theory.md 6c)
-    LARGE_MODEL = quadratic_size(10) + 3
-    # explained: no row's residual above this many roundings of the largest return folded
-    EXPLAINED = 1e4
-
-    def _reward_fit(self):
-        """(scale, centre, coefficients) of the reward model's least squares, kept as
-        the R factor of the QR of [terms | returns], one batch folded in at a time (a
-        (p + N) x p QR, not a QR of every sample each iteration). Its frame (centre,
-        scale) is fixed by the batches up to the first with samples enough for a model:
-        a quadratic in any frame spans the same functions, so the fit is the same; the
-        folds follow the batches, not the calls, so a run restored from its state
-        refits it bit for bit."""
-        sizes, rows = self._batch_sizes, len(self._samples)
-        if int(np.sum(sizes)) != rows:  # samples set by hand: one batch
-            sizes = np.array([rows])
-        first = min(int(np.searchsorted(np.cumsum(sizes), self.reward_terms() + 5)) + 1,
-                    len(sizes))
-        large = self.reward_terms() > self.LARGE_MODEL
-        fit = self._fit
-        if fit is None or fit['first'] != first or fit['rows'] > rows:
-            head = int(sizes[:first].sum())
-            x = self._samples[:head]
-            fit = {'first': first, 'batches': first, 'rows': head, 'centre': x.mean(axis=0),
-                   'scale': max(float(x.std()), 1e-300), 'coef': None,
-                   'largest': float(np.abs(self._returns[:head]).max(initial=0.0))}
-            fit['factor'] = np.linalg.qr(reward_rows(self, fit, 0, head), mode='r')
-        while fit['batches'] < len(sizes):
-            end = fit['rows'] + int(sizes[fit['batches']])
-            batch = reward_rows(self, fit, fit['rows'], end)
-            if not large:
-                fit['factor'], fit['coef'] = np.linalg.qr(np.vstack([fit['factor'], batch]),
-                                                          mode='r'), None
-            elif not explains(fit, batch, self.EXPLAINED):
-                fit['factor'], fit['coef'] = fold_rows(fit['factor'], batch), None
-                fit['largest'] = max(fit['largest'], float(np.abs(batch[:, -1]).max(initial=0.0)))
-            fit['batches'], fit['rows'] = fit['batches'] + 1, end
-        self._fit = fit
-        return fit['scale'], fit['centre'], fit_coefficients(fit, large)
+        self._fit = models.reward_fit(self.samples(), self._fit, self.blocks,
+                                      self.reward_terms())
+        return models.reward_model(self._fit, self.dim, self.blocks, self.mean)
 
     def set_state_values(self, state: dict) -> None:
         super().set_state_values(state)
         self._fit = None
 
     def landing_model(self):
-        """(C, J, b0) of b ~ (s^T C_i s)_i + J s + b0, s the step from the mean, by least
-        squares over the last `pool` iterations' samples: a quadratic once they are 1.2
-        times its terms, linear before."""
-        recent = int(self._batch_sizes[-self.pool:].sum())
-        near, outcome = self._samples[-recent:] - self.mean, self._landings[-recent:]
-        width = max(float(np.sqrt(np.mean(near ** 2))), 1e-300)
-        w = near / width
-        if recent >= 1.2 * quadratic_size(self.dim):
-            coef = least_squares(quadratic_features(w), outcome)
-            parts = [quadratic_of(c, self.dim) for c in coef.T]
-            return (np.array([p[0] for p in parts]) / width ** 2,
-                    np.array([p[1] for p in parts]) / width, np.array([p[2] for p in parts]))
-        coef = least_squares(np.hstack([w, np.ones((recent, 1))]), outcome)
-        return np.zeros((outcome.shape[1], self.dim, self.dim)), coef[:-1].T / width, coef[-1]
+        """(C, J, b0) of the landing model over the last `pool` iterations' samples."""
+        return models.landing_model(self.samples(), self.pool, self.mean)
 
     def model(self):
         """The model return of a step s from the mean, its gradient and its Hessian: the
         reward model with the landing model in place of b."""
         return ModelReturn(*self.reward_model(), *self.landing_model())
-
-    # SLSQP's iterations before Newton's method takes over (a model with a Hessian)
-    SEARCH_ITERATIONS = 15
 
     def best_step(self, model):
         """(step, predicted gain): the model's best step of length <= radius; no step if
@@ -343,7 +234,7 @@ class LandingGaussNewton(EpisodicSearch):
             step = newton_in_ball(model, self.radius, np.zeros(self.dim))
         else:
             step = slsqp_step(model, base, self.radius, self.dim,
-                              self.SEARCH_ITERATIONS if exact else 200)
+                              self.SEARCH_ITERATIONS if exact else models.SEARCH_TO_THE_END)
             if exact:
                 step = newton_in_ball(model, self.radius, step)
         gain = float(model(step)[0] - base)
@@ -366,37 +257,6 @@ def slsqp_step(model, base: float, radius: float, dim: int, iterations: int):
                                   'jac': lambda x: -2.0 * x}],
                     options={'ftol': 1e-14, 'maxiter': iterations})
     return radius * best.x / max(1.0, float(np.linalg.norm(best.x)))
-
-
-class ModelReturn:
-    """gn's model return m(s) = s^T A s + a^T s + alpha |b(s)|^2 + beta^T b(s) of a step s,
-    with the quadratic landing b(s) = (s^T C_k s)_k + J s + b0: a quartic in s."""
-
-    def __init__(self, quad, grad_q, alpha, beta, curv, jac, at):
-        self.quad, self.grad_q, self.alpha, self.beta = quad, grad_q, alpha, beta
-        self.curv, self.jac, self.at = curv, jac, at
-
-    def landing(self, step):
-        """b(s) and its Jacobian."""
-        bent = self.curv @ step  # (k, d): C_k s
-        return bent @ step + self.jac @ step + self.at, 2.0 * bent + self.jac
-
-    def __call__(self, step):
-        """m(s) and its gradient."""
-        landing, d_landing = self.landing(step)
-        value = step @ self.quad @ step + self.grad_q @ step + self.alpha * landing @ landing \
-            + self.beta @ landing
-        weights = 2.0 * self.alpha * landing + self.beta
-        return value, 2.0 * self.quad @ step + self.grad_q + d_landing.T @ weights
-
-    def hessian(self, step, gauss_newton=False):
-        """m's Hessian at s; gauss_newton: without the landing's own curvature."""
-        landing, d_landing = self.landing(step)
-        hessian = self.quad + self.alpha * d_landing.T @ d_landing
-        if not gauss_newton:
-            hessian = hessian + np.tensordot(2.0 * self.alpha * landing + self.beta, self.curv,
-                                             axes=1)
-        return 2.0 * hessian
 
 
 def newton_in_ball(model, radius: float, step, iterations: int = 60):

@@ -170,7 +170,7 @@ def test_the_final_policy_is_the_last_mean_the_run_judged_not_an_untested_step(c
 
 
 def test_gn_models_hessian_is_its_gradients_derivative():
-    from throw_learner.algorithms.gn import ModelReturn
+    from throw_learner.algorithms.gn_models import ModelReturn
 
     rng = np.random.default_rng(1)
     a, curv = rng.normal(size=(6, 6)), rng.normal(size=(2, 6, 6))
@@ -213,7 +213,7 @@ def test_gns_reward_fit_batch_by_batch_is_the_least_squares_of_every_sample():
 
     algo = LandingGaussNewton(dim=10, seed=3, max_iterations=12, tolerance=0.0)
     run(algo, BatchEvaluator())
-    assert len(algo._batch_sizes) == 12 and algo._fit['batches'] == 12
+    assert len(algo._batch_sizes) == 12 and algo._fit.batches == 12
     quad, alpha, beta = fit_of_every_sample(algo)
     got = algo.reward_model()
     np.testing.assert_allclose(got[0], quad, rtol=1e-6, atol=1e-9 * np.abs(quad).max())
@@ -240,7 +240,7 @@ def test_a_gn_restored_from_its_state_refits_its_models_bit_for_bit(basis, stop_
     run(resumed, BatchEvaluator(cfg))
     assert [h.mean_return for h in resumed.history] == [h.mean_return for h in whole.history]
     np.testing.assert_array_equal(resumed.mean, whole.mean)
-    np.testing.assert_array_equal(resumed._fit['factor'], whole._fit['factor'])
+    np.testing.assert_array_equal(resumed._fit.factor, whole._fit.factor)
 
 
 @pytest.mark.parametrize('basis', [5, 35])
@@ -274,7 +274,7 @@ def test_gns_model_in_blocks_is_the_least_squares_of_every_sample_with_batches_l
     the model explains to rounding is left out, which leaves the least squares where it
     is, and a batch it does not explain (returns with noise) is folded. Either way the
     model is the least squares of every sample."""
-    from throw_learner.algorithms import gn as module
+    from throw_learner.algorithms import gn_models as module
     from throw_learner.algorithms import LandingGaussNewton, run
     from throw_sim.model import BatchEvaluator, ThrowConfig
 
@@ -292,7 +292,7 @@ def test_gns_model_in_blocks_is_the_least_squares_of_every_sample_with_batches_l
     algo = LandingGaussNewton(dim=30, seed=5, max_iterations=20, tolerance=0.0)
     run(algo, Noisy())
     assert algo.blocks == 2 and algo.reward_terms() == 2 * 120 + 30 + 1 + 3
-    first, later = algo._fit['first'], len(algo._batch_sizes) - algo._fit['first']
+    first, later = algo._fit.first, len(algo._batch_sizes) - algo._fit.first
     assert first == 12 and later == 8
     assert (len(folds) == later) if noise else (len(folds) < later)
     quad, alpha, beta = fit_of_every_sample(algo, first * 25)

@@ -2,7 +2,7 @@
 3-parameter task, with nothing of ball_throw but its interface package.
 
     python examples/my_simulator.py      # serves /my_sim/evaluate
-    throw_learner --ros-args -p evaluate_service:=/my_sim/evaluate -p algorithm:=cmaes -p sigma:=1.0
+    throw_learner --ros-args -p evaluate_service:=/my_sim/evaluate -p algorithm:=cmaes -p cmaes.sigma:=1.0
 
 The task: reach theta = (1, 2, 3). The return is -|theta - (1, 2, 3)|^2, best 0.
 """

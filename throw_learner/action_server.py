@@ -31,7 +31,8 @@ from msg_utils.node_main import EXIT_OK
 from throw_learner import interface
 from throw_learner.checkpoint import CheckpointError
 from msg_utils.params import defaults
-from throw_learner.interface import GOAL_PARAMS, PLUGIN_PARAMS, goal_value, with_params
+from throw_learner.interface import (FLAT_PARAMS, GOAL_PARAMS, LEARNER_PARAMS, PLUGIN_PARAMS,
+                                     goal_value, with_flat_names, with_params)
 from throw_learner.run import PROBED, Outcome, Wiring, job_from, run_job
 
 
@@ -107,11 +108,16 @@ class LearnServer:
             if self.busy:
                 return Outcome('rejected', f'goal {self.busy} is running, and this server runs '
                                'one goal at a time: send this one again when it has ended')
-            values = {**defaults(PLUGIN_PARAMS),
+            values = {**defaults(LEARNER_PARAMS), **defaults(PLUGIN_PARAMS),
                       **{spec.name: goal_value(request, spec) for spec in GOAL_PARAMS}}
             problems = [p for p in (spec.check(values[spec.name]) for spec in GOAL_PARAMS) if p]
             if problems:
                 return Outcome('rejected', '; '.join(problems))
+            # a flat hyperparameter field set (not at its default) is the learner's own
+            values, notices = with_flat_names(values, [
+                spec.name for spec in FLAT_PARAMS if values[spec.name] != spec.default])
+            for notice in notices:
+                self.node.get_logger().warning(f'goal {goal}: {notice}')
             try:
                 values = with_params(values, request.params)
                 job = job_from(values, self.wiring.settings['output_dir'])

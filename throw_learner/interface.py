@@ -116,9 +116,60 @@ HYPERPARAMS = (
 )
 
 def setting_name(algorithm: str, hyperparameter: str) -> str:
-    """The node parameter of an algorithm's hyperparameter: its constructor's name for a
-    built-in learner (shared by those that take it), <algorithm>.<name> for a plugin's."""
-    return hyperparameter if algorithm in BUILT_IN else f'{algorithm}.{hyperparameter}'
+    """The node parameter of an algorithm's hyperparameter: <algorithm>.<name>, a built-in
+    learner's as a plugin's."""
+    return f'{algorithm}.{hyperparameter}'
+
+
+def _own(name: str, flat: ParamSpec) -> ParamSpec:
+    """A built-in learner's own node parameter of a hyperparameter: <name>.<hyperparameter>,
+    its constructor's default, the shared table's bounds and meaning."""
+    default = constructor_default(name, flat.name)
+    default = list(default) if isinstance(default, tuple) else default  # a list parameter
+    text = flat.description.split(': ', 1)[1]  # the shared table names its takers first
+    stands_for = ALGORITHMS[name].default_of(flat.name)
+    if default == 0 and stands_for is not None:
+        text = text.split(' 0 picks')[0] + f' 0 picks its default, {stands_for:g}.'
+    text = text.strip()
+    return ParamSpec(setting_name(name, flat.name), default, text[0].upper() + text[1:],
+                     flat.low, flat.high, flat.choices, any_list=flat.any_list)
+
+
+# Each built-in learner's hyperparameters under its name (gn.pool, more.epsilon).
+LEARNER_PARAMS = tuple(_own(name, flat) for name in BUILT_IN for flat in HYPERPARAMS
+                       if flat.name in hyperparameters(name))
+
+
+def _flat(spec: ParamSpec) -> ParamSpec:
+    """The shared, flat spelling of a hyperparameter, taken for one release with a notice
+    (with_flat_names)."""
+    owned = ', '.join(setting_name(a, spec.name) for a in owners(spec.name))
+    return ParamSpec(spec.name, spec.default, f'The flat spelling of {owned}: taken for one '
+                     'more release, with a notice naming the learner\'s own.', spec.low,
+                     spec.high, spec.choices, any_list=spec.any_list)
+
+
+FLAT_PARAMS = tuple(_flat(spec) for spec in HYPERPARAMS)
+
+
+def with_flat_names(values: dict, given) -> tuple[dict, list[str]]:
+    """values with each flat hyperparameter among `given` (the names set: -p, a goal's
+    fields) moved to the run's learner's own name, and the notices that say so."""
+    name, out, notices = values['algorithm'], dict(values), []
+    takes = hyperparameters(name) if name in ALGORITHMS else ()
+    for flat in sorted({spec.name for spec in FLAT_PARAMS} & set(given)):
+        own = setting_name(name, flat)
+        if flat not in takes:
+            notices.append(f'{flat} is not a setting of {name}: not used (its own are '
+                           f'{", ".join(setting_name(name, h) for h in takes) or "none"})')
+        elif own in given:
+            notices.append(f'{flat} and {own} both set: {own} is used (the flat name is taken '
+                           'for one more release)')
+        else:
+            out[own] = values[flat]
+            notices.append(f'{flat} is spelt {own} now (the flat name is taken for one more '
+                           'release)')
+    return out, notices
 
 
 def _plugin(name: str, hyperparameter: str) -> ParamSpec:
@@ -163,14 +214,15 @@ NODE_PARAMS = (
               '(0: 1 where the returns are exact, 20 where they are noisy).', 0, 10_000),
 )
 
-PARAMS = RUN_PARAMS + HYPERPARAMS + PLUGIN_PARAMS + NODE_PARAMS
+PARAMS = RUN_PARAMS + LEARNER_PARAMS + PLUGIN_PARAMS + FLAT_PARAMS + NODE_PARAMS
 
 # What a Learn goal's fields carry: the run's settings, spelt and bounded as the
-# parameters (a plugin's hyperparameters come in its `params`).
-GOAL_PARAMS = RUN_PARAMS + HYPERPARAMS + tuple(p for p in NODE_PARAMS if p.name in
+# parameters (its hyperparameter fields are the flat spellings; a learner's own
+# hyperparameters come in its `params`).
+GOAL_PARAMS = RUN_PARAMS + FLAT_PARAMS + tuple(p for p in NODE_PARAMS if p.name in
                                                ('run_name', 'resume', 'final_evaluations'))
 # Every setting of a run, by its node parameter's name.
-SETTINGS = {spec.name: spec for spec in GOAL_PARAMS + PLUGIN_PARAMS}
+SETTINGS = {spec.name: spec for spec in GOAL_PARAMS + LEARNER_PARAMS + PLUGIN_PARAMS}
 
 
 def goal_value(goal, spec: ParamSpec):

@@ -16,13 +16,13 @@ from rclpy.node import Node
 from ball_throw_interfaces.msg import LearningProgress
 from msg_utils.fast_log import FastLogger
 from msg_utils.node_main import run_node
-from msg_utils.params import ParameterError, declare_all
+from msg_utils.params import ParameterError, declare_all, given
 from throw_contract.names import server_node
 from throw_learner import interface
 from throw_learner.algorithms import REFUSED
 from throw_learner.action_server import LearnServer
 from throw_learner.checkpoint import CheckpointError
-from throw_learner.interface import PARAMS, services_of
+from throw_learner.interface import PARAMS, services_of, with_flat_names
 from throw_learner.model_view import ModelView
 from throw_learner.oneshot import OneShot
 from throw_learner.run import Wiring, job_from
@@ -32,9 +32,12 @@ class ThrowLearnerNode(Node):
     def __init__(self, view: ModelView | None = None, **kwargs):
         super().__init__(interface.NODE, **kwargs)
         # Read once at start: a run's settings cannot change under it.
-        self.values = v = declare_all(self, PARAMS, read_only=True)
+        v, notices = with_flat_names(declare_all(self, PARAMS, read_only=True), given(self))
+        self.values = v
         for name, why in sorted(REFUSED.items()):
             self.get_logger().warning(f'plugin learner {name} skipped: {why}')
+        for notice in notices:
+            self.get_logger().warning(notice)
         try:
             services = [self.resolve_service_name(name) for name in services_of(v)]
             for name in services:

@@ -29,7 +29,7 @@ from throw_learner.algorithms import (ContextualSearch, EpisodicSearch, LearnerE
                                       row_seeds, run)
 from throw_learner.fanout_evaluator import FanOutEvaluator
 from throw_learner.figures import run_files
-from throw_learner.interface import NOISE, algorithm_from, services_of
+from throw_learner.interface import NOISE, algorithm_from, services_of, setting_name
 from throw_learner.model_view import ModelView
 from throw_learner.record import json_array, json_number, result_record, status_of
 from throw_learner.run_folder import (RESULT_FILE, RunFolder, WriteError, default_run_name,
@@ -386,7 +386,7 @@ class LearningRun:
                     raise RunRefused(f'{algo.name} needs a region of targets: '
                                      f'{self.services()} declares no context_region, so give '
                                      'the run its region')
-                settings = {**settings, 'region': region}
+                settings = {**settings, setting_name(algo.name, 'region'): region}
             if dim != algo.dim or noisy != algo.noisy or settings is not job.settings:
                 try:
                     algo = algorithm_from(settings, dim, noisy)

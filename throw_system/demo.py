@@ -4,7 +4,7 @@ This is what launch/demo.launch.py does on a ROS 2 install, for the PyPI platfor
 that has no `launch`; keep the two in step. The learner's parameters are checked
 before any process starts; the recorder is subscribed before the learner learns,
 so the bag holds the whole run. Extra arguments are learner parameters, e.g.
-    python -m throw_system.demo -p algorithm:=pg -p alpha:=0.4
+    python -m throw_system.demo -p algorithm:=pg -p pg.alpha:=0.4
 
 Exit codes: 0 when the run ended and its results were written, 1 when a node failed
 or was killed, 2 for bad arguments.
@@ -28,7 +28,7 @@ from msg_utils.node_main import EXIT_BAD_PARAMETERS, EXIT_FAILED, EXIT_OK
 from msg_utils.params import defaults, parse_override, plain_name_problem
 from throw_bag.record_node import NODE as RECORDER
 from throw_learner.interface import PARAMS as LEARNER_PARAMS
-from throw_learner.interface import algorithm_from
+from throw_learner.interface import algorithm_from, with_flat_names
 from throw_learner.run_folder import RESULT_FILE, default_run_name, discard_if_empty, numbered, take_folder
 from throw_contract.names import EVALUATE, FINGERPRINT
 from throw_sim.interface import NAMES as SIM
@@ -126,7 +126,7 @@ def checked_learner_params(texts: list[str]) -> dict:
             raise DemoError(problem)
         values[name] = specs[name].value_of(value)
     try:
-        algorithm_from(values, NUM_PARAMS)
+        algorithm_from(with_flat_names(values, given)[0], NUM_PARAMS)
     except ValueError as exc:
         raise DemoError(str(exc)) from None
     return given

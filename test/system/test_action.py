@@ -87,10 +87,11 @@ def in_process(name, **settings):
     """The run a learner with these parameters (the rest at their defaults) makes."""
     from msg_utils.params import defaults
     from throw_learner.algorithms import run
-    from throw_learner.interface import algorithm_from
+    from throw_learner.interface import algorithm_from, with_flat_names
     from throw_sim.model import NUM_PARAMS, BatchEvaluator
 
-    algo = algorithm_from({**defaults(PARAMS), 'algorithm': name, **settings}, NUM_PARAMS)
+    values = with_flat_names({**defaults(PARAMS), 'algorithm': name, **settings}, settings)[0]
+    algo = algorithm_from(values, NUM_PARAMS)
     run(algo, BatchEvaluator())
     return algo, float(BatchEvaluator().evaluate(algo.final_policy)[0][0])
 

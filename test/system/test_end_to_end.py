@@ -181,7 +181,7 @@ def test_every_algorithm_runs_from_the_learner_node(start_node, tmp_path, algori
     # a contextual learner's region is the simulator's, as it declares it
     region = list(DEFAULT_CONTEXT_REGION) if algorithm in CONTEXTUAL_NAMES else []
     local = algorithm_from({**defaults(PARAMS), 'algorithm': algorithm, 'max_iterations': 4,
-                            'tolerance': 0.0, 'region': region}, 10)
+                            'tolerance': 0.0, f'{algorithm}.region': region}, 10)
     run(local, BatchEvaluator())
     assert [h.mean_return for h in local.history] == result['mean_returns']
 

@@ -304,10 +304,17 @@ def test_integers_for_numbers_and_on_off_are_taken_as_typed(start_node, tmp_path
                                            'algorithm': 'gn', 'max_iterations': 3},
                          extra_args=['-p', 'sigma:=100', '-p', 'tolerance:=0', '-p', 'noise:=off'])
     assert learner.wait(timeout=60) == 0, output_of(learner)
+    assert 'sigma is spelt gn.sigma now' in output_of(learner)  # the flat name, for a release
     import json
 
     result = json.loads((tmp_path / 'typed' / 'result.json').read_text())
     assert result['params']['sigma'] == 100.0 and result['iterations'] == 3
+    own = start_node('throw_learner', {'output_dir': str(tmp_path), 'run_name': 'own',
+                                       'algorithm': 'gn', 'max_iterations': 3},
+                     extra_args=['-p', 'gn.sigma:=50', '-p', 'gn.pool:=3'])
+    assert own.wait(timeout=60) == 0 and 'spelt' not in output_of(own), output_of(own)
+    params = json.loads((tmp_path / 'own' / 'result.json').read_text())['params']
+    assert (params['sigma'], params['pool']) == (50.0, 3)
 
 
 def test_the_demo_runs_with_integers_for_numbers_and_noise_off_as_typed(tmp_path):

@@ -42,7 +42,8 @@ def test_the_node_given_only_algorithm_and_seed_runs_what_make_algorithm_runs(na
     """What the node does with its declared values (all defaults but these two), against
     the factory with nothing but the name and the seed: the same settings, the same run."""
     region = {'region': own(name)['region']} if own(name) else {}  # a contextual one's
-    values = {**defaults(learner.PARAMS), 'algorithm': name, 'seed': 3, **region}
+    values = {**defaults(learner.PARAMS), 'algorithm': name, 'seed': 3,
+              **{learner.setting_name(name, k): v for k, v in region.items()}}
     from_node = learner.algorithm_from(values, NUM_PARAMS)
     from_factory = make_algorithm(name, dim=10, seed=3, **region)
     assert from_node.params() == from_factory.params()
@@ -80,3 +81,20 @@ def test_a_goals_bad_params_are_a_value_error_naming_them(params, says):
     values = {**{p.name: p.default for p in PARAMS}, 'algorithm': 'cgn'}
     with pytest.raises(ValueError, match=says):
         algorithm_from(with_params(values, params), 10)
+
+
+def test_each_learners_settings_are_under_its_name_and_the_flat_ones_say_so():
+    """gn.pool, em.lam: each built-in learner's own, its constructor's default; a flat
+    name set is the run's learner's own for one more release, with a notice."""
+    names = {spec.name: spec for spec in learner.PARAMS}
+    assert names['gn.pool'].default == 0 and 'its default, 4' in names['gn.pool'].description
+    assert names['em.lam'].default == 7.0 and 'em.lam' not in names['em.lam'].description
+    assert 'gn.pool' in names['pool'].description and 'more.pool' in names['pool'].description
+    values = {**defaults(learner.PARAMS), 'algorithm': 'gn', 'pool': 3, 'lam': 3.0}
+    moved, notices = learner.with_flat_names(values, ['pool', 'lam'])
+    assert moved['gn.pool'] == 3 and learner.algorithm_from(moved, 10).pool == 3
+    assert notices == ['lam is not a setting of gn: not used (its own are gn.pool, gn.sigma, '
+                       'gn.blocks)', 'pool is spelt gn.pool now (the flat name is taken for one '
+                       'more release)']
+    both = learner.with_flat_names({**values, 'gn.pool': 2}, ['pool', 'gn.pool'])
+    assert both[0]['gn.pool'] == 2 and 'both set: gn.pool is used' in both[1][0]

@@ -8,7 +8,7 @@ import pytest
 
 from throw_contract.client import EvaluationError
 from throw_protocols import Done, Evaluated
-from throw_learner.interface import PARAMS
+from throw_learner.interface import PARAMS, with_flat_names
 from throw_learner.run import LearningRun, Wiring, job_from
 from throw_sim.engines import engine_for
 from throw_sim.model import NUM_PARAMS, ThrowConfig
@@ -112,6 +112,7 @@ def learn(tmp_path, evaluator=None, should_stop=lambda: False, **settings):
     tmp_path.mkdir(parents=True, exist_ok=True)
     values = {p.name: p.default for p in PARAMS}
     values.update({'output_dir': str(tmp_path), 'run_name': 'run', **settings})
+    values = with_flat_names(values, settings)[0]
     log = Log()
     wiring = Wiring(values, log, Publisher(), lambda: None)
     job = job_from(values, values['output_dir'])
@@ -256,7 +257,7 @@ def test_a_batch_too_large_to_hold_is_refused_before_the_run_starts(tmp_path, se
     values = {p.name: p.default for p in PARAMS}
     values.update(settings, output_dir=str(tmp_path))
     with pytest.raises(ValueError, match='rollouts of 10 parameters would hold') as err:
-        job_from(values, str(tmp_path))
+        job_from(with_flat_names(values, settings)[0], str(tmp_path))
     assert 'a run asks at most 256 MiB' in str(err.value)
     assert not any(tmp_path.iterdir())  # nothing written
 

@@ -11,9 +11,12 @@ numpy zip (each member CRC-checked, so truncation and corruption are caught) of:
   seed, the run's own facts (the model it ran against), and the algorithm's
   scalar state, including the sampling generator's state;
 - one array per array of state (the mean, the covariance, the history...);
-- for CMA-ES, the pickled `cma` object. Only classes of the cma package and the
-  few numpy constructors an array or a RandomState needs are let through when it
-  is read, so a foreign file cannot make the learner run anything else.
+- the objects a learner keeps pickled (an evolution strategy's own). Only classes of the
+  packages the learner names (its PICKLED_FROM) and the few numpy constructors an array
+  or a RandomState needs are let through when it is read, so a foreign file cannot make
+  the learner run anything else.
+The checkpoint checks only this structure and the settings; the learner checks its own
+state (throw_learner/algorithms/state.py): the checkpoint names no learner.
 """
 from __future__ import annotations
 
@@ -28,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from throw_learner.algorithms import ALGORITHMS, MAX_DIM, EpisodicSearch, make_algorithm
-from throw_learner.algorithms.base import HISTORY_COLUMNS
+from throw_learner.algorithms.state import state_problem as learner_state_problem
+from throw_learner.algorithms.state import whole
 from throw_learner.run_folder import replace_file
 
 FILE = 'checkpoint.npz'
@@ -105,7 +109,7 @@ def load(run_dir) -> tuple[EpisodicSearch, dict]:
                               f'{algo.provenance()}: its state cannot be read back the same')
     try:
         state = _state(meta, members, algo)
-        problem = state_problem(state, algo, meta['iteration']) or algo.state_problem(state)
+        problem = learner_state_problem(algo, state, meta['iteration'])
     except (KeyError, ValueError, TypeError, pickle.UnpicklingError, EOFError) as exc:
         raise CheckpointError(f'{path} does not hold a {meta["algorithm"]} state: {exc}') from None
     if problem:
@@ -116,14 +120,15 @@ def load(run_dir) -> tuple[EpisodicSearch, dict]:
 
 def _state(meta: dict, members: dict, algo: EpisodicSearch) -> dict:
     """The algorithm's state() as stored: scalars in the meta, arrays and lists of arrays
-    as members, objects (cma's) through the safe unpickler."""
+    as members, objects through the safe unpickler (of the learner's PICKLED_FROM)."""
     state = dict(meta['values'])
     for name, count in meta['lists'].items():
-        if not _whole(count) or not 0 <= count <= len(members):
+        if not whole(count) or not 0 <= count <= len(members):
             raise ValueError(f'list {name} has a length of {count!r}')
         state[name] = [members[f'l:{name}:{i}'] for i in range(count)]
     for name in meta['objects']:
-        state[name] = _SafeUnpickler(io.BytesIO(members[f'o:{name}'].tobytes())).load()
+        state[name] = _SafeUnpickler(io.BytesIO(members[f'o:{name}'].tobytes()),
+                                     algo.PICKLED_FROM).load()
     for key, value in members.items():
         if key.startswith('a:'):
             state[key[2:]] = value
@@ -131,14 +136,6 @@ def _state(meta: dict, members: dict, algo: EpisodicSearch) -> dict:
 
 
 # ---- the schema: what each stored setting, run fact and state entry may be
-
-def _whole(x) -> bool:
-    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
-
-
-def _floats(a, ndim: int) -> bool:
-    return isinstance(a, np.ndarray) and a.dtype.kind == 'f' and a.ndim == ndim
-
 
 def settings_problem(params: dict, algorithm: str) -> str:
     """Why a checkpoint's algorithm settings cannot be used ('' if they can): each within
@@ -148,7 +145,7 @@ def settings_problem(params: dict, algorithm: str) -> str:
     for name, value in params.items():
         spec = SETTINGS.get(setting_name(algorithm, name)) or SETTINGS.get(name)
         if name == 'dim':
-            if not _whole(value) or not 1 <= value <= MAX_DIM:
+            if not whole(value) or not 1 <= value <= MAX_DIM:
                 return f'its setting dim must be an integer in [1, {MAX_DIM}], got {value!r}'
         elif spec is not None and spec.check(value):
             return f'its setting {spec.check(value)}'
@@ -161,7 +158,7 @@ def run_problem(run: dict) -> str:
     if isinstance(wall, bool) or not isinstance(wall, (int, float)) or not 0 <= wall < math.inf:
         return f'its run time wall_time_s must be a number >= 0, got {wall!r}'
     resumed_at = run.get('resumed_at', [])
-    if not isinstance(resumed_at, list) or not all(_whole(i) and i >= 0 for i in resumed_at):
+    if not isinstance(resumed_at, list) or not all(whole(i) and i >= 0 for i in resumed_at):
         return f'its resumed_at must be a list of iterations, got {resumed_at!r}'
     bags = run.get('bags', [])
     if not isinstance(bags, list) or not all(isinstance(b, str) for b in bags):
@@ -171,112 +168,6 @@ def run_problem(run: dict) -> str:
     if not isinstance(run.get('model'), (dict, type(None))):
         return f'its model must be a mapping or null, got {run.get("model")!r}'
     return ''
-
-
-def _kind_problem(kind: str, value, dim: int, diverged: bool = False) -> str:
-    """Why a state entry is not of its kind (the algorithm's STATE says which); the
-    distribution of a run that diverged may hold what made it diverge (NaN, inf)."""
-    if diverged and kind in ('vector', 'spreads', 'matrix'):
-        ok = _floats(value, 2 if kind == 'matrix' else 1) and value.shape == \
-            ((dim, dim) if kind == 'matrix' else (dim,))
-    elif kind in ('vector', 'spreads'):
-        ok = _floats(value, 1) and value.shape == (dim,) and np.isfinite(value).all()
-        if ok and kind == 'spreads':
-            ok = bool((value > 0).all())
-    elif kind == 'matrix':  # a covariance: symmetric, positive semi-definite
-        ok = _floats(value, 2) and value.shape == (dim, dim) and np.isfinite(value).all() \
-            and np.allclose(value, value.T, rtol=1e-8, atol=0.0)
-        if ok:
-            eigen = np.linalg.eigvalsh(value)
-            ok = bool(eigen[-1] > 0 and eigen[0] >= -1e-8 * eigen[-1])
-    elif kind == 'count':
-        ok = _whole(value) and value >= 0
-    elif kind == 'text':
-        ok = isinstance(value, str)
-    elif kind == 'number':
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    elif kind == 'rows':
-        ok = _floats(value, 2) and value.shape[1] == dim and np.isfinite(value).all()
-    elif kind == 'values':
-        ok = _floats(value, 1) and np.isfinite(value).all()
-    elif kind == 'pending':
-        ok = _floats(value, 1) and value.size in (0, dim + 3)
-    elif kind == 'table':
-        ok = _floats(value, 2) and np.isfinite(value).all()
-    elif kind == 'counts':
-        ok = isinstance(value, np.ndarray) and value.dtype.kind in 'iu' and value.ndim == 1 \
-            and bool((value >= 0).all())
-    elif kind in ('row_list', 'value_list'):
-        part = 'rows' if kind == 'row_list' else 'values'
-        ok = isinstance(value, list) and not any(_kind_problem(part, v, dim) for v in value)
-    elif kind == 'generators':  # {place: a PCG64 state}, in the meta
-        ok = isinstance(value, dict) and all(isinstance(k, str) and not _generator_problem(v)
-                                             for k, v in value.items())
-    elif kind == 'cma':
-        import cma
-
-        ok = isinstance(value, cma.CMAEvolutionStrategy)
-    else:
-        raise ValueError(f'no such kind of state: {kind}')
-    if ok:
-        return ''
-    if isinstance(value, np.ndarray):
-        shown = f'an array of {value.dtype} and shape {value.shape}'
-    elif isinstance(value, list):
-        shown = f'a list of {len(value)} ' + ', '.join(sorted({type(v).__name__ for v in value}))
-    else:
-        shown = ' '.join(repr(value).split())[:60]
-    return f'must be {KIND_TEXT[kind].format(dim=dim)}, got {shown}'
-
-
-KIND_TEXT = {'vector': 'a finite float vector of length {dim}',
-             'spreads': 'a vector of {dim} positive floats',
-             'matrix': 'a symmetric positive semi-definite {dim} x {dim} matrix',
-             'count': 'a whole number >= 0',
-             'text': 'a string', 'number': 'a number', 'rows': 'finite float rows of length {dim}',
-             'values': 'a finite float vector', 'pending': 'a float vector of length 0 or {dim} + 3',
-             'table': 'a finite float table', 'counts': 'a vector of whole numbers >= 0',
-             'row_list': 'a list of finite float rows of length {dim}',
-             'value_list': 'a list of finite float vectors',
-             'generators': 'a mapping of PCG64 generator states', 'cma': "cma's CMAEvolutionStrategy"}
-
-# numpy's PCG64 state: a 128-bit state and increment, and one buffered 32-bit draw.
-_BITS128 = 2 ** 128
-
-
-def _generator_problem(rng) -> str:
-    try:
-        inner = rng['state']
-        ok = (rng['bit_generator'] == 'PCG64' and set(rng) == {'bit_generator', 'state',
-                                                                 'has_uint32', 'uinteger'}
-              and set(inner) == {'state', 'inc'}
-              and all(_whole(inner[k]) and 0 <= inner[k] < _BITS128 for k in ('state', 'inc'))
-              and rng['has_uint32'] in (0, 1) and _whole(rng['has_uint32'])
-              and _whole(rng['uinteger']) and 0 <= rng['uinteger'] < 2 ** 32)
-    except (KeyError, TypeError):
-        ok = False
-    return '' if ok else 'its generator state is not a PCG64 state'
-
-
-def state_problem(state: dict, algo: EpisodicSearch, iterations) -> str:
-    """Why a stored state is not the algorithm's ('' if it is): every STATE entry of its
-    kind, the generator's state and the iteration log."""
-    diverged = isinstance(state.get('diverged_reason'), str) and state['diverged_reason'] != ''
-    for name, kind in algo.STATE.items():
-        if name not in state:
-            return f'it lacks {name}'
-        problem = _kind_problem(kind, state[name], algo.dim, diverged)
-        if problem:
-            return f'{name} {problem}'
-    history = state.get('history')
-    if not _floats(history, 2) or history.shape[1] not in (5, HISTORY_COLUMNS) \
-            or len(history) != iterations or \
-            not np.isfinite(history[:, :2]).all() or (history[:, :2] < 0).any():
-        return f'its history must be {iterations} rows of {HISTORY_COLUMNS} numbers (iteration, ' \
-               'evaluations, returns, failures, spread), as its header says'
-    if state.get('diverged_reason') == '' and not (np.isfinite(state['mean']).all()):
-        return 'its mean is not finite, and the run did not diverge'
-    return _generator_problem(state.get('rng'))
 
 
 def _open(path: Path) -> tuple[dict, dict]:
@@ -311,27 +202,37 @@ def _open(path: Path) -> tuple[dict, dict]:
 
 
 def _public_attribute(obj, name):
-    """The one getattr a cma pickle needs: a RandomState's bound randn."""
+    """The one getattr a pickled object may use: a RandomState's bound method (randn)."""
     if not isinstance(obj, np.random.RandomState) or name.startswith('_'):
         raise pickle.UnpicklingError(f'refusing getattr({type(obj).__name__}, {name!r})')
     return getattr(obj, name)
 
 
 class _SafeUnpickler(pickle.Unpickler):
+    """Only numpy's array and RandomState constructors and the classes and functions of
+    the packages a learner names (`packages`, its PICKLED_FROM)."""
+
     ALLOWED = {('builtins', 'range'), ('numpy', 'dtype'), ('numpy', 'ndarray'),
                ('numpy._core.multiarray', '_reconstruct'), ('numpy._core.multiarray', 'scalar'),
                ('numpy.linalg', 'eigh'), ('numpy.random._mt19937', 'MT19937'),
                ('numpy.random._pickle', '__bit_generator_ctor'),
                ('numpy.random._pickle', '__randomstate_ctor')}
 
+    def __init__(self, file, packages=()):
+        super().__init__(file)
+        self.packages = tuple(packages)
+
     def find_class(self, module, name):
         if (module, name) == ('builtins', 'getattr'):
             return _public_attribute
         if (module, name) in self.ALLOWED:
             return super().find_class(module, name)
-        if module == 'cma' or module.startswith('cma.'):
+        package = module.split('.')[0]
+        if package in self.packages:
             found = super().find_class(module, name)
             if inspect.isclass(found) or (inspect.isfunction(found)
-                                          and found.__module__.startswith('cma')):
+                                          and found.__module__.split('.')[0] == package):
                 return found
-        raise pickle.UnpicklingError(f'it refers to {module}.{name}, which a cma state does not')
+        kept = ', '.join(self.packages) or 'no package'
+        raise pickle.UnpicklingError(f'it refers to {module}.{name}, which the learner\'s state '
+                                     f'does not (it keeps objects of {kept})')

@@ -123,6 +123,10 @@ class EpisodicSearch:
     # What --help and docs/nodes.md say of a plugin's own hyperparameters, by name.
     DESCRIPTIONS: dict = {}
 
+    # The packages whose objects its state may keep pickled (STATE kind 'object'): a
+    # checkpoint lets only their classes through when it is read (cmaes: cma's).
+    PICKLED_FROM: tuple = ()
+
     # The contexts (targets) of the rows the last ask() gave, for a learner of one policy
     # over many targets (contextual.py); None: every row at the server's own.
     asked_contexts = None
@@ -313,8 +317,9 @@ class EpisodicSearch:
             setattr(self, name, state[name])
 
     def state_problem(self, state: dict) -> str:
-        """What is inconsistent in a state() read back, each entry already of its kind
-        ('' if nothing): what the entries say of each other."""
+        """What is inconsistent in a state() read back, each STATE entry already of its
+        kind (algorithms/state.py checks that first): what the entries say of each other
+        ('' if nothing). A learner adds its own invariants, then asks this one's."""
         history = np.asarray(state['history'])
         done = int(history[-1, 1]) if len(history) else 0
         if state['evaluations'] != done:

@@ -25,8 +25,10 @@ class CMAES(EpisodicSearch):
     # cma is told its whole population: a failed sample ranks below every other one
     FAILED_ROWS = 'keep'
     DEFAULT_SIGMA = 100.0
-    # The cma object carries its own generator (randn) and its whole adaptation.
-    STATE = {**EpisodicSearch.STATE, 'es': 'cma'}
+    # The cma object carries its own generator (randn) and its whole adaptation; a
+    # checkpoint keeps it pickled, and lets only cma's classes through when read.
+    STATE = {**EpisodicSearch.STATE, 'es': 'object'}
+    PICKLED_FROM = ('cma',)
 
     def __init__(self, dim, sigma=0.0, **kw):
         given = dict(dim=dim, sigma=sigma)
@@ -35,6 +37,13 @@ class CMAES(EpisodicSearch):
         self.sigma0 = sigma
         self.es = self._strategy(np.zeros(dim))
         self._asked = None
+
+    def state_problem(self, state: dict) -> str:
+        import cma
+
+        if not isinstance(state['es'], cma.CMAEvolutionStrategy):
+            return f'es must be cma\'s CMAEvolutionStrategy, got {type(state["es"]).__name__}'
+        return super().state_problem(state)
 
     def _strategy(self, x0):
         import cma

@@ -50,7 +50,7 @@ class LandingGaussNewton(EpisodicSearch):
     LARGE_MODEL = models.LARGE_MODEL
     SEARCH_ITERATIONS = models.SEARCH_ITERATIONS
     STATE = {**EpisodicSearch.STATE, 'radius': 'number', '_samples': 'rows', '_returns': 'values',
-             '_landings': 'table', '_batch_sizes': 'counts', '_pending': 'pending'}
+             '_landings': 'table', '_batch_sizes': 'counts', '_pending': 'floats'}
 
     def __init__(self, dim, pool=0, sigma=0.0, blocks=0, **kw):
         given = dict(dim=dim, pool=pool, sigma=sigma, blocks=blocks)
@@ -86,6 +86,10 @@ class LandingGaussNewton(EpisodicSearch):
             return 'its sample pool does not hold one return and landing per sample, batch by batch'
         if not state['radius'] > 0:
             return f'its trust radius must be positive, got {state["radius"]}'
+        if state['_pending'].size not in (0, self.dim + 3):
+            return (f'its pending step must be empty or (its return at the mean, the gain, '
+                    f'the length, the mean before it): {self.dim + 3} numbers, got '
+                    f'{state["_pending"].size}')
         return super().state_problem(state)
 
     def ask(self):

@@ -105,3 +105,48 @@ def test_the_learner_knows_no_model_it_imports_nothing_of_the_simulator():
              for path in sorted((ROOT / 'throw_learner').rglob('*.py'))
              for line, name in imported_packages(path) if name == 'throw_sim']
     assert found == []
+
+
+def test_the_checkpoint_names_no_learner_each_checks_its_own_state():
+    """The checkpoint stores and checks generic structure; what a learner's state must be
+    (its STATE's kinds, its invariants, the packages its objects come from) is the
+    learner's own (throw_learner/algorithms/state.py), a plugin's as a built-in one's."""
+    import re
+
+    from throw_learner.algorithms import BUILT_IN
+
+    tree = ast.parse((ROOT / 'throw_learner' / 'checkpoint.py').read_text())
+    words = ' '.join([n.value for n in ast.walk(tree)
+                      if isinstance(n, ast.Constant) and isinstance(n.value, str)]
+                     + [n.id for n in ast.walk(tree) if isinstance(n, ast.Name)]
+                     + [n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)])
+    named = sorted(name for name in (*BUILT_IN, 'cma') if re.search(rf'\b{name}\b', words))
+    modules = sorted(node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+                     and (node.module or '').startswith('throw_learner.algorithms.')
+                     and node.module.rsplit('.', 1)[1] not in ('base', 'state'))
+    assert named == [] and modules == []
+
+
+# where an engine's or an evaluator's answer is used: each is called by its one declared
+# signature (throw_protocols), never probed for what it has
+CALLERS = ('throw_sim/serving.py', 'throw_sim/sim_node.py', 'throw_sim/engines.py',
+           'throw_learner/run.py', 'throw_learner/algorithms/__init__.py',
+           'throw_learner/fanout_evaluator.py', 'throw_learner/algorithms/gn.py')
+
+
+def test_the_rooms_meet_at_declared_protocols_with_no_capability_probe():
+    import dataclasses
+    import typing
+
+    import throw_protocols as p
+
+    for protocol in (p.Engine, p.Evaluator, p.Pending):
+        assert typing.Protocol in protocol.__mro__, protocol
+    assert dataclasses.is_dataclass(p.Evaluated) and p.Evaluated.__dataclass_params__.frozen
+    probes = []
+    for name in CALLERS:
+        for node in ast.walk(ast.parse((ROOT / name).read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and (
+                    node.func.id == 'hasattr' or (node.func.id == 'getattr' and len(node.args) > 2)):
+                probes.append(f'{name}:{node.lineno}')
+    assert probes == []

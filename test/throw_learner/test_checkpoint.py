@@ -242,20 +242,3 @@ def test_every_edit_of_every_member_and_setting_is_refused_or_harmless(tmp_path,
                  'params.dim = 1180591620717411303424'):
         assert must in refused, must
     assert len(outcomes) > 100
-
-
-def test_the_checkpoint_names_no_learner_each_checks_its_own_state():
-    """The checkpoint stores and checks generic structure; what a learner's state must be
-    (its STATE's kinds, its invariants, the packages its objects come from) is the
-    learner's own, a plugin's as a built-in one's."""
-    import ast
-    import re
-
-    from support import ROOT
-    from throw_learner.algorithms import BUILT_IN
-
-    source = (ROOT / 'throw_learner' / 'checkpoint.py').read_text()
-    strings = ' '.join(n.value for n in ast.walk(ast.parse(source))
-                       if isinstance(n, ast.Constant) and isinstance(n.value, str))
-    named = sorted(name for name in (*BUILT_IN, 'cma') if re.search(rf'\b{name}\b', strings))
-    assert named == []

@@ -20,6 +20,8 @@ class _PolicyStep(LandingGaussNewton):
     gn's step, its judging and its radius, with the model the sum over the anchor
     contexts of the shared models' return at each anchor's theta = W phi(c)."""
 
+    MODEL_HAS_HESSIAN = False  # model() is the policy's value and gradient alone
+
     def __init__(self, owner, **kw):
         super().__init__(**kw)
         self.owner = owner

@@ -49,6 +49,8 @@ class LandingGaussNewton(EpisodicSearch):
     FULL_EFFORT_TERMS, AUTO_BLOCKS = models.FULL_EFFORT_TERMS, models.AUTO_BLOCKS
     LARGE_MODEL = models.LARGE_MODEL
     SEARCH_ITERATIONS = models.SEARCH_ITERATIONS
+    # model() is a ModelReturn, with a Hessian for Newton's method (cgn's has none)
+    MODEL_HAS_HESSIAN = True
     STATE = {**EpisodicSearch.STATE, 'radius': 'number', '_samples': 'rows', '_returns': 'values',
              '_landings': 'table', '_batch_sizes': 'counts', '_pending': 'floats'}
 
@@ -232,7 +234,7 @@ class LandingGaussNewton(EpisodicSearch):
         the end. With a linear landing model m is a quadratic, whose one maximum in the
         ball Newton's method reaches from the mean at once; a large model (above R^10,
         whose runs keep SLSQP's path bit for bit) goes there without SLSQP."""
-        exact = hasattr(model, 'hessian')
+        exact = self.MODEL_HAS_HESSIAN
         base = model(np.zeros(self.dim))[0]
         if exact and self.reward_terms() > self.LARGE_MODEL and not np.any(model.curv):
             step = newton_in_ball(model, self.radius, np.zeros(self.dim))

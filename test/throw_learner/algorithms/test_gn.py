@@ -109,6 +109,7 @@ def test_gn_best_step_is_the_trust_region_solution_of_a_quadratic():
         return step @ quad @ step + grad @ step, 2 * quad @ step + grad
 
     algo = LandingGaussNewton(dim=10)
+    algo.MODEL_HAS_HESSIAN = False  # a model of its value and gradient alone, as cgn's
     for radius in (0.05, 1.0, 1e3):
         algo.radius = radius
         step, gain = algo.best_step(model)

@@ -26,6 +26,8 @@ class ParamSpec:
     # A list whose default is empty: rclpy types [] as a byte array, so the value's type
     # is left to the value given (a list of numbers), and checked by problem().
     any_list: bool = False
+    # The same for a list of names (strings) whose default is empty.
+    names_list: bool = False
     # The words a YAML boolean stands for, (for false, for true): rcl reads `-p x:=on` as
     # true, so a string parameter whose choices are on and off takes true and false too.
     bool_words: tuple[str, ...] = ()
@@ -47,7 +49,8 @@ class ParamSpec:
         """rclpy is to take any type for it (problem() and check() judge the value): a
         list whose default is empty, words a boolean stands for, a number an integer may
         be given for."""
-        return self.any_list or bool(self.bool_words) or type(self.default) is float
+        return self.any_list or self.names_list or bool(self.bool_words) \
+            or type(self.default) is float
 
     def descriptor(self, read_only: bool) -> ParameterDescriptor:
         text = self.description
@@ -104,6 +107,8 @@ class ParamSpec:
         if self.any_list and not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                      for v in value):
             return f'{self.name} must be a list of numbers, got {value!r}'
+        if self.names_list and not all(isinstance(v, str) and v for v in value):
+            return f'{self.name} must be a list of names, got {value!r}'
         return ''
 
 

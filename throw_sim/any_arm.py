@@ -42,6 +42,19 @@ BALL, GRIP, FLOOR = 'ball_throw_ball', 'ball_throw_grip', 'ball_throw_floor'
 DRIVEN = ('hinge', 'slide')
 
 
+def robot_of_config(cfg: ThrowConfig) -> Robot:
+    """The robot a model's constants name: its description, with the model's model file
+    (where given), joints, hand, start and gains."""
+    from dataclasses import replace
+
+    from throw_sim.robots import load
+
+    robot = load(cfg.robot)
+    return replace(robot, model_file=cfg.model_file or robot.model_file, joints=cfg.joints,
+                   hand=cfg.hand, start=cfg.start, kp=(cfg.kp,), kd=(cfg.kd,),
+                   substeps=cfg.substeps)
+
+
 @dataclass(frozen=True)
 class Built:
     """A compiled arm and where the engine reads and writes it."""
@@ -371,4 +384,21 @@ class AnyArmEngine(EvaluatesAtOnce):
         return Rollout(theta=theta.ravel(), time=np.arange(cfg.steps) * cfg.dt,
                        q=qpos[:, b.joint_qpos], q_dot=qvel[:, b.joint_dof], u=u, ball=ball,
                        ball_dot=qvel[:, b.ball_dof:b.ball_dof + 3], reward=reward,
-                       landing=landed[0])
+                       landing=landed[0], joint_names=self.robot.joints,
+                       chain=self.chain(qpos), floor=b.floor)
+
+    def chain(self, qpos: np.ndarray) -> np.ndarray:
+        """(steps, joints + 1, 3): each named joint's anchor and the hand at each step's
+        qpos, the points a drawing of the arm joins."""
+        mujoco, m, b = self.mujoco, self.model, self.built
+        d = mujoco.MjData(m)
+        ids = [m.joint(j).id for j in self.robot.joints]
+        hand = m.eq_obj1id[b.grip]
+        offset = m.eq_data[b.grip][:3]
+        out = np.empty((len(qpos), len(ids) + 1, 3))
+        for k, q in enumerate(qpos):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            out[k, :-1] = d.xanchor[ids]
+            out[k, -1] = d.xpos[hand] + d.xmat[hand].reshape(3, 3) @ offset
+        return out

@@ -11,7 +11,8 @@ threads use one engine at once).
 
 `hw4` (the default) is the homework's model of docs/task.md, exact: its batches go
 through BatchEvaluator, its throws through the step-by-step oracle. `mujoco` is the same
-DMP and PD controller driving a rigid-body arm in MuJoCo (mujoco_engine.py).
+DMP and PD controller driving a rigid-body arm in MuJoCo (mujoco_engine.py): the
+homework's arm, or any arm of a robot description (cfg.robot: any_arm.py).
 """
 from __future__ import annotations
 
@@ -51,6 +52,10 @@ class HomeworkEngine(EvaluatesAtOnce):
 def engine_for(cfg: ThrowConfig, threads: int | None = None):
     """The engine of cfg (MujocoError, a ValueError, for a MuJoCo model that cannot be
     used)."""
+    if cfg.robot:
+        from throw_sim.any_arm import AnyArmEngine, robot_of_config
+
+        return AnyArmEngine(cfg, robot_of_config(cfg), threads)
     if cfg.engine == 'mujoco':
         from throw_sim.mujoco_engine import MujocoEngine
 

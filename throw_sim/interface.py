@@ -8,7 +8,7 @@ from msg_utils.params import ParameterError, ParamSpec
 from throw_contract.evaluate import region_problem
 from throw_contract.names import (CONTEXT_REGION, CONTEXT_SIZE, EVALUATE, FINGERPRINT,
                                   MODEL_PARAMETERS, SERVICE_EVENTS, SIMULATOR, THROW_TOPICS)
-from throw_sim.model import ENGINES, MAX_BASIS, NUM_JOINTS, ThrowConfig, config_of
+from throw_sim.model import ENGINES, MAX_BASIS, MAX_JOINTS, ThrowConfig, config_of
 
 NODE = SIMULATOR
 # The model being served, as JSON ({"model": its ThrowConfig, "fingerprint": ...}),
@@ -29,9 +29,14 @@ _DEFAULT = ThrowConfig()
 # The parameters that define the model (a learner compares them across simulators).
 MODEL_PARAMS = ('engine', 'basis', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
                 'model_file', 'landing_noise', 'action_noise', 'failure_rate', 'joint_limits',
-                'torque_limit')
+                'torque_limit', 'robot', 'joints', 'hand', 'start')
 # Those that only the MuJoCo engine takes: set for another engine, they are refused.
-MUJOCO_ONLY = ('substeps', 'model_file')
+MUJOCO_ONLY = ('substeps', 'model_file', 'robot', 'joints', 'hand', 'start')
+# What a robot's description gives the node's parameters that are not given at start
+# (its model file, joints, hand and start are the model's where those are left empty).
+FROM_ROBOT = ('engine', 'kp', 'kd', 'substeps', 'target', CONTEXT_REGION)
+# The homework's arm, as its robot is named: today's engine and rule.
+HOMEWORK_ROBOTS = ('', 'arm')
 
 PARAMS = (
     ParamSpec('engine', _DEFAULT.engine, 'What computes the throw: hw4, the homework\'s model, '
@@ -62,8 +67,9 @@ PARAMS = (
               'after the other (publish=true streams each step at that pace), to stand in for an '
               'expensive simulator or a robot.', 0.0, 1e6),
     ParamSpec('num_params', _DEFAULT.num_params, 'Length of one parameter vector (read only, '
-              'kept by the node: 2 x basis): what a learner reads to size its search '
-              'distribution.', NUM_JOINTS * 2, NUM_JOINTS * MAX_BASIS, read_only=True),
+              'kept by the node: joints x basis, 2 x basis on the homework\'s arm): what a '
+              'learner reads to size its search distribution.', 2, MAX_JOINTS * MAX_BASIS,
+              read_only=True),
     ParamSpec('max_publish_batch', 100, 'Most vectors one request with publish=true may carry '
               '(each streams one message per model step on every topic).', 1, 100_000),
     ParamSpec('max_queued_streams', 20, 'Most requests with publish=true waiting to stream or '
@@ -85,6 +91,20 @@ PARAMS = (
               'timestep is dt / substeps).', 1, 1000),
     ParamSpec('model_file', _DEFAULT.model_file, 'mujoco: the MJCF file of the arm (empty: the '
               'packaged throw_sim/arm.xml).'),
+    ParamSpec('robot', '', 'mujoco: the arm, a robot description (docs/robots.md): a '
+              'packaged one (arm, reacher, pusher) or a path to a YAML file of one\'s own; '
+              'empty or arm: the homework\'s arm (throw_sim/arm.xml). Its values are the '
+              'defaults of model_file, joints, hand, start, kp, kd, substeps, target and '
+              'context_region (read only: set at start).', read_only=True),
+    ParamSpec('joints', [], 'mujoco, a robot: the names of the model\'s hinge or slide joints '
+              'that theta drives, in theta\'s order (basis weights a joint; empty: the '
+              'robot\'s). Other joints are held at their start (read only).', read_only=True,
+              names_list=True),
+    ParamSpec('hand', '', 'mujoco, a robot: the site or body the ball is held at and leaves '
+              'from (empty: the robot\'s; read only).', read_only=True),
+    ParamSpec('start', [], 'mujoco, a robot: the start of each joint (rad or m; empty: the '
+              'robot\'s, else the model\'s keyframe home, else its qpos0). Each joint\'s DMP '
+              'has its start as its goal (read only).', read_only=True, any_list=True),
     ParamSpec('landing_noise', _DEFAULT.landing_noise, 'A robot\'s imperfection: the standard '
               'deviation (m) of a Gaussian scatter of the landing seen, as a camera or a gust '
               'gives; the answer\'s ball_final and return are of the landing seen. Drawn from '
@@ -141,13 +161,66 @@ def config_of_facts(facts) -> ThrowConfig:
     return config_of(facts)
 
 
+def robot_fields(values: dict) -> dict:
+    """The ThrowConfig fields of a robot other than the homework's arm (none for it): its
+    description's name, joints, hand and start, the parameters' where given."""
+    name = str(values.get('robot') or '')
+    if name in HOMEWORK_ROBOTS:
+        for key in ('joints', 'hand', 'start'):
+            if values.get(key):
+                raise ParameterError(f'{key} applies to a robot (-p robot:=pusher, or a '
+                                     'description of one\'s own), not to the homework\'s arm')
+        return {}
+    from throw_sim.robots import RobotError, load
+
+    try:
+        robot = load(name)
+    except RobotError as exc:
+        raise ParameterError(str(exc)) from None
+    imperfect = [k for k in ('landing_noise', 'action_noise', 'failure_rate', 'joint_limits',
+                             'torque_limit') if values.get(k)]
+    if imperfect:
+        raise ParameterError(f'{", ".join(imperfect)}: a robot\'s imperfections apply to the '
+                             'homework\'s arm only, not yet to the robot ' + repr(name))
+    joints = tuple(values.get('joints') or robot.joints)
+    if len(joints) > MAX_JOINTS:
+        raise ParameterError(f'joints names {len(joints)} joints; at most {MAX_JOINTS}')
+    return {'engine': 'mujoco', 'robot': name, 'joints': joints,
+            'hand': str(values.get('hand') or robot.hand),
+            'start': tuple(float(v) for v in values.get('start') or robot.start)}
+
+
+def with_robot_defaults(values: dict, given) -> dict:
+    """values with the robot's description in place of each FROM_ROBOT parameter not
+    `given` (the homework's arm: values as they are), or ParameterError."""
+    name = str(values.get('robot') or '')
+    if name in HOMEWORK_ROBOTS:
+        return dict(values)
+    from throw_sim.robots import RobotError, load
+
+    try:
+        robot = load(name)
+    except RobotError as exc:
+        raise ParameterError(str(exc)) from None
+    described = {'engine': 'mujoco', 'target': list(robot.target), CONTEXT_REGION: list(robot.context_region),
+                 'kp': robot.kp[0] if robot.kp else None, 'kd': robot.kd[0] if robot.kd else None,
+                 'substeps': robot.substeps}
+    out = dict(values)
+    for key in FROM_ROBOT:
+        value = described[key]
+        if key not in given and value not in (None, []):
+            out[key] = value
+    return out
+
+
 def config_from(values: dict) -> ThrowConfig:
     """The model of a set of parameter values, or ParameterError naming what is wrong."""
+    robot = robot_fields(values)
     try:
         target = tuple(float(v) for v in values['target'])
         if len(target) != 2:
             raise ParameterError(f'target must have 2 entries (x, y), got {len(target)}')
-        engine = values.get('engine') or 'hw4'
+        engine = robot.pop('engine', values.get('engine') or 'hw4')
         cfg = ThrowConfig(target=target, release_step=int(values['release_step']),
                           basis=int(values.get('basis') or _DEFAULT.basis),
                           kp=float(values['kp']), kd=float(values['kd']),
@@ -158,7 +231,8 @@ def config_from(values: dict) -> ThrowConfig:
                           action_noise=float(values.get('action_noise') or 0.0),
                           failure_rate=float(values.get('failure_rate') or 0.0),
                           joint_limits=tuple(float(v) for v in values.get('joint_limits') or ()),
-                          torque_limit=float(values.get('torque_limit') or 0.0))
+                          torque_limit=float(values.get('torque_limit') or 0.0),
+                          **robot)
     except (KeyError, TypeError, ValueError) as exc:
         raise ParameterError(f'not a model: {exc}') from None
     problems = cfg.problems()

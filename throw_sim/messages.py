@@ -7,6 +7,7 @@ where each throw starts without parsing the label text.
 """
 from __future__ import annotations
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, PoseStamped
 from sensor_msgs.msg import JointState
@@ -38,18 +39,24 @@ def _marker(kind: int, marker_id: int, header_stamp, rgba) -> Marker:
     return m
 
 
-def throw_markers(header_stamp, elbow, hand, ball, target, step: int, steps: int) -> MarkerArray:
-    """The markers of step `step` (1-based) of a throw of `steps` steps."""
+def _point(p) -> Point:
+    return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]) if len(p) > 2 else 0.0)
+
+
+def throw_markers(header_stamp, elbow, hand, ball, target, step: int, steps: int,
+                  chain=None, scale: float = 1.0) -> MarkerArray:
+    """The markers of step `step` (1-based) of a throw of `steps` steps: the homework's
+    arm (shoulder, elbow, hand), or another arm's `chain` of points in 3-D, drawn at
+    `scale` (its size against the homework's 2 m arm)."""
     arm = _marker(Marker.LINE_STRIP, ARM, header_stamp, (0.12, 0.47, 0.71, 1.0))
-    arm.scale.x = 0.06
-    arm.points = [Point(x=0.0, y=0.0), Point(x=float(elbow[0]), y=float(elbow[1])),
-                  Point(x=float(hand[0]), y=float(hand[1]))]
+    arm.scale.x = 0.06 * scale
+    arm.points = [_point(p) for p in ([(0.0, 0.0), elbow, hand] if chain is None else chain)]
     spheres = []
     for marker_id, where, rgba, size in ((BALL, ball, (0.84, 0.15, 0.16, 1.0), BALL_DIAMETER),
                                          (TARGET, target, (0.1, 0.1, 0.1, 0.6), 0.2)):
         m = _marker(Marker.SPHERE, marker_id, header_stamp, rgba)
-        m.pose.position.x, m.pose.position.y = float(where[0]), float(where[1])
-        m.scale.x = m.scale.y = m.scale.z = size
+        m.pose.position = _point(where)
+        m.scale.x = m.scale.y = m.scale.z = size * scale
         spheres.append(m)
     text = _marker(Marker.TEXT_VIEW_FACING, STEP, header_stamp, (0.0, 0.0, 0.0, 1.0))
     text.pose.position.x, text.pose.position.y = -1.5, 2.2
@@ -84,9 +91,16 @@ def rollout_messages(rollout, start_ns: int, dt: float, target):
     start_ns.
 
     Stamps advance by the model's dt, so the messages carry the model's own timing
-    however fast they are published. The model's plane is the world's x-y plane,
-    with y up (gravity along -y) as in the spec.
+    however fast they are published. The homework's plane is the world's x-y plane,
+    with y up (gravity along -y) as in the spec; another arm is in its model's world,
+    z up, its target on the floor.
     """
+    chain = rollout.chain
+    names = list(rollout.joint_names or JOINT_NAMES)
+    if chain is not None:
+        target = (target[0], target[1], rollout.floor)
+        reach = float(np.linalg.norm(np.diff(chain[0], axis=0), axis=1).sum())
+    scale = 1.0 if chain is None else max(reach, 0.05) / 2.0
     step_ns = round(dt * 1e9)
     steps = len(rollout.time)
     stamps, joints, poses, markers = [], [], [], []
@@ -95,19 +109,20 @@ def rollout_messages(rollout, start_ns: int, dt: float, target):
         header_stamp = stamp(t_ns)
         js = JointState()
         js.header.stamp = header_stamp
-        js.name = list(JOINT_NAMES)
+        js.name = names
         js.position = [float(v) for v in rollout.q[k]]
         js.velocity = [float(v) for v in rollout.q_dot[k]]
         js.effort = [float(v) for v in rollout.u[k]]
         pose = PoseStamped()
         pose.header.stamp = header_stamp
         pose.header.frame_id = WORLD_FRAME
-        pose.pose.position.x = float(rollout.ball[k, 0])
-        pose.pose.position.y = float(rollout.ball[k, 1])
+        pose.pose.position = _point(rollout.ball[k])
         pose.pose.orientation.w = 1.0
         stamps.append(t_ns)
         joints.append(js)
         poses.append(pose)
-        markers.append(throw_markers(header_stamp, rollout.elbow[k], rollout.hand[k],
-                                     rollout.ball[k], target, k + 1, steps))
+        markers.append(throw_markers(header_stamp, None if chain is not None else rollout.elbow[k],
+                                     None if chain is not None else rollout.hand[k],
+                                     rollout.ball[k], target, k + 1, steps,
+                                     None if chain is None else chain[k], scale))
     return stamps, joints, poses, markers

@@ -28,6 +28,8 @@ NUM_BASIS = 5
 ENGINES = ('hw4', 'mujoco')
 NUM_PARAMS = NUM_JOINTS * NUM_BASIS
 MAX_BASIS = 100
+# The most joints a robot's theta may drive (an arm has 6 or 7).
+MAX_JOINTS = 32
 # The best return of the default model (the spec: about -1.598), and a policy that
 # reaches it: python -m throw_experiments.optimum (gn polished by BFGS and Nelder-Mead on
 # the exact evaluator).
@@ -77,11 +79,17 @@ class ThrowConfig:
     failure_rate: float = 0.0
     joint_limits: tuple = ()
     torque_limit: float = 0.0
+    # Another arm than the homework's (throw_sim.robots, throw_sim.any_arm): the robot
+    # description it comes from, the joints theta drives in theta's order and the hand
+    # the ball leaves from; `start` is then those joints' (empty: the model's).
+    robot: str = ''
+    joints: tuple = ()
+    hand: str = ''
 
     @property
     def num_params(self) -> int:
         """The length of theta: `basis` weights for each joint."""
-        return NUM_JOINTS * self.basis
+        return (len(self.joints) if self.robot else NUM_JOINTS) * self.basis
 
     @property
     def noisy(self) -> bool:
@@ -98,7 +106,7 @@ class ThrowConfig:
         out = []
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(f.default, str):
+            if isinstance(f.default, str) or f.name == 'joints':
                 continue
             values = value if isinstance(value, tuple) else (value,)
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
@@ -159,7 +167,7 @@ def config_of(facts: dict) -> ThrowConfig:
 # Constants added after fingerprints were first given out, and their defaults: at the
 # default a constant is left out of the fingerprint, so a model that predates it keeps
 # its fingerprint (and its checkpoints and bags theirs).
-LATER_CONSTANTS = {'basis': NUM_BASIS}
+LATER_CONSTANTS = {'basis': NUM_BASIS, 'robot': '', 'joints': (), 'hand': ''}
 
 
 def model_fingerprint(cfg: ThrowConfig, extra: str = '') -> str:
@@ -306,6 +314,12 @@ class Rollout:
     status: int = 0
     why: str = ''
     landing: np.ndarray = field(repr=False, default=None)
+    # Another arm than the homework's (throw_sim.any_arm): its joints' names, the points
+    # its drawing joins at each step (steps, n, 3: each joint's anchor, then the hand),
+    # and the floor's height, where the target is.
+    joint_names: tuple = ()
+    chain: np.ndarray = field(repr=False, default=None)
+    floor: float = 0.0
 
     @property
     def stopped_at(self) -> int | None:

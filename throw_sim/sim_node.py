@@ -55,6 +55,7 @@ class ThrowSimNode(Node):
             raise ParameterError(f'{", ".join(computed)}: computed by the node from its '
                                  'model, not given')
         try:
+            self._adopt(interface.with_robot_defaults(self._values, given(self)))
             self._set_model(self.model_of(self._values, given(self)))
         except ValueError as exc:  # MujocoError included: the model file cannot be used
             raise ParameterError(str(exc)) from None
@@ -92,6 +93,17 @@ class ThrowSimNode(Node):
             f'serving {self.resolve_service_name(EVALUATE)} on engine {self.cfg.engine}: '
             f'{self.cfg.num_params} parameters per vector, target {self.cfg.target}, {self.cfg.steps} '
             f'steps of {self.cfg.dt} s')
+
+    def _adopt(self, values: dict) -> None:
+        """Take a robot description's values for the parameters not given at start (before
+        any check is in place: they are the node's defaults), so that the node's parameters
+        say the model it serves."""
+        from rclpy.parameter import Parameter
+
+        changed = [Parameter(k, value=v) for k, v in values.items() if v != self._values[k]]
+        if changed:
+            self.set_parameters(changed)
+        self._values = values
 
     @staticmethod
     def model_of(values: dict, changed) -> ThrowConfig:

@@ -94,7 +94,7 @@ REACHER = 'model: gymnasium:envs/mujoco/assets/reacher.xml\n'
      'unknown keys elbow (a description takes model, joints, hand'),
     ('model: x.xml\nhand: h\n', 'missing keys joints'),
     (REACHER + 'joints: [joint0]\nhand: fingertip\nkp: [1, 2, 3]\n',
-     'kp must be one gain >= 0 or one a joint (1), got [1, 2, 3]'),
+     "kp must be one gain >= 0 (every joint's), got [1, 2, 3]"),
     ('model: gymnasium:envs/mujoco/assets/pusher_v5.xml\njoints: [r_wrist_roll_joint]\n'
      'hand: tips_arm\n', 'has a gravity of [0.0, 0.0, 0.0]: a ball lands on the floor only'),
     ('model: broken.xml\njoints: [a]\nhand: b\n', 'cannot load the MuJoCo model'),

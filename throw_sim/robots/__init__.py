@@ -150,6 +150,13 @@ def robot_of(raw, path: Path, name: str) -> Robot:
     for key in ('model', 'hand'):
         if not isinstance(raw[key], str) or not raw[key]:
             raise RobotError(f'{where}: {key} must be a name, got {raw[key]!r}')
+    fields = _optional(raw, where, len(joints))
+    return Robot(name=name, model_file=str(model_path(raw['model'], path.resolve().parent)),
+                 joints=tuple(joints), hand=raw['hand'], description=where, **fields)
+
+
+def _optional(raw: dict, where: str, count: int) -> dict:
+    """The Robot fields of a description's optional keys (`count` joints), checked."""
     ball = raw.get('ball') or {}
     if not isinstance(ball, dict) or set(ball) - set(BALL_KEYS):
         raise RobotError(f'{where}: ball must be a mapping of {" and ".join(BALL_KEYS)}, '
@@ -157,14 +164,15 @@ def robot_of(raw, path: Path, name: str) -> Robot:
     values = {k: _numbers(where, f'ball {k}', ball[k], 1)[0] for k in BALL_KEYS if k in ball}
     if any(v <= 0 for v in values.values()):
         raise RobotError(f'{where}: the ball\'s radius and mass must be positive, got {ball!r}')
-    count = len(joints)
-    fields = {'start': _numbers(where, 'start', raw['start'], count) if raw.get('start') else ()}
+    fields = {'ball_radius': values.get('radius', Robot.ball_radius),
+              'ball_mass': values.get('mass', Robot.ball_mass),
+              'start': _numbers(where, 'start', raw['start'], count) if raw.get('start') else ()}
     for key in ('kp', 'kd'):
         if key in raw:
             gains = _numbers(where, key, raw[key])
-            if len(gains) not in (1, count) or min(gains) < 0:
-                raise RobotError(f'{where}: {key} must be one gain >= 0 or one a joint '
-                                 f'({count}), got {raw[key]!r}')
+            if len(gains) != 1 or min(gains) < 0:
+                raise RobotError(f'{where}: {key} must be one gain >= 0 (every joint\'s), '
+                                 f'got {raw[key]!r}')
             fields[key] = gains
     for key in ('floor', 'gravity'):
         if raw.get(key) is not None:
@@ -188,7 +196,6 @@ def robot_of(raw, path: Path, name: str) -> Robot:
     if rule not in (PLANE, FLOOR):
         raise RobotError(f'{where}: rule must be {FLOOR} (the ball lands on the floor, z up) '
                          f'or {PLANE} (the homework arm\'s), got {rule!r}')
-    return Robot(name=name, model_file=str(model_path(raw['model'], path.resolve().parent)),
-                 joints=tuple(joints), hand=raw['hand'], rule=rule,
-                 ball_radius=values.get('radius', Robot.ball_radius),
-                 ball_mass=values.get('mass', Robot.ball_mass), description=where, **fields)
+    fields['rule'] = rule
+    return fields
+

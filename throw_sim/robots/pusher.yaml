@@ -12,5 +12,5 @@ ball: {radius: 0.02, mass: 0.05}
 gravity: 9.81
 substeps: 2
 integrator: implicitfast
-target: [0.8, -0.3]
-context_region: [0.3, -1.0, 1.5, 0.4]
+target: [0.9, -0.4]
+context_region: [0.6, -1.0, 1.1, 0.0]

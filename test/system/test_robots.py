@@ -1,0 +1,75 @@
+"""Other arms than the homework's, each node a process: a simulator of a packaged robot
+(Gymnasium's reacher and pusher) declares its joints' theta and answers as its engine in
+this process; a bad robot stops the node with one line naming what the model has; and a
+learner over ROS lands within 1 cm of a target the arm can reach."""
+import json
+
+import numpy as np
+import pytest
+
+from support import learner_over, output_of, served_model, sims_in_namespaces
+
+pytestmark = pytest.mark.ros
+
+
+def engine_of(robot: str, **values):
+    from msg_utils.params import defaults
+    from throw_sim.engines import engine_for
+    from throw_sim.interface import PARAMS, config_from, with_robot_defaults
+
+    given = {'robot', *values}
+    return engine_for(config_from(with_robot_defaults(
+        {**defaults(PARAMS), 'robot': robot, **values}, given)))
+
+
+def test_a_simulator_of_the_pusher_serves_its_seven_joints_as_in_process(start_node, ros_client):
+    start_node('throw_sim', {'robot': 'pusher'})
+    assert ros_client.wait_for_service(15.0)
+    cfg, num_params = served_model(ros_client)
+    engine = engine_of('pusher')
+    assert num_params == 35 == cfg.num_params and cfg.robot == 'pusher'
+    assert cfg.target == (0.9, -0.4) and len(cfg.joints) == 7  # the description's
+    thetas = np.random.default_rng(2).normal(0, 200, (8, 35))
+    rewards, balls = ros_client.evaluate(thetas)
+    want = engine.evaluate(thetas)
+    assert np.array_equal(rewards, want.rewards) and np.array_equal(balls, want.ball_final)
+    assert ros_client.evaluate(thetas[:2], publish=True)[0].tolist() == want.rewards[:2].tolist()
+
+
+@pytest.mark.parametrize('params, says', [
+    ({'robot': 'pusher7'}, "robot 'pusher7' is neither a packaged robot (arm, pusher, reacher)"),
+    ({'robot': 'reacher', 'joints': ['joint0', 'elbow']},
+     "has no joint 'elbow'; its joints: joint0 (hinge), joint1 (hinge)"),
+    ({'robot': 'reacher', 'hand': 'palm'}, "the hand 'palm' is neither a site nor a body"),
+    ({'robot': 'reacher', 'start': [0.0, 0.0, 1.0]}, 'start has 3 angles for 2 joints'),
+    ({'robot': 'reacher', 'engine': 'hw4'}, 'applies only to engine mujoco'),
+    ({'engine': 'mujoco', 'joints': ['shoulder']}, 'joints applies to a robot (-p robot:=pusher'),
+])
+def test_a_bad_robot_stops_the_simulator_with_one_line(start_node, params, says):
+    proc = start_node('throw_sim', params)
+    assert proc.wait(timeout=30) == 2
+    said = output_of(proc)
+    assert says in said and 'Traceback' not in said, said
+
+
+@pytest.mark.parametrize('robot', ['reacher', 'pusher'])
+def test_cmaes_lands_within_1_cm_of_a_reachable_target_in_4_of_5_seeds_over_ros(
+        start_node, ros_client, tmp_path, robot):
+    """The target is where a known theta lands, so the arm can reach it; CMA-ES (the
+    learner docs/robots.md recommends on both) learns over ROS in 5000 rollouts (200
+    batches of 25), and its final policy, thrown on the simulator, lands within 1 cm of
+    it in at least 4 of 5 seeds."""
+    engine = engine_of(robot)
+    known = np.random.default_rng(11).normal(0, 200, engine.cfg.num_params)
+    target = [float(v) for v in engine.evaluate(known[None]).ball_final[0]]
+    sims_in_namespaces(start_node, 1, {'robot': robot, 'target': target})
+    settings = dict(algorithm='cmaes', num_samples=25, max_iterations=200, tolerance=0.0)
+    misses = []
+    for seed in range(50, 55):
+        proc = learner_over(start_node, tmp_path, 1, f'{robot}{seed}', {**settings, 'seed': seed})
+        assert proc.wait(timeout=300) == 0, output_of(proc)
+        result = json.loads((tmp_path / f'{robot}{seed}' / 'result.json').read_text())
+        assert result['evaluations'] <= 5000 and len(result['final_mean']) == engine.cfg.num_params
+        landing = engine.evaluate(np.array([result['final_mean']])).ball_final[0]
+        misses.append(float(np.linalg.norm(landing - np.array(target))))
+    assert sum(m <= 0.01 for m in misses) >= 4, misses

@@ -58,16 +58,19 @@ def cmd_info(bag: Bag, args) -> int:
 
 @dataclass
 class Throw:
+    """One recorded throw as it is drawn, on the x-y plane: the arm's points and the
+    ball at each step, and the target."""
+
     iteration: int
     log_time: int
-    elbow: list = field(default_factory=list)
-    hand: list = field(default_factory=list)
+    chain: list = field(default_factory=list)
     ball: list = field(default_factory=list)
     stamps: list = field(default_factory=list)
     target: tuple = (np.nan, np.nan)
 
     def arrays(self):
-        return np.array(self.elbow), np.array(self.hand), np.array(self.ball)
+        """(arm points (steps, n, 2), ball (steps, 2))."""
+        return np.array(self.chain), np.array(self.ball)
 
     @property
     def dt(self) -> float:
@@ -99,10 +102,10 @@ def throws_of(bag: Bag, progress) -> list[Throw]:
             iteration = iterations[it_index - 1][1] if it_index else 0
             current = Throw(iteration=iteration, log_time=log_time)
             throws.append(current)
-        elbow, hand, ball, current.target = parts
-        current.elbow.append(elbow)
-        current.hand.append(hand)
-        current.ball.append(ball)
+        points, ball, target = parts
+        current.target = tuple(target[:2])
+        current.chain.append(points[:, :2])
+        current.ball.append(ball[:2])
         current.stamps.append(stamp_ns(arr.markers[-1].header.stamp))
     return throws
 
@@ -135,16 +138,15 @@ def cmd_render(bag: Bag, args) -> int:
     animate(chosen, gif, stride=args.stride or (10 if args.all else 2))
     print(f'wrote {gif}')
     last = chosen[-1]
-    elbow, hand, ball = last.arrays()
     png = out / f'throw_{name}_panels.png'
-    five_panel_figure(elbow, hand, ball, last.target, png, f'iteration {last.iteration}')
+    five_panel_figure(*last.arrays(), last.target, png, f'iteration {last.iteration}')
     print(f'wrote {png}')
     at_targets = last_at_each_target(throws)
     if len(at_targets) > 1:  # a contextual run's: its policy thrown at several targets
         from throw_sim.render import targets_figure
 
         png = out / 'throws_at_targets.png'
-        targets_figure([(t.arrays()[2], t.target) for t in at_targets], png,
+        targets_figure([(t.arrays()[1], t.target) for t in at_targets], png,
                        f'the last throw at each of {len(at_targets)} targets')
         print(f'wrote {png}')
     if progress:
@@ -190,14 +192,16 @@ def animate(throws, path: Path, stride: int) -> None:
     from PIL import Image
 
     from msg_utils.plots import pyplot
-    from throw_sim.render import draw_arm
+    from throw_sim.render import draw_arm, view_of
 
     plt = pyplot()
     frame_s = throws[0].dt * stride
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
     first = throws[0]
-    elbow, hand, ball = first.arrays()
-    moving = list(draw_arm(ax, elbow[0], hand[0], ball[0], first.target))
+    chain, ball = first.arrays()
+    view = view_of(np.concatenate([t.arrays()[0] for t in throws]),
+                   np.concatenate([t.arrays()[1] for t in throws]), first.target)
+    moving = list(draw_arm(ax, chain[0], ball[0], first.target, view=view))
     ax.set_xlabel('x (m)')
     ax.set_ylabel('y (m)')
     ax.legend(loc='lower right', fontsize=8)
@@ -211,11 +215,11 @@ def animate(throws, path: Path, stride: int) -> None:
     arm, dot, target, trail, title = moving
     images = []
     for throw in throws:
-        elbow, hand, ball = throw.arrays()
+        chain, ball = throw.arrays()
         # every stride-th step, and the last: the landing
         for k in sorted({*range(0, len(ball), stride), len(ball) - 1}):
             fig.canvas.restore_region(background)
-            arm.set_data([0.0, elbow[k][0], hand[k][0]], [0.0, elbow[k][1], hand[k][1]])
+            arm.set_data(chain[k][:, 0], chain[k][:, 1])
             dot.set_data([ball[k][0]], [ball[k][1]])
             target.set_data([throw.target[0]], [throw.target[1]])
             trail.set_data(ball[:k + 1, 0], ball[:k + 1, 1])

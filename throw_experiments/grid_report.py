@@ -14,7 +14,7 @@ from throw_learner.record import json_array, json_number
 from throw_sim.engines import engine_for
 from throw_sim.model import ThrowConfig, best_return
 from msg_utils.plots import pyplot
-from throw_sim.render import five_panel_figure
+from throw_sim.render import arm_chain, five_panel_figure
 
 
 def figure(grid, results, name, spec, out: Path, optimum: float | None = None):
@@ -122,7 +122,7 @@ def best_throws(grid, results, out: Path, model: ThrowConfig):
             continue
         best = max(runs, key=lambda r: r['returns'][-1])
         rollout = engine.rollout(np.array(best['final_mean']))
-        five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, model.target,
+        five_panel_figure(arm_chain(rollout), rollout.ball, model.target,
                           out / f'throw_{key}.png',
                           f'{cfg.label}: best trial (seed {best["seed"]}), final mean policy '
                           f'R = {rollout.reward:.4g}')

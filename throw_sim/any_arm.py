@@ -150,35 +150,14 @@ def build(mujoco, robot: Robot, cfg: ThrowConfig) -> Built:
     hand_body, hand_offset = _hand(mujoco, spec, as_given, robot, path)
     kp = _gains(robot.kp, cfg.kp, len(ids))
     kd = _gains(robot.kd, cfg.kd, len(ids))
-    held = {}
-    home = [k for k in range(as_given.nkey) if as_given.key(k).name == 'home']
-    rest = as_given.key_qpos[home[0]] if home else as_given.qpos0
-    kinds = joint_kinds(mujoco)
-    for i in range(as_given.njnt):
-        if i not in ids and kinds[int(as_given.jnt_type[i])] in DRIVEN:
-            held[as_given.joint(i).name] = float(rest[as_given.jnt_qposadr[i]])
+    held = _rest_of(mujoco, as_given, ids)
     for element in [*spec.actuators, *spec.sensors, *spec.keys]:
         spec.delete(element)
     for name, value in held.items():
         spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT,
                           name1=name, data=[value] + [0.0] * 11)
-    for joint, p, d in zip(robot.joints, kp, kd):
-        spec.add_actuator(name=f'{joint}_p', target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          gainprm=[p] + [0.0] * 9, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                          biasprm=[0.0, -p] + [0.0] * 8)
-        spec.add_actuator(name=f'{joint}_v', target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          gainprm=[d] + [0.0] * 9, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                          biasprm=[0.0, 0.0, -d] + [0.0] * 7)
-        spec.add_sensor(name=f'{joint}_u', type=mujoco.mjtSensor.mjSENS_JOINTACTFRC,
-                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
-    ball = spec.worldbody.add_body(name=BALL)
-    ball.add_freejoint(name=BALL)
-    ball.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[robot.ball_radius, 0, 0],
-                  mass=robot.ball_mass, contype=0, conaffinity=0, rgba=[0.84, 0.15, 0.16, 1])
-    # a connect, not a weld: the ball's centre is held at the hand and its spin left free
-    # (a weld's rotation would couple the ball's tiny inertia to the hand, stiffly)
-    spec.add_equality(name=GRIP, type=mujoco.mjtEq.mjEQ_CONNECT, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                      name1=hand_body, name2=BALL, data=[*hand_offset] + [0.0] * 9)
+    _add_drives(mujoco, spec, robot.joints, kp, kd)
+    _add_ball(mujoco, spec, robot, hand_body, hand_offset, cfg)
     floor = _floor(mujoco, spec, as_given, robot)
     spec.option.timestep = cfg.dt / cfg.substeps
     if robot.gravity is not None:
@@ -200,6 +179,43 @@ def build(mujoco, robot: Robot, cfg: ThrowConfig) -> Built:
                  int(m.jnt_dofadr[m.joint(BALL).id]),
                  np.array([m.jnt_qposadr[m.joint(j).id] for j in robot.joints]),
                  np.array([m.jnt_dofadr[m.joint(j).id] for j in robot.joints]))
+
+
+def _rest_of(mujoco, m, ids) -> dict:
+    """{joint: its start} of the model's hinge and slide joints theta does not drive: the
+    keyframe home's, else qpos0."""
+    home = [k for k in range(m.nkey) if m.key(k).name == 'home']
+    rest = m.key_qpos[home[0]] if home else m.qpos0
+    kinds = joint_kinds(mujoco)
+    return {m.joint(i).name: float(rest[m.jnt_qposadr[i]]) for i in range(m.njnt)
+            if i not in ids and kinds[int(m.jnt_type[i])] in DRIVEN}
+
+
+def _add_drives(mujoco, spec, joints, kp, kd) -> None:
+    """Each joint's PD controller (a position and a velocity actuator) and torque sensor."""
+    for joint, p, d in zip(joints, kp, kd):
+        spec.add_actuator(name=f'{joint}_p', target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gainprm=[p] + [0.0] * 9, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          biasprm=[0.0, -p] + [0.0] * 8)
+        spec.add_actuator(name=f'{joint}_v', target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gainprm=[d] + [0.0] * 9, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          biasprm=[0.0, 0.0, -d] + [0.0] * 7)
+        spec.add_sensor(name=f'{joint}_u', type=mujoco.mjtSensor.mjSENS_JOINTACTFRC,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=joint)
+
+
+def _add_ball(mujoco, spec, robot: Robot, hand_body: str, hand_offset, cfg: ThrowConfig) -> None:
+    """The ball, free, its centre held at the hand while the grip is active."""
+    ball = spec.worldbody.add_body(name=BALL)
+    ball.add_freejoint(name=BALL)
+    ball.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[robot.ball_radius, 0, 0],
+                  mass=robot.ball_mass, contype=0, conaffinity=0, rgba=[0.84, 0.15, 0.16, 1])
+    # a connect, not a weld: the ball's centre is held at the hand and its spin left free
+    # (a weld's rotation would couple the ball's tiny inertia to the hand, stiffly)
+    # held as stiffly as the physics step allows (MuJoCo's least time constant: two steps)
+    spec.add_equality(name=GRIP, type=mujoco.mjtEq.mjEQ_CONNECT, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                      name1=hand_body, name2=BALL, data=[*hand_offset] + [0.0] * 9,
+                      solref=[2.0 * cfg.dt / cfg.substeps, 1.0])
 
 
 def _floor(mujoco, spec, m, robot: Robot) -> float:

@@ -76,14 +76,16 @@ def starts_a_throw(markers: MarkerArray) -> bool:
 
 
 def throw_parts(markers: MarkerArray):
-    """(elbow, hand, ball, target) positions drawn by one of our MarkerArrays, or None
-    for a MarkerArray that is not a throw's."""
+    """(arm points (n, 3), ball (3,), target (3,)) drawn by one of our MarkerArrays, or
+    None for a MarkerArray that is not a throw's."""
     by_id = {m.id: m for m in markers.markers if m.ns == MARKER_NS and m.action == Marker.ADD}
-    if not {ARM, BALL, TARGET} <= set(by_id) or len(by_id[ARM].points) != 3:
+    if not {ARM, BALL, TARGET} <= set(by_id) or len(by_id[ARM].points) < 2:
         return None
-    arm = by_id[ARM].points
-    ball, target = by_id[BALL].pose.position, by_id[TARGET].pose.position
-    return ((arm[1].x, arm[1].y), (arm[2].x, arm[2].y), (ball.x, ball.y), (target.x, target.y))
+
+    def xyz(p):
+        return (p.x, p.y, p.z)
+    return (np.array([xyz(p) for p in by_id[ARM].points]), np.array(xyz(by_id[BALL].pose.position)),
+            np.array(xyz(by_id[TARGET].pose.position)))
 
 
 def rollout_messages(rollout, start_ns: int, dt: float, target):

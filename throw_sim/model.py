@@ -115,6 +115,9 @@ class ThrowConfig:
                 out.append(f'{f.name} must be finite, got {value!r}')
         if out:
             return out  # the checks below compare numbers
+        if self.robot and not (self.joints and all(isinstance(j, str) for j in self.joints)):
+            out.append(f'the robot {self.robot!r} needs the names of the joints theta drives, '
+                       f'got {list(self.joints)!r}')
         if self.engine not in ENGINES:
             out.append(f'engine must be one of {", ".join(ENGINES)}, got {self.engine!r}')
         if isinstance(self.basis, bool) or not isinstance(self.basis, int) \
@@ -157,9 +160,13 @@ def best_return(cfg: ThrowConfig) -> float | None:
 
 
 def config_of(facts: dict) -> ThrowConfig:
-    """The ThrowConfig of its asdict() read back from JSON (lists become tuples); a
-    constant it predates keeps its default."""
+    """The ThrowConfig of its asdict() read back from JSON (lists become tuples), or of a
+    simulator's model parameters; a constant it predates keeps its default, and so do a
+    robot's (its joints, hand and start) on the homework's arm, whose simulator declares
+    them empty."""
     names = {f.name for f in fields(ThrowConfig)}
+    if not facts.get('robot'):
+        names -= {'joints', 'hand'} | ({'start'} if facts.get('start') in ([], ()) else set())
     return ThrowConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in facts.items()
                           if k in names})
 

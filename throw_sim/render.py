@@ -1,4 +1,8 @@
-"""Pictures of a throw: the homework's 5-panel figure, and the arm drawn at one step."""
+"""Pictures of a throw: the homework's 5-panel figure, and the arm drawn at one step.
+
+An arm is drawn as the chain of points its links join, seen on the x-y plane: the
+homework's plane (y up), or the floor of another arm (z up: from above).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -14,37 +18,71 @@ def panel_steps(steps: int) -> list[int]:
     return [round((s - 1) * (steps - 1) / (PANEL_STEPS[-1] - 1)) for s in PANEL_STEPS]
 
 
+# The homework's view: its whole reach, and the default target.
+HOMEWORK_VIEW = ((-2.5, 3.0), (-3.5, 2.5))
+
+
+def arm_chain(rollout) -> np.ndarray:
+    """(steps, n, 2 or 3): the points a rollout's arm joins at each step (the homework's:
+    shoulder, elbow, hand)."""
+    if rollout.chain is not None:
+        return rollout.chain
+    return np.stack([np.zeros_like(rollout.elbow), rollout.elbow, rollout.hand], axis=1)
+
+
+def view_of(chain: np.ndarray, ball: np.ndarray, target) -> tuple:
+    """The x and y limits a throw is drawn in: the homework's, or what shows every point
+    of another arm, its ball and its target."""
+    chain = np.asarray(chain)
+    if chain.shape[-2:] == (3, 2):
+        return HOMEWORK_VIEW
+    points = np.vstack([chain[..., :2].reshape(-1, 2), np.asarray(ball)[:, :2],
+                        np.asarray(target, dtype=float)[None, :2]])
+    points = points[np.isfinite(points).all(axis=1)]
+    low, high = points.min(axis=0), points.max(axis=0)
+    margin = 0.1 * max(float(np.max(high - low)), 0.05)
+    return tuple((float(lo - margin), float(hi + margin)) for lo, hi in zip(low, high))
+
+
 def release_index(hand: np.ndarray, ball: np.ndarray) -> int | None:
     """The last step at which the ball is at the hand, before it flies (None: it never
-    leaves)."""
-    away = np.flatnonzero(np.linalg.norm(np.asarray(ball) - np.asarray(hand), axis=1) > 1e-9)
+    leaves). The homework's ball is at the hand exactly; another arm's is held there by a
+    constraint, within a few millimetres: within a hundredth of the hand's reach."""
+    hand, ball = np.asarray(hand), np.asarray(ball)
+    gap = np.linalg.norm(ball - hand, axis=1)
+    exact = len(gap) > 1 and bool((gap[1:] <= 1e-9).any())
+    reach = float(np.ptp(hand, axis=0).max(initial=0.0)) if len(hand) else 0.0
+    away = np.flatnonzero(gap > (1e-9 if exact else max(1e-9, 1e-2 * reach)))
     return int(away[0]) - 1 if away.size and away[0] > 0 else None
 
 
-def draw_arm(ax, elbow, hand, ball, target, title=''):
-    """Draw the arm, the ball and the target; returns their three line artists."""
-    arm, = ax.plot([0.0, elbow[0], hand[0]], [0.0, elbow[1], hand[1]], '-o', color='tab:blue',
-                   lw=3, ms=5, label='arm')
+def draw_arm(ax, points, ball, target, title='', view=HOMEWORK_VIEW):
+    """Draw the arm (the chain of its points), the ball and the target in `view`;
+    returns their three line artists."""
+    points = np.asarray(points)
+    arm, = ax.plot(points[:, 0], points[:, 1], '-o', color='tab:blue', lw=3, ms=5, label='arm')
     dot, = ax.plot(ball[0], ball[1], 'o', color='tab:red', ms=9, label='ball')
     mark, = ax.plot(target[0], target[1], 'x', color='k', ms=12, mew=3, label='target')
-    ax.set_xlim(-2.5, 3.0)
-    ax.set_ylim(-3.5, 2.5)
+    ax.set_xlim(*view[0])
+    ax.set_ylim(*view[1])
     ax.set_aspect('equal')
     ax.grid(alpha=0.3)
     ax.set_title(title)
     return arm, dot, mark
 
 
-def five_panel_figure(elbow: np.ndarray, hand: np.ndarray, ball: np.ndarray, target,
-                      path, suptitle: str = '') -> None:
-    """Write the 5-panel PNG of one throw from per-step elbow, hand and ball positions:
-    the arm and the ball at five steps, the ball's path so far, and where it left the hand."""
+def five_panel_figure(chain: np.ndarray, ball: np.ndarray, target, path,
+                      suptitle: str = '') -> None:
+    """Write the 5-panel PNG of one throw from per-step arm points (steps, n, 2 or 3: the
+    homework's shoulder, elbow and hand, arm_chain()) and ball positions: the arm and the
+    ball at five steps, the ball's path so far, and where it left the hand."""
     plt = pyplot()
-    ball = np.asarray(ball)
-    released = release_index(hand, ball)
+    chain, ball = np.asarray(chain), np.asarray(ball)[:, :2]
+    released = release_index(chain[:, -1, :2], ball)
+    view = view_of(chain, ball, target)
     fig, axes = plt.subplots(1, len(PANEL_STEPS), figsize=(16, 4.4), sharey=True)
     for ax, label, k in zip(axes, PANEL_STEPS, panel_steps(len(ball))):
-        draw_arm(ax, elbow[k], hand[k], ball[k], target, f'step {label}')
+        draw_arm(ax, chain[k], ball[k], target, f'step {label}', view)
         ax.plot(ball[:k + 1, 0], ball[:k + 1, 1], ':', color='tab:red', lw=1, label='ball path')
         if released is not None and k >= released:
             ax.plot(*ball[released], 'o', mfc='none', mec='tab:red', ms=8,

@@ -121,6 +121,10 @@ class ThrowSimNode(Node):
         self.cfg, self.evaluator = cfg, engine_for(cfg)
         keep(self, FINGERPRINT, self.evaluator.fingerprint)
         keep(self, NUM_PARAMS, cfg.num_params)
+        if cfg.robot:  # what the robot's description made of them: the model's facts
+            keep(self, 'joints', list(cfg.joints))
+            keep(self, 'hand', cfg.hand)
+            keep(self, 'start', [float(v) for v in self.evaluator.built.start])
 
     def _publish_model(self) -> None:
         engine = self.evaluator

@@ -34,6 +34,7 @@ from throw_contract.names import EVALUATE, FINGERPRINT
 from throw_sim.interface import NAMES as SIM
 from throw_sim.interface import PARAMS as SIM_PARAMS
 from throw_sim.interface import config_from as sim_config_from
+from throw_sim.interface import with_robot_defaults
 from throw_sim.model import ENGINES, NUM_PARAMS
 from throw_system.processes import MissingExecutable, NodeProcess, executable
 from throw_viz.viz_node import NODE as VIZ
@@ -74,6 +75,10 @@ def parse_args(argv):
     parser.add_argument('--engine', choices=ENGINES, default='hw4',
                         help='what the simulators compute the throw with: hw4, the homework\'s '
                              'model (default), or mujoco')
+    parser.add_argument('--robot', default='', metavar='NAME',
+                        help='another arm than the homework\'s, on mujoco: a packaged robot '
+                             '(reacher, pusher; docs/robots.md) or a description file; the '
+                             'learner is then cmaes unless -p algorithm:= says otherwise')
     parser.add_argument('--network', action='store_true',
                         help='let nodes on other hosts of the subnet join (default: this host '
                              'only)')
@@ -132,12 +137,14 @@ def checked_learner_params(texts: list[str]) -> dict:
     return given
 
 
-def checked_sim_params(texts: list[str], engine: str) -> dict:
-    """The simulators' --sim overrides as values, once they pass the simulator's table
-    and make a model (so a bad one fails here, before any process starts)."""
+def checked_sim_params(texts: list[str], engine: str, robot: str = '') -> dict:
+    """The simulators' --sim overrides as values (and --robot's), once they pass the
+    simulator's table and make a model (so a bad one fails here, before any process
+    starts)."""
     specs = {spec.name: spec for spec in SIM_PARAMS}
     values = {**defaults(SIM_PARAMS), 'engine': engine}
-    given = {}
+    given = {'robot': robot} if robot else {}
+    values.update(given)
     for name, text in (p.split(':=', 1) for p in texts):
         if name not in specs or name in ('engine', FINGERPRINT):
             raise DemoError(f'--sim: {name!r} is not a throw_sim parameter the demo sets (it '
@@ -148,9 +155,9 @@ def checked_sim_params(texts: list[str], engine: str) -> dict:
             raise DemoError(f'--sim: {problem}')
         values[name] = given[name] = value
     try:
-        sim_config_from(values)
+        sim_config_from(with_robot_defaults(values, {*given, 'engine'}))
     except ValueError as exc:
-        raise DemoError(f'--sim: {exc}') from None
+        raise DemoError(f'--sim: {exc}' if not robot else f'--robot {robot}: {exc}') from None
     return given
 
 
@@ -317,7 +324,10 @@ def main(argv=None) -> int:
         overrides = checked_learner_params(args.params)
         if args.contextual:
             overrides = {**CONTEXTUAL_RUN, **overrides}
-        sim_overrides = checked_sim_params(args.sim_params, args.engine)
+        if args.robot:
+            args.engine = 'mujoco'
+            overrides = {'algorithm': 'cmaes', **overrides}
+        sim_overrides = checked_sim_params(args.sim_params, args.engine, args.robot)
         name = overrides.get('run_name') or default_run_name(
             overrides.get('algorithm', 'em'), overrides.get('seed', 0))
         problem = plain_name_problem(name)

@@ -13,7 +13,7 @@ import numpy as np
 from throw_sim.engines import engine_for
 from throw_sim.interface import config_of_facts
 from throw_sim.model import best_return
-from throw_sim.render import five_panel_figure
+from throw_sim.render import arm_chain, five_panel_figure
 
 
 class SimulatorView:
@@ -49,7 +49,7 @@ class SimulatorView:
         if engine is None:
             return False
         rollout = engine.rollout(np.asarray(theta, dtype=float), None, target)
-        five_panel_figure(rollout.elbow, rollout.hand, rollout.ball, target, file, title)
+        five_panel_figure(arm_chain(rollout), rollout.ball, target, file, title)
         return True
 
     def target(self, facts: dict):

@@ -38,7 +38,7 @@ def engines_figure(theta, path: Path) -> None:
     from throw_sim.engines import engine_for
     from throw_sim.model import ENGINES, ThrowConfig
     from msg_utils.plots import pyplot
-    from throw_sim.render import draw_arm, panel_steps
+    from throw_sim.render import arm_chain, draw_arm, panel_steps
 
     plt = pyplot()
     fig, axes = plt.subplots(1, len(ENGINES), figsize=(9.6, 4.6), sharey=True)
@@ -46,8 +46,7 @@ def engines_figure(theta, path: Path) -> None:
         cfg = ThrowConfig(engine=name)
         throw = engine_for(cfg).rollout(np.asarray(theta, dtype=float))
         for shade, k in zip(np.linspace(0.25, 1.0, 5), panel_steps(cfg.steps)):
-            arm, dot, _mark = draw_arm(ax, throw.elbow[k], throw.hand[k], throw.ball[k],
-                                       cfg.target)
+            arm, dot, _mark = draw_arm(ax, arm_chain(throw)[k], throw.ball[k], cfg.target)
             arm.set_alpha(shade)
             dot.set_alpha(shade)
         ax.plot(throw.ball[:, 0], throw.ball[:, 1], ':', color='tab:red', lw=1)

@@ -65,5 +65,5 @@ def test_a_published_throws_markers_show_its_own_target(start_node, ros_client):
     ros_client.spinner.wait_until(lambda: ros_client.node.count_publishers('/throw_sim/markers'), 10)
     ros_client.evaluate(np.zeros((2, 10)), publish=True, contexts=[[1.25, 0.75], [2.75, 1.5]])
     ros_client.spinner.wait_until(lambda: len(seen) >= 200, 10)
-    targets = {throw_parts(m)[3] for m in seen if throw_parts(m)}
+    targets = {tuple(throw_parts(m)[2][:2]) for m in seen if throw_parts(m)}
     assert targets == {(1.25, 0.75), (2.75, 1.5)}

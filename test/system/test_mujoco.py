@@ -136,7 +136,7 @@ def test_the_demo_on_mujoco_is_recorded_replayed_and_watched_live(tmp_path):
     assert len(throws) == 4
     for (_t, msg), throw in zip(progress, throws):
         expected = engine.rollout(np.array(msg.mean))
-        np.testing.assert_array_equal(throw.arrays()[2], expected.ball)
+        np.testing.assert_array_equal(throw.arrays()[1], expected.ball)
     import subprocess
     done = subprocess.run([sys.executable, '-m', 'throw_bag.replay', 'render',
                            str(tmp_path / 'bags' / 'mj'), '--out', str(tmp_path / 'r')],

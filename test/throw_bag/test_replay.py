@@ -22,7 +22,7 @@ def test_throws_are_found_by_their_first_marker_and_play_at_model_time(tmp_path)
     throws = throws_of(bag, [])
     assert len(throws) == 2 and [len(t.ball) for t in throws] == [100, 100]
     assert throws[0].dt == pytest.approx(0.01)
-    np.testing.assert_array_equal(throws[1].arrays()[2], simulate(THETAS[1]).ball)
+    np.testing.assert_array_equal(throws[1].arrays()[1], simulate(THETAS[1]).ball)
     starts = [starts_a_throw(m) for _t, m in bag.decoded(MARKERS)]
     assert starts.count(True) == 2 and starts[0] and starts[100]
     schedule = play_schedule(bag)
@@ -60,7 +60,7 @@ def test_render_draws_throws_at_several_targets_in_one_picture(tmp_path):
                         targets=targets)
     at = last_at_each_target(throws_of(Bag(path), []))
     assert [t.target for t in at] == [(2.0, 1.0), (1.6, 0.7), (2.3, 1.2)]
-    np.testing.assert_array_equal(at[0].arrays()[2], simulate(THETAS[1]).ball)  # the last
+    np.testing.assert_array_equal(at[0].arrays()[1], simulate(THETAS[1]).ball)  # the last
     done = replay('render', str(path), '--out', str(tmp_path / 'r'))
     assert done.returncode == 0 and 'throws_at_targets.png' in done.stdout, done.stderr
     assert (tmp_path / 'r' / 'throws_at_targets.png').stat().st_size > 1000

@@ -1,6 +1,6 @@
-"""throw_check against real servers, each a process: throw_sim on both engines and
-examples/my_simulator.py keep every rule; a server broken in one way fails that rule
-and only that one."""
+"""throw_check against real servers, each a process: throw_sim on both engines and its
+packaged robots, and examples/my_simulator.py keep every rule; a server broken in one way fails
+that rule and only that one."""
 import subprocess
 import sys
 
@@ -27,9 +27,13 @@ def verdicts(out: str) -> dict:
             if line[:4] in ('PASS', 'FAIL', '----')}
 
 
-@pytest.mark.parametrize('server', ['hw4', 'mujoco', 'noisy', 'my_simulator', 'keeps'])
+@pytest.mark.parametrize('server', ['hw4', 'mujoco', 'noisy', 'my_simulator', 'keeps', 'reacher',
+                                    'pusher'])
 def test_healthy_servers_keep_every_rule(start_node, server):
-    if server == 'noisy':  # every row's noise from its seed: answered alike wherever it goes
+    if server in ('reacher', 'pusher'):  # the packaged robots (docs/robots.md)
+        start_node('throw_sim', {'robot': server})
+        service, extra = '/throw_sim/evaluate', []
+    elif server == 'noisy':  # every row's noise from its seed: answered alike wherever it goes
         start_node('throw_sim', {'landing_noise': 0.01, 'action_noise': 1.0, 'failure_rate': 0.3})
         service, extra = '/throw_sim/evaluate', []
     elif server in ('hw4', 'mujoco'):
@@ -45,7 +49,7 @@ def test_healthy_servers_keep_every_rule(start_node, server):
     assert done.returncode == 0, done.stdout + done.stderr
     seen = verdicts(done.stdout)
     # a server that reads contexts is checked by 3 rules more
-    contextual = server in ('hw4', 'mujoco', 'noisy', 'keeps')
+    contextual = server in ('hw4', 'mujoco', 'noisy', 'keeps', 'reacher', 'pusher')
     assert set(seen.values()) == {'PASS'} and len(seen) == 16 + 4 * contextual, done.stdout
     assert 'INFO  round trip of one vector' in done.stdout and 'INFO  throughput' in done.stdout
 

@@ -8,7 +8,7 @@ SOURCES := $(shell find msg_utils throw_protocols throw_contract throw_sim throw
              ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
-.PHONY: demo test bench setup build clean help example-bag experiments experiments-noise experiments-contextual experiments-dims docs
+.PHONY: demo test bench setup build clean help example-bag experiments experiments-noise experiments-contextual experiments-dims experiments-robots docs
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
@@ -21,6 +21,7 @@ help:
 	@echo "make experiments-contextual  one policy for every target, scored on held-out targets:"
 	@echo "             config/contextual.yaml, contextual_noise.yaml, contextual_mujoco.yaml (20, 19 and 78 min on 2 shared cores)"
 	@echo "make experiments-dims  the throw at 5, 15 and 35 basis functions a joint (config/art_dims.yaml)"
+	@echo "make experiments-robots  runtimes to a landing within 5 cm, 1 cm, 2 mm on reacher and pusher (config/art_*er.yaml)"
 	@echo "make docs    docs/nodes.md from the nodes' tables; the README's pictures from bags/example"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
@@ -46,6 +47,10 @@ experiments-contextual: build
 	$(RUN) python -m throw_experiments config/contextual.yaml $(ARGS)
 	$(RUN) python -m throw_experiments config/contextual_noise.yaml $(ARGS)
 	$(RUN) python -m throw_experiments config/contextual_mujoco.yaml $(ARGS)
+
+experiments-robots: build
+	$(RUN) python -m throw_experiments config/art_reacher.yaml $(ARGS)
+	$(RUN) python -m throw_experiments config/art_pusher.yaml $(ARGS)
 
 experiments-dims: build
 	$(RUN) python -m throw_experiments config/art_dims.yaml $(ARGS)

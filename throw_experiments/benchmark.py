@@ -82,6 +82,9 @@ class ArtConfig:
     # what a trace measures on the exact model: 'samples', the best rollout so far, or
     # 'policy', the return of each iteration's recommendation (always, on a robot)
     quality: str = 'samples'
+    # another arm than the homework's (a robot description, docs/robots.md): its traces
+    # are minus the landing miss (m) of each recommendation, R* = 0, targets in metres
+    arm: str = ''
 
     @property
     def throws(self) -> tuple[Size, ...]:
@@ -97,8 +100,10 @@ class ArtConfig:
 
 
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'r_star', 'targets', 'configurations', 'engine',
-            'robots', 'sizes', 'quality'}
-QUALITIES = ('samples', 'policy')
+            'robots', 'sizes', 'quality', 'arm'}
+QUALITIES = ('samples', 'policy', 'miss')
+# an arm's default targets: landings within 5 cm, 1 cm and 2 mm of the target
+MISS_TARGETS = (0.05, 0.01, 0.002)
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples', 'start'}
 SIZE_KEYS = {'basis', 'budget', 'r_star', 'skip'}
 
@@ -121,6 +126,8 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
     trials = setting(where, raw, 'trials', 1, 10_000)
     seed = setting(where, raw, 'seed', 0, MAX_SEED - trials + 1)
     budget = setting(where, raw, 'budget', 2, 10_000_000)
+    if raw.get('arm'):
+        return arm_config(where, raw, name, trials, seed, budget)
     engine = text_value(where, raw.get('engine', 'hw4'), 'engine')
     if engine not in ENGINES:
         raise ConfigError(f'{where}: `engine` must be one of {", ".join(ENGINES)}, got {engine!r}')
@@ -145,7 +152,35 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
                      quality_of(str(path), raw, entries, sizes))
 
 
-def entry_of(where: str, key, c, sized: bool) -> Entry:
+def arm_config(where: str, raw: dict, name: str, trials: int, seed: int, budget: int):
+    """The config of a benchmark on another arm (`arm`: a robot description): runtimes
+    to a landing within each of `targets` metres of the robot's target, each trace the
+    miss of each iteration's recommendation."""
+    from throw_sim.interface import robot_config
+
+    arm = text_value(where, raw['arm'], 'arm')
+    bad = sorted(set(raw) & {'robots', 'sizes', 'r_star', 'engine', 'quality'})
+    if bad:
+        raise ConfigError(f'{where}: an arm\'s benchmark takes no {", ".join(bad)} (its '
+                          'quality is the landing miss, R* = 0, on the MuJoCo engine)')
+    try:
+        dim = robot_config(arm).num_params
+    except ValueError as exc:
+        raise ConfigError(f'{where}: `arm`: {exc}') from None
+    targets = raw.get('targets', list(MISS_TARGETS))
+    if not isinstance(targets, list) or not targets or not all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 for t in targets):
+        raise ConfigError(f'{where}: targets must be a list of landing misses (m), got {targets!r}')
+    configurations = raw.get('configurations')
+    if not isinstance(configurations, dict) or not configurations:
+        raise ConfigError(f'{where}: configurations must be a non-empty mapping')
+    entries = [entry_of(f'{where}: configurations.{key}', key, c, True, dim)
+               for key, c in configurations.items()]
+    return ArtConfig(name, trials, seed, budget, 0.0, tuple(float(t) for t in targets),
+                     tuple(entries), 'mujoco', quality='miss', arm=arm)
+
+
+def entry_of(where: str, key, c, sized: bool, dim: int = NUM_PARAMS) -> Entry:
     """One configuration of a config, checked as its learner (or pycma's baseline) would
     check it; `sized`: the config has sizes, whose basis counts check its start."""
     if not isinstance(c, dict):
@@ -171,7 +206,7 @@ def entry_of(where: str, key, c, sized: bool) -> Entry:
             raise ConfigError(f'{where}.params: {exc}') from None
     else:
         try:
-            make_algorithm(algorithm, dim=NUM_PARAMS, num_samples=num_samples, **params)
+            make_algorithm(algorithm, dim=dim, num_samples=num_samples, **params)
         except (TypeError, ValueError) as exc:
             raise ConfigError(f'{where}: {exc}') from None
     start = c.get('start')
@@ -271,7 +306,7 @@ def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[st
     # in parallel, each worker rolls out on one thread: the trials share the cores
     threads = 1 if workers > 1 else None
     work = [(e, config.seed + i, size.budget, config.engine, threads, dict(settings), size.basis,
-             config.quality == 'policy') for e, _name, settings, size in parts
+             config.quality == 'policy', config.arm) for e, _name, settings, size in parts
             for i in range(config.trials)]
     keys = [key_of(e.key, name, size.name) for e, name, _settings, size in parts
             for _i in range(config.trials)]
@@ -306,6 +341,10 @@ def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:
         keys = config.keys(name, size)
         if name:
             lines += ['', f'## {name}: ' + ', '.join(f'{k} {v}' for k, v in settings)]
+        if config.arm:
+            lines += ['', f'The arm {config.arm} (docs/robots.md): the landing miss (m) of each '
+                      'iteration\'s recommendation (a learner\'s final policy, a baseline\'s '
+                      'mean), noise-free, not counted as a rollout; Δ is the miss.']
         if name or (config.quality == 'policy' and size is config.throws[0]):
             lines += ['', 'The noise-free return of each iteration\'s recommendation (a learner\'s '
                       'final policy, a baseline\'s mean), not counted as a rollout.']

@@ -44,7 +44,7 @@ from throw_protocols import EvaluatesAtOnce
 
 BASELINES = ('gn', 'lq_cma')
 TOP_KEYS = {'name', 'trials', 'seed', 'budget', 'baseline_budget', 'region', 'held_out',
-            'errors', 'engine', 'configurations', 'baselines', 'robot'}
+            'errors', 'engine', 'configurations', 'baselines', 'robot', 'arm'}
 ENTRY_KEYS = {'label', 'algorithm', 'params', 'num_samples'}
 
 
@@ -64,9 +64,19 @@ class ContextualConfig:
     # a robot's settings (throw_sim.robot) the training rollouts meet; the held-out
     # scoring is noise-free
     robot: tuple = ()
+    # another arm than the homework's: a robot description (docs/robots.md)
+    arm: str = ''
 
     def model(self, noisy: bool = True) -> ThrowConfig:
+        if self.arm:
+            from throw_sim.interface import robot_config
+
+            return robot_config(self.arm)
         return ThrowConfig(engine=self.engine, **(dict(self.robot) if noisy else {}))
+
+    @property
+    def dim(self) -> int:
+        return self.model().num_params
 
     @property
     def targets(self) -> np.ndarray:
@@ -135,9 +145,17 @@ def load_contextual(path, trials: int | None = None) -> ContextualConfig:
         from throw_experiments.benchmark import robots_of
 
         robot = robots_of(where, {'robot': raw['robot']}, engine)[0][1]
+    arm = text_value(where, raw.get('arm', ''), 'arm')
+    if arm:
+        from throw_sim.interface import robot_config
+
+        try:
+            robot_config(arm)
+        except ValueError as exc:
+            raise ConfigError(f'{where}: `arm`: {exc}') from None
     return ContextualConfig(name, trials, seed, budget, baseline_budget, region, held_out,
                             tuple(float(e) for e in errors), entries, tuple(baselines), engine,
-                            robot)
+                            robot, arm)
 
 
 def entry_of(where: str, key, c, region) -> Entry:
@@ -213,7 +231,7 @@ def contextual_trial(entry: Entry, seed: int, config: ContextualConfig, threads=
     clean = engine_for(config.model(noisy=False), threads)
     engine = engine_for(config.model(), threads) if config.robot else clean
     evaluator, curve, targets = Counting(engine, seed=seed), Curve(), config.targets
-    algo = make_algorithm(entry.algorithm, dim=NUM_PARAMS, seed=seed, num_samples=entry.num_samples,
+    algo = make_algorithm(entry.algorithm, dim=config.dim, seed=seed, num_samples=entry.num_samples,
                           region=list(config.region), max_iterations=10 ** 9, tolerance=0.0,
                           noisy=bool(config.robot), **entry.params)
 
@@ -257,12 +275,12 @@ def per_target_trial(baseline: str, seed: int, config: ContextualConfig, threads
     for target in config.targets:
         rec = Recommendations(engine, clean, target, seed)
         if baseline == 'gn':
-            algo = make_algorithm('gn', dim=NUM_PARAMS, seed=seed, max_iterations=10 ** 9,
+            algo = make_algorithm('gn', dim=config.dim, seed=seed, max_iterations=10 ** 9,
                                   tolerance=0.0, noisy=bool(config.robot))
             run(algo, rec, EachIteration(lambda a, rec=rec: rec.recommend(a.final_policy)),
                 should_stop=lambda rec=rec: rec.spent >= config.baseline_budget)
         else:
-            lq_cma(rec, seed, config.baseline_budget, BASELINE_SIGMA, np.zeros(NUM_PARAMS))
+            lq_cma(rec, seed, config.baseline_budget, BASELINE_SIGMA, np.zeros(config.dim))
         runs.append(rec.steps)
     return taking_turns(runs)
 

@@ -98,14 +98,38 @@ class RobotEvaluator(EvaluatesAtOnce):
         return Trace.of_batches(self.sizes, self.quality, self.miss)
 
 
+class MissEvaluator(RobotEvaluator):
+    """Another arm's (a robot description's) evaluate(), and minus the landing miss (m)
+    of each recommendation, as a trace."""
+
+    def __init__(self, arm: str, seed: int, threads: int | None = None):
+        from throw_sim.interface import robot_config
+
+        self.model = self.clean = engine_for(robot_config(arm), threads)
+        self.seed = seed
+        self.spent, self.sizes, self.quality, self.miss = 0, [], [], None
+        self._since = 0
+
+    def recommend(self, theta) -> None:
+        super().recommend(theta)
+        if self.miss is not None and len(self.quality) == len(self.sizes) and self.quality:
+            self.quality[-1] = -self.miss
+
+
 def trial(entry, seed: int, budget: int, engine: str = 'hw4', threads: int | None = None,
-          robot: dict | None = None, basis: int = NUM_BASIS, policy: bool = False) -> Trace:
+          robot: dict | None = None, basis: int = NUM_BASIS, policy: bool = False,
+          arm: str = '') -> Trace:
     """One trial of entry from its θ0 (0 unless it says), on `engine` (its rollouts on
     `threads` threads; None: one per core), on a robot's model where `robot` sets one,
     with `basis` functions a joint; its trace the quality of each recommendation where
-    `policy` or a robot says, else of the best rollout so far."""
-    evaluator = RobotEvaluator(engine, robot or {}, seed, threads, basis) if robot or policy \
-        else RecordingEvaluator(engine, threads, basis)
+    `policy` or a robot says, else of the best rollout so far; on another `arm`, minus
+    each recommendation's landing miss."""
+    if arm:
+        evaluator = MissEvaluator(arm, seed, threads)
+    elif robot or policy:
+        evaluator = RobotEvaluator(engine, robot or {}, seed, threads, basis)
+    else:
+        evaluator = RecordingEvaluator(engine, threads, basis)
     dim = evaluator.model.cfg.num_params
     start = np.asarray(entry.start if entry.start is not None else np.zeros(dim))
     if entry.algorithm in BASELINES:

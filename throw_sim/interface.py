@@ -240,3 +240,12 @@ def config_from(values: dict) -> ThrowConfig:
         raise ParameterError('; '.join(problems))
     return cfg
 
+
+
+def robot_config(robot: str, **values) -> ThrowConfig:
+    """The model of a simulator started with -p robot:=<robot> and `values` (its other
+    parameters at their defaults), or ParameterError."""
+    from msg_utils.params import defaults
+
+    return config_from(with_robot_defaults({**defaults(PARAMS), 'robot': robot, **values},
+                                           {'robot', *values}))

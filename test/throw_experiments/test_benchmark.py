@@ -1,4 +1,5 @@
 """Benchmark configs (throw_experiments/benchmark.py): a small benchmark and bad configs."""
+import numpy as np
 import pytest
 from support import SMALL_BENCHMARK, write_config
 
@@ -260,3 +261,53 @@ def test_a_quality_is_one_a_benchmark_measures(tmp_path, capsys, text):
     assert main([str(write_config(tmp_path, SMALL_BENCHMARK + text)), '--out',
                  str(tmp_path / 'out')]) == 2
     assert 'quality must be samples' in capsys.readouterr().err
+
+
+ARM_BENCHMARK = '''
+name: arm
+arm: reacher
+trials: 2
+seed: 0
+budget: 100
+configurations:
+  cmaes: {algorithm: cmaes, num_samples: 10}
+  pycma: {algorithm: pycma, params: {sigma: 100.0}}
+'''
+
+
+def test_a_benchmark_on_another_arm_measures_the_landing_miss_of_each_recommendation(tmp_path):
+    from throw_experiments.benchmark import load_art, run_all
+    from throw_sim.engines import engine_for
+    from throw_sim.interface import robot_config
+
+    config = load_art(write_config(tmp_path, ARM_BENCHMARK))
+    assert config.arm == 'reacher' and config.r_star == 0.0 and config.targets == (0.05, 0.01, 0.002)
+    traces = run_all(config, jobs=1)
+    assert sorted(traces) == ['cmaes', 'pycma'] and all(len(t) == 2 for t in traces.values())
+    # a cmaes trial's last recommendation is its final policy, re-thrown here
+    from throw_learner.algorithms import make_algorithm, run
+
+    engine = engine_for(robot_config('reacher'))
+    algo = make_algorithm('cmaes', dim=10, seed=0, num_samples=10, max_iterations=10,
+                          tolerance=0.0)
+    run(algo, engine)
+    landing = engine.evaluate(algo.final_policy[None]).ball_final[0]
+    miss = float(np.linalg.norm(landing - np.array(engine.cfg.target)))
+    trace = traces['cmaes'][0]  # the best miss so far after each batch, the last one's miss
+    assert trace.miss == miss and trace.best[-1] >= -miss and trace.spent == 100
+    assert all(b <= 0 for b in trace.best)
+
+
+@pytest.mark.parametrize('old, new, says', [
+    ('arm: reacher', 'arm: nobody', "robot 'nobody' is neither a packaged robot"),
+    ('seed: 0', 'seed: 0\nr_star: -1.0', "an arm's benchmark takes no r_star"),
+    ('seed: 0', 'seed: 0\nengine: hw4', "an arm's benchmark takes no engine"),
+    ('seed: 0', 'seed: 0\ntargets: [0.0]', 'targets must be a list of landing misses (m)'),
+])
+def test_bad_arm_benchmarks_are_refused_by_name(tmp_path, capsys, old, new, says):
+    from throw_experiments.cli import main
+
+    text = ARM_BENCHMARK.replace(old, new)
+    assert main([str(write_config(tmp_path, text)), '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count('\n') == 1, err

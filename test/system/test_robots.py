@@ -33,7 +33,35 @@ def test_a_simulator_of_the_pusher_serves_its_seven_joints_as_in_process(start_n
     rewards, balls = ros_client.evaluate(thetas)
     want = engine.evaluate(thetas)
     assert np.array_equal(rewards, want.rewards) and np.array_equal(balls, want.ball_final)
+    from sensor_msgs.msg import JointState
+
+    from throw_contract.names import JOINT_STATES
+
+    seen = []
+    ros_client.node.create_subscription(JointState, '/joint_states', seen.append, JOINT_STATES.qos)
+    ros_client.spinner.wait_until(lambda: ros_client.node.count_publishers('/joint_states'), 10)
     assert ros_client.evaluate(thetas[:2], publish=True)[0].tolist() == want.rewards[:2].tolist()
+    ros_client.spinner.wait_until(lambda: len(seen) >= 200, 10)
+    assert len(seen) == 200 and {tuple(m.name) for m in seen} == {cfg.joints}
+    assert len(seen[0].position) == 7 and seen[0].position.tolist() == list(engine.built.start)
+
+
+def test_a_learner_over_two_robots_of_one_size_uses_only_the_first(start_node, tmp_path):
+    """The reacher and the homework's arm on MuJoCo both take 10 parameters; their
+    models differ, so their answers never mix."""
+    start_node('throw_sim', {'robot': 'reacher'}, extra_args=['-r', '__ns:=/sim_0'])
+    start_node('throw_sim', {'engine': 'mujoco'}, extra_args=['-r', '__ns:=/sim_1'])
+    settings = dict(algorithm='cmaes', seed=1, max_iterations=4, tolerance=0.0)
+    proc = learner_over(start_node, tmp_path, 2, 'two', settings)
+    assert proc.wait(timeout=120) == 0, output_of(proc)
+    said = output_of(proc)
+    assert 'not using /sim_1/throw_sim/evaluate: it serves another model: ' in said, said
+    assert "robot '' (not 'reacher')" in said, said
+    record = json.loads((tmp_path / 'two' / 'result.json').read_text())
+    assert record['model']['robot'] == 'reacher' and len(record['final_mean']) == 10
+    servers = record['servers']  # the run's rows and its final throw, all the reacher's
+    assert servers['/sim_0/throw_sim/evaluate']['rows'] > record['evaluations']
+    assert servers['/sim_1/throw_sim/evaluate']['rows'] == 0
 
 
 @pytest.mark.parametrize('params, says', [

@@ -21,7 +21,7 @@ help:
 	@echo "make experiments-contextual  one policy for every target, scored on held-out targets:"
 	@echo "             config/contextual.yaml, contextual_noise.yaml, contextual_mujoco.yaml (20, 19 and 78 min on 2 shared cores)"
 	@echo "make experiments-dims  the throw at 5, 15 and 35 basis functions a joint (config/art_dims.yaml)"
-	@echo "make experiments-robots  runtimes to a landing within 5 cm, 1 cm, 2 mm on reacher and pusher (config/art_*er.yaml)"
+	@echo "make experiments-robots  runtimes to a landing within 5 cm, 1 cm, 2 mm on reacher and pusher (config/art_*er.yaml), and pusher's contextual policy"
 	@echo "make docs    docs/nodes.md from the nodes' tables; the README's pictures from bags/example"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
@@ -51,6 +51,7 @@ experiments-contextual: build
 experiments-robots: build
 	$(RUN) python -m throw_experiments config/art_reacher.yaml $(ARGS)
 	$(RUN) python -m throw_experiments config/art_pusher.yaml $(ARGS)
+	$(RUN) python -m throw_experiments config/contextual_pusher.yaml $(ARGS)
 
 experiments-dims: build
 	$(RUN) python -m throw_experiments config/art_dims.yaml $(ARGS)

@@ -149,10 +149,14 @@ def load_contextual(path, trials: int | None = None) -> ContextualConfig:
     if arm:
         from throw_sim.interface import robot_config
 
+        if raw.get('robot') is not None or raw.get('engine', 'mujoco') != 'mujoco':
+            raise ConfigError(f'{where}: an arm\'s config takes no robot settings and runs on '
+                              'the MuJoCo engine')
         try:
             robot_config(arm)
         except ValueError as exc:
             raise ConfigError(f'{where}: `arm`: {exc}') from None
+        engine = 'mujoco'
     return ContextualConfig(name, trials, seed, budget, baseline_budget, region, held_out,
                             tuple(float(e) for e in errors), entries, tuple(baselines), engine,
                             robot, arm)

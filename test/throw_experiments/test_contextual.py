@@ -119,3 +119,41 @@ def test_a_contextual_benchmark_on_a_robot_trains_noisy_and_scores_noise_free(tm
 
     with pytest.raises(ConfigError, match='unknown key'):
         load_contextual(bad)
+
+
+ARM_CONTEXTUAL = '''
+name: reacher_ctx
+arm: reacher
+trials: 1
+seed: 0
+budget: 800
+region: [0.14, -0.12, 0.21, 0.12]
+held_out: 2
+baselines: []
+configurations:
+  cgn: {algorithm: cgn, num_samples: 25}
+'''
+
+
+def test_a_contextual_benchmark_on_another_arm_sizes_its_policy_from_the_arm(tmp_path):
+    from throw_experiments.contextual import contextual_trial, load_contextual
+
+    config = load_contextual(write_config(tmp_path, ARM_CONTEXTUAL))
+    assert config.arm == 'reacher' and config.engine == 'mujoco' and config.dim == 10
+    curve = contextual_trial(config.entries[0], 0, config, threads=1)
+    spent = [n for n, _mean, _worst in curve.points]
+    assert spent == sorted(spent) and spent[-1] >= 800 and len(spent) == 2
+    assert all(np.isfinite(mean) and mean <= worst for _n, mean, worst in curve.points)
+
+
+@pytest.mark.parametrize('old, new, says', [
+    ('arm: reacher', 'arm: nobody', "robot 'nobody' is neither a packaged robot"),
+    ('seed: 0', 'seed: 0\nengine: hw4', "an arm's config takes no robot settings and runs on"),
+])
+def test_bad_arm_contextual_configs_are_refused_by_name(tmp_path, capsys, old, new, says):
+    from throw_experiments.cli import main
+
+    path = write_config(tmp_path, ARM_CONTEXTUAL.replace(old, new))
+    assert main([str(path), '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count('\n') == 1, err

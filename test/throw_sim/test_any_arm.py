@@ -115,3 +115,23 @@ def test_a_robot_that_is_neither_packaged_nor_a_file_is_named_so(tmp_path):
         robots.load('pusher7')
     with pytest.raises(robots.RobotError, match='not a regular file'):
         robots.load(str(tmp_path) + '/')
+
+
+def test_a_models_meshes_and_includes_are_held_to_the_model_files_rules(tmp_path):
+    """A mesh or an included file that is a FIFO is refused before MuJoCo opens it (a
+    blocking read would hang the node); so is one over 4 MiB."""
+    import os
+
+    (tmp_path / 'arm.xml').write_text(
+        '<mujoco><asset><mesh name="m" file="part.stl"/></asset><worldbody><body name="b">'
+        '<joint name="j" type="hinge"/><geom type="mesh" mesh="m"/></body></worldbody></mujoco>')
+    os.mkfifo(tmp_path / 'part.stl')
+    (tmp_path / 'robot.yaml').write_text('model: arm.xml\njoints: [j]\nhand: b\n')
+    with pytest.raises(MujocoError, match="the file 'part.stl' named by .* not a regular file"):
+        AnyArmEngine(ThrowConfig(engine='mujoco', substeps=2),
+                     robots.load(str(tmp_path / 'robot.yaml')))
+    os.remove(tmp_path / 'part.stl')
+    (tmp_path / 'part.stl').write_bytes(b'\0' * ((4 << 20) + 1))
+    with pytest.raises(MujocoError, match='over the 4 MiB a model file may hold'):
+        AnyArmEngine(ThrowConfig(engine='mujoco', substeps=2),
+                     robots.load(str(tmp_path / 'robot.yaml')))

@@ -145,21 +145,28 @@ def load_contextual(path, trials: int | None = None) -> ContextualConfig:
         from throw_experiments.benchmark import robots_of
 
         robot = robots_of(where, {'robot': raw['robot']}, engine)[0][1]
-    arm = text_value(where, raw.get('arm', ''), 'arm')
-    if arm:
-        from throw_sim.interface import robot_config
-
-        if raw.get('robot') is not None or raw.get('engine', 'mujoco') != 'mujoco':
-            raise ConfigError(f'{where}: an arm\'s config takes no robot settings and runs on '
-                              'the MuJoCo engine')
-        try:
-            robot_config(arm)
-        except ValueError as exc:
-            raise ConfigError(f'{where}: `arm`: {exc}') from None
-        engine = 'mujoco'
+    arm, engine = arm_of(where, raw, engine)
     return ContextualConfig(name, trials, seed, budget, baseline_budget, region, held_out,
                             tuple(float(e) for e in errors), entries, tuple(baselines), engine,
                             robot, arm)
+
+
+def arm_of(where: str, raw: dict, engine: str) -> tuple[str, str]:
+    """(the config's arm, its engine): another arm's (a robot description) runs on MuJoCo
+    and takes no robot settings; ConfigError naming what is wrong."""
+    arm = text_value(where, raw.get('arm', ''), 'arm')
+    if not arm:
+        return '', engine
+    from throw_sim.interface import robot_config
+
+    if raw.get('robot') is not None or raw.get('engine', 'mujoco') != 'mujoco':
+        raise ConfigError(f'{where}: an arm\'s config takes no robot settings and runs on '
+                          'the MuJoCo engine')
+    try:
+        robot_config(arm)
+    except ValueError as exc:
+        raise ConfigError(f'{where}: `arm`: {exc}') from None
+    return arm, 'mujoco'
 
 
 def entry_of(where: str, key, c, region) -> Entry:

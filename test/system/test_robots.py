@@ -86,7 +86,7 @@ def test_cmaes_lands_within_1_cm_of_a_reachable_target_in_4_of_5_seeds_over_ros(
     """The target is where a known theta lands, so the arm can reach it; CMA-ES (the
     learner docs/robots.md recommends on both) learns over ROS in 5000 rollouts (200
     batches of 25), and its final policy, thrown on the simulator, lands within 1 cm of
-    it in at least 4 of 5 seeds."""
+    it in at least 4 of 5 seeds (the seeds after the verdict is decided are not run)."""
     engine = engine_of(robot)
     known = np.random.default_rng(11).normal(0, 200, engine.cfg.num_params)
     target = [float(v) for v in engine.evaluate(known[None]).ball_final[0]]
@@ -94,6 +94,8 @@ def test_cmaes_lands_within_1_cm_of_a_reachable_target_in_4_of_5_seeds_over_ros(
     settings = dict(algorithm='cmaes', num_samples=25, max_iterations=200, tolerance=0.0)
     misses = []
     for seed in range(50, 55):
+        if sum(m <= 0.01 for m in misses) >= 4 or sum(m > 0.01 for m in misses) >= 2:
+            break  # decided: the seeds left cannot change the verdict
         proc = learner_over(start_node, tmp_path, 1, f'{robot}{seed}', {**settings, 'seed': seed})
         assert proc.wait(timeout=300) == 0, output_of(proc)
         result = json.loads((tmp_path / f'{robot}{seed}' / 'result.json').read_text())

@@ -37,6 +37,7 @@ from throw_sim.model import Rollout, ThrowConfig, desired_trajectory, model_fing
 from throw_sim.mujoco_engine import (CHUNK, ROLLOUT_BYTES, MujocoError, check_referenced_files,
                                      compiled_hash, read_regular_file)
 from throw_sim.robots import Robot
+from throw_sim.shapes import shapes_of
 
 BALL, GRIP, FLOOR = 'ball_throw_ball', 'ball_throw_grip', 'ball_throw_floor'
 DRIVEN = ('hinge', 'slide')
@@ -401,7 +402,9 @@ class AnyArmEngine(EvaluatesAtOnce):
                        q=qpos[:, b.joint_qpos], q_dot=qvel[:, b.joint_dof], u=u, ball=ball,
                        ball_dot=qvel[:, b.ball_dof:b.ball_dof + 3], reward=reward,
                        landing=landed[0], joint_names=self.robot.joints,
-                       chain=self.chain(qpos), floor=b.floor)
+                       chain=self.chain(qpos), floor=b.floor,
+                       shapes=shapes_of(self.mujoco, self.model, qpos,
+                                        {int(self.model.body(BALL).id)}))
 
     def chain(self, qpos: np.ndarray) -> np.ndarray:
         """(steps, joints + 1, 3): each named joint's anchor and the hand at each step's

@@ -1,5 +1,6 @@
 """A simulated throw as ROS messages, one of each per model step: JointState,
-PoseStamped of the ball, and a MarkerArray (arm links, ball, target, step counter).
+PoseStamped of the ball, and a MarkerArray (arm links, ball, target, step counter; for
+another arm than the homework's, its model's own bodies too: throw_sim.shapes).
 
 The MarkerArray of a throw's first step begins with a DELETEALL marker: viewers
 (RViz, Foxglove) clear what the previous throw left, and a reader of a bag finds
@@ -13,6 +14,8 @@ from geometry_msgs.msg import Point, PoseStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
+
+from throw_sim.shapes import shape_markers
 
 JOINT_NAMES = ('shoulder', 'elbow')
 WORLD_FRAME = 'world'
@@ -127,4 +130,6 @@ def rollout_messages(rollout, start_ns: int, dt: float, target):
                                      None if chain is not None else rollout.hand[k],
                                      rollout.ball[k], target, k + 1, steps,
                                      None if chain is None else chain[k], scale))
+        if rollout.shapes is not None:  # the model's own bodies, after the throw's markers
+            markers[-1].markers.extend(shape_markers(rollout.shapes, k, header_stamp, WORLD_FRAME))
     return stamps, joints, poses, markers

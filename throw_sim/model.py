@@ -327,6 +327,8 @@ class Rollout:
     joint_names: tuple = ()
     chain: np.ndarray = field(repr=False, default=None)
     floor: float = 0.0
+    # its model's own bodies at each step, as they are drawn (throw_sim.shapes.Shapes)
+    shapes: object = field(repr=False, default=None)
 
     @property
     def stopped_at(self) -> int | None:

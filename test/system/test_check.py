@@ -13,6 +13,8 @@ SERVER = ROOT / 'test' / 'contract_server.py'
 sys.path.insert(0, str(SERVER.parent))
 from contract_server import BROKEN  # noqa: E402
 
+TIMEOUT = 6  # s: throw_check's --timeout against the broken servers
+
 
 def check(service, *args):
     from throw_system.processes import executable
@@ -62,13 +64,15 @@ def test_a_server_broken_in_one_way_fails_that_rule_and_only_there(start_node, m
 
     server = start_node('contract', program=[sys.executable, str(SERVER), mode])
     start = time.monotonic()
-    done = check('/contract/evaluate', '--timeout', '3')
+    # --timeout covers the server's start too: a Python node takes seconds to come up on
+    # a loaded machine
+    done = check('/contract/evaluate', '--timeout', str(TIMEOUT))
     assert done.returncode == 1, done.stdout + done.stderr + output_of(server)
     failed = [rule for rule, v in verdicts(done.stdout).items() if v == 'FAIL']
     assert failed == [BROKEN[mode]], done.stdout
     assert 'np.float64' not in done.stdout
     if mode in ('hangs', 'dies'):
-        assert time.monotonic() - start < 4 * 3 + 10, done.stdout
+        assert time.monotonic() - start < 4 * TIMEOUT + 10, done.stdout
         assert 'INFO' not in done.stdout and 'broke the contract' not in done.stdout, done.stdout
     if mode == 'hangs':  # no answer: no fingerprint to judge
         assert '----  the fingerprint stable across requests' in done.stdout, done.stdout

@@ -135,3 +135,37 @@ def test_a_models_meshes_and_includes_are_held_to_the_model_files_rules(tmp_path
     with pytest.raises(MujocoError, match='over the 4 MiB a model file may hold'):
         AnyArmEngine(ThrowConfig(engine='mujoco', substeps=2),
                      robots.load(str(tmp_path / 'robot.yaml')))
+
+
+def test_a_throws_markers_draw_the_models_own_bodies_in_3d():
+    """The pusher's geoms (capsules, spheres, cylinders, its table) as markers at their
+    poses: every one at a throw's first step, the moving ones at each step after it."""
+    from visualization_msgs.msg import Marker
+
+    from throw_sim.messages import rollout_messages, throw_parts
+    from throw_sim.shapes import SHAPES_NS
+
+    arm = engine('pusher')
+    throw = arm.rollout(np.random.default_rng(4).normal(size=35) * 200)
+    _stamps, joints, poses, markers = rollout_messages(throw, 0, arm.cfg.dt, arm.cfg.target)
+    assert joints[0].name == list(robots.load('pusher').joints)
+    assert poses[-1].pose.position.z == throw.ball[-1, 2] != 0.0
+    first = [m for m in markers[0].markers if m.ns == SHAPES_NS]
+    later = [m for m in markers[50].markers if m.ns == SHAPES_NS]
+    kinds = {m.type for m in first}
+    assert {Marker.CYLINDER, Marker.SPHERE, Marker.CUBE} <= kinds  # capsules, the table
+    shapes = throw.shapes
+    assert len(first) == len(shapes.kinds) and len(later) == int(shapes.moving.sum()) > 10
+    table = next(m for m in first if m.type == Marker.CUBE)
+    assert table.pose.position.z == -0.325 and table.id not in {m.id for m in later}
+    # a moving geom is where MuJoCo has it at that step
+    m = arm.model
+    d = arm.mujoco.MjData(m)
+    d.qpos[:] = np.vstack([arm.initial[None], arm._roll(throw.theta[None], arm._single)[0][
+        0, arm.cfg.substeps - 1::arm.cfg.substeps]])[50, 1:1 + m.nq]
+    arm.mujoco.mj_kinematics(m, d)
+    g = [x for x in range(m.ngeom) if m.geom_group[x] < 3 and m.geom_rgba[x][3] > 0
+         and m.geom_bodyid[x] != m.body('ball_throw_ball').id][later[0].id]
+    got = later[0].pose.position
+    np.testing.assert_allclose((got.x, got.y, got.z), d.geom_xpos[g], atol=1e-12)
+    assert throw_parts(markers[50]) is not None  # the throw's own markers are still read

@@ -177,6 +177,11 @@ def robot_fields(values: dict) -> dict:
         robot = load(name)
     except RobotError as exc:
         raise ParameterError(str(exc)) from None
+    from throw_sim.robots import PLANE
+
+    if robot.rule == PLANE:
+        raise ParameterError(f'{robot.description}: rule {PLANE} is the homework\'s arm\'s own '
+                             '(-p robot:=arm); another arm\'s ball lands on its floor (rule floor)')
     imperfect = [k for k in ('landing_noise', 'action_noise', 'failure_rate', 'joint_limits',
                              'torque_limit') if values.get(k)]
     if imperfect:

@@ -169,3 +169,13 @@ def test_a_throws_markers_draw_the_models_own_bodies_in_3d():
     got = later[0].pose.position
     np.testing.assert_allclose((got.x, got.y, got.z), d.geom_xpos[g], atol=1e-12)
     assert throw_parts(markers[50]) is not None  # the throw's own markers are still read
+
+
+def test_only_the_homeworks_arm_keeps_the_plane_rule(tmp_path):
+    from msg_utils.params import ParameterError
+    from throw_sim.interface import robot_config
+
+    path = describe(tmp_path, REACHER + 'joints: [joint0, joint1]\nhand: fingertip\nrule: plane\n')
+    with pytest.raises(ParameterError, match="rule plane is the homework's arm's own"):
+        robot_config(str(path))
+    assert robot_config('reacher').robot == 'reacher' and robot_config('arm').robot == ''

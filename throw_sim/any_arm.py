@@ -45,15 +45,16 @@ DRIVEN = ('hinge', 'slide')
 
 def robot_of_config(cfg: ThrowConfig) -> Robot:
     """The robot a model's constants name: its description, with the model's model file
-    (where given), joints, hand, start and gains."""
+    (where given), joints, hand, start and gains (one a joint, or kp and kd for all)."""
     from dataclasses import replace
 
     from throw_sim.robots import load
 
     robot = load(cfg.robot)
+    joints = len(cfg.joints)
+    kp, kd = (cfg.gains[:joints], cfg.gains[joints:]) if cfg.gains else ((cfg.kp,), (cfg.kd,))
     return replace(robot, model_file=cfg.model_file or robot.model_file, joints=cfg.joints,
-                   hand=cfg.hand, start=cfg.start, kp=(cfg.kp,), kd=(cfg.kd,),
-                   substeps=cfg.substeps)
+                   hand=cfg.hand, start=cfg.start, kp=kp, kd=kd, substeps=cfg.substeps)
 
 
 @dataclass(frozen=True)

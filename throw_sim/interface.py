@@ -29,9 +29,9 @@ _DEFAULT = ThrowConfig()
 # The parameters that define the model (a learner compares them across simulators).
 MODEL_PARAMS = ('engine', 'basis', 'target', 'release_step', 'kp', 'kd', 'dt', 'steps', 'substeps',
                 'model_file', 'landing_noise', 'action_noise', 'failure_rate', 'joint_limits',
-                'torque_limit', 'robot', 'joints', 'hand', 'start')
+                'torque_limit', 'robot', 'joints', 'hand', 'start', 'gains')
 # Those that only the MuJoCo engine takes: set for another engine, they are refused.
-MUJOCO_ONLY = ('substeps', 'model_file', 'robot', 'joints', 'hand', 'start')
+MUJOCO_ONLY = ('substeps', 'model_file', 'robot', 'joints', 'hand', 'start', 'gains')
 # What a robot's description gives the node's parameters that are not given at start
 # (its model file, joints, hand and start are the model's where those are left empty).
 FROM_ROBOT = ('engine', 'kp', 'kd', 'substeps', 'target', CONTEXT_REGION)
@@ -105,6 +105,10 @@ PARAMS = (
     ParamSpec('start', [], 'mujoco, a robot: the start of each joint (rad or m; empty: the '
               'robot\'s, else the model\'s keyframe home, else its qpos0). Each joint\'s DMP '
               'has its start as its goal (read only).', read_only=True, any_list=True),
+    ParamSpec('gains', [], 'mujoco, a robot: the gains of each joint, [kp of each joint, then kd '
+              'of each] (empty: kp and kd for every joint; the robot\'s where its description '
+              'gives one a joint and kp and kd are not given; read only).', read_only=True,
+              any_list=True),
     ParamSpec('landing_noise', _DEFAULT.landing_noise, 'A robot\'s imperfection: the standard '
               'deviation (m) of a Gaussian scatter of the landing seen, as a camera or a gust '
               'gives; the answer\'s ball_final and return are of the landing seen. Drawn from '
@@ -166,7 +170,7 @@ def robot_fields(values: dict) -> dict:
     description's name, joints, hand and start, the parameters' where given."""
     name = str(values.get('robot') or '')
     if name in HOMEWORK_ROBOTS:
-        for key in ('joints', 'hand', 'start'):
+        for key in ('joints', 'hand', 'start', 'gains'):
             if values.get(key):
                 raise ParameterError(f'{key} applies to a robot (-p robot:=pusher, or a '
                                      'description of one\'s own), not to the homework\'s arm')
@@ -192,7 +196,8 @@ def robot_fields(values: dict) -> dict:
         raise ParameterError(f'joints names {len(joints)} joints; at most {MAX_JOINTS}')
     return {'engine': 'mujoco', 'robot': name, 'joints': joints,
             'hand': str(values.get('hand') or robot.hand),
-            'start': tuple(float(v) for v in values.get('start') or robot.start)}
+            'start': tuple(float(v) for v in values.get('start') or robot.start),
+            'gains': tuple(float(v) for v in values.get('gains') or ())}
 
 
 def with_robot_defaults(values: dict, given) -> dict:
@@ -208,9 +213,16 @@ def with_robot_defaults(values: dict, given) -> dict:
     except RobotError as exc:
         raise ParameterError(str(exc)) from None
     described = {'engine': 'mujoco', 'target': list(robot.target), CONTEXT_REGION: list(robot.context_region),
-                 'kp': robot.kp[0] if robot.kp else None, 'kd': robot.kd[0] if robot.kd else None,
+                 'kp': robot.kp[0] if len(robot.kp) == 1 else None,
+                 'kd': robot.kd[0] if len(robot.kd) == 1 else None,
                  'substeps': robot.substeps}
     out = dict(values)
+    joints = len(values.get('joints') or robot.joints)
+    if (len(robot.kp) > 1 or len(robot.kd) > 1) and not {'kp', 'kd', 'gains'} & set(given) \
+            and len(robot.joints) == joints:
+        kp = robot.kp * joints if len(robot.kp) == 1 else robot.kp
+        kd = robot.kd * joints if len(robot.kd) == 1 else robot.kd
+        out['gains'] = [*kp, *kd]
     for key in FROM_ROBOT:
         value = described[key]
         if key not in given and value not in (None, []):

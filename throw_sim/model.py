@@ -85,6 +85,8 @@ class ThrowConfig:
     robot: str = ''
     joints: tuple = ()
     hand: str = ''
+    # a robot's gains a joint, (kp of each joint, then kd of each); empty: kp and kd
+    gains: tuple = ()
 
     @property
     def num_params(self) -> int:
@@ -118,6 +120,9 @@ class ThrowConfig:
         if self.robot and not (self.joints and all(isinstance(j, str) for j in self.joints)):
             out.append(f'the robot {self.robot!r} needs the names of the joints theta drives, '
                        f'got {list(self.joints)!r}')
+        if self.gains and (len(self.gains) != 2 * len(self.joints) or min(self.gains) < 0):
+            out.append(f'gains must be {2 * len(self.joints)} numbers >= 0 (kp of each joint, '
+                       f'then kd of each), got {list(self.gains)}')
         if self.engine not in ENGINES:
             out.append(f'engine must be one of {", ".join(ENGINES)}, got {self.engine!r}')
         if isinstance(self.basis, bool) or not isinstance(self.basis, int) \
@@ -166,7 +171,8 @@ def config_of(facts: dict) -> ThrowConfig:
     them empty."""
     names = {f.name for f in fields(ThrowConfig)}
     if not facts.get('robot'):
-        names -= {'joints', 'hand'} | ({'start'} if facts.get('start') in ([], ()) else set())
+        names -= {'joints', 'hand', 'gains'} | ({'start'} if facts.get('start') in ([], ())
+                                                 else set())
     return ThrowConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in facts.items()
                           if k in names})
 
@@ -174,7 +180,7 @@ def config_of(facts: dict) -> ThrowConfig:
 # Constants added after fingerprints were first given out, and their defaults: at the
 # default a constant is left out of the fingerprint, so a model that predates it keeps
 # its fingerprint (and its checkpoints and bags theirs).
-LATER_CONSTANTS = {'basis': NUM_BASIS, 'robot': '', 'joints': (), 'hand': ''}
+LATER_CONSTANTS = {'basis': NUM_BASIS, 'robot': '', 'joints': (), 'hand': '', 'gains': ()}
 
 
 def model_fingerprint(cfg: ThrowConfig, extra: str = '') -> str:

@@ -100,7 +100,8 @@ class ThrowSimNode(Node):
         say the model it serves."""
         from rclpy.parameter import Parameter
 
-        changed = [Parameter(k, value=v) for k, v in values.items() if v != self._values[k]]
+        changed = [Parameter(k, value=v) for k, v in values.items()
+                   if k in interface.FROM_ROBOT and v != self._values[k]]
         if changed:
             self.set_parameters(changed)
         self._values = values
@@ -125,6 +126,8 @@ class ThrowSimNode(Node):
             keep(self, 'joints', list(cfg.joints))
             keep(self, 'hand', cfg.hand)
             keep(self, 'start', [float(v) for v in self.evaluator.built.start])
+            if cfg.gains:
+                keep(self, 'gains', list(cfg.gains))
 
     def _publish_model(self) -> None:
         engine = self.evaluator

@@ -103,3 +103,18 @@ def test_cmaes_lands_within_1_cm_of_a_reachable_target_in_4_of_5_seeds_over_ros(
         landing = engine.evaluate(np.array([result['final_mean']])).ball_final[0]
         misses.append(float(np.linalg.norm(landing - np.array(target))))
     assert sum(m <= 0.01 for m in misses) >= 4, misses
+
+
+def test_a_descriptions_gains_a_joint_are_the_simulators_and_its_models(start_node, ros_client,
+                                                                        tmp_path):
+    path = tmp_path / 'reacher_gains.yaml'
+    path.write_text('model: gymnasium:envs/mujoco/assets/reacher.xml\njoints: [joint0, joint1]\n'
+                    'hand: fingertip\nkp: [300.0, 100.0]\nkd: 20.0\nsubsteps: 2\n'
+                    'integrator: implicitfast\n')
+    start_node('throw_sim', {'robot': str(path)})
+    assert ros_client.wait_for_service(15.0)
+    cfg, num_params = served_model(ros_client)
+    assert cfg.gains == (300.0, 100.0, 20.0, 20.0) and num_params == 10
+    thetas = np.random.default_rng(5).normal(0, 200, (4, 10))
+    rewards, _balls = ros_client.evaluate(thetas)
+    assert np.array_equal(rewards, engine_of(str(path)).evaluate(thetas).rewards)

@@ -94,7 +94,7 @@ REACHER = 'model: gymnasium:envs/mujoco/assets/reacher.xml\n'
      'unknown keys elbow (a description takes model, joints, hand'),
     ('model: x.xml\nhand: h\n', 'missing keys joints'),
     (REACHER + 'joints: [joint0]\nhand: fingertip\nkp: [1, 2, 3]\n',
-     "kp must be one gain >= 0 (every joint's), got [1, 2, 3]"),
+     'kp must be one gain >= 0 or one a joint (1), got [1, 2, 3]'),
     ('model: gymnasium:envs/mujoco/assets/pusher_v5.xml\njoints: [r_wrist_roll_joint]\n'
      'hand: tips_arm\n', 'has a gravity of [0.0, 0.0, 0.0]: a ball lands on the floor only'),
     ('model: broken.xml\njoints: [a]\nhand: b\n', 'cannot load the MuJoCo model'),
@@ -179,3 +179,23 @@ def test_only_the_homeworks_arm_keeps_the_plane_rule(tmp_path):
     with pytest.raises(ParameterError, match="rule plane is the homework's arm's own"):
         robot_config(str(path))
     assert robot_config('reacher').robot == 'reacher' and robot_config('arm').robot == ''
+
+
+def test_a_descriptions_gains_a_joint_drive_each_joint_unless_kp_and_kd_are_given(tmp_path):
+    from throw_sim.engines import engine_for
+    from throw_sim.interface import robot_config
+
+    path = describe(tmp_path, REACHER + 'joints: [joint0, joint1]\nhand: fingertip\n'
+                              'kp: [300.0, 100.0]\nkd: 20.0\n')
+    cfg = robot_config(str(path))
+    assert cfg.gains == (300.0, 100.0, 20.0, 20.0)
+    m = engine_for(cfg).model
+    assert [m.actuator(f'{j}_{k}').gainprm[0] for j in ('joint0', 'joint1') for k in 'pv'] == \
+        [300.0, 20.0, 100.0, 20.0]
+    given = robot_config(str(path), kp=50.0)
+    assert given.gains == () and engine_for(given).model.actuator('joint1_p').gainprm[0] == 50.0
+    assert robot_config('pusher').gains == ()  # one kp and one kd: the parameters'
+    from msg_utils.params import ParameterError
+
+    with pytest.raises(ParameterError, match='gains must be 4 numbers >= 0'):
+        robot_config(str(path), gains=[1.0, 2.0])

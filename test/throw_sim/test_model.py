@@ -120,7 +120,7 @@ def test_the_homeworks_basis_count_is_the_default_and_keeps_its_fingerprint():
     """A model that predates `basis` is the default one: same answers, same fingerprint."""
     cfg = ThrowConfig()
     assert cfg.basis == 5 and cfg.num_params == NUM_PARAMS == 10
-    before = repr(cfg).replace(', basis=5', '').replace(", robot='', joints=(), hand=''", '')
+    before = repr(cfg).replace(', basis=5', '').replace(", robot='', joints=(), hand='', gains=()", '')
     assert model_fingerprint(cfg) == fingerprint_of(before)  # as the constants before them
     assert model_fingerprint(ThrowConfig(basis=6)) != model_fingerprint(cfg)
 

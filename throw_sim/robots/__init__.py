@@ -170,9 +170,9 @@ def _optional(raw: dict, where: str, count: int) -> dict:
     for key in ('kp', 'kd'):
         if key in raw:
             gains = _numbers(where, key, raw[key])
-            if len(gains) != 1 or min(gains) < 0:
-                raise RobotError(f'{where}: {key} must be one gain >= 0 (every joint\'s), '
-                                 f'got {raw[key]!r}')
+            if len(gains) not in (1, count) or min(gains) < 0:
+                raise RobotError(f'{where}: {key} must be one gain >= 0 or one a joint '
+                                 f'({count}), got {raw[key]!r}')
             fields[key] = gains
     for key in ('floor', 'gravity'):
         if raw.get(key) is not None:

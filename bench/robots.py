@@ -15,12 +15,10 @@ ROBOTS = ('reacher', 'pusher')
 
 
 def engine_of(robot: str):
-    from msg_utils.params import defaults
     from throw_sim.engines import engine_for
-    from throw_sim.interface import PARAMS, config_from, with_robot_defaults
+    from throw_sim.interface import robot_config
 
-    values = with_robot_defaults({**defaults(PARAMS), 'robot': robot}, {'robot'})
-    return engine_for(config_from(values), threads=os.cpu_count())
+    return engine_for(robot_config(robot), threads=os.cpu_count())
 
 
 def served_rate(robot: str, batch: np.ndarray, repeats: int) -> float:

@@ -136,20 +136,31 @@ def load_art(path, trials: int | None = None) -> ArtConfig:
                           'the homework model\'s best return (docs/experiments.md says how the '
                           'MuJoCo one was estimated)')
     r_star = finite_number(where, raw.get('r_star', R_STAR), 'r_star')
-    targets = raw.get('targets', list(TARGETS))
-    if not isinstance(targets, list) or not targets or not all(
-            isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 for t in targets):
-        raise ConfigError(f'{path}: targets must be a list of positive regrets, got {targets!r}')
-    configurations = raw.get('configurations')
-    if not isinstance(configurations, dict) or not configurations:
-        raise ConfigError(f'{path}: configurations must be a non-empty mapping')
+    targets = targets_of(where, raw, TARGETS, 'positive regrets')
+    configurations = configurations_of(where, raw)
     entries = [entry_of(f'{path}: configurations.{key}', key, c, 'sizes' in raw)
                for key, c in configurations.items()]
     sizes = sizes_of(str(path), raw, budget, r_star, engine, entries)
-    return ArtConfig(name, trials, seed, budget, r_star,
-                     tuple(float(t) for t in targets), tuple(entries), engine,
+    return ArtConfig(name, trials, seed, budget, r_star, targets, tuple(entries), engine,
                      robots_of(str(path), raw.get('robots'), engine), sizes,
                      quality_of(str(path), raw, entries, sizes))
+
+
+def targets_of(where: str, raw: dict, default, what: str) -> tuple[float, ...]:
+    """A config's targets, positive numbers (`what` they are), or ConfigError."""
+    targets = raw.get('targets', list(default))
+    if not isinstance(targets, list) or not targets or not all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 for t in targets):
+        raise ConfigError(f'{where}: targets must be a list of {what}, got {targets!r}')
+    return tuple(float(t) for t in targets)
+
+
+def configurations_of(where: str, raw: dict) -> dict:
+    """A config's configurations, a non-empty mapping, or ConfigError."""
+    configurations = raw.get('configurations')
+    if not isinstance(configurations, dict) or not configurations:
+        raise ConfigError(f'{where}: configurations must be a non-empty mapping')
+    return configurations
 
 
 def arm_config(where: str, raw: dict, name: str, trials: int, seed: int, budget: int):
@@ -167,17 +178,12 @@ def arm_config(where: str, raw: dict, name: str, trials: int, seed: int, budget:
         dim = robot_config(arm).num_params
     except ValueError as exc:
         raise ConfigError(f'{where}: `arm`: {exc}') from None
-    targets = raw.get('targets', list(MISS_TARGETS))
-    if not isinstance(targets, list) or not targets or not all(
-            isinstance(t, (int, float)) and not isinstance(t, bool) and t > 0 for t in targets):
-        raise ConfigError(f'{where}: targets must be a list of landing misses (m), got {targets!r}')
-    configurations = raw.get('configurations')
-    if not isinstance(configurations, dict) or not configurations:
-        raise ConfigError(f'{where}: configurations must be a non-empty mapping')
+    targets = targets_of(where, raw, MISS_TARGETS, 'landing misses (m)')
+    configurations = configurations_of(where, raw)
     entries = [entry_of(f'{where}: configurations.{key}', key, c, True, dim)
                for key, c in configurations.items()]
-    return ArtConfig(name, trials, seed, budget, 0.0, tuple(float(t) for t in targets),
-                     tuple(entries), 'mujoco', quality='miss', arm=arm)
+    return ArtConfig(name, trials, seed, budget, 0.0, targets, tuple(entries), 'mujoco',
+                     quality='miss', arm=arm)
 
 
 def entry_of(where: str, key, c, sized: bool, dim: int = NUM_PARAMS) -> Entry:

@@ -63,10 +63,8 @@ class Built:
 
     model: object
     start: np.ndarray  # the named joints' start
-    kp: np.ndarray
-    kd: np.ndarray
     floor: float
-    grip: int  # the weld's index among the equalities
+    grip: int  # the grip's index among the equalities
     ball_qpos: int
     ball_dof: int
     joint_qpos: np.ndarray
@@ -106,6 +104,12 @@ def _checked_joints(mujoco, robot: Robot, m, path: Path) -> list[int]:
     return ids
 
 
+def rest_pose(m) -> np.ndarray:
+    """The model's qpos at rest: its keyframe `home`, else qpos0."""
+    home = [k for k in range(m.nkey) if m.key(k).name == 'home']
+    return m.key_qpos[home[0]] if home else m.qpos0
+
+
 def _start(mujoco, robot: Robot, m, ids: list[int], path: Path) -> np.ndarray:
     """The named joints' start: the description's, else the keyframe home's, else qpos0."""
     adr = m.jnt_qposadr[ids]
@@ -114,8 +118,7 @@ def _start(mujoco, robot: Robot, m, ids: list[int], path: Path) -> np.ndarray:
         if len(start) != len(ids):
             raise MujocoError(f'start has {len(start)} angles for {len(ids)} joints')
     else:
-        home = [k for k in range(m.nkey) if m.key(k).name == 'home']
-        start = (m.key_qpos[home[0]] if home else m.qpos0)[adr].astype(float)
+        start = rest_pose(m)[adr].astype(float)
     for i, value in zip(ids, start):
         low, high = m.jnt_range[i]
         if m.jnt_limited[i] and not low <= value <= high:
@@ -124,7 +127,7 @@ def _start(mujoco, robot: Robot, m, ids: list[int], path: Path) -> np.ndarray:
     return start
 
 
-def _hand(mujoco, spec, m, robot: Robot, path: Path):
+def _hand(m, robot: Robot, path: Path):
     """(the hand's body name, the ball's pose in that body's frame) of a site or a body."""
     sites = [m.site(i).name for i in range(m.nsite)]
     bodies = [m.body(i).name for i in range(m.nbody)]
@@ -149,7 +152,7 @@ def build(mujoco, robot: Robot, cfg: ThrowConfig) -> Built:
     spec, as_given = _model_of(mujoco, path)
     ids = _checked_joints(mujoco, robot, as_given, path)
     start = _start(mujoco, robot, as_given, ids, path)
-    hand_body, hand_offset = _hand(mujoco, spec, as_given, robot, path)
+    hand_body, hand_offset = _hand(as_given, robot, path)
     kp = _gains(robot.kp, cfg.kp, len(ids))
     kd = _gains(robot.kd, cfg.kd, len(ids))
     held = _rest_of(mujoco, as_given, ids)
@@ -177,7 +180,7 @@ def build(mujoco, robot: Robot, cfg: ThrowConfig) -> Built:
         raise MujocoError(f'{path} has a gravity of {m.opt.gravity.tolist()}: a ball lands on '
                           'the floor only under a gravity along -z; give the description one '
                           '(gravity: 9.81)')
-    return Built(m, start, kp, kd, floor, m.equality(GRIP).id, int(m.jnt_qposadr[m.joint(BALL).id]),
+    return Built(m, start, floor, m.equality(GRIP).id, int(m.jnt_qposadr[m.joint(BALL).id]),
                  int(m.jnt_dofadr[m.joint(BALL).id]),
                  np.array([m.jnt_qposadr[m.joint(j).id] for j in robot.joints]),
                  np.array([m.jnt_dofadr[m.joint(j).id] for j in robot.joints]))
@@ -186,8 +189,7 @@ def build(mujoco, robot: Robot, cfg: ThrowConfig) -> Built:
 def _rest_of(mujoco, m, ids) -> dict:
     """{joint: its start} of the model's hinge and slide joints theta does not drive: the
     keyframe home's, else qpos0."""
-    home = [k for k in range(m.nkey) if m.key(k).name == 'home']
-    rest = m.key_qpos[home[0]] if home else m.qpos0
+    rest = rest_pose(m)
     kinds = joint_kinds(mujoco)
     return {m.joint(i).name: float(rest[m.jnt_qposadr[i]]) for i in range(m.njnt)
             if i not in ids and kinds[int(m.jnt_type[i])] in DRIVEN}
@@ -294,10 +296,8 @@ class AnyArmEngine(EvaluatesAtOnce):
             if int(m.eq_type[i]) == int(mujoco.mjtEq.mjEQ_JOINT):
                 d.qpos[m.jnt_qposadr[m.eq_obj1id[i]]] = m.eq_data[i][0]
         mujoco.mj_kinematics(m, d)
-        hand = m.eq_obj1id[b.grip]
-        offset = m.eq_data[b.grip][:3]
-        d.qpos[b.ball_qpos:b.ball_qpos + 3] = d.xpos[hand] + d.xmat[hand].reshape(3, 3) @ offset
-        d.qpos[b.ball_qpos + 3:b.ball_qpos + 7] = d.xquat[hand]
+        d.qpos[b.ball_qpos:b.ball_qpos + 3] = self.hand_point(d)
+        d.qpos[b.ball_qpos + 3:b.ball_qpos + 7] = d.xquat[m.eq_obj1id[b.grip]]
         d.eq_active[:] = 1
         mujoco.mj_forward(m, d)
         state = np.empty(mujoco.mj_stateSize(m, self.state_spec))
@@ -410,15 +410,20 @@ class AnyArmEngine(EvaluatesAtOnce):
     def chain(self, qpos: np.ndarray) -> np.ndarray:
         """(steps, joints + 1, 3): each named joint's anchor and the hand at each step's
         qpos, the points a drawing of the arm joins."""
-        mujoco, m, b = self.mujoco, self.model, self.built
+        mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
         ids = [m.joint(j).id for j in self.robot.joints]
-        hand = m.eq_obj1id[b.grip]
-        offset = m.eq_data[b.grip][:3]
         out = np.empty((len(qpos), len(ids) + 1, 3))
         for k, q in enumerate(qpos):
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             out[k, :-1] = d.xanchor[ids]
-            out[k, -1] = d.xpos[hand] + d.xmat[hand].reshape(3, 3) @ offset
+            out[k, -1] = self.hand_point(d)
         return out
+
+    def hand_point(self, d) -> np.ndarray:
+        """Where the ball is held, in the world, at d's kinematics: the grip's point on
+        the hand's body."""
+        m, b = self.model, self.built
+        hand = m.eq_obj1id[b.grip]
+        return d.xpos[hand] + d.xmat[hand].reshape(3, 3) @ m.eq_data[b.grip][:3]

@@ -13,13 +13,10 @@ pytestmark = pytest.mark.ros
 
 
 def engine_of(robot: str, **values):
-    from msg_utils.params import defaults
     from throw_sim.engines import engine_for
-    from throw_sim.interface import PARAMS, config_from, with_robot_defaults
+    from throw_sim.interface import robot_config
 
-    given = {'robot', *values}
-    return engine_for(config_from(with_robot_defaults(
-        {**defaults(PARAMS), 'robot': robot, **values}, given)))
+    return engine_for(robot_config(robot, **values))
 
 
 def test_a_simulator_of_the_pusher_serves_its_seven_joints_as_in_process(start_node, ros_client):

@@ -58,8 +58,8 @@ def cmd_info(bag: Bag, args) -> int:
 
 @dataclass
 class Throw:
-    """One recorded throw as it is drawn, on the x-y plane: the arm's points and the
-    ball at each step, and the target."""
+    """One recorded throw: the arm's points (in 3-D) and the ball (on the x-y plane, where
+    it is drawn) at each step, and the target."""
 
     iteration: int
     log_time: int
@@ -69,7 +69,7 @@ class Throw:
     target: tuple = (np.nan, np.nan)
 
     def arrays(self):
-        """(arm points (steps, n, 2), ball (steps, 2))."""
+        """(arm points (steps, n, 3), ball (steps, 2))."""
         return np.array(self.chain), np.array(self.ball)
 
     @property
@@ -104,7 +104,7 @@ def throws_of(bag: Bag, progress) -> list[Throw]:
             throws.append(current)
         points, ball, target = parts
         current.target = tuple(target[:2])
-        current.chain.append(points[:, :2])
+        current.chain.append(points)  # in 3-D: a 2-joint robot is not the homework's plane
         current.ball.append(ball[:2])
         current.stamps.append(stamp_ns(arr.markers[-1].header.stamp))
     return throws

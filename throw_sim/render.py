@@ -31,10 +31,11 @@ def arm_chain(rollout) -> np.ndarray:
 
 
 def view_of(chain: np.ndarray, ball: np.ndarray, target) -> tuple:
-    """The x and y limits a throw is drawn in: the homework's, or what shows every point
-    of another arm, its ball and its target."""
+    """The x and y limits a throw is drawn in: the homework's (an arm of three points in
+    the z = 0 plane: its shoulder, elbow and hand), or what shows every point of another
+    arm (in 3-D), its ball and its target."""
     chain = np.asarray(chain)
-    if chain.shape[-2:] == (3, 2):
+    if chain.shape[-2] == 3 and (chain.shape[-1] == 2 or not np.any(chain[..., 2:])):
         return HOMEWORK_VIEW
     points = np.vstack([chain[..., :2].reshape(-1, 2), np.asarray(ball)[:, :2],
                         np.asarray(target, dtype=float)[None, :2]])

@@ -199,3 +199,25 @@ def test_a_descriptions_gains_a_joint_drive_each_joint_unless_kp_and_kd_are_give
 
     with pytest.raises(ParameterError, match='gains must be 4 numbers >= 0'):
         robot_config(str(path), gains=[1.0, 2.0])
+
+
+def test_a_two_joint_robots_throw_is_drawn_in_its_own_view_from_a_bag_too():
+    """The reacher's arm has three points, as the homework's; drawn from its markers (what
+    throw_replay render has), it is shown at its own scale, not in the homework's view."""
+    from throw_sim.messages import rollout_messages, throw_parts
+    from throw_sim.model import simulate
+    from throw_sim.render import HOMEWORK_VIEW, arm_chain, view_of
+
+    arm = engine('reacher')
+    throw = arm.rollout(np.random.default_rng(6).normal(size=10) * 200)
+    markers = rollout_messages(throw, 0, arm.cfg.dt, arm.cfg.target)[3]
+    seen = np.array([throw_parts(m)[0] for m in markers])
+    assert seen.shape == (100, 3, 3)
+    for chain in (seen, arm_chain(throw)):
+        view = view_of(chain, throw.ball, arm.cfg.target)
+        assert view != HOMEWORK_VIEW and view[0][1] - view[0][0] < 1.0
+    homework = simulate(np.zeros(10))
+    markers = rollout_messages(homework, 0, 0.01, (2.0, 1.0))[3]
+    seen = np.array([throw_parts(m)[0] for m in markers])
+    assert view_of(seen, homework.ball, (2.0, 1.0)) == HOMEWORK_VIEW
+    assert view_of(arm_chain(homework), homework.ball, (2.0, 1.0)) == HOMEWORK_VIEW

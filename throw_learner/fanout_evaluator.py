@@ -250,5 +250,5 @@ class ScheduledBatch:
                 raise EvaluationError('no usable simulator is left: ' + '; '.join(
                     f'{n}: {why}' for n, why in ev.pool.vetting.verdicts.items()))
             ev.pool.vet(now)
-            self.send(now)
+            self.send(time.monotonic())  # a vetting may have waited: a request's clock starts now
             arrived = ev.wait(0.05)

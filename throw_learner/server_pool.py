@@ -127,6 +127,7 @@ class ServerPool:
         self.watch: ParameterWatch | None = None
         self.revetted: set[str] = set()  # vetted again after a refusal, not answered since
         self._twins_looked = time.monotonic()  # when the graph was last looked at for twins
+        self.twins_heard: dict[str, frozenset] = {}  # server -> its ~/model publishers heard
 
     # ---- the servers ----
 
@@ -344,8 +345,16 @@ def twin_models(pool: ServerPool, name: str) -> None:
     count = sum(f'{ns.rstrip("/")}/{n}' == node for n, ns in pool.node.get_node_names_and_namespaces())
     if count < 2:
         return
+    # a node killed stays on the graph until its lease ends (Fast DDS: 20 s) and its
+    # restart beside it says the same model: the publishers heard once are not asked again
+    publishers = frozenset(bytes(info.endpoint_gid)
+                           for info in pool.node.get_publishers_info_by_topic(f'{node}/model'))
+    if pool.twins_heard.get(name) == publishers:
+        return
     models = models_at(pool, name)
-    if len(models) > 1:
+    if len(models) < 2:
+        pool.twins_heard[name] = publishers
+    else:
         mine = pool.vetting.declared_fingerprint
         other = next((f for f in models if f != mine), None)
         pool.vetting.exclude(name, f'{count} nodes named {node} are in this ROS domain, of '
@@ -367,16 +376,20 @@ def two_models(pool: ServerPool, name: str, fingerprint: str, models=None) -> st
     return f'; if two servers answer at {name} (another node of its name in this domain), {how}'
 
 
-def models_at(pool: ServerPool, name: str, seconds: float = 3.0) -> dict:
+def models_at(pool: ServerPool, name: str, seconds: float = 3.0, after_first: float = 1.0) -> dict:
     """{fingerprint: model} of the servers at `name` that say their model on their node's
-    latched ~/model topic (throw_sim does), heard within `seconds`."""
+    latched ~/model topic (throw_sim does), heard within `seconds`, and at most
+    `after_first` s after the first: the latched messages of the nodes on the graph come
+    together, and a node killed never sends one."""
     import json
 
     from std_msgs.msg import String
 
-    found = {}
+    found, first = {}, []
 
     def heard(msg) -> None:
+        if not first:
+            first.append(time.monotonic())
         try:
             facts = json.loads(msg.data)
             found[facts['fingerprint']] = facts['model']
@@ -386,7 +399,8 @@ def models_at(pool: ServerPool, name: str, seconds: float = 3.0) -> dict:
     subscription = pool.node.create_subscription(String, f'{server_node(name)}/model', heard,
                                                  qos.reliable(10, latched=True))
     try:
-        pool.spinner.wait_until(lambda: len(found) >= 2, seconds)
+        pool.spinner.wait_until(lambda: len(found) >= 2 or bool(first) and
+                                time.monotonic() - first[0] > after_first, seconds)
     finally:
         pool.node.destroy_subscription(subscription)
     return found

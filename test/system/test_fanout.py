@@ -69,9 +69,11 @@ def test_sigkill_of_one_simulator_of_three_mid_run_is_bit_identical(start_node, 
 @pytest.mark.ros
 def test_the_only_simulator_restarted_within_reconnect_timeout_is_bit_identical(start_node,
                                                                                 tmp_path):
+    """The killed node stays on the graph beside its restart until its lease ends (20 s):
+    the run goes on well before that."""
     first = sims(start_node, 1, real_time_factor=100.0)[0]  # 10 ms a rollout
     proc = learn_over(start_node, tmp_path, 1, 'restart', max_iterations=30, call_timeout=1.0,
-                      reconnect_timeout=20.0)
+                      reconnect_timeout=8.0)
     wait_for_iteration(proc, 8)
     first.end(signal.SIGKILL)
     time.sleep(0.5)

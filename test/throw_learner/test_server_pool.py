@@ -50,12 +50,12 @@ def servers(make_nodes):
     servers, every node spun by the evaluator's executor."""
     made = []
 
-    def make(*answers, gains=None):
+    def make(*answers, gains=None, call_timeout=5.0):
         gains = gains or [1.0] * len(answers)
         *nodes, executor = make_nodes('pool_client', *[f'fake_{i}' for i in range(len(answers))])
         fakes = [FakeServer(n, g, a) for n, g, a in zip(nodes[1:], gains, answers)]
         evaluator = FanOutEvaluator.over(nodes[0], executor, [f.name for f in fakes],
-                                         call_timeout=5.0, reconnect_timeout=2.0)
+                                         call_timeout=call_timeout, reconnect_timeout=2.0)
         made.append(evaluator)
         return evaluator, fakes
 
@@ -116,3 +116,18 @@ def test_a_batch_with_no_usable_server_left_fails_naming_why_each_was_dropped(se
     with pytest.raises(EvaluationError, match='no usable simulator is left: '
                                               f'{fakes[0].name}: it answered 3 rewards for 4'):
         evaluator.evaluate(np.ones((4, SIZE)))
+
+
+def test_a_request_sent_after_a_long_vetting_is_given_its_whole_call_timeout(servers, monkeypatch):
+    """A vetting can wait longer than call_timeout (the twin check listens for a killed
+    node's model until its lease ends); the request sent after it is not given up at once."""
+    import time
+
+    from throw_learner import server_pool
+
+    evaluator, fakes = servers('well', call_timeout=1.0)
+    started(evaluator)
+    monkeypatch.setattr(server_pool, 'twin_models', lambda pool, name: time.sleep(1.5))
+    evaluator.pool.vetting.forget(fakes[0].name)  # as after a request given up
+    thetas = np.ones((4, SIZE))
+    assert np.array_equal(evaluator.evaluate(thetas).rewards, task(thetas)[0])

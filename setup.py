@@ -8,8 +8,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=['msg_utils', 'throw_protocols', 'throw_contract', 'throw_sim', 'throw_sim.robots',
-              'throw_learner', 'throw_learner.algorithms', 'throw_experiments', 'throw_bag',
-              'throw_viz', 'throw_system'],
+              'throw_learner', 'throw_learner.algorithms', 'throw_robot', 'throw_experiments',
+              'throw_bag', 'throw_viz', 'throw_system'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -26,6 +26,7 @@ setup(
     entry_points={
         'console_scripts': [
             'throw_sim = throw_sim:main',
+            'throw_robot = throw_robot:main',
             'throw_learner = throw_system:learner_main',
             'throw_policy = throw_system:policy_main',
             'throw_record = throw_bag:main',

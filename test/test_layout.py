@@ -9,8 +9,9 @@ ROOT = Path(__file__).resolve().parent.parent
 # (msg_utils and throw_protocols share the ground floor, the simulator and the learner a
 # floor, throw_experiments and throw_bag a floor, and import neither each other;
 # bench, the benchmarks, is on top).
-FLOORS = {'msg_utils': 0, 'throw_protocols': 0, 'throw_contract': 1, 'throw_sim': 2, 'throw_learner': 2,
-          'throw_experiments': 4, 'throw_bag': 4, 'throw_viz': 5, 'throw_system': 6, 'bench': 7}
+FLOORS = {'msg_utils': 0, 'throw_protocols': 0, 'throw_contract': 1, 'throw_sim': 2,
+          'throw_learner': 2, 'throw_robot': 3, 'throw_experiments': 4, 'throw_bag': 4,
+          'throw_viz': 5, 'throw_system': 6, 'bench': 7}
 
 
 def imported_packages(path: Path):

@@ -7,6 +7,7 @@ from msg_utils import qos
 from msg_utils.names import Topic
 from throw_contract import names as contract
 from throw_learner import interface as learner
+from throw_robot import interface as robot
 from throw_sim import interface as sim
 
 ROSOUT = Topic('/rosout', 'rcl_interfaces/msg/Log', qos.ROSOUT)
@@ -14,6 +15,7 @@ ROSOUT = Topic('/rosout', 'rcl_interfaces/msg/Log', qos.ROSOUT)
 SYSTEM_TOPICS: dict[str, Topic] = {
     **sim.NAMES.resolved_topics(),
     **learner.NAMES.resolved_topics(),
+    **robot.NAMES.resolved_topics(),
     ROSOUT.name: ROSOUT,
 }
 

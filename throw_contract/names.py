@@ -20,6 +20,16 @@ BALL_POSE = Topic('ball_pose', 'geometry_msgs/msg/PoseStamped', qos.ROLLOUT_STRE
 MARKERS = Topic('~/markers', 'visualization_msgs/msg/MarkerArray', qos.ROLLOUT_STREAM)
 THROW_TOPICS = (JOINT_STATES, BALL_POSE, MARKERS)
 
+# A robot's own interfaces (throw_robot serves the contract over them; throw_sim with
+# interface robot stands in for the robot): the trajectory a throw commands, with the
+# gripper's opening in it; where the ball came down (a ball tracker's); whether the robot
+# is ready for the next throw (at the start, still, the ball in the hand), latched.
+JOINT_TRAJECTORY = Topic('joint_trajectory', 'trajectory_msgs/msg/JointTrajectory',
+                         qos.reliable(10))
+BALL_LANDING = Topic('ball_landing', 'geometry_msgs/msg/PointStamped', qos.reliable(10))
+READY = Topic('ready', 'std_msgs/msg/Bool', qos.FACT)
+ROBOT_TOPICS = (JOINT_TRAJECTORY, JOINT_STATES, BALL_LANDING, READY)
+
 # The parameters of the node that owns the service: the length of one parameter vector
 # (required), the most vectors one request may carry, and the fingerprint of the model
 # it serves (both optional).

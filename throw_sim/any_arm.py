@@ -367,12 +367,11 @@ class AnyArmEngine(EvaluatesAtOnce):
             parts.append(Evaluated(np.where(diverged, -np.inf, rewards), ball))
         return Evaluated.joined(parts)
 
-    def step_by_step(self, theta, target=None) -> tuple[float, np.ndarray]:
-        """(return, landing) of one theta by a Python loop of mj_step: the reference the
-        batched path is held to."""
+    def _stepped(self, control: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(states, sensor data) of every physics step of one row's controls, by a Python
+        loop of mj_step."""
         mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
-        control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1))[0]
         states = np.empty((len(control), len(self.initial)))
         sensors = np.empty((len(control), m.nsensordata))
         mujoco.mj_setState(m, d, self.initial, self.state_spec)
@@ -381,10 +380,57 @@ class AnyArmEngine(EvaluatesAtOnce):
             mujoco.mj_step(m, d)
             sensors[i] = d.sensordata
             mujoco.mj_getState(m, d, states[i], self.state_spec)
+        return states, sensors
+
+    def step_by_step(self, theta, target=None) -> tuple[float, np.ndarray]:
+        """(return, landing) of one theta by a Python loop of mj_step: the reference the
+        batched path is held to."""
+        control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1))[0]
+        states, sensors = self._stepped(control)
         ball = self._landing(states[None])
         targets = None if target is None else np.asarray(target, dtype=float).reshape(1, 2)
         reward = reward_of(self._torques(sensors[None]), ball, self.cfg, targets)[0]
         return float(reward), ball[0]
+
+    @property
+    def joint_names(self) -> tuple:
+        return self.robot.joints
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.built.start
+
+    @property
+    def floor(self) -> float:
+        return self.built.floor
+
+    def follow(self, qd, qd_dot, release_step):
+        """The arm following desired angles and velocities (steps, joints) from rest at
+        the start, the ball held until release_step (None: never let go): what the robot
+        stand-in drives (following.Followed)."""
+        from throw_sim.following import Followed
+
+        cfg, b, m = self.cfg, self.built, self.model
+        steps = cfg.steps - 1
+        control = np.ones((steps, m.nu + m.neq))
+        control[:, 0:2 * self.joints:2] = qd[:steps]
+        control[:, 1:2 * self.joints:2] = qd_dot[:steps]
+        if release_step is not None:
+            control[:, m.nu + b.grip] = np.arange(steps) <= release_step
+        with np.errstate(over='ignore', invalid='ignore'):
+            states, sensors = self._stepped(np.repeat(control, cfg.substeps, axis=0))
+        at_steps = np.vstack([self.initial[None], states[cfg.substeps - 1::cfg.substeps]])
+        qpos, qvel = at_steps[:, self._qpos], at_steps[:, self._qvel]
+        landing_at = None
+        if release_step is not None:
+            leave = min((release_step + 2) * cfg.substeps, len(states)) - 1
+            at = states[leave]
+            point = landing(at[None, self._qpos][:, b.ball_qpos:b.ball_qpos + 3],
+                            at[None, self._qvel][:, b.ball_dof:b.ball_dof + 3], m.opt.gravity,
+                            b.floor)[0]
+            landing_at = (float(point[0]), float(point[1]))
+        return Followed(qpos[:, b.joint_qpos], qvel[:, b.joint_dof],
+                        self._torques(sensors[None])[0], landing_at)
 
     def rollout(self, theta, seed: int | None = None, target=None) -> Rollout:
         """One throw at each control step: the named joints' angles, velocities and

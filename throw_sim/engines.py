@@ -19,7 +19,9 @@ from __future__ import annotations
 import numpy as np
 
 from throw_protocols import EvaluatesAtOnce, Evaluated
+from throw_sim.following import follow_homework
 from throw_sim.model import BatchEvaluator, ThrowConfig, model_fingerprint, simulate
+from throw_sim.robot import JOINT_NAMES
 
 
 class HomeworkEngine(EvaluatesAtOnce):
@@ -47,6 +49,16 @@ class HomeworkEngine(EvaluatesAtOnce):
 
     def rollout(self, theta, seed: int | None = None, target=None):
         return simulate(theta, self.cfg, seed, target)
+
+    # what the robot stand-in (stand_in.py) drives
+    joint_names = JOINT_NAMES
+
+    @property
+    def start(self):
+        return self.cfg.start
+
+    def follow(self, qd, qd_dot, release_step):
+        return follow_homework(self.cfg, qd, qd_dot, release_step)
 
 
 def engine_for(cfg: ThrowConfig, threads: int | None = None):

@@ -19,6 +19,7 @@ MODEL = Topic('~/model', 'std_msgs/msg/String', qos.FACT)
 NAMES = NodeNames(NODE, (*THROW_TOPICS, SERVICE_EVENTS, MODEL), (EVALUATE,))
 
 INTROSPECTION = ('none', 'metadata', 'contents')
+INTERFACES = ('service', 'robot')
 # A request's context is the target (x, y) of its row.
 CONTEXT_LENGTH = 2
 # The targets a request may name by default: a box of 3 m x 3 m around the default target.
@@ -109,6 +110,23 @@ PARAMS = (
               'of each] (empty: kp and kd for every joint; the robot\'s where its description '
               'gives one a joint and kp and kd are not given; read only).', read_only=True,
               any_list=True),
+    ParamSpec('interface', 'service', 'How the simulator is reached: service, ~/evaluate '
+              '(the contract); or robot, a stand-in for a real arm behind its controller '
+              '(docs/robot.md): it follows trajectories on joint_trajectory at '
+              'real_time_factor pace and publishes joint_states, ball_landing and ready, for '
+              'throw_robot to serve the contract over (read only).', choices=INTERFACES,
+              read_only=True),
+    ParamSpec('gripper_joint', 'gripper', 'interface robot: the trajectory\'s joint that holds '
+              'the ball; the ball leaves at its first step at 0.5 or more (read only).',
+              read_only=True, nonempty=True),
+    ParamSpec('landing_frame', 'world', 'interface robot: the frame of the landings it '
+              'publishes (read only).', read_only=True, nonempty=True),
+    ParamSpec('drop_landings', 0, 'interface robot: the next this many throws\' landings are '
+              'not published, as a ball tracker misses one.', 0, 1_000_000),
+    ParamSpec('stall_throws', 0, 'interface robot: the next this many throws stop halfway: no '
+              'joint states after it, no landing, not ready until moved back.', 0, 1_000_000),
+    ParamSpec('refuse_ready', 0, 'interface robot: the next this many moves back to the start '
+              'end not ready.', 0, 1_000_000),
     ParamSpec('landing_noise', _DEFAULT.landing_noise, 'A robot\'s imperfection: the standard '
               'deviation (m) of a Gaussian scatter of the landing seen, as a camera or a gust '
               'gives; the answer\'s ball_final and return are of the landing seen. Drawn from '

@@ -84,6 +84,10 @@ class ThrowSimNode(Node):
         # executor (msg_utils.off_executor says why): the executor keeps the parameter
         # services, and no computation holds up a request's check or a probe.
         self.evaluations = Evaluations(warn=self.get_logger().warning)
+        self.stand_in = self.evaluate_service = None
+        if self._values['interface'] == 'robot':
+            self._stand_in()
+            return
         self.evaluate_service = ThreadedService(self, EvaluatePolicy, EVALUATE,
                                                 self._on_evaluate, qos.SERVICE,
                                                 on_error=self._on_error)
@@ -93,6 +97,23 @@ class ThrowSimNode(Node):
             f'serving {self.resolve_service_name(EVALUATE)} on engine {self.cfg.engine}: '
             f'{self.cfg.num_params} parameters per vector, target {self.cfg.target}, {self.cfg.steps} '
             f'steps of {self.cfg.dt} s')
+
+    def _stand_in(self) -> None:
+        """A robot stand-in instead of ~/evaluate (stand_in.py)."""
+        from throw_sim.stand_in import StandIn
+
+        if self.cfg.engine == 'mujoco' and not self.cfg.robot:  # MujocoEngine follows none
+            raise ParameterError('interface robot runs on engine hw4 or on a robot\'s arm '
+                                 '(robot:=NAME), not on the homework\'s arm in MuJoCo')
+        if not self._values['real_time_factor'] > 0:
+            raise ParameterError('interface robot follows trajectories at a pace: give '
+                                 'real_time_factor > 0 (1: real time)')
+        self.stand_in = StandIn(self, self.evaluator, self._values, self.joint_pub)
+        self.get_logger().info(
+            f'a robot stand-in on engine {self.cfg.engine}: joints '
+            f'{", ".join(self.evaluator.joint_names)} and {self._values["gripper_joint"]}, '
+            f'following {self.resolve_topic_name("joint_trajectory")} at pace '
+            f'{self._values["real_time_factor"]:g}')
 
     def _adopt(self, values: dict) -> None:
         """Take a robot description's values for the parameters not given at start (before
@@ -158,8 +179,11 @@ class ThrowSimNode(Node):
         if changed & set(MODEL_PARAMS):
             self.get_logger().info(f'model parameters changed: {cfg}')
             self._publish_model()
-        if 'introspection' in changed:
+        if 'introspection' in changed and self.evaluate_service is not None:
             self._set_introspection(values['introspection'])
+        for fault in changed & {'drop_landings', 'stall_throws', 'refuse_ready'}:
+            if self.stand_in is not None:
+                self.stand_in.set_fault(fault, values[fault])
         if 'max_queued_streams' in changed:
             self._stream_quota.most = values['max_queued_streams']
         return SetParametersResult(successful=True)
@@ -255,7 +279,10 @@ class ThrowSimNode(Node):
         self._stopping.set()
         self._streams.put(None)
         self._worker.join(timeout=5.0)
-        self.evaluate_service.close()
+        if self.stand_in is not None:
+            self.stand_in.close()
+        if self.evaluate_service is not None:
+            self.evaluate_service.close()
         self.evaluations.close()
         return super().destroy_node()
 

@@ -12,6 +12,8 @@ from msg_utils.schemas import share_dir
 from throw_bag import record_node
 from throw_learner import interface as learner
 from throw_learner import learner_node, policy_node
+from throw_robot import interface as robot
+from throw_robot import node as robot_node
 from throw_sim import interface as sim
 from throw_sim import sim_node
 from throw_viz import viz_node
@@ -56,7 +58,15 @@ def nodes_markdown() -> str:
              'prints its table with `--help`.', '']
     nodes = (
         ('throw_sim', sim_node, sim.PARAMS,
-         topics_of(sim.NAMES)),
+         topics_of(sim.NAMES)
+         + ['- with `interface:=robot`: no service; subscribes to `/joint_trajectory`, publishes '
+            '`/joint_states` at every step, `/ball_landing` and `/ready` (latched)']),
+        ('throw_robot', robot_node, robot.PARAMS,
+         [f'- `{robot.NAMES.resolved_service(robot.NAMES.services[0])}`: service',
+          '- `/joint_trajectory` (trajectory_msgs/msg/JointTrajectory): published, a throw '
+          'and the way back',
+          '- subscribes to `/joint_states` (sensor_msgs/msg/JointState), `/ball_landing` '
+          '(geometry_msgs/msg/PointStamped) and `/ready` (std_msgs/msg/Bool, latched)']),
         ('throw_learner', learner_node, learner.PARAMS,
          topics_of(learner.NAMES) + [f'- `{learner.NAMES.resolved_service(learner.LEARN)}` '
                                      f'({learner.LEARN_TYPE}): action, with `serve:=true`']),

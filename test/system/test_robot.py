@@ -1,0 +1,106 @@
+"""throw_robot over a robot stand-in (throw_sim -p interface:=robot), each a process,
+through standard messages only: a row's answer is the simulator's for the same θ, a
+robot's faults answer rows failed and the next goes on, throw_check passes, and a learner
+over two robots lands as over two simulators."""
+import json
+
+import numpy as np
+import pytest
+
+from support import output_of, set_parameters
+
+pytestmark = pytest.mark.ros
+
+PACE = 20.0
+# seconds: the throw starts soon after it is sent, and the way back is short
+QUICK = {'start_delay': 0.02, 'return_time': 0.2}
+
+
+def robot_pair(start_node, ns='', stand_in=None, adapter=None):
+    """A stand-in and its adapter, in namespace ns ('' the root); the adapter's node name."""
+    extra = ['-r', f'__ns:={ns}'] if ns else []
+    start_node('throw_sim', {'interface': 'robot', 'real_time_factor': PACE, **(stand_in or {})},
+               extra_args=extra)
+    start_node('throw_robot', {'pace': PACE, **QUICK, **(adapter or {})}, extra_args=extra)
+    return f'{ns}/throw_robot'
+
+
+def client_of(ros_client, node: str):
+    from throw_contract.client import EvaluateClient
+
+    client = EvaluateClient(ros_client.node, ros_client.spinner, f'{node}/evaluate',
+                            call_timeout=60.0)
+    assert client.wait_for_service(20.0)
+    return client
+
+
+def test_a_row_through_the_adapter_is_the_simulators_answer(start_node, ros_client):
+    from throw_sim.model import BEST_POLICY, BatchEvaluator
+
+    client = client_of(ros_client, robot_pair(start_node))
+    thetas = np.vstack([BEST_POLICY, np.zeros(10),
+                        np.random.default_rng(3).normal(0, 60, (4, 10))])
+    got = client.evaluate(thetas)
+    want = BatchEvaluator().evaluate(thetas)
+    assert np.allclose(got.rewards, want.rewards, rtol=1e-9, atol=0)
+    assert np.allclose(got.ball_final, want.ball_final, rtol=0, atol=1e-12)
+    assert not got.status.any() and got.fingerprint.startswith('model ')
+
+
+def test_a_mujoco_robots_row_through_the_adapter_lands_within_a_millimetre(start_node, ros_client):
+    from throw_sim.engines import engine_for
+    from throw_sim.interface import robot_config
+
+    engine = engine_for(robot_config('reacher'))
+    cfg = engine.cfg
+    node = robot_pair(start_node, stand_in={'robot': 'reacher'}, adapter={
+        'joints': list(engine.joint_names), 'start': [float(v) for v in engine.start],
+        'target': list(cfg.target), 'landing_frame': 'world'})
+    client = client_of(ros_client, node)
+    thetas = np.random.default_rng(4).normal(0, 2, (4, cfg.num_params))
+    got, want = client.evaluate(thetas), engine.evaluate(thetas)
+    assert np.abs(got.ball_final - want.ball_final).max() < 1e-3
+    assert np.allclose(got.rewards, want.rewards, rtol=1e-3)
+
+
+def test_a_robots_faults_answer_their_rows_failed_and_the_next_goes_on(start_node, ros_client):
+    from throw_sim.model import BEST_POLICY
+
+    node = robot_pair(start_node, adapter={'ready_timeout': 1.0, 'landing_timeout': 0.5,
+                                           'joint_state_timeout': 0.5})
+    client = client_of(ros_client, node)
+    thetas = np.tile(BEST_POLICY, (2, 1))
+    for fault, why in (('drop_landings', 'no landing on /ball_landing within 0.5 s'),
+                       ('stall_throws', 'the joint states stopped during the throw'),
+                       ('refuse_ready', 'the robot did not say it is ready within 1 s')):
+        assert [r.successful for r in set_parameters(ros_client, '/throw_sim', **{fault: 1})] == [True]
+        got = client.evaluate(thetas if fault != 'refuse_ready' else np.tile(BEST_POLICY, (3, 1)))
+        failed = np.flatnonzero(got.status)
+        assert len(failed) == 1 and why in got.why[failed[0]], (fault, got.why)
+        assert got.rewards[failed[0]] == -np.inf and np.isnan(got.ball_final[failed[0]]).all()
+        ok = got.status == 0
+        assert np.allclose(got.rewards[ok], -1.5979644, atol=1e-6), (fault, got.rewards)
+
+
+def test_throw_check_passes_against_the_adapter(start_node):
+    from system.test_check import check, verdicts
+
+    robot_pair(start_node, adapter={'max_batch': 8})
+    done = check('/throw_robot/evaluate', '--rows', '4', '--timeout', '60')
+    assert done.returncode == 0, done.stdout + done.stderr
+    seen = verdicts(done.stdout)
+    assert seen and set(seen.values()) <= {'PASS', '----'}, done.stdout
+
+
+def test_gn_over_two_robots_lands_within_a_centimetre_as_over_two_simulators(start_node, tmp_path):
+    for i in range(2):
+        robot_pair(start_node, f'/robot_{i}')
+    settings = {'algorithm': 'gn', 'seed': 0, 'max_iterations': 30, 'call_timeout': 30.0}
+    proc = start_node('throw_learner', {
+        'output_dir': str(tmp_path), 'run_name': 'robots', **settings,
+        'evaluate_services': [f'/robot_{i}/throw_robot/evaluate' for i in range(2)]})
+    assert proc.wait(timeout=300) == 0, output_of(proc)
+    record = json.loads((tmp_path / 'robots' / 'result.json').read_text())
+    miss = np.hypot(*(np.array(record['final_policy_landing']) - [2.0, 1.0]))
+    assert miss < 0.01, (miss, record['iterations'])
+    assert all(s['rows'] > 0 for s in record['servers'].values()), record['servers']

@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 RUN := source ./env.sh &&
 
-SOURCES := $(shell find msg_utils throw_protocols throw_contract throw_sim throw_learner throw_experiments throw_bag throw_viz throw_system \
+SOURCES := $(shell find msg_utils throw_protocols throw_contract throw_sim throw_learner throw_robot throw_experiments throw_bag throw_viz throw_system \
              ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 

@@ -36,6 +36,9 @@ from throw_robot import interface, throws
 from throw_robot.link import RobotLink
 
 PARAMS = interface.PARAMS
+# A row the robot was not ready for: the request's rows after it are not thrown (answered
+# failed at once), so that a robot gone costs one ready_timeout a request, not one a row.
+NOT_READY = 'the robot did not say it is ready'
 
 
 class ThrowRobotNode(Node):
@@ -106,9 +109,16 @@ class ThrowRobotNode(Node):
             if job is None:
                 return
             thetas, reply = job
-            rows = [self.throw_row(theta) for theta in thetas if not self._stopping.is_set()]
-            if len(rows) < len(thetas):
-                return  # going away: no answer, as a simulator killed gives none
+            rows, not_ready = [], None
+            for theta in thetas:
+                if self._stopping.is_set():
+                    return  # going away: no answer, as a simulator killed gives none
+                if not_ready is not None:  # not the robot's to throw now
+                    rows.append(self.failed(f'not thrown: {not_ready}', quiet=True))
+                    continue
+                rows.append(self.throw_row(theta))
+                if rows[-1][3].startswith(NOT_READY):
+                    not_ready = rows[-1][3]
             rewards, landings, status, why = (list(c) for c in zip(*rows))
             reply(answer_of(np.array(rewards), np.array(landings), self.fingerprint,
                             np.array(status, dtype=np.uint8), why))
@@ -123,8 +133,8 @@ class ThrowRobotNode(Node):
         if not link.wait(lambda: link.ready_since(self._back_sent), wait_until,
                          self._stopping.is_set):
             self.send_back()
-            return self.failed(f'the robot did not say it is ready within {v["ready_timeout"]:g} '
-                               's (ready: at the start, still, the ball in the hand)')
+            return self.failed(f'{NOT_READY} within {v["ready_timeout"]:g} s (ready: at the '
+                               'start, still, the ball in the hand)')
         try:
             return self._throw(theta)
         finally:
@@ -165,8 +175,9 @@ class ThrowRobotNode(Node):
         effort = throws.effort_of(efforts, task.cfg.steps)
         return throws.return_of(task.cfg, effort, (x, y)), (x, y), OK, ''
 
-    def failed(self, why: str, status: int = FAILED) -> tuple[float, tuple, int, str]:
-        self.get_logger().warning(f'a throw failed: {why}')
+    def failed(self, why: str, status: int = FAILED, quiet=False) -> tuple[float, tuple, int, str]:
+        if not quiet:
+            self.get_logger().warning(f'a throw failed: {why}')
         return -np.inf, (np.nan, np.nan), status, why
 
     def send_back(self) -> None:

@@ -333,18 +333,11 @@ class MujocoEngine(EvaluatesAtOnce):
         start = np.broadcast_to(self.initial[self._qpos][arm], (len(state), 1, len(arm)))
         return np.concatenate([start, at_steps], axis=1)
 
-    def step_by_step(self, theta, seed: int | None = None,
-                     target=None) -> tuple[float, np.ndarray]:
-        """(reward, ball_final) of one theta by a Python loop of mj_step: the reference
-        that the batched path is held to (bit for bit), and the baseline it is timed
-        against. Each step sets the controls with mj_setState and reads the torques off
-        the sensors, as mujoco.rollout does in C. On a robot's model, with the draws of
-        `seed` (its status is the batch's: see evaluate()); of `target` where given."""
+    def _stepped(self, control: np.ndarray):
+        """(states, sensor data, times) of every physics step of one row's controls, by a
+        Python loop of mj_step."""
         mujoco, m = self.mujoco, self.model
         d = mujoco.MjData(m)
-        drawn = self._draws(None if seed is None else [seed], 1)
-        control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1),
-                                None if drawn is None else drawn.disturbance)[0]
         sensors = np.empty((len(control), m.nsensordata))
         times = np.empty(len(control))
         states = np.empty((len(control), len(self.initial)))
@@ -356,7 +349,50 @@ class MujocoEngine(EvaluatesAtOnce):
                 sensors[i] = d.sensordata
                 times[i] = d.time
                 mujoco.mj_getState(m, d, states[i], self.state_spec)
-        ball = d.qpos[self._ball:self._ball + 2].copy()
+        return states, sensors, times
+
+    # what the robot stand-in (stand_in.py) drives
+    joint_names = JOINTS
+
+    @property
+    def start(self):
+        return self.cfg.start
+
+    def follow(self, qd, qd_dot, release_step):
+        """The arm following desired angles and velocities (steps, 2) from rest at the
+        start, the weld on until release_step (None: never let go); the ball at the last
+        step is where it came down, as the homework's (following.Followed)."""
+        from throw_sim.following import Followed
+
+        cfg, m = self.cfg, self.model
+        steps = cfg.steps - 1
+        control = np.empty((steps, CONTROLS))
+        for j, joint in enumerate(JOINTS):
+            control[:, m.actuator(f'{joint}_p').id] = qd[:steps, j]
+            control[:, m.actuator(f'{joint}_v').id] = qd_dot[:steps, j]
+        held = steps if release_step is None else release_step
+        control[:, CONTROLS - 1] = np.arange(steps) <= held
+        states, sensors, _times = self._stepped(np.repeat(control, cfg.substeps, axis=0))
+        at_steps = np.vstack([self.initial[None], states[cfg.substeps - 1::cfg.substeps]])
+        arm = [m.jnt_qposadr[m.joint(j).id] for j in JOINTS]
+        arm_dof = [m.jnt_dofadr[m.joint(j).id] for j in JOINTS]
+        ball = at_steps[-1, self._qpos][self._ball:self._ball + 2]
+        return Followed(at_steps[:, self._qpos][:, arm], at_steps[:, self._qvel][:, arm_dof],
+                        self._torques(sensors[None])[0],
+                        None if release_step is None else (float(ball[0]), float(ball[1])))
+
+    def step_by_step(self, theta, seed: int | None = None,
+                     target=None) -> tuple[float, np.ndarray]:
+        """(reward, ball_final) of one theta by a Python loop of mj_step: the reference
+        that the batched path is held to (bit for bit), and the baseline it is timed
+        against. Each step sets the controls with mj_setState and reads the torques off
+        the sensors, as mujoco.rollout does in C. On a robot's model, with the draws of
+        `seed` (its status is the batch's: see evaluate()); of `target` where given."""
+        drawn = self._draws(None if seed is None else [seed], 1)
+        control = self.controls(np.asarray(theta, dtype=float).reshape(1, -1),
+                                None if drawn is None else drawn.disturbance)[0]
+        states, sensors, times = self._stepped(control)
+        ball = states[-1, self._qpos][self._ball:self._ball + 2].copy()
         diverged = self.diverged(times) | self.bad_controls(control[None])
         torques = self._torques(sensors[None])
         targets = None if target is None else np.asarray(target, dtype=float).reshape(1, 2)

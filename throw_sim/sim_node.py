@@ -102,9 +102,6 @@ class ThrowSimNode(Node):
         """A robot stand-in instead of ~/evaluate (stand_in.py)."""
         from throw_sim.stand_in import StandIn
 
-        if self.cfg.engine == 'mujoco' and not self.cfg.robot:  # MujocoEngine follows none
-            raise ParameterError('interface robot runs on engine hw4 or on a robot\'s arm '
-                                 '(robot:=NAME), not on the homework\'s arm in MuJoCo')
         if not self._values['real_time_factor'] > 0:
             raise ParameterError('interface robot follows trajectories at a pace: give '
                                  'real_time_factor > 0 (1: real time)')

@@ -17,12 +17,13 @@ QUICK = {'start_delay': 0.02, 'return_time': 0.2}
 
 
 def robot_pair(start_node, ns='', stand_in=None, adapter=None):
-    """A stand-in and its adapter, in namespace ns ('' the root); the adapter's node name."""
+    """A stand-in and its adapter, in namespace ns ('' the root): (the adapter's node name,
+    the stand-in's process)."""
     extra = ['-r', f'__ns:={ns}'] if ns else []
-    start_node('throw_sim', {'interface': 'robot', 'real_time_factor': PACE, **(stand_in or {})},
+    stand = start_node('throw_sim', {'interface': 'robot', 'real_time_factor': PACE, **(stand_in or {})},
                extra_args=extra)
     start_node('throw_robot', {'pace': PACE, **QUICK, **(adapter or {})}, extra_args=extra)
-    return f'{ns}/throw_robot'
+    return f'{ns}/throw_robot', stand
 
 
 def client_of(ros_client, node: str):
@@ -37,7 +38,7 @@ def client_of(ros_client, node: str):
 def test_a_row_through_the_adapter_is_the_simulators_answer(start_node, ros_client):
     from throw_sim.model import BEST_POLICY, BatchEvaluator
 
-    client = client_of(ros_client, robot_pair(start_node))
+    client = client_of(ros_client, robot_pair(start_node)[0])
     thetas = np.vstack([BEST_POLICY, np.zeros(10),
                         np.random.default_rng(3).normal(0, 60, (4, 10))])
     got = client.evaluate(thetas)
@@ -47,17 +48,20 @@ def test_a_row_through_the_adapter_is_the_simulators_answer(start_node, ros_clie
     assert not got.status.any() and got.fingerprint.startswith('model ')
 
 
-def test_a_mujoco_robots_row_through_the_adapter_lands_within_a_millimetre(start_node, ros_client):
+@pytest.mark.parametrize('arm', ['mujoco', 'reacher'])
+def test_a_row_on_mujoco_through_the_adapter_lands_within_a_millimetre(start_node, ros_client, arm):
     from throw_sim.engines import engine_for
     from throw_sim.interface import robot_config
+    from throw_sim.model import ThrowConfig
 
-    engine = engine_for(robot_config('reacher'))
+    engine = engine_for(robot_config('reacher') if arm == 'reacher' else ThrowConfig(engine=arm))
     cfg = engine.cfg
-    node = robot_pair(start_node, stand_in={'robot': 'reacher'}, adapter={
+    node, _ = robot_pair(start_node, stand_in={'robot': 'reacher'} if arm == 'reacher' else {
+        'engine': 'mujoco'}, adapter={
         'joints': list(engine.joint_names), 'start': [float(v) for v in engine.start],
         'target': list(cfg.target), 'landing_frame': 'world'})
     client = client_of(ros_client, node)
-    thetas = np.random.default_rng(4).normal(0, 2, (4, cfg.num_params))
+    thetas = np.random.default_rng(4).normal(0, 2 if arm == 'reacher' else 60, (4, cfg.num_params))
     got, want = client.evaluate(thetas), engine.evaluate(thetas)
     assert np.abs(got.ball_final - want.ball_final).max() < 1e-3
     assert np.allclose(got.rewards, want.rewards, rtol=1e-3)
@@ -66,20 +70,27 @@ def test_a_mujoco_robots_row_through_the_adapter_lands_within_a_millimetre(start
 def test_a_robots_faults_answer_their_rows_failed_and_the_next_goes_on(start_node, ros_client):
     from throw_sim.model import BEST_POLICY
 
-    node = robot_pair(start_node, adapter={'ready_timeout': 1.0, 'landing_timeout': 0.5,
+    node, _ = robot_pair(start_node, adapter={'ready_timeout': 1.0, 'landing_timeout': 0.5,
                                            'joint_state_timeout': 0.5})
     client = client_of(ros_client, node)
     thetas = np.tile(BEST_POLICY, (2, 1))
     for fault, why in (('drop_landings', 'no landing on /ball_landing within 0.5 s'),
-                       ('stall_throws', 'the joint states stopped during the throw'),
-                       ('refuse_ready', 'the robot did not say it is ready within 1 s')):
+                       ('stall_throws', 'the joint states stopped during the throw')):
         assert [r.successful for r in set_parameters(ros_client, '/throw_sim', **{fault: 1})] == [True]
-        got = client.evaluate(thetas if fault != 'refuse_ready' else np.tile(BEST_POLICY, (3, 1)))
+        got = client.evaluate(thetas)
         failed = np.flatnonzero(got.status)
         assert len(failed) == 1 and why in got.why[failed[0]], (fault, got.why)
         assert got.rewards[failed[0]] == -np.inf and np.isnan(got.ball_final[failed[0]]).all()
         ok = got.status == 0
         assert np.allclose(got.rewards[ok], -1.5979644, atol=1e-6), (fault, got.rewards)
+    # not ready: that row failed, the request's later rows not thrown; the next request
+    # (the robot sent back again) thrown
+    assert [r.successful for r in set_parameters(ros_client, '/throw_sim', refuse_ready=1)] == [True]
+    got = client.evaluate(np.tile(BEST_POLICY, (3, 1)))
+    first = int(np.argmax(got.status != 0))
+    assert got.why[first].startswith('the robot did not say it is ready within 1 s'), got.why
+    assert all(w.startswith('not thrown: the robot did not') for w in got.why[first + 1:]), got.why
+    assert np.allclose(client.evaluate(thetas).rewards, -1.5979644, atol=1e-6)
 
 
 def test_throw_check_passes_against_the_adapter(start_node):
@@ -104,3 +115,33 @@ def test_gn_over_two_robots_lands_within_a_centimetre_as_over_two_simulators(sta
     miss = np.hypot(*(np.array(record['final_policy_landing']) - [2.0, 1.0]))
     assert miss < 0.01, (miss, record['iterations'])
     assert all(s['rows'] > 0 for s in record['servers'].values()), record['servers']
+
+
+def test_a_stand_in_killed_mid_run_fails_its_rows_and_is_used_again_once_restarted(
+        start_node, tmp_path, ros_client):
+    import signal
+
+    from geometry_msgs.msg import PointStamped
+
+    from support import wait_for_iteration
+    from throw_contract.names import BALL_LANDING
+
+    stand_ins = [robot_pair(start_node, f'/robot_{i}', adapter={'ready_timeout': 1.0})[1]
+                 for i in range(2)]
+    proc = start_node('throw_learner', {
+        'output_dir': str(tmp_path), 'run_name': 'kill', 'algorithm': 'em', 'seed': 0,
+        'max_iterations': 25, 'tolerance': 0.0, 'call_timeout': 20.0,
+        'evaluate_services': [f'/robot_{i}/throw_robot/evaluate' for i in range(2)]})
+    wait_for_iteration(proc, 3)
+    stand_ins[1].end(signal.SIGKILL)
+    wait_for_iteration(proc, 6)
+    heard = []
+    ros_client.node.create_subscription(PointStamped, '/robot_1/ball_landing', heard.append,
+                                        BALL_LANDING.qos)
+    start_node('throw_sim', {'interface': 'robot', 'real_time_factor': PACE},
+               extra_args=['-r', '__ns:=/robot_1'])
+    assert ros_client.spinner.wait_until(lambda: len(heard) >= 10, 120), output_of(proc)
+    assert proc.wait(timeout=300) == 0, output_of(proc)
+    record = json.loads((tmp_path / 'kill' / 'result.json').read_text())
+    assert record['status'] == 'max_iterations' and record['iterations'] == 25, record['status']
+    assert sum(record['failures']) > 0 and record['servers']['/robot_1/throw_robot/evaluate']['rows']

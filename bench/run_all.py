@@ -25,7 +25,7 @@ from throw_sim.model import NUM_PARAMS, BatchEvaluator, simulate
 from bench.common import ROOT, ROWS, median_time, one_shot_run, report
 from bench.fleet import bench_fanout, bench_fleet, bench_loop
 from bench.learners import bench_learner_cost, bench_throw_cost
-from bench.robots import bench_robots
+from bench.robots import bench_adapter, bench_robots
 from throw_system.processes import NodeProcess
 
 def bench_evaluator(quick):
@@ -504,6 +504,7 @@ def main(argv=None):
     bench_throw_cost(args.quick)
     bench_mujoco(args.quick)
     bench_robots(args.quick)
+    bench_adapter(args.quick)
     bench_noise(args.quick)
     bench_experiments(args.quick)
     bench_recorder(args.quick)

@@ -82,6 +82,17 @@ class Engine(Protocol):
     def rollout(self, theta: np.ndarray, seed: int | None = None, target=None):
         """One throw of theta, every step of it (throw_sim.model.Rollout)."""
 
+    # What a robot stand-in drives (throw_sim.stand_in): the joints theta drives and their
+    # start, the floor's height the ball lands at, and the arm following desired angles
+    # and velocities (steps, joints) from rest at the start, the ball held until
+    # release_step (None: never let go): a throw at every step and where the ball came
+    # down (throw_sim.following.Followed).
+    joint_names: tuple[str, ...]
+    start: tuple | np.ndarray
+    floor: float
+
+    def follow(self, qd: np.ndarray, qd_dot: np.ndarray, release_step: int | None): ...
+
 
 class Pending(Protocol):
     """A batch sent out: result() waits for its answer."""

@@ -52,6 +52,7 @@ class HomeworkEngine(EvaluatesAtOnce):
 
     # what the robot stand-in (stand_in.py) drives
     joint_names = JOINT_NAMES
+    floor = 0.0  # the homework's rule: the ball where it is at the last step
 
     @property
     def start(self):

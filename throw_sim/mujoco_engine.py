@@ -353,6 +353,7 @@ class MujocoEngine(EvaluatesAtOnce):
 
     # what the robot stand-in (stand_in.py) drives
     joint_names = JOINTS
+    floor = 0.0  # the homework's rule: the ball where it is at the last step
 
     @property
     def start(self):

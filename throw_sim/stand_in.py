@@ -110,7 +110,7 @@ class StandIn:
         landing.header.frame_id = self.frame
         set_stamp(landing.header.stamp, self.node.get_clock().now().nanoseconds)
         landing.point.x, landing.point.y = followed.landing
-        landing.point.z = float(getattr(self.engine, 'floor', 0.0))
+        landing.point.z = float(self.engine.floor)
         self.landing_pub.publish(landing)
 
     def _move(self, begin: int, times, positions, velocities) -> None:

@@ -48,6 +48,9 @@ from throw_viz.viz_node import VIEWERS
 CONTEXTUAL_RUN = {'algorithm': 'cgn', 'num_samples': 3, 'region': [1.5, 0.5, 2.5, 1.5],
                   'max_iterations': 40, 'tolerance': 0.0}
 HELD_OUT = ('1.62,0.71', '2.13,0.87', '2.38,1.29', '1.87,1.42')
+# --robots: the stand-ins' pace (a throw of 1 s in 20 ms), and the adapters' timing at it
+ROBOT_PACE = 50.0
+ROBOT_TIMING = {'start_delay': 0.02, 'return_time': 0.5}
 
 
 class DemoError(RuntimeError):
@@ -79,6 +82,14 @@ def parse_args(argv):
                         help='another arm than the homework\'s, on mujoco: a packaged robot '
                              '(reacher, pusher; docs/robots.md) or a description file; the '
                              'learner is then cmaes unless -p algorithm:= says otherwise')
+    parser.add_argument('--robots', type=int, default=0, metavar='N',
+                        help='learn on N robot stand-ins (throw_sim -p interface:=robot), each '
+                             'behind its throw_robot adapter, in /robot_0 ...: every throw a '
+                             'trajectory, joint states and a landing (docs/robot.md); the '
+                             'learner is then gn unless -p algorithm:= says otherwise')
+    parser.add_argument('--robot-pace', type=float, default=ROBOT_PACE, metavar='R',
+                        help=f'with --robots: the stand-ins\' real_time_factor (default '
+                             f'{ROBOT_PACE:g}; 1 is a real arm\'s pace)')
     parser.add_argument('--network', action='store_true',
                         help='let nodes on other hosts of the subnet join (default: this host '
                              'only)')
@@ -98,9 +109,17 @@ def parse_args(argv):
                              'trained on, printing each landing error')
     parser.add_argument('--compression', default='none', choices=('none', 'zstd', 'lz4'),
                         help='MCAP chunk compression of the bag (default none, as rosbag2)')
-    args = parser.parse_args(argv)
+    return checked_args(parser, parser.parse_args(argv))
+
+
+def checked_args(parser, args):
+    """args, once each holds (parser.error, exit 2, for one that does not)."""
     if not 1 <= args.sims <= 64:
         parser.error(f'--sims must be 1 to 64, got {args.sims}')
+    if not 0 <= args.robots <= 16 or (args.robots and args.sims > 1):
+        parser.error(f'--robots must be 1 to 16 (without --sims), got {args.robots}')
+    if not 0.01 <= args.robot_pace <= 1000:
+        parser.error(f'--robot-pace must be 0.01 to 1000, got {args.robot_pace}')
     if not 1 <= args.live_port <= 65535:
         parser.error(f'--live-port must be 1 to 65535, got {args.live_port}')
     if args.wait_for_viewer and not args.live:
@@ -135,6 +154,20 @@ def checked_learner_params(texts: list[str]) -> dict:
     except ValueError as exc:
         raise DemoError(str(exc)) from None
     return given
+
+
+def learner_overrides(args) -> dict:
+    """The learner's parameters: -p's, over what --contextual, --robot (on mujoco) and
+    --robots choose."""
+    overrides = checked_learner_params(args.params)
+    if args.contextual:
+        overrides = {**CONTEXTUAL_RUN, **overrides}
+    if args.robot:
+        args.engine = 'mujoco'
+        overrides = {'algorithm': 'cmaes', **overrides}
+    if args.robots:
+        overrides = {'algorithm': 'gn', **overrides}
+    return overrides
 
 
 def checked_sim_params(texts: list[str], engine: str, robot: str = '') -> dict:
@@ -321,12 +354,7 @@ def main(argv=None) -> int:
         servers = os.environ.get(SERVER_VARIABLE)
         if servers and server_list_problem(servers):
             raise DemoError(f'{SERVER_VARIABLE}={servers}: {server_list_problem(servers)}')
-        overrides = checked_learner_params(args.params)
-        if args.contextual:
-            overrides = {**CONTEXTUAL_RUN, **overrides}
-        if args.robot:
-            args.engine = 'mujoco'
-            overrides = {'algorithm': 'cmaes', **overrides}
+        overrides = learner_overrides(args)
         sim_overrides = checked_sim_params(args.sim_params, args.engine, args.robot)
         name = overrides.get('run_name') or default_run_name(
             overrides.get('algorithm', 'em'), overrides.get('seed', 0))
@@ -391,23 +419,24 @@ def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
     shared = {'output_dir': args.results, 'run_name': name, 'publish_mean': True}
     if not args.no_record:
         shared.update(bag=f'{args.bags}/{name}', recorder=f'/{RECORDER}')
-    namespaces = ['/'] + [f'/sim_{i}' for i in range(1, args.sims)]
-    if args.sims > 1:
-        shared['evaluate_services'] = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces]
-    sims = [NodeProcess('throw_sim', {'engine': args.engine, **sim_overrides},
-                        extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
-            for ns in namespaces]
+    sims, services, published = (robots if args.robots else simulators)(args, sim_overrides)
+    if services:
+        shared['evaluate_services'] = services
+    if args.robots:
+        shared['publish_mean'] = False  # each throw is on the robot's topics already
     children.extend(sims)
     codes = {}
     recorder = None
-    published = {ns: list(SIM.resolved_topics(ns)) for ns in namespaces}
-    viz = live_view(args, published['/'], interrupted, children) if args.live else None
+    namespaces = list(published)
+    viz = live_view(args, next(iter(published.values())), interrupted, children) \
+        if args.live else None
     if not args.no_record:
         recorder = NodeProcess('throw_record', {'bag_dir': args.bags, 'run_name': name,
                                                 'results': f'{args.results}/{name}',
                                                 'compression': args.compression,
                                                 # every namespace: the demo's domain is its own
-                                                'all_topics': args.sims > 1})
+                                                'all_topics': len(namespaces) > 1
+                                                or bool(args.robots)})
         children.append(recorder)
         wait_until_heard(recorder, RECORDER, [t for ns in namespaces for t in published[ns]],
                          interrupted, children=children)
@@ -420,9 +449,50 @@ def run(args, overrides: dict, sim_overrides: dict, name: str, children: list,
         codes.setdefault('throw_record', recorder.end(signal.SIGINT, timeout=30))
     if viz is not None:
         codes['throw_viz'] = viz.end(signal.SIGINT)
-    for i, sim in enumerate(sims):
-        codes['throw_sim' + (f' {namespaces[i]}' if i else '')] = sim.end(signal.SIGINT)
+    for sim in sims:
+        codes[sim.label] = sim.end(signal.SIGINT)
     return report(args, name, codes, recorded=recorder is not None)
+
+
+def simulators(args, sim_overrides: dict):
+    """(processes, the learner's evaluate services (empty: the root simulator's), {namespace:
+    the topics heard there}) of the demo's simulators: one at the root, the others in
+    /sim_1 ..."""
+    namespaces = ['/'] + [f'/sim_{i}' for i in range(1, args.sims)]
+    sims = [NodeProcess('throw_sim', {'engine': args.engine, **sim_overrides},
+                        extra_args=['-r', f'__ns:={ns}'] if ns != '/' else None)
+            for ns in namespaces]
+    for i, sim in enumerate(sims):
+        sim.label = 'throw_sim' + (f' {namespaces[i]}' if i else '')
+    services = [SIM.resolved_service(EVALUATE, ns) for ns in namespaces] if args.sims > 1 else []
+    return sims, services, {ns: list(SIM.resolved_topics(ns)) for ns in namespaces}
+
+
+def robots(args, sim_overrides: dict):
+    """simulators()'s three of --robots: in each /robot_i a stand-in and its adapter, told
+    the arm's joints, start and target (the stand-in's model's)."""
+    from throw_robot.interface import NAMES as ROBOT
+    from throw_sim.engines import engine_for
+
+    values = with_robot_defaults({**defaults(SIM_PARAMS), 'engine': args.engine, **sim_overrides},
+                                 {*sim_overrides, 'engine'})
+    engine = engine_for(sim_config_from(values))
+    arm = {'joints': list(engine.joint_names), 'start': [float(v) for v in engine.start],
+           'target': [float(v) for v in engine.cfg.target], 'basis': engine.cfg.basis}
+    procs, services, published = [], [], {}
+    for i in range(args.robots):
+        ns = f'/robot_{i}'
+        stand_in = NodeProcess('throw_sim', {'engine': args.engine, **sim_overrides,
+                                             'interface': 'robot',
+                                             'real_time_factor': args.robot_pace},
+                               extra_args=['-r', f'__ns:={ns}'])
+        adapter = NodeProcess('throw_robot', {**arm, **ROBOT_TIMING, 'pace': args.robot_pace},
+                              extra_args=['-r', f'__ns:={ns}'])
+        stand_in.label, adapter.label = f'throw_sim {ns}', f'throw_robot {ns}'
+        procs += [stand_in, adapter]
+        services.append(ROBOT.resolved_service(EVALUATE, ns))
+        published[ns] = list(ROBOT.resolved_topics(ns))
+    return procs, services, published
 
 
 def live_view(args, topics: list, interrupted: list, children: list) -> NodeProcess:

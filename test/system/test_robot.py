@@ -145,3 +145,62 @@ def test_a_stand_in_killed_mid_run_fails_its_rows_and_is_used_again_once_restart
     record = json.loads((tmp_path / 'kill' / 'result.json').read_text())
     assert record['status'] == 'max_iterations' and record['iterations'] == 25, record['status']
     assert sum(record['failures']) > 0 and record['servers']['/robot_1/throw_robot/evaluate']['rows']
+
+
+def test_the_demo_learns_over_two_robots_and_its_bag_holds_their_messages(tmp_path):
+    import subprocess
+    import sys
+
+    from support import ROOT
+    from throw_bag.reader import Bag
+
+    done = subprocess.run([sys.executable, '-m', 'throw_system.demo', '--robots', '2',
+                           '--results', str(tmp_path / 'results'), '--bags', str(tmp_path / 'bags'),
+                           '-p', 'max_iterations:=3', '-p', 'run_name:=r2'],
+                          cwd=ROOT, capture_output=True, text=True, timeout=180,
+                          stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert 'throw_robot /robot_1 exit 0' in done.stdout
+    bag = Bag(tmp_path / 'bags' / 'r2')
+    for i in range(2):  # a throw and the way back a row, one joint state a step
+        trajectories = bag.count(f'/robot_{i}/joint_trajectory')
+        assert trajectories >= 2 * 30 and bag.count(f'/robot_{i}/ball_landing') * 2 == trajectories
+        assert bag.count(f'/robot_{i}/joint_states') >= 100 * trajectories // 2
+    _stamp, first = next(bag.decoded('/robot_0/joint_trajectory'))
+    assert list(first.joint_names) == ['shoulder', 'elbow', 'gripper'] and len(first.points) == 100
+
+
+@pytest.mark.parametrize('params, words', [
+    ({'joints': ['a', 'a']}, 'joints must be at most 32 names, each once'),
+    ({'start': [0.0]}, 'start must have one angle a joint (2), got [0.0]'),
+    ({'gripper_joint': 'elbow'}, "gripper_joint 'elbow' is one of the joints"),
+    ({'position_limits': [1.0, 0.0, -1.0, 1.0]}, 'position_limits must be empty or [low, high]'),
+    ({'model_fingerprint': 'x'}, 'model_fingerprint: computed by the node, not given'),
+])
+def test_a_bad_adapter_parameter_exits_2_with_one_line(start_node, params, words):
+    proc = start_node('throw_robot', params)
+    assert proc.wait(timeout=30) == 2
+    out = output_of(proc)
+    assert words in out and 'Traceback' not in out, out
+
+
+def test_a_landing_in_another_frame_and_a_bad_trajectory_are_named_and_survived(start_node,
+                                                                                ros_client):
+    from trajectory_msgs.msg import JointTrajectory
+
+    from throw_contract.names import JOINT_TRAJECTORY
+    from throw_sim.model import BEST_POLICY
+
+    node, stand_in = robot_pair(start_node, stand_in={'landing_frame': 'map'},
+                                adapter={'landing_timeout': 0.5})
+    client = client_of(ros_client, node)
+    got = client.evaluate(np.array(BEST_POLICY)[None])
+    assert got.why[0] == "the landing came in frame 'map', not 'world' (landing_frame)"
+    publisher = ros_client.node.create_publisher(JointTrajectory, '/joint_trajectory',
+                                                 JOINT_TRAJECTORY.qos)
+    assert ros_client.spinner.wait_until(lambda: publisher.get_subscription_count() >= 1, 10)
+    publisher.publish(JointTrajectory(joint_names=['shoulder']))  # no elbow, no gripper, no points
+    assert ros_client.spinner.wait_until(lambda: 'not following a trajectory: the trajectory '
+                                         'has no joint elbow, gripper' in output_of(stand_in), 10)
+    assert stand_in.proc.poll() is None
+    assert client.evaluate(np.array(BEST_POLICY)[None]).why[0].startswith('the landing came in frame')

@@ -204,3 +204,29 @@ def test_a_landing_in_another_frame_and_a_bad_trajectory_are_named_and_survived(
                                          'has no joint elbow, gripper' in output_of(stand_in), 10)
     assert stand_in.proc.poll() is None
     assert client.evaluate(np.array(BEST_POLICY)[None]).why[0].startswith('the landing came in frame')
+
+
+def test_a_run_over_a_robot_interrupted_and_resumed_is_the_run_uninterrupted(start_node,
+                                                                              tmp_path):
+    """A robot stand-in answers alike whenever it is asked: a run's checkpoint and resume
+    over a robot repeat the run bit for bit."""
+    import signal
+
+    from support import wait_for_iteration
+
+    robot_pair(start_node, '/robot_0')
+    service = ['/robot_0/throw_robot/evaluate']
+    settings = {'output_dir': str(tmp_path), 'algorithm': 'em', 'seed': 2, 'max_iterations': 6,
+                'num_samples': 12, 'tolerance': 0.0, 'evaluate_services': service}
+    whole = start_node('throw_learner', {**settings, 'run_name': 'whole'})
+    assert whole.wait(timeout=300) == 0, output_of(whole)
+    cut = start_node('throw_learner', {**settings, 'run_name': 'cut'})
+    wait_for_iteration(cut, 2)
+    cut.end(signal.SIGINT)
+    again = start_node('throw_learner', {'output_dir': str(tmp_path), 'resume': 'cut',
+                                         'evaluate_services': service})
+    assert again.wait(timeout=300) == 0, output_of(again)
+    runs = [json.loads((tmp_path / n / 'result.json').read_text()) for n in ('whole', 'cut')]
+    assert runs[1]['resumed_at'] and runs[0]['iterations'] == runs[1]['iterations'] == 6
+    assert runs[0]['mean_returns'] == runs[1]['mean_returns']
+    assert runs[0]['final_mean'] == runs[1]['final_mean']

@@ -42,6 +42,8 @@ class ParamSpec:
             return float(value)
         if type(self.default) is list and isinstance(value, (tuple, array.array)):
             return list(value)  # rclpy gives an array parameter as array('d', ...)
+        if (self.any_list or self.names_list) and value is None:
+            return []  # a parameter file's `[]`: rcl gives an empty list no type, so no value
         return value
 
     @property

@@ -1,9 +1,6 @@
 """launch/demo.launch.py, run against stand-ins for `launch` and `launch_ros` (which
 PyPI does not have): the description it builds starts what the demo starts, wired as
 the demo wires it."""
-import runpy
-import sys
-import types
 from pathlib import Path
 
 import pytest
@@ -14,29 +11,9 @@ from throw_learner.interface import PARAMS as LEARNER_PARAMS
 LAUNCH = Path(__file__).resolve().parents[2] / 'launch' / 'demo.launch.py'
 
 
-class Recorded:
-    """Any launch action or substitution: keeps what it was built with."""
-
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
-
-
 @pytest.fixture
-def description(monkeypatch):
-    modules = {}
-    for name in ('launch', 'launch.actions', 'launch.event_handlers', 'launch.substitutions',
-                 'launch_ros', 'launch_ros.actions'):
-        modules[name] = types.ModuleType(name)
-        monkeypatch.setitem(sys.modules, name, modules[name])
-    for module, names in (('launch', ['LaunchDescription']),
-                          ('launch.actions', ['DeclareLaunchArgument', 'RegisterEventHandler',
-                                              'Shutdown']),
-                          ('launch.event_handlers', ['OnProcessExit']),
-                          ('launch.substitutions', ['LaunchConfiguration']),
-                          ('launch_ros.actions', ['Node'])):
-        for name in names:
-            setattr(modules[module], name, type(name, (Recorded,), {}))
-    return runpy.run_path(str(LAUNCH))['generate_launch_description']()
+def description(launch_file):
+    return launch_file(LAUNCH)
 
 
 def test_it_starts_the_simulator_the_recorder_and_the_learner_and_ends_with_the_learner(

@@ -83,3 +83,12 @@ def test_a_node_takes_an_integer_for_a_number_and_on_off_for_words(rclpy_context
             assert says in str(err.value), str(err.value)
         finally:
             node.destroy_node()
+
+
+def test_an_empty_list_of_a_parameter_file_is_an_empty_list():
+    """rcl gives a parameter file's `[]` no type: rclpy reads it as no value."""
+    from msg_utils.params import ParamSpec
+
+    assert ParamSpec('limits', [], '', any_list=True).value_of(None) == []
+    assert ParamSpec('names', [], '', names_list=True).value_of(None) == []
+    assert ParamSpec('x', 1.0, '').value_of(None) is None

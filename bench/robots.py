@@ -31,7 +31,7 @@ def served_rate(robot: str, batch: np.ndarray, repeats: int) -> float:
 
 
 @contextmanager
-def evaluate_client(service: str, call_timeout: float):
+def evaluate_client(service: str, call_timeout: float, node_name: str = 'bench_client'):
     """An EvaluateClient of `service` in a ROS context of its own, once it answers."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -42,7 +42,7 @@ def evaluate_client(service: str, call_timeout: float):
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        node = rclpy.create_node('bench_robots', context=context)
+        node = rclpy.create_node(node_name, context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         client = EvaluateClient(node, Spinner(executor), service, call_timeout=call_timeout)

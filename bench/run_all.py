@@ -26,6 +26,7 @@ from bench.common import ROOT, ROWS, median_time, one_shot_run, report
 from bench.fleet import bench_fanout, bench_fleet, bench_loop
 from bench.learners import bench_learner_cost, bench_throw_cost
 from bench.robots import bench_adapter, bench_robots
+from bench.serving import bench_contexts, bench_probe_under_load
 from throw_system.processes import NodeProcess
 
 def bench_evaluator(quick):
@@ -505,6 +506,8 @@ def main(argv=None):
     bench_mujoco(args.quick)
     bench_robots(args.quick)
     bench_adapter(args.quick)
+    bench_contexts(args.quick)
+    bench_probe_under_load(args.quick)
     bench_noise(args.quick)
     bench_experiments(args.quick)
     bench_recorder(args.quick)

@@ -161,6 +161,9 @@ class ThrowRobotNode(Node):
         problem = throws.limit_problem(task, measured, v['position_limits'])
         if problem:
             return self.failed(problem, JOINT_LIMIT)
+        problem = throws.numbers_problem(measured, efforts, None)
+        if problem:
+            return self.failed(problem)
         if efforts is None:
             return self.failed('the joint states carry no efforts (effort[]) of the joints: '
                                'the return\'s effort term cannot be measured')
@@ -172,6 +175,8 @@ class ThrowRobotNode(Node):
         if frame != v['landing_frame']:
             return self.failed(f'the landing came in frame {frame!r}, not {v["landing_frame"]!r} '
                                '(landing_frame)')
+        if throws.numbers_problem(measured, None, (x, y)):
+            return self.failed(throws.numbers_problem(measured, None, (x, y)))
         effort = throws.effort_of(efforts, task.cfg.steps)
         return throws.return_of(task.cfg, effort, (x, y)), (x, y), OK, ''
 

@@ -111,6 +111,17 @@ def limit_problem(task: Task, positions: np.ndarray, limits) -> str:
             f'joint state {k} of the throw ({positions[k, j]:.4g} rad)')
 
 
+def numbers_problem(positions: np.ndarray, efforts: np.ndarray | None, landing) -> str:
+    """'' when what the robot measured is all numbers, else what is not."""
+    if not np.isfinite(positions).all():
+        return 'the joint states hold an angle that is not a finite number'
+    if efforts is not None and not np.isfinite(efforts).all():
+        return 'the joint states hold an effort that is not a finite number'
+    if landing is not None and not np.isfinite(landing).all():
+        return f'the landing ({landing[0]}, {landing[1]}) is not a point of finite numbers'
+    return ''
+
+
 def coverage_problem(stamps_ns: list[int], window: tuple[int, int], step_ns: float) -> str:
     """'' when a throw's joint states reach from the start of its window to its end
     (within a model step), else what is missing."""

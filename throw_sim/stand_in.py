@@ -28,6 +28,10 @@ from throw_sim.following import release_step_of, sampled
 
 # A move that ends within this of every start angle (rad or m) ends at the start.
 AT_START = 1e-6
+# The longest trajectory it follows and the furthest ahead one may be stamped (s): a
+# longer or later one is not followed (its samples would not fit in memory, or the arm
+# would wait for ever), and it says so.
+LONGEST, FURTHEST = 600.0, 60.0
 FAULTS = ('drop_landings', 'stall_throws', 'refuse_ready')
 
 
@@ -80,11 +84,18 @@ class StandIn:
                 continue
             # a trajectory stamped in the past (it came late) is followed on its own clock,
             # the steps due already at once: the throw is the same whenever it arrives
-            begin = stamp_ns(msg.header.stamp) or self.node.get_clock().now().nanoseconds
-            if self.ready:
-                self._throw(begin, times, positions, velocities)
-            else:
-                self._move(begin, times, positions, velocities)
+            now = self.node.get_clock().now().nanoseconds
+            begin = stamp_ns(msg.header.stamp) or now
+            if times[-1] > LONGEST or begin - now > FURTHEST * 1e9:
+                self.node.get_logger().warning(
+                    f'not following a trajectory of {times[-1]:g} s starting in '
+                    f'{(begin - now) * 1e-9:g} s: at most {LONGEST:g} s, from at most '
+                    f'{FURTHEST:g} s ahead')
+                continue
+            try:
+                (self._throw if self.ready else self._move)(begin, times, positions, velocities)
+            except Exception as exc:  # noqa: BLE001 - the arm outlives one trajectory
+                self.node.get_logger().error(f'a trajectory could not be followed: {exc!r}')
 
     def _throw(self, begin: int, times, positions, velocities) -> None:
         cfg = self.engine.cfg

@@ -230,3 +230,24 @@ def test_a_run_over_a_robot_interrupted_and_resumed_is_the_run_uninterrupted(sta
     assert runs[1]['resumed_at'] and runs[0]['iterations'] == runs[1]['iterations'] == 6
     assert runs[0]['mean_returns'] == runs[1]['mean_returns']
     assert runs[0]['final_mean'] == runs[1]['final_mean']
+
+
+def test_a_trajectory_too_long_or_too_far_ahead_is_not_followed(start_node, ros_client):
+    from msg_utils.trajectories import trajectory_msg
+    from trajectory_msgs.msg import JointTrajectory
+
+    from throw_contract.names import JOINT_TRAJECTORY
+
+    stand_in = start_node('throw_sim', {'interface': 'robot', 'real_time_factor': PACE})
+    publisher = ros_client.node.create_publisher(JointTrajectory, '/joint_trajectory',
+                                                 JOINT_TRAJECTORY.qos)
+    assert ros_client.spinner.wait_until(lambda: publisher.get_subscription_count() >= 1, 20)
+    names = ['shoulder', 'elbow', 'gripper']
+    now = ros_client.node.get_clock().now().nanoseconds
+    publisher.publish(trajectory_msg(names, [0.0, 1e7], np.zeros((2, 3)), np.zeros((2, 3))))
+    publisher.publish(trajectory_msg(names, [0.0, 1.0], np.zeros((2, 3)), np.zeros((2, 3)),
+                                     now + 10**15))
+    said = 'not following a trajectory of 1e+07 s'
+    assert ros_client.spinner.wait_until(lambda: said in output_of(stand_in) and output_of(
+        stand_in).count('not following a trajectory of') == 2, 20), output_of(stand_in)
+    assert stand_in.proc.poll() is None

@@ -58,3 +58,13 @@ def test_the_way_back_ends_at_the_start_with_the_gripper_closed():
     times, positions, velocities = throws.back_points(TASK, [0.5, 0.2], 1.5)
     assert times.tolist() == [0.0, 1.5] and positions[-1].tolist() == [-np.pi, 0.0, 0.0]
     assert not velocities.any()
+
+
+def test_what_is_not_a_number_is_named():
+    fine = np.zeros((3, 2))
+    assert throws.numbers_problem(fine, fine, (1.0, 2.0)) == ''
+    bad = fine.copy()
+    bad[1, 0] = np.nan
+    assert 'an angle that is not a finite number' in throws.numbers_problem(bad, fine, None)
+    assert 'an effort that is not a finite number' in throws.numbers_problem(fine, bad, None)
+    assert 'is not a point of finite numbers' in throws.numbers_problem(fine, None, (np.inf, 0.0))

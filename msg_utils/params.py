@@ -42,9 +42,14 @@ class ParamSpec:
             return float(value)
         if type(self.default) is list and isinstance(value, (tuple, array.array)):
             return list(value)  # rclpy gives an array parameter as array('d', ...)
-        if (self.any_list or self.names_list) and value is None:
-            return []  # a parameter file's `[]`: rcl gives an empty list no type, so no value
         return value
+
+    def declared_value_of(self, value):
+        """value_of() of the value rclpy declared it with: a parameter file's `[]` for a
+        list is no value there (rcl gives an empty list no type), and means []."""
+        if (self.any_list or self.names_list) and value is None:
+            return []
+        return self.value_of(value)
 
     @property
     def typed_by_value(self) -> bool:
@@ -201,7 +206,7 @@ def declare_all(node, specs, read_only: bool = False) -> dict:
     values = {}
     for spec in specs:
         try:
-            values[spec.name] = spec.value_of(node.declare_parameter(
+            values[spec.name] = spec.declared_value_of(node.declare_parameter(
                 spec.name, spec.default, spec.descriptor(read_only)).value)
         except ParameterException as exc:
             raise ParameterError(f'parameter {spec.name}: {exc}') from None

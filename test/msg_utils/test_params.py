@@ -89,6 +89,8 @@ def test_an_empty_list_of_a_parameter_file_is_an_empty_list():
     """rcl gives a parameter file's `[]` no type: rclpy reads it as no value."""
     from msg_utils.params import ParamSpec
 
-    assert ParamSpec('limits', [], '', any_list=True).value_of(None) == []
-    assert ParamSpec('names', [], '', names_list=True).value_of(None) == []
-    assert ParamSpec('x', 1.0, '').value_of(None) is None
+    assert ParamSpec('limits', [], '', any_list=True).declared_value_of(None) == []
+    assert ParamSpec('names', [], '', names_list=True).declared_value_of(None) == []
+    assert ParamSpec('x', 1.0, '').declared_value_of(None) is None
+    # elsewhere (a goal's JSON, a config) None stays None, and is refused as not a list
+    assert ParamSpec('limits', [], '', any_list=True).value_of(None) is None

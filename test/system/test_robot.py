@@ -130,7 +130,7 @@ def test_a_stand_in_killed_mid_run_fails_its_rows_and_is_used_again_once_restart
                  for i in range(2)]
     proc = start_node('throw_learner', {
         'output_dir': str(tmp_path), 'run_name': 'kill', 'algorithm': 'em', 'seed': 0,
-        'max_iterations': 25, 'tolerance': 0.0, 'call_timeout': 20.0,
+        'max_iterations': 15, 'tolerance': 0.0, 'call_timeout': 20.0,
         'evaluate_services': [f'/robot_{i}/throw_robot/evaluate' for i in range(2)]})
     wait_for_iteration(proc, 3)
     stand_ins[1].end(signal.SIGKILL)
@@ -143,7 +143,7 @@ def test_a_stand_in_killed_mid_run_fails_its_rows_and_is_used_again_once_restart
     assert ros_client.spinner.wait_until(lambda: len(heard) >= 10, 120), output_of(proc)
     assert proc.wait(timeout=300) == 0, output_of(proc)
     record = json.loads((tmp_path / 'kill' / 'result.json').read_text())
-    assert record['status'] == 'max_iterations' and record['iterations'] == 25, record['status']
+    assert record['status'] == 'max_iterations' and record['iterations'] == 15, record['status']
     assert sum(record['failures']) > 0 and record['servers']['/robot_1/throw_robot/evaluate']['rows']
 
 

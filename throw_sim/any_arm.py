@@ -278,8 +278,6 @@ class AnyArmEngine(EvaluatesAtOnce):
         self._dmp = desired_trajectory(np.eye(cfg.basis), np.zeros(cfg.basis), cfg)
         self._qpos = slice(1, 1 + m.nq)
         self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
-        # the state the ball leaves with: the end of control step release_step + 1
-        self._leave = min((cfg.release_step + 2) * cfg.substeps, self.physics_steps) - 1
         self._batch = ([mujoco.MjData(m) for _ in range(threads or os.cpu_count() or 1)],
                        threading.Lock())
         self._single = ([mujoco.MjData(m)], threading.Lock())
@@ -311,17 +309,28 @@ class AnyArmEngine(EvaluatesAtOnce):
         cfg, b = self.cfg, self.built
         weights = thetas.reshape(-1, self.joints, cfg.basis)
         rows, steps = len(weights), cfg.steps - 1
-        m = self.model
-        control = np.ones((rows, steps, m.nu + m.neq))
+        desired = np.empty((2, rows, steps, self.joints))  # angles, velocities
         with np.errstate(over='ignore', invalid='ignore'):
             for j in range(self.joints):
                 for kind, response in enumerate(self._dmp):
                     acc = weights[:, j, 0, None] * response[:steps, 0]
                     for i in range(1, cfg.basis):
                         acc = acc + weights[:, j, i, None] * response[:steps, i]
-                    control[:, :, 2 * j + kind] = acc + (b.start[j] if kind == 0 else 0.0)
-        control[:, :, m.nu + b.grip] = np.arange(steps) <= cfg.release_step
-        return np.repeat(control, cfg.substeps, axis=1)
+                    desired[kind, :, :, j] = acc + (b.start[j] if kind == 0 else 0.0)
+        return self.controls_of(desired[0], desired[1], cfg.release_step)
+
+    def controls_of(self, qd: np.ndarray, qd_dot: np.ndarray, release_step: int | None):
+        """(rows, physics steps, nu + neq) of desired angles and velocities (rows, control
+        steps, joints), held over each control step's substeps, every equality on and the
+        grip off after release_step (None: never)."""
+        m, b = self.model, self.built
+        rows, steps = qd.shape[:2]
+        control = np.ones((rows, steps, m.nu + m.neq))
+        control[:, :, 0:2 * self.joints:2] = qd
+        control[:, :, 1:2 * self.joints:2] = qd_dot
+        if release_step is not None:
+            control[:, :, m.nu + b.grip] = np.arange(steps) <= release_step
+        return np.repeat(control, self.cfg.substeps, axis=1)
 
     def _roll(self, thetas: np.ndarray, datas):
         from mujoco import rollout
@@ -345,9 +354,12 @@ class AnyArmEngine(EvaluatesAtOnce):
                                                    self.joints).mean(axis=2)
         return np.concatenate([u, np.zeros((rows, 1, self.joints))], axis=1)
 
-    def _landing(self, state: np.ndarray) -> np.ndarray:
-        b = self.built
-        leave = state[:, self._leave]
+    def _landing(self, state: np.ndarray, release_step: int | None = None) -> np.ndarray:
+        """(rows, 2): where each row's ball lands, from its state at the end of control
+        step release_step + 1 (cfg's by default), the state it leaves with."""
+        b, cfg = self.built, self.cfg
+        release = cfg.release_step if release_step is None else release_step
+        leave = state[:, min((release + 2) * cfg.substeps, state.shape[1]) - 1]
         position = leave[:, self._qpos][:, b.ball_qpos:b.ball_qpos + 3]
         velocity = leave[:, self._qvel][:, b.ball_dof:b.ball_dof + 3]
         return landing(position, velocity, self.model.opt.gravity, b.floor)
@@ -410,25 +422,16 @@ class AnyArmEngine(EvaluatesAtOnce):
         stand-in drives (following.Followed)."""
         from throw_sim.following import Followed
 
-        cfg, b, m = self.cfg, self.built, self.model
+        cfg, b = self.cfg, self.built
         steps = cfg.steps - 1
-        control = np.ones((steps, m.nu + m.neq))
-        control[:, 0:2 * self.joints:2] = qd[:steps]
-        control[:, 1:2 * self.joints:2] = qd_dot[:steps]
-        if release_step is not None:
-            control[:, m.nu + b.grip] = np.arange(steps) <= release_step
+        control = self.controls_of(qd[None, :steps], qd_dot[None, :steps], release_step)[0]
         with np.errstate(over='ignore', invalid='ignore'):
-            states, sensors = self._stepped(np.repeat(control, cfg.substeps, axis=0))
+            states, sensors = self._stepped(control)
         at_steps = np.vstack([self.initial[None], states[cfg.substeps - 1::cfg.substeps]])
         qpos, qvel = at_steps[:, self._qpos], at_steps[:, self._qvel]
         landing_at = None
         if release_step is not None:
-            leave = min((release_step + 2) * cfg.substeps, len(states)) - 1
-            at = states[leave]
-            point = landing(at[None, self._qpos][:, b.ball_qpos:b.ball_qpos + 3],
-                            at[None, self._qvel][:, b.ball_dof:b.ball_dof + 3], m.opt.gravity,
-                            b.floor)[0]
-            landing_at = (float(point[0]), float(point[1]))
+            landing_at = tuple(float(v) for v in self._landing(states[None], release_step)[0])
         return Followed(qpos[:, b.joint_qpos], qvel[:, b.joint_dof],
                         self._torques(sensors[None])[0], landing_at)
 

@@ -19,12 +19,11 @@ from __future__ import annotations
 import numpy as np
 
 from throw_protocols import EvaluatesAtOnce, Evaluated
-from throw_sim.following import follow_homework
+from throw_sim.following import HomeworkArm, follow_homework
 from throw_sim.model import BatchEvaluator, ThrowConfig, model_fingerprint, simulate
-from throw_sim.robot import JOINT_NAMES
 
 
-class HomeworkEngine(EvaluatesAtOnce):
+class HomeworkEngine(HomeworkArm, EvaluatesAtOnce):
     """The homework's model: BatchEvaluator for batches, the oracle for throws (an
     Engine, and an Evaluator in this process)."""
 
@@ -49,14 +48,6 @@ class HomeworkEngine(EvaluatesAtOnce):
 
     def rollout(self, theta, seed: int | None = None, target=None):
         return simulate(theta, self.cfg, seed, target)
-
-    # what the robot stand-in (stand_in.py) drives
-    joint_names = JOINT_NAMES
-    floor = 0.0  # the homework's rule: the ball where it is at the last step
-
-    @property
-    def start(self):
-        return self.cfg.start
 
     def follow(self, qd, qd_dot, release_step):
         return follow_homework(self.cfg, qd, qd_dot, release_step)

@@ -14,8 +14,22 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from throw_sim.model import ThrowConfig, ball_trajectory, track
+from throw_sim.robot import JOINT_NAMES
 
 GRIPPER_OPEN = 0.5
+
+
+class HomeworkArm:
+    """What a stand-in reads of an engine of the homework's arm (throw_protocols.Engine):
+    its two joints, their start, and the homework's rule (the ball where it is at the
+    last step, at height 0). The engine brings cfg and follow()."""
+
+    joint_names = JOINT_NAMES
+    floor = 0.0
+
+    @property
+    def start(self):
+        return self.cfg.start
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ import numpy as np
 
 from throw_protocols import EvaluatesAtOnce, Evaluated
 from throw_sim import robot
+from throw_sim.following import Followed, HomeworkArm
 from throw_sim.model import (NUM_JOINTS, Rollout, ThrowConfig, desired_trajectory,
                              forward_kinematics, model_fingerprint, reward_of)
 
@@ -130,7 +131,7 @@ def compiled_hash(mujoco, model) -> str:
     return hashlib.sha256(buffer.tobytes()).hexdigest()[:16]
 
 
-class MujocoEngine(EvaluatesAtOnce):
+class MujocoEngine(HomeworkArm, EvaluatesAtOnce):
     """evaluate(thetas) -> (rewards, ball_final) and rollout(theta) on MuJoCo."""
 
     name = 'mujoco'
@@ -351,20 +352,10 @@ class MujocoEngine(EvaluatesAtOnce):
                 mujoco.mj_getState(m, d, states[i], self.state_spec)
         return states, sensors, times
 
-    # what the robot stand-in (stand_in.py) drives
-    joint_names = JOINTS
-    floor = 0.0  # the homework's rule: the ball where it is at the last step
-
-    @property
-    def start(self):
-        return self.cfg.start
-
     def follow(self, qd, qd_dot, release_step):
         """The arm following desired angles and velocities (steps, 2) from rest at the
         start, the weld on until release_step (None: never let go); the ball at the last
         step is where it came down, as the homework's (following.Followed)."""
-        from throw_sim.following import Followed
-
         cfg, m = self.cfg, self.model
         steps = cfg.steps - 1
         control = np.empty((steps, CONTROLS))

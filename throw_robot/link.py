@@ -23,17 +23,15 @@ class RobotLink:
         self.landings = []  # (stamp, frame, x, y) stamped at or after the throw's start
         self.since = None  # a throw's start, ns: landings before it are an earlier throw's
         self.ready = (False, -1)  # (value, when heard, ns)
-        self.partial = 0  # joint states that lacked one of the joints
 
     def now(self) -> int:
         return self.clock.now().nanoseconds
 
     def on_joint_state(self, msg) -> None:
         got = joint_state_arrays(msg, self.joints)
+        if got is None:
+            return  # not all of the throw's joints: another controller's
         with self.changed:
-            if got is None:
-                self.partial += 1
-                return
             positions, efforts = got
             stamp = stamp_ns(msg.header.stamp)
             self.here, self.last_stamp = positions, stamp

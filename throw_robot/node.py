@@ -175,8 +175,9 @@ class ThrowRobotNode(Node):
         if frame != v['landing_frame']:
             return self.failed(f'the landing came in frame {frame!r}, not {v["landing_frame"]!r} '
                                '(landing_frame)')
-        if throws.numbers_problem(measured, None, (x, y)):
-            return self.failed(throws.numbers_problem(measured, None, (x, y)))
+        problem = throws.numbers_problem(measured, None, (x, y))
+        if problem:
+            return self.failed(problem)
         effort = throws.effort_of(efforts, task.cfg.steps)
         return throws.return_of(task.cfg, effort, (x, y)), (x, y), OK, ''
 

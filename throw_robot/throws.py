@@ -52,10 +52,6 @@ class Task:
         h = self.step_seconds(pace) * 1e9
         return t0_ns - round(h / 2), t0_ns + round((self.cfg.steps - 1.5) * h)
 
-    def duration(self, pace: float) -> float:
-        """Seconds from the start of a throw to its last step."""
-        return (self.cfg.steps - 1) * self.step_seconds(pace)
-
 
 def throw_points(task: Task, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(times (steps,), positions (steps, J + 1), velocities (steps, J + 1)) of the

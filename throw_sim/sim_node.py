@@ -33,8 +33,9 @@ from msg_utils.off_executor import ThreadedService
 from msg_utils.params import ParameterError, declare_all, given, keep, normalized, problems
 from throw_sim import interface
 from throw_sim.engines import engine_for
-from throw_contract.names import (BALL_POSE, EVALUATE, FINGERPRINT, JOINT_STATES, MARKERS,
-                                  MODEL_PARAMETERS, NUM_PARAMS, SERVICE_EVENTS)
+from throw_contract.names import (BALL_POSE, EVALUATE, FINGERPRINT, JOINT_STATES,
+                                  JOINT_TRAJECTORY, MARKERS, MODEL_PARAMETERS, NUM_PARAMS,
+                                  SERVICE_EVENTS)
 from throw_sim.interface import (CONTEXT_LENGTH, MODEL_PARAMS, MUJOCO_ONLY, PARAMS, config_from,
                                  context_region_of)
 from throw_sim.messages import rollout_messages
@@ -109,7 +110,7 @@ class ThrowSimNode(Node):
         self.get_logger().info(
             f'a robot stand-in on engine {self.cfg.engine}: joints '
             f'{", ".join(self.evaluator.joint_names)} and {self._values["gripper_joint"]}, '
-            f'following {self.resolve_topic_name("joint_trajectory")} at pace '
+            f'following {self.resolve_topic_name(JOINT_TRAJECTORY.name)} at pace '
             f'{self._values["real_time_factor"]:g}')
 
     def _adopt(self, values: dict) -> None:

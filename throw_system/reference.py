@@ -10,6 +10,7 @@ from pathlib import Path
 
 from msg_utils.schemas import share_dir
 from throw_bag import record_node
+from throw_contract import names
 from throw_learner import interface as learner
 from throw_learner import learner_node, policy_node
 from throw_robot import interface as robot
@@ -50,6 +51,11 @@ def summary(module) -> str:
     return ' '.join((module.__doc__ or '').strip().split('\n\n')[0].split())
 
 
+# the robot interface's topics, in the root namespace
+TRAJECTORY, STATES, LANDING, READY = (t.resolved(robot.NODE) for t in (
+    names.JOINT_TRAJECTORY, names.JOINT_STATES, names.BALL_LANDING, names.READY))
+
+
 def nodes_markdown() -> str:
     lines = ['# The nodes: parameters, topics, services and interfaces', '',
              'Made by `make docs` from the nodes\' parameter tables and the interface files '
@@ -59,14 +65,13 @@ def nodes_markdown() -> str:
     nodes = (
         ('throw_sim', sim_node, sim.PARAMS,
          topics_of(sim.NAMES)
-         + ['- with `interface:=robot`: no service; subscribes to `/joint_trajectory`, publishes '
-            '`/joint_states` at every step, `/ball_landing` and `/ready` (latched)']),
+         + [f'- with `interface:=robot`: no service; subscribes to `{TRAJECTORY}`, publishes '
+            f'`{STATES}` at every step, `{LANDING}` and `{READY}` (latched)']),
         ('throw_robot', robot_node, robot.PARAMS,
          [f'- `{robot.NAMES.resolved_service(robot.NAMES.services[0])}`: service',
-          '- `/joint_trajectory` (trajectory_msgs/msg/JointTrajectory): published, a throw '
-          'and the way back',
-          '- subscribes to `/joint_states` (sensor_msgs/msg/JointState), `/ball_landing` '
-          '(geometry_msgs/msg/PointStamped) and `/ready` (std_msgs/msg/Bool, latched)']),
+          f'- `{TRAJECTORY}` ({names.JOINT_TRAJECTORY.type}): published, a throw and the way back',
+          f'- subscribes to `{STATES}` ({names.JOINT_STATES.type}), `{LANDING}` '
+          f'({names.BALL_LANDING.type}) and `{READY}` ({names.READY.type}, latched)']),
         ('throw_learner', learner_node, learner.PARAMS,
          topics_of(learner.NAMES) + [f'- `{learner.NAMES.resolved_service(learner.LEARN)}` '
                                      f'({learner.LEARN_TYPE}): action, with `serve:=true`']),

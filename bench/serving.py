@@ -12,6 +12,7 @@ import numpy as np
 
 from bench.common import median_time, report
 from bench.robots import evaluate_client
+from throw_contract.evaluate import probe
 from throw_system.processes import NodeProcess
 
 
@@ -46,22 +47,17 @@ def bench_probe_under_load(quick):
                      stdout=DEVNULL, stderr=DEVNULL), \
             evaluate_client('/throw_sim/evaluate', 600.0, 'bench_loader') as loader, \
             evaluate_client('/throw_sim/evaluate', 30.0, 'bench_prober') as prober:
-        idle = [median_time(lambda: prober.call_request(probe_request()), 1) for _ in range(probes)]
+        idle = [median_time(lambda: prober.call_request(probe()), 1) for _ in range(probes)]
         done = threading.Event()
         worker = threading.Thread(target=lambda: (loader.evaluate(big), done.set()))
         worker.start()
         time.sleep(0.5)  # the batch is being computed
         busy = []
         while not done.is_set() and len(busy) < probes:
-            busy.append(median_time(lambda: prober.call_request(probe_request()), 1))
+            busy.append(median_time(lambda: prober.call_request(probe()), 1))
             time.sleep(0.05)
         worker.join()
     report(f'a probe while another client\'s MuJoCo batch of {rows:,} runs ({len(busy)} probes)',
            statistics.median(busy) * 1e3, 'ms', 'a probe of an idle simulator',
            statistics.median(idle) * 1e3, target=10.0, higher_is_better=False)
 
-
-def probe_request():
-    from throw_contract.evaluate import probe
-
-    return probe()

@@ -8,7 +8,7 @@ SOURCES := $(shell find msg_utils throw_protocols throw_contract throw_sim throw
              ball_throw_interfaces config launch resource \
              -type f -not -name '*.pyc' 2>/dev/null) setup.py setup.cfg package.xml colcon_defaults.yaml
 
-.PHONY: demo test bench setup build clean help example-bag experiments experiments-noise experiments-contextual experiments-dims experiments-robots docs
+.PHONY: demo test bench ray setup build clean help example-bag experiments experiments-noise experiments-contextual experiments-dims experiments-robots docs
 
 help:
 	@echo "make demo    set up (first time), then run simulator + EM learner as ROS 2 nodes"
@@ -22,6 +22,7 @@ help:
 	@echo "             config/contextual.yaml, contextual_noise.yaml, contextual_mujoco.yaml (20, 19 and 78 min on 2 shared cores)"
 	@echo "make experiments-dims  the throw at 5, 15 and 35 basis functions a joint (config/art_dims.yaml)"
 	@echo "make experiments-robots  runtimes to a landing within 5 cm, 1 cm, 2 mm on reacher and pusher (config/art_*er.yaml), and pusher's contextual policy"
+	@echo "make ray     add the Ray backend's extra (throw_experiments CONFIG --backend ray)"
 	@echo "make docs    docs/nodes.md from the nodes' tables; the README's pictures from bags/example"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv and results)"
 
@@ -31,7 +32,8 @@ demo: build
 # Test workers: most tests wait on processes they started, so four keep two cores busy.
 TEST_JOBS ?= 4
 
-test: build
+# The suite covers every backend, so it installs the Ray backend's extra.
+test: build ray
 	$(RUN) ruff check .
 	$(RUN) python -m pytest -n $(TEST_JOBS) $(PYTEST_ARGS)
 
@@ -56,7 +58,7 @@ experiments-robots: build
 experiments-dims: build
 	$(RUN) python -m throw_experiments config/art_dims.yaml $(ARGS)
 
-bench: build
+bench: build ray
 	$(RUN) python -m bench.run_all $(ARGS)
 
 setup: $(VENV)/.installed
@@ -67,6 +69,13 @@ $(VENV)/.installed: requirements.txt
 	  "got %d.%d: run make PYTHON=python3.11 ..." % v)'
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	touch $@
+
+# The Ray backend's extra: the default install stays without it.
+ray: $(VENV)/.ray-installed
+
+$(VENV)/.ray-installed: $(VENV)/.installed requirements-ray.txt
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements-ray.txt
 	touch $@
 
 build: install/.built

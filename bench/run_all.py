@@ -27,6 +27,7 @@ from bench.fleet import bench_fanout, bench_fleet, bench_loop
 from bench.learners import bench_learner_cost, bench_throw_cost
 from bench.robots import bench_adapter, bench_robots
 from bench.serving import bench_contexts, bench_probe_under_load
+from bench.sweeps import bench_ray_sweep
 from throw_system.processes import NodeProcess
 
 def bench_evaluator(quick):
@@ -510,6 +511,7 @@ def main(argv=None):
     bench_probe_under_load(args.quick)
     bench_noise(args.quick)
     bench_experiments(args.quick)
+    bench_ray_sweep(args.quick)
     bench_recorder(args.quick)
     with NodeProcess('throw_sim', stdout=open(os.devnull, 'w'), stderr=open(os.devnull, 'w')):
         bench_service(args.quick)

@@ -20,7 +20,8 @@ GLIBC_TUNABLES) win.
 import ctypes
 import os
 
-for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+THREAD_VARIABLES = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+for _var in THREAD_VARIABLES:
     os.environ.setdefault(_var, '1')
 
 # glibc's mallopt parameters (malloc.h) and the values set: memory is mapped for an

@@ -33,7 +33,7 @@ from throw_experiments.art import R_STAR, TARGETS, Trace, average_runtime, ecdf,
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, single_target_learner,
                                            text_value)
-from throw_experiments.grid import progress_map, worker_count
+from throw_experiments.sweep import Backend, Trial, TrialStore, model_of_arm, run_trials
 from throw_experiments.trials import BASELINE_SIGMA, BASELINES, trial
 from throw_learner.algorithms import MAX_SEED, make_algorithm
 from throw_learner.algorithms.base import initial_sigma
@@ -304,27 +304,46 @@ def key_of(entry_key: str, robot: str, size: str = '') -> str:
     return '/'.join(part for part in (robot, size, entry_key) if part)
 
 
-def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False) -> dict[str, list[Trace]]:
-    """Every trial's trace, by configuration; progress: a bar on stderr, as a grid's."""
+def run_all(config: ArtConfig, jobs: int = 1, progress: bool = False,
+            backend: Backend | None = None, store_in: Path | None = None,
+            fresh: bool = False) -> dict[str, list[Trace]]:
+    """Every trial's trace, by configuration, on `backend` (default: `jobs` worker
+    processes here); each trial's file in `store_in` where given; progress: bars on stderr."""
     parts = [(e, name, settings, size) for name, settings, size in config.sections()
              for e in config.entries if e.key not in size.skip]
-    workers = worker_count(jobs, config.trials * len(parts))
-    # in parallel, each worker rolls out on one thread: the trials share the cores
-    threads = 1 if workers > 1 else None
-    work = [(e, config.seed + i, size.budget, config.engine, threads, dict(settings), size.basis,
-             config.quality == 'policy', config.arm) for e, _name, settings, size in parts
-            for i in range(config.trials)]
-    keys = [key_of(e.key, name, size.name) for e, name, _settings, size in parts
-            for _i in range(config.trials)]
-    traces = progress_map(_trial_args, work, workers, f'{config.name} (aRT)', 'run', progress)
+    trials = []
+    for e, name, settings, size in parts:
+        key = key_of(e.key, name, size.name)
+        for i in range(config.trials):
+            args = (e, config.seed + i, size.budget, config.engine, dict(settings), size.basis,
+                    config.quality == 'policy', config.arm)
+            trials.append(Trial(key, repr(('art', key, *args, model_of_arm(config.arm))), args))
+    store = TrialStore(store_in, TRACES) if store_in is not None else None
+    traces = run_trials(_benchmark_trial, trials, backend or Backend(jobs=jobs),
+                        f'{config.name} (aRT)', 'run', progress, store, fresh)
     out = {}
-    for key, trace in zip(keys, traces):
-        out.setdefault(key, []).append(trace)
+    for t, trace in zip(trials, traces):
+        out.setdefault(t.group, []).append(trace)
     return out
 
 
-def _trial_args(args):
-    return trial(*args)
+def _benchmark_trial(entry, seed, budget, engine, robot, basis, policy, arm, threads) -> Trace:
+    return trial(entry, seed, budget, engine, threads, robot, basis, policy, arm)
+
+
+class TRACES:
+    """A trace in its trial's file."""
+
+    @staticmethod
+    def encode(trace: Trace) -> dict:
+        return {'evaluations': list(trace.evaluations), 'best': list(trace.best),
+                'miss': trace.miss}
+
+    @staticmethod
+    def decode(data: dict) -> Trace:
+        return Trace(tuple(int(n) for n in data['evaluations']),
+                     tuple(float(b) for b in data['best']),
+                     None if data['miss'] is None else float(data['miss']))
 
 
 def write_report(config: ArtConfig, traces: dict, out_dir: Path) -> Path:

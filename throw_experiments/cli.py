@@ -4,6 +4,7 @@ or, for a benchmark config, every learner's runtimes to a target (aRT, as COCO c
     throw_experiments config/hw4.yaml                 # in-process, all cores
     throw_experiments config/hw4.yaml --backend ros   # through a running throw_sim
     throw_experiments config/hw4.yaml --sweep 100     # every configuration on 100 seeds
+    throw_experiments config/art_noise.yaml --backend ray --address HEAD:6379  # on a Ray cluster
     throw_experiments config/art.yaml                 # aRT and its ECDF, with pycma baselines
 
 Writes results/experiments/<name>/. For a grid: one PNG and CSV per figure, summary.md
@@ -11,6 +12,8 @@ and summary.csv, the 5-panel throw of each configuration's best final policy, an
 runs.json with every trial's numbers (the format is in grid_config). For a benchmark
 (a config with a `budget`; format in benchmark): summary.md and summary.csv with aRT
 per configuration and target, in evaluations and in iterations, ecdf.png, traces.json.
+Each trial's result is also kept in trials/, one file a trial, as it ends: the same
+command started again after an interruption runs only the trials not written yet.
 """
 from __future__ import annotations
 
@@ -24,10 +27,11 @@ from pathlib import Path
 
 from throw_experiments import benchmark, contextual
 from throw_experiments.config_file import ConfigError, read_yaml
-from throw_experiments.grid import run_grid, worker_count
+from throw_experiments.grid import run_grid
 from throw_experiments.grid_config import check_seeds, load_grid
 from throw_experiments.grid_report import write_outputs
 from throw_experiments.ros_backend import RosBackend
+from throw_experiments.sweep import AsJson, Backend, SweepError, TrialStore, worker_count
 from throw_contract.names import EVALUATE
 from throw_sim.interface import NAMES as SIM_NAMES
 from throw_sim.interface import config_of_facts
@@ -63,13 +67,23 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='throw_experiments', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('config', help='grid config (YAML), e.g. config/hw4.yaml')
-    p.add_argument('--backend', choices=('in-process', 'ros'), default='in-process')
+    p.add_argument('--backend', choices=('in-process', 'ros', 'ray'), default='in-process',
+                   help='where the trials run: worker processes here (default), through a '
+                        'running throw_sim, or as tasks on a Ray cluster (make ray)')
+    p.add_argument('--address', metavar='HOST:PORT',
+                   help='ray backend: the cluster\'s head (its GCS address); this command '
+                        'then runs on one of its nodes. Default: a local cluster on --jobs CPUs')
+    p.add_argument('--ray-dashboard', action='store_true',
+                   help='ray backend: start the local cluster with Ray\'s dashboard')
     p.add_argument('--service', default=SIM_NAMES.resolved_service(EVALUATE),
                    help='ros backend: the service')
     p.add_argument('--service-timeout', type=float, default=15.0, metavar='SECONDS',
                    help='ros backend: how long to wait for the service (default 15)')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
-                   help='in-process worker processes (default: all cores)')
+                   help='in-process worker processes, or a local Ray cluster\'s CPUs '
+                        '(default: all cores)')
+    p.add_argument('--fresh', action='store_true',
+                   help='run every trial, even those with a file in the output\'s trials/')
     p.add_argument('--out', default='results/experiments', help='parent folder of the output')
     p.add_argument('--sweep', type=int, metavar='SEEDS',
                    help='run every configuration on this many seeds (no figures) to show '
@@ -85,6 +99,12 @@ def main(argv=None) -> int:
     try:
         if not 1 <= args.jobs <= MAX_JOBS:
             raise ConfigError(f'--jobs must be 1 to {MAX_JOBS}, got {args.jobs}')
+        if args.backend != 'ray' and (args.address or args.ray_dashboard):
+            raise ConfigError('--address and --ray-dashboard are the ray backend\'s: add '
+                              '--backend ray')
+        if args.address and args.ray_dashboard:
+            raise ConfigError('--ray-dashboard starts a local cluster\'s dashboard; a '
+                              'cluster at --address has the dashboard its head was started with')
         raw = read_yaml(Path(args.config))
         if contextual.is_contextual(raw):
             return run_benchmark(args, contextual.load_contextual, contextual)
@@ -94,6 +114,22 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f'throw_experiments: {exc}', file=sys.stderr)
         return 2
+    except SweepError as exc:
+        print(f'throw_experiments: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('throw_experiments: interrupted; the trials that ended are in the output\'s '
+              'trials/, and the same command goes on from them', file=sys.stderr)
+        return 130
+
+
+def backend_of(args, tasks: int) -> Backend:
+    """The in-process or Ray backend args ask for, with a note when this machine runs
+    fewer worker processes than --jobs asks."""
+    if args.backend == 'ray':
+        return Backend(jobs=args.jobs, ray=True, address=args.address,
+                       dashboard=args.ray_dashboard)
+    return Backend(jobs=workers_for(args.jobs, tasks))
 
 
 def run_grid_config(args) -> int:
@@ -114,12 +150,14 @@ def run_grid_config(args) -> int:
         ('_ros' if args.backend == 'ros' else '')
     out = writable_folder(Path(args.out) / name)
     start = time.perf_counter()
+    store = TrialStore(out / 'trials', AsJson)
     if args.backend == 'ros':
-        results, model = grid_over_ros(args, grid)
+        results, model = grid_over_ros(args, grid, store)
     else:
         model = ThrowConfig(engine=grid.engine)
-        jobs = workers_for(args.jobs, len(grid.configurations) * grid.trials)
-        results = run_grid(grid, jobs=jobs, progress=not args.quiet)
+        backend = backend_of(args, len(grid.configurations) * grid.trials)
+        results = run_grid(grid, backend=backend, progress=not args.quiet, store=store,
+                           fresh=args.fresh)
     wall = time.perf_counter() - start
     text = write_outputs(grid, results, out, args.backend, wall, figures=not args.sweep,
                          title_extra=f' — seeds sweep over {grid.trials} seeds'
@@ -129,7 +167,7 @@ def run_grid_config(args) -> int:
     return 0
 
 
-def grid_over_ros(args, grid):
+def grid_over_ros(args, grid, store):
     """(results, the served model) of a grid over the simulator of args.service, which
     must run the grid's engine."""
     with RosBackend(args.service, args.service_timeout) as evaluator:
@@ -142,12 +180,13 @@ def grid_over_ros(args, grid):
                 f'{args.service} serves engine {model.engine}: start the simulator '
                 f'with -p engine:={grid.engine}, or set `engine: {model.engine}` in '
                 'the config')
-        return run_grid(grid, evaluator=evaluator, progress=not args.quiet, backend='ros'), model
+        return run_grid(grid, evaluator=evaluator, progress=not args.quiet, store=store,
+                        fresh=args.fresh), model
 
 
 def run_benchmark(args, load, kind) -> int:
     """main() for a benchmark config (an aRT one or a contextual one: `kind`, the module
-    with its run_all and write_report): in-process only, the budget its stopping rule."""
+    with its run_all and write_report): in-process or on Ray, the budget its stopping rule."""
     refused = [flag for flag, given in (('--backend ros', args.backend == 'ros'),
                                         ('--sweep', args.sweep is not None),
                                         ('--max-iterations', args.max_iterations is not None))
@@ -158,8 +197,10 @@ def run_benchmark(args, load, kind) -> int:
     config = load(args.config, trials=args.trials)
     out = writable_folder(Path(args.out) / config.name)
     start = time.perf_counter()
-    jobs = workers_for(args.jobs, len(config.entries) * config.trials)
-    report = kind.write_report(config, kind.run_all(config, jobs, progress=not args.quiet), out)
+    backend = backend_of(args, len(config.entries) * config.trials)
+    results = kind.run_all(config, progress=not args.quiet, backend=backend,
+                           store_in=out / 'trials', fresh=args.fresh)
+    report = kind.write_report(config, results, out)
     print(report.read_text(), end='')
     print(f'wrote {out}/ in {time.perf_counter() - start:.1f} s')
     return 0

@@ -34,7 +34,7 @@ from throw_experiments.art import Trace, average_runtime, format_art
 from throw_experiments.benchmark import Entry
 from throw_experiments.config_file import (ConfigError, finite_number, folder_name, read_mapping,
                                            refuse_unknown_keys, setting, text_value)
-from throw_experiments.grid import progress_map, worker_count
+from throw_experiments.sweep import Backend, Trial, TrialStore, model_of_arm, run_trials
 from throw_learner.algorithms import (CONTEXTUAL_NAMES, MAX_SEED, EachIteration, make_algorithm,
                                       run)
 from throw_learner.algorithms.contextual import check_region, held_out_errors
@@ -310,27 +310,43 @@ def taking_turns(runs: list[list[tuple[int, float]]]) -> Curve:
     return curve
 
 
-def _work(args):
-    kind, what, seed, config, threads = args
+def _work(kind, what, seed, config, threads):
     return (contextual_trial if kind == 'learner' else per_target_trial)(what, seed, config,
                                                                          threads)
 
 
-def run_all(config: ContextualConfig, jobs: int = 1, progress: bool = False) -> dict:
-    """Every trial's curve, by configuration key (a baseline's key is its name)."""
+def run_all(config: ContextualConfig, jobs: int = 1, progress: bool = False,
+            backend: Backend | None = None, store_in: Path | None = None,
+            fresh: bool = False) -> dict:
+    """Every trial's curve, by configuration key (a baseline's key is its name), on
+    `backend` (default: `jobs` worker processes here); each trial's file in `store_in`."""
     work = [('learner', e, config.seed + i, config) for e in config.entries
             for i in range(config.trials)]
     work += [('baseline', b, config.seed + i, config) for b in config.baselines
              for i in range(config.trials)]
-    keys = [w[1].key if w[0] == 'learner' else f'{w[1]} per target' for w in work]
-    workers = worker_count(jobs, len(work))
-    threads = 1 if workers > 1 else None
-    work = [(*w, threads) for w in work]
-    curves = progress_map(_work, work, workers, f'{config.name} (held-out)', 'trial', progress)
+    trials = [Trial(w[1].key if w[0] == 'learner' else f'{w[1]} per target',
+                    repr(('contextual', *w, model_of_arm(config.arm))), w) for w in work]
+    store = TrialStore(store_in, CURVES) if store_in is not None else None
+    curves = run_trials(_work, trials, backend or Backend(jobs=jobs),
+                        f'{config.name} (held-out)', 'trial', progress, store, fresh)
     out: dict[str, list[Curve]] = {}
-    for key, curve in zip(keys, curves):
-        out.setdefault(key, []).append(curve)
+    for t, curve in zip(trials, curves):
+        out.setdefault(t.group, []).append(curve)
     return out
+
+
+class CURVES:
+    """A curve in its trial's file."""
+
+    @staticmethod
+    def encode(curve: Curve) -> list:
+        return [list(p) for p in curve.points]
+
+    @staticmethod
+    def decode(data: list) -> Curve:
+        curve = Curve()
+        curve.points = [(int(k), float(mean), float(worst)) for k, mean, worst in data]
+        return curve
 
 
 # ---- the report

@@ -101,7 +101,7 @@ def test_grid_only_options_are_refused_for_a_benchmark_and_trials_apply(tmp_path
 
 def test_jobs_are_capped_by_the_trials_and_an_absurd_number_is_refused(tmp_path, capsys):
     from throw_experiments.cli import main
-    from throw_experiments.grid import WORKERS_PER_CORE, worker_count
+    from throw_experiments.sweep import WORKERS_PER_CORE, worker_count
 
     assert worker_count(100, 2) == 2 and worker_count(1, 50) == 1
     assert worker_count(10 ** 6, 10 ** 6) == WORKERS_PER_CORE * (os.cpu_count() or 1)

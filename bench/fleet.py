@@ -99,7 +99,7 @@ def bench_loop(quick):
             loop_figure('em', rows, k, 10 if k == 1 else ITERATIONS, repeats,
                         {4: 0.85, 8: 0.8, 32: 0.6}.get(k))
     for algorithm in ('gn', 'dmore'):
-        loop_figure(algorithm, 25, 8, ITERATIONS, repeats, 0.8)
+        loop_figure(algorithm, 25, 8, ITERATIONS, repeats, 0.9)
 
 
 def loop_figure(algorithm, rows, k, iterations, repeats, need) -> None:

@@ -16,7 +16,7 @@ LEARNERS = ('em', 'pg', 'pg_sigma', 'npg', 'reps', 'cmaes', 'more', 'dmore', 'gn
 # The issue's targets: every learner's update at 70 dimensions, and those of the
 # model-based learners at the homework's 10.
 TARGET_MS = {70: 10.0}
-TARGET_AT_10_MS = {'more': 2.0, 'dmore': 2.0, 'gn': 2.0}
+TARGET_AT_10_MS = {'more': 2.0, 'dmore': 2.0, 'gn': 1.5}
 # A learner whose update starts later than this many batches is not timed there.
 MAX_WARM = 60
 

@@ -271,15 +271,17 @@ def newton_in_ball(model, radius: float, step, iterations: int = 60):
     about s over the whole ball (ball_maximum). Where that fails to raise m (far from a
     maximum, where the landing model bends) it takes Gauss-Newton's expansion instead,
     the landing linearised, and halves its move until m rises."""
-    value, gradient = model(step)
+    value, gradient, parts = model.expanded(step)
     for _ in range(iterations):
         # below this a gain is lost in the rounding of m itself
         floor = 1e-12 * max(1.0, abs(value))
+        full, gauss_newton_part = model.hessians(parts)
         for gauss_newton in (False, True):
-            hessian = model.hessian(step, gauss_newton)
+            hessian = gauss_newton_part() if gauss_newton else full
             move = ball_maximum(hessian, gradient - hessian @ step, radius) - step
             while float(gradient @ move + 0.5 * move @ hessian @ move) > floor:
-                trial_value, trial_gradient = model(step + move)
+                trial = step + move
+                trial_value, trial_gradient, trial_parts = model.expanded(trial)
                 if trial_value > value or not gauss_newton:
                     break
                 move = 0.5 * move
@@ -289,5 +291,5 @@ def newton_in_ball(model, radius: float, step, iterations: int = 60):
                 break
         else:
             return step
-        step, value, gradient = step + move, trial_value, trial_gradient
+        step, value, gradient, parts = trial, trial_value, trial_gradient, trial_parts
     return step

@@ -190,6 +190,7 @@ class ModelReturn:
     def __init__(self, quad, grad_q, alpha, beta, curv, jac, at):
         self.quad, self.grad_q, self.alpha, self.beta = quad, grad_q, alpha, beta
         self.curv, self.jac, self.at = curv, jac, at
+        self.twice_quad = 2.0 * quad  # the gradient's, made once: every call needs it
 
     def landing(self, step):
         """b(s) and its Jacobian."""
@@ -198,17 +199,28 @@ class ModelReturn:
 
     def __call__(self, step):
         """m(s) and its gradient."""
+        value, gradient, _ = self.expanded(step)
+        return value, gradient
+
+    def expanded(self, step):
+        """m(s), its gradient, and what m's Hessians at s are made of (hessians() takes
+        it): Newton's method asks for both at each point it reaches."""
         landing, d_landing = self.landing(step)
         value = step @ self.quad @ step + self.grad_q @ step + self.alpha * landing @ landing \
             + self.beta @ landing
         weights = 2.0 * self.alpha * landing + self.beta
-        return value, 2.0 * self.quad @ step + self.grad_q + d_landing.T @ weights
+        return value, self.twice_quad @ step + self.grad_q + d_landing.T @ weights, \
+            (d_landing, weights)
+
+    def hessians(self, parts):
+        """(m's Hessian, its Gauss-Newton part: without the landing's own curvature) at
+        the step whose expanded() gave `parts`, the second made only when asked for."""
+        d_landing, weights = parts
+        gauss_newton = self.quad + self.alpha * d_landing.T @ d_landing
+        full = 2.0 * (gauss_newton + np.tensordot(weights, self.curv, axes=1))
+        return full, lambda: 2.0 * gauss_newton
 
     def hessian(self, step, gauss_newton=False):
         """m's Hessian at s; gauss_newton: without the landing's own curvature."""
-        landing, d_landing = self.landing(step)
-        hessian = self.quad + self.alpha * d_landing.T @ d_landing
-        if not gauss_newton:
-            hessian = hessian + np.tensordot(2.0 * self.alpha * landing + self.beta, self.curv,
-                                             axes=1)
-        return 2.0 * hessian
+        full, gn = self.hessians(self.expanded(step)[2])
+        return gn() if gauss_newton else full

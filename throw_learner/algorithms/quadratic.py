@@ -292,9 +292,10 @@ def ball_maximum(hessian, gradient, radius: float):
             y[-1] += math.copysign(math.sqrt(max(rest, 0.0)), g[-1])
             return vecs @ y
     for _ in range(100):
-        y = g / (eta - lam)
+        gap = eta - lam
+        y = g / gap
         norm = math.sqrt(float(y @ y))
-        slope = float(np.sum(y ** 2 / (eta - lam))) / norm ** 3
+        slope = float(np.sum(y ** 2 / gap)) / norm ** 3
         shift = (1.0 / norm - 1.0 / radius) / slope
         eta -= shift
         if abs(shift) <= 1e-15 * eta or abs(norm - radius) <= 1e-14 * radius:

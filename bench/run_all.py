@@ -463,13 +463,14 @@ def bench_mujoco(quick):
 def bench_noise(quick):
     """The cost of a robot's model: the same batch of 1000 with landing and action noise
     and a failure rate (each row drawing from its seed), against it noise-free, on both
-    engines (MuJoCo: 100 rows)."""
+    engines (MuJoCo: 100 rows), and on the homework's engine a learner's batch of 25."""
     from throw_sim.engines import engine_for
     from throw_sim.model import ThrowConfig
 
     robot = dict(landing_noise=0.01, action_noise=1.0, failure_rate=0.2)
     rng = np.random.default_rng(7)
     for engine, rows, repeats in (('hw4', 1000, 20 if quick else 100),
+                                  ('hw4', 25, 50 if quick else 300),
                                   ('mujoco', 100, 3 if quick else 7)):
         batch = rng.normal(0, 300, (rows, NUM_PARAMS))
         seeds = np.arange(rows, dtype=np.uint64)

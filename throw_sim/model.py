@@ -480,19 +480,23 @@ class BatchEvaluator(EvaluatesAtOnce):
                                      v[:, 0], v[:, 1])
         return Evaluated(*robot.outcome(cfg, drawn, control, ball, q, u, targets=targets))
 
-    def _response(self, disturbance, mass):
-        """The closed loop's angles, velocities and controller torques (B, steps) under
-        a torque disturbance (B, steps - 1) alone (reference and start 0): what the
-        disturbance adds to each row's path, the loop being linear. Stepped as track()
-        steps, a vector of rows at a time."""
+    def _response(self, disturbance):
+        """The closed loop's angles, velocities and controller torques (B, steps, J)
+        under a torque disturbance (B, steps - 1, J) alone (reference and start 0): what
+        the disturbance adds to each row's path, the loop being linear. Stepped as
+        track() steps, every row and joint at once (each element by the same operations
+        as a joint alone: the numbers do not depend on the batch)."""
         cfg = self.cfg
-        rows, steps = len(disturbance), cfg.steps
-        eq, ev, eu = np.zeros((rows, steps)), np.zeros((rows, steps)), np.zeros((rows, steps))
-        for k in range(steps - 1):
-            eu[:, k] = cfg.kp * -eq[:, k] + cfg.kd * -ev[:, k]
-            ev[:, k + 1] = ev[:, k] + ((eu[:, k] + disturbance[:, k]) / mass) * cfg.dt
-            eq[:, k + 1] = eq[:, k] + ev[:, k + 1] * cfg.dt
-        return eq, ev, eu
+        masses = np.asarray(cfg.masses, dtype=float)
+        # step-major, so that each step's rows and joints are one contiguous block
+        pushed = np.ascontiguousarray(disturbance.transpose(1, 0, 2))
+        shape = (cfg.steps, len(disturbance), NUM_JOINTS)
+        eq, ev, eu = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        for k in range(cfg.steps - 1):
+            eu[k] = cfg.kp * -eq[k] + cfg.kd * -ev[k]
+            ev[k + 1] = ev[k] + ((eu[k] + pushed[k]) / masses) * cfg.dt
+            eq[k + 1] = eq[k] + ev[k + 1] * cfg.dt
+        return eq.transpose(1, 0, 2), ev.transpose(1, 0, 2), eu.transpose(1, 0, 2)
 
     def _trajectories(self, thetas, disturbance):
         """(angles, torques) of every step, (B, steps, 2), and the joint velocities at
@@ -502,6 +506,8 @@ class BatchEvaluator(EvaluatesAtOnce):
         q, u = np.empty((rows, steps, NUM_JOINTS)), np.empty((rows, steps, NUM_JOINTS))
         v = np.empty((rows, NUM_JOINTS))
         with np.errstate(over='ignore', invalid='ignore'):
+            if disturbance is not None:
+                eq, ev, eu = self._response(disturbance)
             for j, (q_of, v_of, u_of) in enumerate(self._paths):
                 qj, vj, uj = thetas[:, j, 0, None] * q_of[0], thetas[:, j, 0] * v_of[0, release], \
                     thetas[:, j, 0, None] * u_of[0]
@@ -510,8 +516,7 @@ class BatchEvaluator(EvaluatesAtOnce):
                     vj = vj + thetas[:, j, i] * v_of[i, release]
                     uj = uj + thetas[:, j, i, None] * u_of[i]
                 if disturbance is not None:
-                    eq, ev, eu = self._response(disturbance[:, :, j], cfg.masses[j])
-                    qj, uj, vj = qj + eq, uj + eu, vj + ev[:, release]
+                    qj, uj, vj = qj + eq[:, :, j], uj + eu[:, :, j], vj + ev[:, release, j]
                 uj[:, -1] = 0.0  # no control at the last step
                 q[:, :, j], u[:, :, j], v[:, j] = qj + self._start[j], uj, vj
         return q, u, v

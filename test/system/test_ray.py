@@ -23,7 +23,7 @@ trials: 4
 seed: 3
 num_samples: 25
 max_iterations: {iterations}
-engine: mujoco
+engine: {engine}
 configurations:
   em:    {{label: "EM", algorithm: em, params: {{lam: 7.0}}}}
   cmaes: {{label: "CMA-ES", algorithm: cmaes, params: {{sigma: 100.0}}}}
@@ -54,9 +54,9 @@ def own_ray_token(tmp_path, monkeypatch):
     monkeypatch.setenv('RAY_AUTH_TOKEN_PATH', str(token))
 
 
-def grid_file(folder: Path, name: str, iterations: int) -> Path:
+def grid_file(folder: Path, name: str, iterations: int, engine: str = 'mujoco') -> Path:
     path = folder / f'{name}.yaml'
-    path.write_text(GRID.format(name=name, iterations=iterations))
+    path.write_text(GRID.format(name=name, iterations=iterations, engine=engine))
     return path
 
 
@@ -89,7 +89,7 @@ def results_of(folder: Path) -> tuple:
 
 def test_a_local_ray_cluster_gives_the_local_runs_results(tmp_path):
     needs_ray()
-    path = grid_file(tmp_path, 'tiny', 4)
+    path = grid_file(tmp_path, 'tiny', 30, engine='hw4')
     finished(sweep(path, '--jobs', '1', '--out', tmp_path / 'here'))
     err = finished(sweep(path, '--backend', 'ray', '--jobs', '2', '--out', tmp_path / 'ray'))
     assert 'Traceback' not in err

@@ -86,11 +86,27 @@ def cli(*args, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
+# config/art.yaml's form (its budget, targets and report) on three cheap learners
+SMALL_ART = """name: art
+trials: 6
+seed: 0
+budget: 2500
+r_star: -1.5979644
+targets: [10, 1, 0.1]
+configurations:
+  cmaes: {label: "cmaes", algorithm: cmaes, params: {sigma: 100.0}}
+  pg:    {label: "PG", algorithm: pg, params: {alpha: 0.4, baseline: mean}}
+  em:    {label: "EM", algorithm: em, params: {lam: 7.0}}
+"""
+
+
 def test_a_sweep_interrupted_and_started_again_runs_only_the_missing_trials(tmp_path):
     """SIGINT (Ctrl-C) after some trials have ended: exit 130, the ended trials' files
     kept; the same command then reads them, runs the rest, and reports exactly what an
     uninterrupted run reports."""
-    args = ['config/art.yaml', '--trials', '2', '--jobs', '1', '--quiet']
+    config = tmp_path / 'art.yaml'
+    config.write_text(SMALL_ART)
+    args = [str(config), '--jobs', '1', '--quiet']
     whole = cli(*args, '--out', str(tmp_path / 'whole'))
     assert whole.wait(timeout=600) == 0, whole.stderr.read()
     trials = tmp_path / 'cut' / 'art' / 'trials'

@@ -168,14 +168,15 @@ class RayNode:
     """`ray start --block` in a namespace, in a session of its own: stopping it stops
     every process of the node (raylet, object store, workers)."""
 
-    def __init__(self, ns: str, args: list, log: Path):
+    def __init__(self, ns: str | None, args: list, log: Path):
         # Ray's sockets live under the temp dir: a short path keeps them under 108 bytes
         self.temp = tempfile.mkdtemp(prefix='/tmp/btray')
         self.log = open(log, 'w')
         ray = Path(sys.executable).with_name('ray')
         self.proc = subprocess.Popen(
-            ['ip', 'netns', 'exec', ns, str(ray), 'start', '--block', f'--temp-dir={self.temp}',
-             '--object-store-memory=100000000', *args], env={**os.environ, **HEALTH},
+            [*(['ip', 'netns', 'exec', ns] if ns else []), str(ray), 'start', '--block',
+             f'--temp-dir={self.temp}', '--object-store-memory=100000000', *args],
+            env={**os.environ, **HEALTH},
             stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True)
 
@@ -257,3 +258,36 @@ def test_a_sweep_on_three_hosts_survives_a_lost_worker_node(three_hosts, tmp_pat
         if local.poll() is None:
             local.kill()
             local.wait()
+
+
+def test_a_cluster_whose_token_the_sweep_lacks_is_refused_in_one_line(tmp_path):
+    """A head started with this test's token; the sweep has another one, or none."""
+    needs_ray()
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    head = RayNode(None, ['--head', '--node-ip-address=127.0.0.1', f'--port={port}',
+                          '--num-cpus=1', '--include-dashboard=false', '--disable-usage-stats'],
+                   tmp_path / 'head.log')
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                socket.create_connection(('127.0.0.1', port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.2)
+        path = grid_file(tmp_path, 'tiny', 2, engine='hw4')
+        other = tmp_path / 'other_token'
+        other.write_text(secrets.token_hex(32))
+        for token in (other, tmp_path / 'no_such_token'):
+            proc = sweep(path, '--backend', 'ray', '--address', f'127.0.0.1:{port}', '--out',
+                         tmp_path / 'out', env={**os.environ, 'RAY_AUTH_TOKEN_PATH': str(token)})
+            out, err = proc.communicate(timeout=120)
+            assert proc.returncode == 1, err[-2000:]
+            assert 'cannot join the cluster' in err and 'token' in err.lower(), err[-2000:]
+            assert 'Traceback' not in err
+        assert not (tmp_path / 'out' / 'tiny' / 'trials').exists() or \
+            not list((tmp_path / 'out' / 'tiny' / 'trials').iterdir())
+    finally:
+        head.close()

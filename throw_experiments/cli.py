@@ -127,8 +127,10 @@ def backend_of(args, tasks: int) -> Backend:
     """The in-process or Ray backend args ask for, with a note when this machine runs
     fewer worker processes than --jobs asks."""
     if args.backend == 'ray':
-        return Backend(jobs=args.jobs, ray=True, address=args.address,
-                       dashboard=args.ray_dashboard)
+        # a cluster at an address has the CPUs its nodes declare; one started here, this
+        # machine's, as its worker processes would be
+        jobs = args.jobs if args.address else workers_for(args.jobs, tasks)
+        return Backend(jobs=jobs, ray=True, address=args.address, dashboard=args.ray_dashboard)
     return Backend(jobs=workers_for(args.jobs, tasks))
 
 

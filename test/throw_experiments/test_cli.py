@@ -114,6 +114,19 @@ def test_jobs_are_capped_by_the_trials_and_an_absurd_number_is_refused(tmp_path,
     assert '--jobs must be 1 to 1024, got 10000' in capsys.readouterr().err
 
 
+def test_a_local_ray_cluster_gets_the_cpus_worker_processes_would_and_a_cluster_its_own(capsys):
+    from argparse import Namespace
+
+    from throw_experiments.cli import backend_of
+    from throw_experiments.sweep import worker_count
+
+    asked = Namespace(backend='ray', jobs=500, address=None, ray_dashboard=False)
+    assert backend_of(asked, 8).jobs == worker_count(500, 8) < 500
+    assert '--jobs 500: running' in capsys.readouterr().err
+    there = Namespace(backend='ray', jobs=500, address='198.18.0.1:6379', ray_dashboard=False)
+    assert backend_of(there, 8).jobs == 500 and capsys.readouterr().err == ''
+
+
 def test_a_benchmark_shows_its_progress_as_a_grid_does(tmp_path):
     done = experiments(str(write_config(tmp_path, SMALL_BENCHMARK)), '--out', str(tmp_path),
                        '--jobs', '1')

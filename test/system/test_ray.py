@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from throw_system.netns import Hosts, can_make_hosts
+
 ROOT = Path(__file__).resolve().parents[2]
 GRID = """name: {name}
 trials: 4
@@ -119,44 +121,15 @@ def test_an_address_nothing_answers_at_and_a_missing_ray_are_clear_errors(tmp_pa
     assert proc.returncode == 1 and 'make ray' in err and 'Traceback' not in err, err
 
 
-def ip(*args, check=True):
-    return subprocess.run(['ip', *args], capture_output=True, text=True, check=check, timeout=20)
-
-
 @pytest.fixture
 def three_hosts():
-    """A head and two worker hosts, each a network namespace with one address of
-    198.18.<pid>.0/24 on a veth whose other end is on a bridge in a fourth namespace;
-    removed at teardown, pass or fail."""
-    if os.geteuid() != 0 or shutil.which('ip') is None:
-        pytest.skip('network namespaces need root and iproute2 (ip)')
-    tag = f'{os.getpid() % 100000}'
-    switch, hosts = f'brs{tag}', [f'brh{tag}', f'brw{tag}a', f'brw{tag}b']
-    subnet = f'198.18.{(os.getpid() + 101) % 250}'
-    try:
-        ip('netns', 'add', switch)
-    except (subprocess.CalledProcessError, OSError) as exc:
-        pytest.skip(f'cannot make network namespaces here: {getattr(exc, "stderr", exc)}')
-    try:
-        ip('-n', switch, 'link', 'add', 'br0', 'type', 'bridge')
-        ip('-n', switch, 'link', 'set', 'br0', 'up')
-        addresses = []
-        for i, ns in enumerate(hosts):
-            ip('netns', 'add', ns)
-            here, there = f'vr{tag}{i}', f'pr{tag}{i}'
-            ip('link', 'add', here, 'type', 'veth', 'peer', 'name', there)
-            ip('link', 'set', here, 'netns', ns)
-            ip('link', 'set', there, 'netns', switch)
-            ip('-n', switch, 'link', 'set', there, 'master', 'br0')
-            ip('-n', switch, 'link', 'set', there, 'up')
-            addresses.append(f'{subnet}.{i + 1}')
-            ip('-n', ns, 'addr', 'add', f'{addresses[-1]}/24', 'dev', here)
-            ip('-n', ns, 'link', 'set', 'lo', 'up')
-            ip('-n', ns, 'link', 'set', here, 'up')
-        yield list(zip(hosts, addresses))
-    finally:
-        for ns in [*hosts, switch]:
-            ip('netns', 'del', ns, check=False)
+    """A head and two worker hosts (throw_system.netns), removed at teardown, pass or
+    fail: [(its namespace command prefix, its address)] for each."""
+    why = can_make_hosts()
+    if why:
+        pytest.skip(why)
+    with Hosts(3) as hosts:
+        yield [(hosts.command(i, []), hosts.address(i)) for i in range(3)]
 
 
 # The head notices a lost node within a few seconds, not Ray's default half a minute.
@@ -165,16 +138,17 @@ HEALTH = {'RAY_health_check_period_ms': '1000', 'RAY_health_check_timeout_ms': '
 
 
 class RayNode:
-    """`ray start --block` in a namespace, in a session of its own: stopping it stops
-    every process of the node (raylet, object store, workers)."""
+    """`ray start --block` (after `prefix`: a host's command prefix, or none), in a
+    session of its own: stopping it stops every process of the node (raylet, object
+    store, workers)."""
 
-    def __init__(self, ns: str | None, args: list, log: Path):
+    def __init__(self, prefix: list, args: list, log: Path):
         # Ray's sockets live under the temp dir: a short path keeps them under 108 bytes
         self.temp = tempfile.mkdtemp(prefix='/tmp/btray')
         self.log = open(log, 'w')
         ray = Path(sys.executable).with_name('ray')
         self.proc = subprocess.Popen(
-            [*(['ip', 'netns', 'exec', ns] if ns else []), str(ray), 'start', '--block',
+            [*prefix, str(ray), 'start', '--block',
              f'--temp-dir={self.temp}', '--object-store-memory=100000000', *args],
             env={**os.environ, **HEALTH},
             stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
@@ -229,14 +203,14 @@ def test_a_sweep_on_three_hosts_survives_a_lost_worker_node(three_hosts, tmp_pat
                             '--disable-usage-stats'], tmp_path / 'head.log')]
     try:
         time.sleep(3)
-        for i, (ns, worker_ip) in enumerate(workers):
-            nodes.append(RayNode(ns, [f'--address={address}', f'--node-ip-address={worker_ip}',
+        for i, (prefix, worker_ip) in enumerate(workers):
+            nodes.append(RayNode(prefix, [f'--address={address}', f'--node-ip-address={worker_ip}',
                                       '--num-cpus=1'], tmp_path / f'worker{i}.log'))
-        ready = subprocess.run(['ip', 'netns', 'exec', head, sys.executable, '-c', CPUS, address,
+        ready = subprocess.run([*head, sys.executable, '-c', CPUS, address,
                                 '2'], env={**os.environ, **HEALTH}, timeout=150)
         assert ready.returncode == 0, (tmp_path / 'head.log').read_text()[-2000:]
         run = sweep(path, '--backend', 'ray', '--address', address, '--out', tmp_path / 'ray',
-                    prefix=['ip', 'netns', 'exec', head])
+                    prefix=head)
         trials = tmp_path / 'ray' / 'cluster' / 'trials'
         deadline = time.monotonic() + 240
         while not list(trials.glob('*.json')) and time.monotonic() < deadline \
@@ -266,7 +240,7 @@ def test_a_cluster_whose_token_the_sweep_lacks_is_refused_in_one_line(tmp_path):
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         port = s.getsockname()[1]
-    head = RayNode(None, ['--head', '--node-ip-address=127.0.0.1', f'--port={port}',
+    head = RayNode([], ['--head', '--node-ip-address=127.0.0.1', f'--port={port}',
                           '--num-cpus=1', '--include-dashboard=false', '--disable-usage-stats'],
                    tmp_path / 'head.log')
     try:

@@ -75,24 +75,24 @@ def first_line(exc: BaseException, last: bool = False) -> str:
     return (lines[-1 if last else 0] if lines else '') or type(exc).__name__
 
 
-def _trial(code: str, fn, args):
+def _trial(code: str, fn, args, threads):
     """One trial on a Ray worker, after checking that the worker runs the driver's code."""
     here = code_fingerprint()
     if here != code:
         raise SweepError(f'node {socket.gethostname()} runs other code ({here}, the sweep\'s '
                          f'is {code}): start every node from the same checkout after '
                          '`source env.sh`')
-    return fn(*args, 1)
+    return fn(*args, threads)
 
 
-def run(fn, work: list[tuple[int, tuple]], backend: Backend, finished) -> None:
-    """Each (index, args) of work as the task fn(*args, 1); finished(index, result) as
-    each ends, in the order they end."""
+def run(fn, work: list[tuple[int, tuple]], backend: Backend, threads, finished) -> None:
+    """Each (index, args) of work as the task fn(*args, threads); finished(index, result)
+    as each ends, in the order they end."""
     ray = connect(backend)
     try:
         remote = ray.remote(num_cpus=1, max_retries=RETRIES, retry_exceptions=False)(_trial)
         code = code_fingerprint()
-        pending = {remote.remote(code, fn, args): i for i, args in work}
+        pending = {remote.remote(code, fn, args, threads): i for i, args in work}
         without_cpus = None
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)

@@ -214,7 +214,7 @@ def run_trials(fn: Callable, trials: list[Trial], backend: Backend, desc: str,
         if todo and backend.ray:
             from throw_experiments import ray_cluster
 
-            ray_cluster.run(fn, [(i, trials[i].args) for i in todo], backend, finished)
+            ray_cluster.run(fn, [(i, trials[i].args) for i in todo], backend, threads, finished)
         elif todo:
             run_here(fn, [(i, trials[i].args) for i in todo],
                      worker_count(backend.jobs, len(todo)), threads, finished)

@@ -277,7 +277,7 @@ def newton_in_ball(model, radius: float, step, iterations: int = 60):
         floor = 1e-12 * max(1.0, abs(value))
         full, gauss_newton_part = model.hessians(parts)
         for gauss_newton in (False, True):
-            hessian = gauss_newton_part() if gauss_newton else full
+            hessian = gauss_newton_part if gauss_newton else full
             move = ball_maximum(hessian, gradient - hessian @ step, radius) - step
             while float(gradient @ move + 0.5 * move @ hessian @ move) > floor:
                 trial = step + move

@@ -214,13 +214,11 @@ class ModelReturn:
 
     def hessians(self, parts):
         """(m's Hessian, its Gauss-Newton part: without the landing's own curvature) at
-        the step whose expanded() gave `parts`, the second made only when asked for."""
+        the step whose expanded() gave `parts`."""
         d_landing, weights = parts
         gauss_newton = self.quad + self.alpha * d_landing.T @ d_landing
-        full = 2.0 * (gauss_newton + np.tensordot(weights, self.curv, axes=1))
-        return full, lambda: 2.0 * gauss_newton
+        return 2.0 * (gauss_newton + np.tensordot(weights, self.curv, axes=1)), 2.0 * gauss_newton
 
     def hessian(self, step, gauss_newton=False):
         """m's Hessian at s; gauss_newton: without the landing's own curvature."""
-        full, gn = self.hessians(self.expanded(step)[2])
-        return gn() if gauss_newton else full
+        return self.hessians(self.expanded(step)[2])[1 if gauss_newton else 0]

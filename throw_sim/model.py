@@ -469,54 +469,96 @@ class BatchEvaluator(EvaluatesAtOnce):
         if drawn.disturbance is None and not limited:
             control, ball = self._effort_and_landing(thetas)
             return Evaluated(*robot.outcome(cfg, drawn, control, ball, targets=targets))
-        q, u, v = self._trajectories(thetas, drawn.disturbance)
-        release = cfg.release_step + 1
+        # the angles of every step only where a joint limit needs them: else the release's
+        q, at_release, u, v = self._trajectories(thetas, drawn.disturbance, bool(cfg.joint_limits))
         if drawn.disturbance is None:
             control, ball = self._effort_and_landing(thetas)
         else:
             with np.errstate(over='ignore', invalid='ignore'):
                 control = np.sum(u[:, :, 0] ** 2, axis=1) + np.sum(u[:, :, 1] ** 2, axis=1)
-                ball = self._landing(q[:, release, 0], q[:, release, 0] + q[:, release, 1],
+                ball = self._landing(at_release[:, 0], at_release[:, 0] + at_release[:, 1],
                                      v[:, 0], v[:, 1])
         return Evaluated(*robot.outcome(cfg, drawn, control, ball, q, u, targets=targets))
 
-    def _response(self, disturbance):
-        """The closed loop's angles, velocities and controller torques (B, steps, J)
-        under a torque disturbance (B, steps - 1, J) alone (reference and start 0): what
-        the disturbance adds to each row's path, the loop being linear. Stepped as
-        track() steps, every row and joint at once (each element by the same operations
-        as a joint alone: the numbers do not depend on the batch)."""
+    def _response(self, disturbance, every_angle=True):
+        """What a torque disturbance (B, steps - 1, J) alone adds to each row's path, the
+        loop being linear (reference and start 0): the angles of every step (B, steps, J)
+        (every_angle) or of the release (B, J), the velocities at the release (B, J),
+        and the controller torques of every step (B, steps, J). Stepped as track()
+        steps, every row and joint at once (each element by the same operations as a
+        joint alone: the numbers do not depend on the batch)."""
         cfg = self.cfg
-        masses = np.asarray(cfg.masses, dtype=float)
+        release, rows = cfg.release_step + 1, len(disturbance)
+        # not broadcast over the joints: numpy's inner loops of 2 are slow
+        masses = np.tile(np.asarray(cfg.masses, dtype=float), (rows, 1))
         # step-major, so that each step's rows and joints are one contiguous block
-        pushed = np.ascontiguousarray(disturbance.transpose(1, 0, 2))
-        shape = (cfg.steps, len(disturbance), NUM_JOINTS)
-        eq, ev, eu = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        pushed = swap_rows_and_steps(disturbance)
+        shape = (cfg.steps, rows, NUM_JOINTS)
+        eu = np.zeros(shape)
+        # the angles and velocities of two steps at a time, unless every step's is asked
+        eq = np.zeros(shape if every_angle else (2,) + shape[1:])
+        ev = np.zeros((2,) + shape[1:])
+        at_release = np.empty(shape[1:]), np.empty(shape[1:])
+        # each step's operations into buffers made once (a step's arrays are small, so
+        # their allocation costs as much as their arithmetic); kp * -e is e * -kp to the
+        # bit, a negation being exact
+        damp, push, gain, drag = np.empty(shape[1:]), np.empty(shape[1:]), -cfg.kp, -cfg.kd
         for k in range(cfg.steps - 1):
-            eu[k] = cfg.kp * -eq[k] + cfg.kd * -ev[k]
-            ev[k + 1] = ev[k] + ((eu[k] + pushed[k]) / masses) * cfg.dt
-            eq[k + 1] = eq[k] + ev[k + 1] * cfg.dt
-        return eq.transpose(1, 0, 2), ev.transpose(1, 0, 2), eu.transpose(1, 0, 2)
+            q_now, q_next = (eq[k], eq[k + 1]) if every_angle else (eq[k % 2], eq[1 - k % 2])
+            v_now, v_next = ev[k % 2], ev[1 - k % 2]
+            np.multiply(q_now, gain, out=eu[k])
+            np.multiply(v_now, drag, out=damp)
+            np.add(eu[k], damp, out=eu[k])
+            np.add(eu[k], pushed[k], out=push)
+            np.divide(push, masses, out=push)
+            np.multiply(push, cfg.dt, out=push)
+            np.add(v_now, push, out=v_next)
+            np.multiply(v_next, cfg.dt, out=damp)
+            np.add(q_now, damp, out=q_next)
+            if k + 1 == release:
+                at_release[0][:], at_release[1][:] = q_next, v_next
+        angles = swap_rows_and_steps(eq) if every_angle else at_release[0]
+        return angles, at_release[1], swap_rows_and_steps(eu)
 
-    def _trajectories(self, thetas, disturbance):
-        """(angles, torques) of every step, (B, steps, 2), and the joint velocities at
-        the release, (B, 2), of each row under its disturbance (None: none)."""
+    def _trajectories(self, thetas, disturbance, every_angle=True):
+        """(angles of every step (B, steps, 2), None unless every_angle), (angles at the
+        release (B, 2)), (torques of every step (B, steps, 2)) and (joint velocities at
+        the release (B, 2)) of each row under its disturbance (None: none); the release's
+        angles by the same operations either way."""
         cfg, rows = self.cfg, len(thetas)
         release, steps = cfg.release_step + 1, cfg.steps
-        q, u = np.empty((rows, steps, NUM_JOINTS)), np.empty((rows, steps, NUM_JOINTS))
-        v = np.empty((rows, NUM_JOINTS))
+        q = np.empty((rows, steps, NUM_JOINTS)) if every_angle else None
+        u = np.empty((rows, steps, NUM_JOINTS))
+        at_release, v = np.empty((rows, NUM_JOINTS)), np.empty((rows, NUM_JOINTS))
+        at = slice(None) if every_angle else release
         with np.errstate(over='ignore', invalid='ignore'):
             if disturbance is not None:
-                eq, ev, eu = self._response(disturbance)
+                eq, ev, eu = self._response(disturbance, every_angle)
             for j, (q_of, v_of, u_of) in enumerate(self._paths):
-                qj, vj, uj = thetas[:, j, 0, None] * q_of[0], thetas[:, j, 0] * v_of[0, release], \
+                weight = thetas[:, j, 0, None] if every_angle else thetas[:, j, 0]
+                qj, vj, uj = weight * q_of[0, at], thetas[:, j, 0] * v_of[0, release], \
                     thetas[:, j, 0, None] * u_of[0]
                 for i in range(1, self.cfg.basis):
-                    qj = qj + thetas[:, j, i, None] * q_of[i]
+                    weight = thetas[:, j, i, None] if every_angle else thetas[:, j, i]
+                    qj = qj + weight * q_of[i, at]
                     vj = vj + thetas[:, j, i] * v_of[i, release]
                     uj = uj + thetas[:, j, i, None] * u_of[i]
                 if disturbance is not None:
-                    qj, uj, vj = qj + eq[:, :, j], uj + eu[:, :, j], vj + ev[:, release, j]
+                    qj, uj, vj = qj + (eq[:, :, j] if every_angle else eq[:, j]), \
+                        uj + eu[:, :, j], vj + ev[:, j]
                 uj[:, -1] = 0.0  # no control at the last step
-                q[:, :, j], u[:, :, j], v[:, j] = qj + self._start[j], uj, vj
-        return q, u, v
+                qj = qj + self._start[j]
+                if every_angle:
+                    q[:, :, j] = qj
+                at_release[:, j] = qj[:, release] if every_angle else qj
+                u[:, :, j], v[:, j] = uj, vj
+        return q, at_release, u, v
+
+
+def swap_rows_and_steps(a: np.ndarray) -> np.ndarray:
+    """A contiguous copy of a (n, m, 2) array as (m, n, 2): each pair moved as one
+    complex number, since numpy copies a transposed array whose last axis is 2 long
+    several times slower."""
+    n, m = a.shape[:2]
+    pairs = np.ascontiguousarray(a).view(np.complex128).reshape(n, m)
+    return np.ascontiguousarray(pairs.T).view(np.float64).reshape(m, n, 2)

@@ -2,11 +2,12 @@
 ROS in it: noise on the landing seen and on the torques applied, failures that θ does
 not control, and joint and torque limits that stop a rollout (docs/task.md).
 
-Everything a row draws comes from one generator seeded by the row's seed (a request
-carries one per row), in a fixed order: a uniform number (the row fails below
-failure_rate), then the torque disturbance of every control step (when action_noise is
-on), then the landing's offset (when landing_noise is on). So the same seed gives the
-same rollout on any server, and a row's rollout does not depend on its batch.
+Everything a row draws comes from one generator, numpy's PCG64(seed) of the row's seed
+(a request carries one per row), in a fixed order: a uniform number (the row fails
+below failure_rate), then the torque disturbance of every control step (when
+action_noise is on), then the landing's offset (when landing_noise is on). So the same
+seed gives the same rollout on any server, and a row's rollout does not depend on its
+batch.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from throw_protocols import FAILED, JOINT_LIMIT, OK, TORQUE_LIMIT
+from throw_sim.seeding import pcg64_states
 
 JOINT_NAMES = ('shoulder', 'elbow')
 
@@ -42,15 +44,20 @@ def draws(cfg, seeds, rows: int) -> Draws:
     if not cfg.noisy:  # limits alone draw nothing
         return Draws(failed, None, None)
     seeds = own_seeds(rows) if seeds is None else np.asarray(seeds, dtype=np.uint64)
-    disturbance = np.zeros((rows, cfg.steps - 1, 2)) if cfg.action_noise > 0 else None
-    landing = np.zeros((rows, 2)) if cfg.landing_noise > 0 else None
-    for i, seed in enumerate(seeds):
-        rng = np.random.Generator(np.random.PCG64(int(seed)))
+    pushes = 2 * (cfg.steps - 1) if cfg.action_noise > 0 else 0
+    offsets = 2 if cfg.landing_noise > 0 else 0
+    # a row's normals in one call: the torque disturbance's, then the landing's (a
+    # Generator keeps nothing between calls, so this is what two calls draw)
+    normals = np.empty((rows, pushes + offsets))
+    rng = np.random.Generator(np.random.PCG64())
+    for i, state in enumerate(pcg64_states(seeds)):
+        rng.bit_generator.state = state  # as PCG64(seed) starts, at a seventh of its cost
         failed[i] = rng.random() < cfg.failure_rate
-        if disturbance is not None:
-            disturbance[i] = cfg.action_noise * rng.standard_normal((cfg.steps - 1, 2))
-        if landing is not None:
-            landing[i] = cfg.landing_noise * rng.standard_normal(2)
+        if pushes + offsets:
+            rng.standard_normal(out=normals[i])
+    disturbance = (cfg.action_noise * normals[:, :pushes].reshape(rows, cfg.steps - 1, 2)
+                   if pushes else None)
+    landing = cfg.landing_noise * normals[:, pushes:] if offsets else None
     return Draws(failed, disturbance, landing)
 
 
@@ -58,8 +65,8 @@ def stops(cfg, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, list[str]]:
     """(status per row, why per row) of the safety stops of rollouts whose joint angles
     q and torques u are (rows, steps, 2): the first step at which an angle is out of
     cfg.joint_limits or a torque beyond cfg.torque_limit stops the rollout there (an
-    angle is checked before the torque it drives)."""
-    rows, steps = q.shape[:2]
+    angle is checked before the torque it drives); q may be None without joint limits."""
+    rows, steps = u.shape[:2]
     status, why = np.full(rows, OK, dtype=np.uint8), [''] * rows
     never = steps + 1
     joint_at = np.full(rows, never)
@@ -116,7 +123,7 @@ def outcome(cfg, drawn: Draws, control, ball, q=None, u=None, rewards=None, targ
     (NaN); targets (B, 2): the rows' own, as returns_of() takes them."""
     rows = len(control)
     status, why = np.full(rows, OK, dtype=np.uint8), [''] * rows
-    if q is not None and (cfg.joint_limits or cfg.torque_limit > 0):
+    if u is not None and (cfg.joint_limits or cfg.torque_limit > 0):
         status, why = stops(cfg, q, u)
     for i in np.flatnonzero(drawn.failed):
         status[i], why[i] = FAILED, FAILURE

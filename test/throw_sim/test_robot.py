@@ -32,6 +32,25 @@ def test_the_batches_are_the_oracle_row_by_row_and_do_not_depend_on_their_batch(
     assert np.array_equal(alone[0], got[0][7:8]) and alone.status[0] == got.status[7]
 
 
+def test_each_rows_draws_are_a_fresh_pcg64s_of_its_seed_in_the_documented_order():
+    """The batch's seeding (throw_sim/seeding.py, every row at once) against numpy's own
+    PCG64(seed), a row at a time, for seeds of one and two 32-bit words."""
+    from throw_sim.robot import draws
+    from throw_sim.seeding import pcg64_states
+
+    seeds = np.r_[np.array([0, 1, 2 ** 32 - 1, 2 ** 32, 2 ** 63, 2 ** 64 - 1], dtype=np.uint64),
+                  np.random.default_rng(3).integers(0, 2 ** 64 - 1, 40, dtype=np.uint64), SEEDS]
+    assert pcg64_states(seeds) == [np.random.PCG64(int(s)).state for s in seeds]
+    cfg = ThrowConfig(**ROBOTS['all'])
+    got = draws(cfg, seeds, len(seeds))
+    for i, seed in enumerate(seeds):
+        rng = np.random.Generator(np.random.PCG64(int(seed)))
+        assert got.failed[i] == (rng.random() < cfg.failure_rate)
+        assert np.array_equal(got.disturbance[i],
+                              cfg.action_noise * rng.standard_normal((cfg.steps - 1, 2)))
+        assert np.array_equal(got.landing[i], cfg.landing_noise * rng.standard_normal(2))
+
+
 def test_with_everything_off_the_answers_are_the_homework_models_seeds_or_not():
     exact = BatchEvaluator()
     plain = exact.evaluate(THETAS)

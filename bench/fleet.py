@@ -155,3 +155,54 @@ def bench_fleet(quick):
            'a rollout (learning loop)', seconds * 1e3, 'ms',
            'the ideal ceil(N/K) x 4 ms', ideal * 1e3, target=ideal * 1e3 / 0.6,
            higher_is_better=False)
+
+
+def loop_parts(algorithms=('em', 'dmore', 'gn'), k: int = 8, rows: int = 25,
+               iterations: int = ITERATIONS) -> None:
+    """Where an iteration of the loop goes (not part of make bench): each learner's ask,
+    evaluate and tell timed apart (medians and means over `iterations`, seed 0), in
+    this process, over k paced simulators, through the evaluator a run uses."""
+    import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from throw_learner.algorithms import make_algorithm
+    from throw_learner.fanout_evaluator import FanOutEvaluator
+
+    rclpy.init()
+    node = rclpy.create_node('loop_parts')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    sims = paced_simulators('loop_parts', k)
+    try:
+        evaluator = FanOutEvaluator.over(node, executor, [SIM.resolved_service(
+            EVALUATE, f'/loop_parts_{i}') for i in range(k)], call_timeout=30.0)
+        evaluator.pool.start(30.0)
+        if len(evaluator.pool.usable()) != k:
+            raise SystemExit('bench: the simulators did not come up')
+        for _ in range(10):  # the first requests of each server, not counted
+            evaluator.evaluate(np.zeros((rows, NUM_PARAMS)))
+        for name in algorithms:
+            algo = make_algorithm(name, dim=NUM_PARAMS, seed=0, num_samples=rows,
+                                  max_iterations=iterations, tolerance=0.0)
+            parts = {'ask': [], 'evaluate': [], 'tell': []}
+            for _ in range(iterations):
+                start = time.perf_counter()
+                thetas = algo.ask()
+                asked = time.perf_counter()
+                got = evaluator.evaluate(thetas)
+                answered = time.perf_counter()
+                algo.tell(thetas, got[0], got[1])
+                for part, seconds in zip(parts, (asked - start, answered - asked,
+                                                 time.perf_counter() - answered)):
+                    parts[part].append(seconds)
+            print(f'{name}: ' + ', '.join(
+                f'{part} {statistics.median(s) * 1e3:.2f} ms (mean {statistics.mean(s) * 1e3:.2f})'
+                for part, s in parts.items()), flush=True)
+        evaluator.close()
+    finally:
+        for sim in sims:
+            sim.end()
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -57,11 +57,12 @@ class Throw:
 
 
 def timed(ask, tell, d: int, iterations: int, warm: int, problem=Bowl, mean=False,
-          precompute=None):
+          precompute=None, pause: float = 0.0):
     """The median over iterations (after `warm` of them; with `mean`, (median, mean) of
     the same iterations) of one ask(), precompute(thetas) if given (a run's, while the
     batch is out: the learner's work all the same) and tell(thetas, rewards, landings)
-    on `problem` (the bowl) of d dimensions, its rollouts left out."""
+    on `problem` (the bowl) of d dimensions, its rollouts left out; `pause` s slept
+    before each tell, as a run waits for its batch, not counted."""
     bowl = problem(d)
     times = []
     for i in range(warm + iterations):
@@ -71,6 +72,8 @@ def timed(ask, tell, d: int, iterations: int, warm: int, problem=Bowl, mean=Fals
             precompute(thetas)
         asked = time.perf_counter()
         rewards, landings = bowl.evaluate(thetas)
+        if pause:
+            time.sleep(pause)
         told = time.perf_counter()
         tell(thetas, rewards, landings)
         if i >= warm:
@@ -79,14 +82,14 @@ def timed(ask, tell, d: int, iterations: int, warm: int, problem=Bowl, mean=Fals
 
 
 def iteration_seconds(name: str, d: int, iterations: int, warm: int, problem=Bowl,
-                      mean=False):
+                      mean=False, pause: float = 0.0):
     """One of the project's learners, a batch of 25 (timed's figure, or figures)."""
     from throw_learner.algorithms import make_algorithm
 
     algo = make_algorithm(name, dim=d, seed=0, num_samples=BATCH, max_iterations=10 ** 9,
                           tolerance=0.0)
     return timed(algo.ask, algo.tell, d, iterations, warm, problem, mean,
-                 getattr(algo, 'precompute', None))
+                 getattr(algo, 'precompute', None), pause)
 
 
 def pycma_seconds(d: int, iterations: int, warm: int, problem=Bowl) -> float:
@@ -159,6 +162,27 @@ def bench_throw_cost(quick):
         throw_row(name, 10, iterations, pycma[10], TARGET_AT_10_MS[name])
     for d in THROW_DIMENSIONS:
         throw_row('gn', d, iterations, pycma[d], TARGET_MS.get(d))
+    cold_row('gn', iterations)
+
+
+def cold_row(name: str, iterations: int, pause: float = 0.0) -> None:
+    """A learner's update on the throw at d = 10 after a pause (default: as long as the
+    loop's wait for a batch over 8 paced simulators, 16 ms), against the same updates
+    back to back: what the learning loop's figure holds of it here (docs/bench.md)."""
+    pause = pause or LOOP_WAIT
+    warm = model_start(name, 10)
+    # alternated, so that both see the same minutes of a shared machine
+    hot, cold = [], []
+    for _ in range(3):
+        hot.append(iteration_seconds(name, 10, iterations, warm, Throw))
+        cold.append(iteration_seconds(name, 10, iterations, warm, Throw, pause=pause))
+    report(f'{name} update on the throw (d = 10) {pause * 1e3:g} ms after its batch went out '
+           '(as in the learning loop), median', statistics.median(cold) * 1e3, 'ms',
+           'the same updates back to back', statistics.median(hot) * 1e3, higher_is_better=False)
+
+
+# the learning loop's wait for a batch of 25 over 8 simulators of 4 ms a rollout
+LOOP_WAIT = 0.016
 
 
 # the sizes gn is also timed at on the throw

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import statistics
 import tempfile
+from contextlib import contextmanager
 from subprocess import DEVNULL
 
 import numpy as np
@@ -30,41 +31,55 @@ def paced_simulators(tag: str, k: int) -> list:
             for i in range(k)]
 
 
-def bench_fanout(quick):
-    """Throughput of one learner's evaluator over K simulators whose rollouts take 4 ms
-    each (real_time_factor 250), and the scaling efficiency thr(K) / (K thr(1))."""
+@contextmanager
+def bench_node(name: str):
+    """(node, executor) of this process, with rclpy up until the block ends."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from throw_learner.fanout_evaluator import FanOutEvaluator
-
-    rows, repeats = 400, 2 if quick else 3
-    batch = np.random.default_rng(4).normal(0, 300, size=(rows, NUM_PARAMS))
     rclpy.init()
-    node = rclpy.create_node('bench_fanout')
+    node = rclpy.create_node(name)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    throughput = {}
     try:
-        for k in (1, 2, 4, 8):
-            sims = paced_simulators(f'bench_{k}', k)
-            try:
-                evaluator = FanOutEvaluator.over(
-                    node, executor, [f'/bench_{k}_{i}/throw_sim/evaluate' for i in range(k)],
-                    call_timeout=30.0)
-                evaluator.pool.start(30.0)
-                if len(evaluator.pool.usable()) != k:
-                    raise SystemExit('bench: the simulators did not come up')
-                evaluator.evaluate(batch[:8 * k])
-                throughput[k] = rows / median_time(lambda ev=evaluator: ev.evaluate(batch),
-                                                   repeats)
-                evaluator.close()
-            finally:
-                for sim in sims:
-                    sim.end()
+        yield node, executor
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+@contextmanager
+def paced_evaluator(node, executor, tag: str, k: int):
+    """A learner's FanOutEvaluator over k paced simulators (paced_simulators), all of
+    them usable; the simulators are ended when the block ends."""
+    from throw_learner.fanout_evaluator import FanOutEvaluator
+
+    sims = paced_simulators(tag, k)
+    try:
+        evaluator = FanOutEvaluator.over(node, executor, [SIM.resolved_service(
+            EVALUATE, f'/{tag}_{i}') for i in range(k)], call_timeout=30.0)
+        evaluator.pool.start(30.0)
+        if len(evaluator.pool.usable()) != k:
+            raise SystemExit('bench: the simulators did not come up')
+        yield evaluator
+        evaluator.close()
+    finally:
+        for sim in sims:
+            sim.end()
+
+
+def bench_fanout(quick):
+    """Throughput of one learner's evaluator over K simulators whose rollouts take 4 ms
+    each (real_time_factor 250), and the scaling efficiency thr(K) / (K thr(1))."""
+    rows, repeats = 400, 2 if quick else 3
+    batch = np.random.default_rng(4).normal(0, 300, size=(rows, NUM_PARAMS))
+    throughput = {}
+    with bench_node('bench_fanout') as (node, executor):
+        for k in (1, 2, 4, 8):
+            with paced_evaluator(node, executor, f'bench_{k}', k) as evaluator:
+                evaluator.evaluate(batch[:8 * k])
+                throughput[k] = rows / median_time(lambda ev=evaluator: ev.evaluate(batch),
+                                                   repeats)
     for k in (2, 4, 8):
         report(f'fan-out over {k} simulators, 4 ms a rollout, batch {rows}', throughput[k],
                'rollouts/s', '1 simulator', throughput[1])
@@ -164,23 +179,10 @@ def loop_parts(algorithms=('em', 'dmore', 'gn'), k: int = 8, rows: int = 25,
     this process, over k paced simulators, through the evaluator a run uses."""
     import time
 
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
     from throw_learner.algorithms import make_algorithm
-    from throw_learner.fanout_evaluator import FanOutEvaluator
 
-    rclpy.init()
-    node = rclpy.create_node('loop_parts')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    sims = paced_simulators('loop_parts', k)
-    try:
-        evaluator = FanOutEvaluator.over(node, executor, [SIM.resolved_service(
-            EVALUATE, f'/loop_parts_{i}') for i in range(k)], call_timeout=30.0)
-        evaluator.pool.start(30.0)
-        if len(evaluator.pool.usable()) != k:
-            raise SystemExit('bench: the simulators did not come up')
+    with bench_node('loop_parts') as (node, executor), \
+            paced_evaluator(node, executor, 'loop_parts', k) as evaluator:
         for _ in range(10):  # the first requests of each server, not counted
             evaluator.evaluate(np.zeros((rows, NUM_PARAMS)))
         for name in algorithms:
@@ -200,9 +202,3 @@ def loop_parts(algorithms=('em', 'dmore', 'gn'), k: int = 8, rows: int = 25,
             print(f'{name}: ' + ', '.join(
                 f'{part} {statistics.median(s) * 1e3:.2f} ms (mean {statistics.mean(s) * 1e3:.2f})'
                 for part, s in parts.items()), flush=True)
-        evaluator.close()
-    finally:
-        for sim in sims:
-            sim.end()
-        node.destroy_node()
-        rclpy.try_shutdown()

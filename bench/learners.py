@@ -165,11 +165,14 @@ def bench_throw_cost(quick):
     cold_row('gn', iterations)
 
 
-def cold_row(name: str, iterations: int, pause: float = 0.0) -> None:
-    """A learner's update on the throw at d = 10 after a pause (default: as long as the
-    loop's wait for a batch over 8 paced simulators, 16 ms), against the same updates
-    back to back: what the learning loop's figure holds of it here (docs/bench.md)."""
-    pause = pause or LOOP_WAIT
+# the learning loop's wait for a batch of 25 over 8 simulators of 4 ms a rollout
+LOOP_WAIT = 0.016
+
+
+def cold_row(name: str, iterations: int, pause: float = LOOP_WAIT) -> None:
+    """A learner's update on the throw at d = 10 after a pause (default: the loop's wait
+    for its batch), against the same updates back to back: what the learning loop's
+    figure holds of it here (docs/bench.md)."""
     warm = model_start(name, 10)
     # alternated, so that both see the same minutes of a shared machine
     hot, cold = [], []
@@ -179,10 +182,6 @@ def cold_row(name: str, iterations: int, pause: float = 0.0) -> None:
     report(f'{name} update on the throw (d = 10) {pause * 1e3:g} ms after its batch went out '
            '(as in the learning loop), median', statistics.median(cold) * 1e3, 'ms',
            'the same updates back to back', statistics.median(hot) * 1e3, higher_is_better=False)
-
-
-# the learning loop's wait for a batch of 25 over 8 simulators of 4 ms a rollout
-LOOP_WAIT = 0.016
 
 
 # the sizes gn is also timed at on the throw

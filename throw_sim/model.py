@@ -498,7 +498,7 @@ class BatchEvaluator(EvaluatesAtOnce):
         # the angles and velocities of two steps at a time, unless every step's is asked
         eq = np.zeros(shape if every_angle else (2,) + shape[1:])
         ev = np.zeros((2,) + shape[1:])
-        at_release = np.empty(shape[1:]), np.empty(shape[1:])
+        q_release, v_release = np.empty(shape[1:]), np.empty(shape[1:])
         # each step's operations into buffers made once (a step's arrays are small, so
         # their allocation costs as much as their arithmetic); kp * -e is e * -kp to the
         # bit, a negation being exact
@@ -516,9 +516,9 @@ class BatchEvaluator(EvaluatesAtOnce):
             np.multiply(v_next, cfg.dt, out=damp)
             np.add(q_now, damp, out=q_next)
             if k + 1 == release:
-                at_release[0][:], at_release[1][:] = q_next, v_next
-        angles = swap_rows_and_steps(eq) if every_angle else at_release[0]
-        return angles, at_release[1], swap_rows_and_steps(eu)
+                q_release[:], v_release[:] = q_next, v_next
+        angles = swap_rows_and_steps(eq) if every_angle else q_release
+        return angles, v_release, swap_rows_and_steps(eu)
 
     def _trajectories(self, thetas, disturbance, every_angle=True):
         """(angles of every step (B, steps, 2), None unless every_angle), (angles at the
